@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.25)
+project(BedTwin VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(BEDTWIN_TESTS "Build the test suite" ON)
+option(BEDTWIN_BENCHMARKS "Build Google Benchmark micro-benchmarks" ON)
+# Portable by default: x86-64-v2 runs on every x86-64 machine of this class.
+# -DBEDTWIN_ARCH=native (or x86-64-v3) is the documented opt-in for the host's full ISA.
+set(BEDTWIN_ARCH "x86-64-v2" CACHE STRING "Value passed to -march")
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+if(BEDTWIN_ARCH)
+  add_compile_options(-march=${BEDTWIN_ARCH})
+endif()
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+
+find_package(Threads REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Boost 1.74 REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
+
+configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/bedtwin/version.h @ONLY)
+add_library(bedtwin_version INTERFACE)
+target_include_directories(bedtwin_version INTERFACE ${CMAKE_BINARY_DIR}/generated)
+
+add_subdirectory(solver)
+add_subdirectory(server)
+add_subdirectory(clients)
+add_subdirectory(bench)
+
+if(BEDTWIN_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,87 @@
+#!/usr/bin/env bash
+# BedTwin entry point: setup | build | test | demo | clean
+# Idempotent: installs only missing Debian packages (apt-get update only then),
+# configures once, and rebuilds incrementally.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+BUILD="${BEDTWIN_BUILD_DIR:-$ROOT/build}"
+JOBS="${BEDTWIN_JOBS:-$(nproc)}"
+
+# Debian packages the build, tests and demo need.
+PACKAGES=(
+  build-essential cmake ninja-build pkg-config ccache
+  libeigen3-dev libboost-dev libboost-system-dev nlohmann-json3-dev
+  libsqlite3-dev libhdf5-dev libgtest-dev libgmock-dev libbenchmark-dev
+  libcli11-dev libspdlog-dev libfmt-dev
+)
+
+log() { printf '\033[1m[bedtwin]\033[0m %s\n' "$*" >&2; }
+
+ensure_packages() {
+  local missing=()
+  for p in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  if [ ${#missing[@]} -eq 0 ]; then
+    return 0
+  fi
+  log "installing missing packages: ${missing[*]}"
+  local SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+}
+
+configure() {
+  if [ ! -f "$BUILD/CMakeCache.txt" ]; then
+    log "configuring $BUILD (Release)"
+    local gen=()
+    command -v ninja >/dev/null && gen=(-G Ninja)
+    local launcher=()
+    command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+    cmake -S "$ROOT" -B "$BUILD" "${gen[@]}" "${launcher[@]}" -DCMAKE_BUILD_TYPE=Release
+  fi
+}
+
+build() {
+  configure
+  log "building ($JOBS jobs)"
+  cmake --build "$BUILD" -j "$JOBS"
+}
+
+setup() {
+  ensure_packages
+  build
+}
+
+run_tests() {
+  setup
+  log "running the test suite"
+  ctest --test-dir "$BUILD" --output-on-failure -j "$JOBS" "$@"
+}
+
+demo() {
+  setup
+  exec "$ROOT/examples/demo.sh" "$BUILD/bin"
+}
+
+cmd="${1:-help}"
+shift || true
+case "$cmd" in
+  setup) setup ;;
+  build) build ;;
+  test) run_tests "$@" ;;
+  demo) demo "$@" ;;
+  clean) rm -rf "$BUILD" ;;
+  help|-h|--help)
+    cat <<USAGE
+usage: ./bedtwin.sh COMMAND
+  setup   install missing Debian packages, configure and build (Release)
+  test    setup, then run the whole test suite (ctest)
+  demo    setup, then run the main job end to end and show the result
+  build   incremental build only
+  clean   remove the build directory
+USAGE
+    ;;
+  *) echo "unknown command: $cmd (try ./bedtwin.sh help)" >&2; exit 2 ;;
+esac

@@ -1,0 +1,43 @@
+// Micro-benchmarks: one step of a small settled sphere pile, and the contact-law kernels.
+#include <benchmark/benchmark.h>
+
+#include "solver/dem/contact_law.h"
+#include "solver/dem/generate.h"
+#include "solver/dem/system.h"
+
+using namespace bedtwin::dem;
+
+static void BM_MindlinTangential(benchmark::State& st) {
+  Vec3 xi(1e-6, 0, 0), n(0, 0, 1), vt(0.01, 0.002, 0);
+  for (auto _ : st) {
+    auto r = mindlin_tangential(xi, n, vt, 1e-5, 1e5, 1e5, 1.0, 0.5);
+    benchmark::DoNotOptimize(r);
+  }
+}
+BENCHMARK(BM_MindlinTangential);
+
+static void BM_PileStep(benchmark::State& st) {
+  PairProperties p;
+  p.sliding_friction = 0.861;
+  p.rolling_friction = 0.03;
+  MaterialTable t;
+  t.set_default_pair(p);
+  t.add({"ballast", 5e8, 0.25, 2700});
+  Settings s;
+  s.dt = 1.4e-5;
+  s.threads = static_cast<int>(st.range(0));
+  DemSystem sys(t, s);
+  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  Rng rng(1);
+  std::vector<PackItem> items(4000, PackItem{nullptr, 0.0056, 0});
+  PackRequest req;
+  req.lo = Vec3(0, 0, 0);
+  req.hi = Vec3(0.2, 0.2, 0.3);
+  random_pack(sys, items, req, rng);
+  sys.run(3000);
+  for (auto _ : st) sys.step();
+  st.counters["sphere_steps_per_s"] = benchmark::Counter(sys.sphere_count(), benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_PileStep)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+BENCHMARK_MAIN();

@@ -1,0 +1,158 @@
+// bedtwin: the command-line client. Subcommands run the solver locally (dem, verify, bench).
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <fmt/core.h>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "bedtwin/version.h"
+#include "solver/dem/bench_cases.h"
+#include "solver/dem/scene.h"
+#include "solver/verify/report.h"
+
+namespace {
+
+using nlohmann::json;
+
+int cmd_dem(const std::string& scene, const bedtwin::dem::SceneRunOptions& o, bool as_json) {
+  const auto s = bedtwin::dem::run_scene_file(scene, o);
+  if (as_json) {
+    json j{{"scene", s.name},
+           {"bodies", s.bodies},
+           {"spheres", s.spheres},
+           {"steps", s.steps},
+           {"dt_s", s.dt},
+           {"rayleigh_dt_s", s.rayleigh_dt},
+           {"sim_time_s", s.sim_time},
+           {"wall_s", s.wall_s},
+           {"kinetic_energy_J", s.energy.kinetic_translational + s.energy.kinetic_rotational},
+           {"dissipated_J", s.energy.dissipated},
+           {"contacts_per_sphere", s.contacts.mean_contacts_per_sphere},
+           {"max_overlap_fraction", s.contacts.max_overlap_fraction},
+           {"out_dir", s.out_dir},
+           {"files", s.files}};
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  fmt::print("scene            {}\n", s.name);
+  fmt::print("bodies / spheres {} / {}\n", s.bodies, s.spheres);
+  fmt::print("time step        {:.3g} s = {:.1f} % of the Rayleigh step {:.3g} s\n", s.dt,
+             100.0 * s.dt / s.rayleigh_dt, s.rayleigh_dt);
+  fmt::print("simulated        {} steps, {:.4g} s in {:.2f} s wall ({:.3g} sphere-steps/s)\n", s.steps,
+             s.sim_time, s.wall_s, s.spheres * static_cast<double>(s.steps) / s.wall_s);
+  fmt::print("kinetic energy   {:.4g} J (dissipated {:.4g} J)\n",
+             s.energy.kinetic_translational + s.energy.kinetic_rotational, s.energy.dissipated);
+  fmt::print("contacts         {:.2f} per sphere, max overlap {:.2f} % of radius\n",
+             s.contacts.mean_contacts_per_sphere, 100.0 * s.contacts.max_overlap_fraction);
+  fmt::print("output           {} ({} files; open particles.pvd / contacts.pvd in ParaView)\n",
+             s.out_dir, s.files.size());
+  return 0;
+}
+
+int cmd_verify(const std::string& filter, bool as_json) {
+  const auto results = bedtwin::verify::run(filter);
+  int failed = 0;
+  json arr = json::array();
+  for (const auto& r : results) {
+    if (!r.pass) ++failed;
+    arr.push_back({{"name", r.name},
+                   {"reference", r.reference},
+                   {"reference_value", r.reference_value},
+                   {"value", r.value},
+                   {"tolerance", r.tolerance},
+                   {"tolerance_kind", r.absolute ? "absolute" : "relative"},
+                   {"unit", r.unit},
+                   {"pass", r.pass}});
+  }
+  if (as_json) {
+    std::cout << arr.dump(2) << "\n";
+  } else {
+    for (const auto& r : results)
+      fmt::print("{:<4} {:<48} value {:<13.7g} reference {:<13.7g} tol {}{:g} {}\n    {}\n",
+                 r.pass ? "PASS" : "FAIL", r.name, r.value, r.reference_value,
+                 r.absolute ? "±" : "rel ", r.tolerance, r.unit, r.reference);
+    fmt::print("{} cases, {} passed, {} failed\n", results.size(), results.size() - failed, failed);
+  }
+  if (results.empty()) {
+    std::cerr << "no verification case matches '" << filter << "'\n";
+    return 2;
+  }
+  return failed == 0 ? 0 : 1;
+}
+
+int cmd_bench(const bedtwin::dem::BenchOptions& o, bool as_json) {
+  const auto r = bedtwin::dem::run_bench(o);
+  json j{{"case", r.case_name},
+         {"spheres", r.spheres},
+         {"steps", r.steps},
+         {"wall_s", r.wall_s},
+         {"sphere_steps_per_s", r.sphere_steps_per_s},
+         {"threads", r.threads},
+         {"contacts_per_sphere", r.contacts_per_sphere},
+         {"settle_steps", r.settle_steps},
+         {"settle_wall_s", r.settle_wall_s},
+         {"kinetic_energy_after_settle_J", r.kinetic_energy_J},
+         {"bed_height_m", r.bed_height_m}};
+  if (r.clumps > 0) {
+    j["clumps"] = r.clumps;
+    j["clump_steps_per_s"] = r.clump_steps_per_s;
+  }
+  if (as_json) {
+    std::cout << j.dump() << "\n";
+  } else {
+    fmt::print("{}: {} spheres x {} steps in {:.2f} s on {} thread(s) = {:.3g} sphere-steps/s, "
+               "{:.2f} contacts per sphere\n",
+               r.case_name, r.spheres, r.steps, r.wall_s, r.threads, r.sphere_steps_per_s,
+               r.contacts_per_sphere);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"BedTwin: digital twin of a railway ballast-bed test bench"};
+  app.set_version_flag("--version", std::string("bedtwin ") + bedtwin::kVersion);
+  app.require_subcommand(1);
+
+  auto* dem = app.add_subcommand("dem", "Run a plain DEM scene (docs/scene-format.md)");
+  std::string scene;
+  bedtwin::dem::SceneRunOptions dem_opts;
+  bool dem_json = false;
+  dem->add_option("scene", scene, "Scene file (JSON)")->required()->check(CLI::ExistingFile);
+  dem->add_option("--out", dem_opts.out_dir, "Output folder (default: the scene's output.dir)");
+  dem->add_option("--threads", dem_opts.threads, "Threads (default: the scene's, else all cores)")->check(CLI::Range(1, 1024));
+  dem->add_option("--steps", dem_opts.steps, "Override the number of steps")->check(CLI::Range(1LL, 1000000000000LL));
+  dem->add_flag("--quiet", dem_opts.quiet, "No progress on the terminal");
+  dem->add_flag("--json", dem_json, "Print the summary as JSON");
+
+  auto* verify = app.add_subcommand("verify", "Run the verification cases against their references");
+  std::string filter;
+  bool verify_json = false;
+  verify->add_option("--filter", filter, "Only cases whose name contains TEXT");
+  verify->add_flag("--json", verify_json, "JSON array of {name, reference, value, tolerance, pass}");
+
+  auto* bench = app.add_subcommand("bench", "Benchmarks side by side with the peer codes");
+  auto* bench_dem = bench->add_subcommand("dem", "DEM speed cases (shared/bench/*.md)");
+  bench->require_subcommand(1);
+  bedtwin::dem::BenchOptions bo;
+  bool bench_json = false;
+  bench_dem->add_option("--case", bo.case_name, "dense-bed or clump-bed")->check(CLI::IsMember({"dense-bed", "clump-bed"}));
+  bench_dem->add_option("--threads", bo.threads, "Threads of the timed phase")->check(CLI::Range(1, 1024));
+  bench_dem->add_option("--settle-steps", bo.settle_steps, "Settling steps (default: the case's)");
+  bench_dem->add_option("--steps", bo.timed_steps, "Timed steps (default: the case's)");
+  bench_dem->add_option("--stones", bo.stones_dir, "Folder of stoneS/M/L.multisphere (clump-bed)");
+  bench_dem->add_flag("--quiet", bo.quiet, "No progress on the terminal");
+  bench_dem->add_flag("--json", bench_json, "Print one JSON object");
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*dem) return cmd_dem(scene, dem_opts, dem_json);
+    if (*verify) return cmd_verify(filter, verify_json);
+    if (*bench_dem) return cmd_bench(bo, bench_json);
+  } catch (const std::exception& e) {
+    std::cerr << "bedtwin: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

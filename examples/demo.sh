@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The demo: the largest real piece that exists end to end. Today that is the DEM engine:
+# its verification report, then a bed of ballast-like clumps settling in a box, written for
+# ParaView.
+set -euo pipefail
+BIN="${1:-build/bin}"
+ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+cd "$ROOT"
+echo "== BedTwin $("$BIN/bedtwin" --version | awk '{print $2}') demo =="
+echo
+echo "-- DEM verification (analytic and published references) --"
+"$BIN/bedtwin" verify --filter dem/ | tail -n 1
+echo
+echo "-- clump bed settling (examples/dem/clump-settle.json) --"
+"$BIN/bedtwin" dem examples/dem/clump-settle.json --out runs/demo/clump-settle
+echo
+echo "Last energy rows (runs/demo/clump-settle/energy.csv):"
+tail -n 3 runs/demo/clump-settle/energy.csv | cut -d, -f1,2,4,8,11,12

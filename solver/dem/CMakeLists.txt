@@ -1,0 +1,13 @@
+add_library(bedtwin_dem
+  material.cpp
+  clump.cpp
+  system.cpp
+  generate.cpp
+  vtk_writer.cpp
+  scene.cpp
+  verification.cpp
+  bench_cases.cpp
+  ../verify/report.cpp
+)
+target_include_directories(bedtwin_dem PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(bedtwin_dem PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json)

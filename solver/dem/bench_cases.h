@@ -1,0 +1,31 @@
+#pragma once
+// The side-by-side speed cases (shared/bench/dense-bed.md, clump-bed.md): build, settle, then
+// time a fixed number of steps of the settled bed.
+#include <cstdint>
+#include <string>
+
+namespace bedtwin::dem {
+
+struct BenchOptions {
+  std::string case_name = "dense-bed";  // dense-bed | clump-bed
+  int threads = 1;                      // threads of the timed phase
+  std::int64_t settle_steps = -1;       // < 0: the case's value
+  std::int64_t timed_steps = -1;        // < 0: the case's value
+  std::string stones_dir;               // clump templates (stoneS/M/L.multisphere)
+  bool quiet = false;
+};
+
+struct BenchResult {
+  std::string case_name;
+  int spheres = 0, clumps = 0, threads = 1;
+  std::int64_t steps = 0, settle_steps = 0;
+  double wall_s = 0.0, settle_wall_s = 0.0;
+  double sphere_steps_per_s = 0.0, clump_steps_per_s = 0.0;
+  double contacts_per_sphere = 0.0;
+  double kinetic_energy_J = 0.0;  // at the end of settling
+  double bed_height_m = 0.0;      // highest sphere top after settling
+};
+
+BenchResult run_bench(const BenchOptions& opts);
+
+}  // namespace bedtwin::dem

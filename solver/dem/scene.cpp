@@ -1,0 +1,455 @@
+#include "solver/dem/scene.h"
+
+#include <omp.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "solver/common/progress.h"
+#include "solver/dem/generate.h"
+#include "solver/dem/vtk_writer.h"
+
+namespace bedtwin::dem {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+[[noreturn]] void fail(const std::string& where, const std::string& what) {
+  throw SceneError(where + ": " + what);
+}
+
+void allow_keys(const json& j, const std::string& where, std::initializer_list<const char*> keys) {
+  if (!j.is_object()) fail(where, "expected an object");
+  const std::set<std::string> ok(keys.begin(), keys.end());
+  for (const auto& [k, v] : j.items())
+    if (!ok.count(k)) {
+      std::string list;
+      for (const auto& a : ok) list += (list.empty() ? "" : ", ") + a;
+      fail(where.empty() ? k : where + "." + k, "unknown key (allowed: " + list + ")");
+    }
+}
+
+std::string at(const std::string& where, const std::string& key) {
+  return where.empty() ? key : where + "." + key;
+}
+
+double number(const json& j, const std::string& where, const std::string& key, double def,
+              double lo, double hi, bool required = false) {
+  if (!j.contains(key)) {
+    if (required) fail(at(where, key), "required");
+    return def;
+  }
+  const json& v = j.at(key);
+  if (!v.is_number()) fail(at(where, key), "expected a number");
+  const double x = v.get<double>();
+  if (!std::isfinite(x) || x < lo || x > hi) {
+    std::ostringstream os;
+    os << "value " << x << " is outside [" << lo << ", " << hi << "]";
+    fail(at(where, key), os.str());
+  }
+  return x;
+}
+
+Vec3 vec3(const json& j, const std::string& where, const std::string& key, const Vec3& def,
+          bool required = false) {
+  if (!j.contains(key)) {
+    if (required) fail(at(where, key), "required");
+    return def;
+  }
+  const json& v = j.at(key);
+  if (!v.is_array() || v.size() != 3) fail(at(where, key), "expected [x, y, z]");
+  Vec3 r;
+  for (int a = 0; a < 3; ++a) {
+    if (!v[a].is_number() || !std::isfinite(v[a].get<double>())) fail(at(where, key), "expected finite numbers");
+    r[a] = v[a].get<double>();
+  }
+  return r;
+}
+
+std::string text(const json& j, const std::string& where, const std::string& key,
+                 const std::string& def, bool required = false) {
+  if (!j.contains(key)) {
+    if (required) fail(at(where, key), "required");
+    return def;
+  }
+  if (!j.at(key).is_string()) fail(at(where, key), "expected a string");
+  return j.at(key).get<std::string>();
+}
+
+struct Scene {
+  std::string name;
+  std::uint64_t seed = 1;
+  Settings settings;
+  std::int64_t steps = 0;
+  MaterialTable materials;
+  std::map<std::string, std::unique_ptr<ClumpShape>> templates;
+  std::string out_dir = "out";
+  std::int64_t every = 0;
+  bool vtu = true, contacts = true, csv = false, energy = true;
+  json doc;
+  fs::path base;
+};
+
+int material_index(const Scene& s, const json& j, const std::string& where) {
+  const std::string name = text(j, where, "material", "", true);
+  const int m = s.materials.find(name);
+  if (m < 0) fail(at(where, "material"), "unknown material '" + name + "'");
+  return m;
+}
+
+Scene parse(const std::string& path) {
+  Scene s;
+  std::ifstream in(path);
+  if (!in) throw SceneError("cannot open scene file '" + path + "'");
+  try {
+    s.doc = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw SceneError(path + ": invalid JSON: " + e.what());
+  }
+  s.base = fs::path(path).parent_path();
+  const json& d = s.doc;
+  allow_keys(d, "", {"name", "seed", "dt", "steps", "threads", "gravity", "skin", "max_dt_fraction",
+                     "max_velocity", "max_overlap_fraction", "materials", "pairs", "default_pair",
+                     "templates", "particles", "generators", "walls", "output"});
+  s.name = text(d, "", "name", fs::path(path).stem().string());
+  s.seed = static_cast<std::uint64_t>(number(d, "", "seed", 1, 0, 9.007e15));
+  s.settings.dt = number(d, "", "dt", 0, 1e-12, 1.0, true);
+  s.steps = static_cast<std::int64_t>(number(d, "", "steps", 0, 1, 1e12, true));
+  s.settings.threads = static_cast<int>(number(d, "", "threads", omp_get_max_threads(), 1, 1024));
+  s.settings.gravity = vec3(d, "", "gravity", Vec3(0, 0, -9.81));
+  s.settings.skin = number(d, "", "skin", -1, -1, 10);
+  s.settings.max_dt_fraction = number(d, "", "max_dt_fraction", 0.5, 1e-6, 1.0);
+  s.settings.max_velocity = number(d, "", "max_velocity", 100, 1e-9, 1e9);
+  s.settings.max_overlap_fraction = number(d, "", "max_overlap_fraction", 0.25, 1e-6, 1.0);
+
+  auto pair_props = [&](const json& p, const std::string& where, bool with_materials) {
+    if (with_materials)
+      allow_keys(p, where, {"materials", "restitution", "sliding_friction", "rolling_friction", "rolling", "rolling_damping_ratio"});
+    else
+      allow_keys(p, where, {"restitution", "sliding_friction", "rolling_friction", "rolling", "rolling_damping_ratio"});
+    PairProperties pp;
+    pp.restitution = number(p, where, "restitution", 0.6, 1e-6, 1.0);
+    pp.sliding_friction = number(p, where, "sliding_friction", 0.5, 0, 100);
+    pp.rolling_friction = number(p, where, "rolling_friction", 0.0, 0, 100);
+    pp.rolling_damping_ratio = number(p, where, "rolling_damping_ratio", 0.0, 0, 10);
+    try {
+      pp.rolling = rolling_model_from_string(text(p, where, "rolling", "cdt"));
+    } catch (const std::invalid_argument& e) {
+      fail(at(where, "rolling"), e.what());
+    }
+    return pp;
+  };
+  if (d.contains("default_pair")) s.materials.set_default_pair(pair_props(d["default_pair"], "default_pair", false));
+  if (!d.contains("materials") || !d["materials"].is_array() || d["materials"].empty())
+    fail("materials", "required: a non-empty array");
+  for (std::size_t k = 0; k < d["materials"].size(); ++k) {
+    const std::string w = "materials[" + std::to_string(k) + "]";
+    const json& m = d["materials"][k];
+    allow_keys(m, w, {"name", "youngs_modulus", "poisson_ratio", "density"});
+    Material mat{text(m, w, "name", "", true), number(m, w, "youngs_modulus", 0, 1.0, 1e13, true),
+                 number(m, w, "poisson_ratio", 0, -0.99, 0.499, true), number(m, w, "density", 0, 0, 1e5)};
+    if (s.materials.find(mat.name) >= 0) fail(at(w, "name"), "duplicate material '" + mat.name + "'");
+    s.materials.add(mat);
+  }
+  if (d.contains("pairs")) {
+    if (!d["pairs"].is_array()) fail("pairs", "expected an array");
+    for (std::size_t k = 0; k < d["pairs"].size(); ++k) {
+      const std::string w = "pairs[" + std::to_string(k) + "]";
+      const json& p = d["pairs"][k];
+      const PairProperties pp = pair_props(p, w, true);
+      if (!p.contains("materials") || !p["materials"].is_array() || p["materials"].size() != 2)
+        fail(at(w, "materials"), "expected two material names");
+      int idx[2];
+      for (int a = 0; a < 2; ++a) {
+        if (!p["materials"][a].is_string()) fail(at(w, "materials"), "expected material names");
+        idx[a] = s.materials.find(p["materials"][a].get<std::string>());
+        if (idx[a] < 0) fail(at(w, "materials"), "unknown material '" + p["materials"][a].get<std::string>() + "'");
+      }
+      s.materials.set_pair(idx[0], idx[1], pp);
+    }
+  }
+  if (d.contains("templates")) {
+    if (!d["templates"].is_array()) fail("templates", "expected an array");
+    for (std::size_t k = 0; k < d["templates"].size(); ++k) {
+      const std::string w = "templates[" + std::to_string(k) + "]";
+      const json& t = d["templates"][k];
+      allow_keys(t, w, {"name", "file", "spheres", "scale"});
+      const std::string name = text(t, w, "name", "", true);
+      if (name == "sphere") fail(at(w, "name"), "'sphere' is reserved for single spheres");
+      const double scale = number(t, w, "scale", 1.0, 1e-9, 1e9);
+      std::vector<Vec3> c;
+      std::vector<double> r;
+      if (t.contains("file")) {
+        const fs::path f = s.base / text(t, w, "file", "");
+        try {
+          ClumpShape sh = read_clump_file(f.string(), name);
+          for (std::size_t q = 0; q < sh.centres.size(); ++q) {
+            c.push_back(sh.to_input * sh.centres[q] + sh.input_centroid);
+            r.push_back(sh.radii[q]);
+          }
+        } catch (const std::exception& e) {
+          fail(at(w, "file"), e.what());
+        }
+      } else if (t.contains("spheres") && t["spheres"].is_array() && !t["spheres"].empty()) {
+        for (std::size_t q = 0; q < t["spheres"].size(); ++q) {
+          const json& e = t["spheres"][q];
+          const std::string wq = w + ".spheres[" + std::to_string(q) + "]";
+          if (!e.is_array() || e.size() != 4) fail(wq, "expected [x, y, z, r]");
+          for (int a = 0; a < 4; ++a)
+            if (!e[a].is_number()) fail(wq, "expected numbers");
+          if (!(e[3].get<double>() > 0)) fail(wq, "radius must be > 0");
+          c.emplace_back(e[0].get<double>(), e[1].get<double>(), e[2].get<double>());
+          r.push_back(e[3].get<double>());
+        }
+      } else {
+        fail(w, "needs 'file' or a non-empty 'spheres' array");
+      }
+      for (auto& x : c) x *= scale;
+      for (auto& x : r) x *= scale;
+      if (s.templates.count(name)) fail(at(w, "name"), "duplicate template '" + name + "'");
+      s.templates[name] = std::make_unique<ClumpShape>(make_clump_shape(name, c, r));
+    }
+  }
+  if (d.contains("output")) {
+    const json& o = d["output"];
+    allow_keys(o, "output", {"dir", "every", "vtu", "contacts", "csv", "energy"});
+    s.out_dir = text(o, "output", "dir", "out");
+    s.every = static_cast<std::int64_t>(number(o, "output", "every", 0, 0, 1e12));
+    for (auto [key, dst] : {std::pair{"vtu", &s.vtu}, {"contacts", &s.contacts}, {"csv", &s.csv}, {"energy", &s.energy}}) {
+      if (!o.contains(key)) continue;
+      if (!o[key].is_boolean()) fail(std::string("output.") + key, "expected true or false");
+      *dst = o[key].get<bool>();
+    }
+  }
+  return s;
+}
+
+const ClumpShape* shape_of(const Scene& s, const std::string& name, const std::string& where) {
+  if (name == "sphere") return nullptr;
+  const auto it = s.templates.find(name);
+  if (it == s.templates.end()) fail(where, "unknown template '" + name + "'");
+  return it->second.get();
+}
+
+void populate(const Scene& s, DemSystem& sys, Rng& rng) {
+  const json& d = s.doc;
+  if (d.contains("walls")) {
+    if (!d["walls"].is_array()) fail("walls", "expected an array");
+    for (std::size_t k = 0; k < d["walls"].size(); ++k) {
+      const std::string w = "walls[" + std::to_string(k) + "]";
+      const json& j = d["walls"][k];
+      allow_keys(j, w, {"type", "point", "normal", "material", "velocity"});
+      const std::string type = text(j, w, "type", "plane");
+      if (type != "plane") fail(at(w, "type"), "unknown wall type '" + type + "' (expected plane)");
+      const Vec3 n = vec3(j, w, "normal", Vec3::Zero(), true);
+      if (n.norm() == 0.0) fail(at(w, "normal"), "must be non-zero");
+      const int id = sys.add_plane(vec3(j, w, "point", Vec3::Zero(), true), n, material_index(s, j, w));
+      sys.set_plane_velocity(id, vec3(j, w, "velocity", Vec3::Zero()));
+    }
+  }
+  if (d.contains("particles")) {
+    if (!d["particles"].is_array()) fail("particles", "expected an array");
+    for (std::size_t k = 0; k < d["particles"].size(); ++k) {
+      const std::string w = "particles[" + std::to_string(k) + "]";
+      const json& j = d["particles"][k];
+      allow_keys(j, w, {"template", "radius", "material", "position", "velocity", "angular_velocity", "orientation"});
+      const ClumpShape* sh = shape_of(s, text(j, w, "template", "sphere"), at(w, "template"));
+      const int m = material_index(s, j, w);
+      const Vec3 x = vec3(j, w, "position", Vec3::Zero(), true);
+      const Vec3 v = vec3(j, w, "velocity", Vec3::Zero());
+      const Vec3 om = vec3(j, w, "angular_velocity", Vec3::Zero());
+      if (!sh) {
+        sys.add_sphere(x, number(j, w, "radius", 0, 1e-9, 1e3, true), m, v, om);
+      } else {
+        Quat q = Quat::Identity();
+        if (j.contains("orientation")) {
+          const json& o = j["orientation"];
+          if (!o.is_array() || o.size() != 4 || !o[0].is_number() || !o[1].is_number() || !o[2].is_number() || !o[3].is_number())
+            fail(at(w, "orientation"), "expected a quaternion [w, x, y, z]");
+          q = Quat(o[0].get<double>(), o[1].get<double>(), o[2].get<double>(), o[3].get<double>());
+          if (q.norm() == 0.0) fail(at(w, "orientation"), "must be non-zero");
+        }
+        sys.add_clump(*sh, m, x, q, v, om);
+      }
+    }
+  }
+  if (d.contains("generators")) {
+    if (!d["generators"].is_array()) fail("generators", "expected an array");
+    for (std::size_t k = 0; k < d["generators"].size(); ++k) {
+      const std::string w = "generators[" + std::to_string(k) + "]";
+      const json& j = d["generators"][k];
+      allow_keys(j, w, {"type", "count", "templates", "radius", "material", "box", "velocity", "max_attempts"});
+      const std::string type = text(j, w, "type", "random_box");
+      if (type != "random_box") fail(at(w, "type"), "unknown generator '" + type + "' (expected random_box)");
+      const int count = static_cast<int>(number(j, w, "count", 0, 1, 1e8, true));
+      const int m = material_index(s, j, w);
+      if (!j.contains("box") || !j["box"].is_array() || j["box"].size() != 2) fail(at(w, "box"), "expected [[x0,y0,z0],[x1,y1,z1]]");
+      PackRequest req;
+      const json box{{"lo", j["box"][0]}, {"hi", j["box"][1]}};
+      req.lo = vec3(box, at(w, "box"), "lo", Vec3::Zero(), true);
+      req.hi = vec3(box, at(w, "box"), "hi", Vec3::Zero(), true);
+      if ((req.hi - req.lo).minCoeff() <= 0.0) fail(at(w, "box"), "upper corner must exceed the lower one");
+      req.velocity = vec3(j, w, "velocity", Vec3::Zero());
+      req.max_attempts = static_cast<int>(number(j, w, "max_attempts", 200, 1, 1e6));
+      // Number fractions per template ("sphere" uses `radius`).
+      std::vector<std::pair<const ClumpShape*, double>> mix;
+      if (j.contains("templates")) {
+        if (!j["templates"].is_object() || j["templates"].empty()) fail(at(w, "templates"), "expected {name: number fraction}");
+        for (const auto& [name, frac] : j["templates"].items()) {
+          if (!frac.is_number() || !(frac.get<double>() > 0)) fail(at(w, "templates." + name), "expected a fraction > 0");
+          mix.emplace_back(shape_of(s, name, at(w, "templates." + name)), frac.get<double>());
+        }
+      } else {
+        mix.emplace_back(nullptr, 1.0);
+      }
+      const double radius = number(j, w, "radius", 0, 0, 1e3);
+      for (const auto& [sh, f] : mix)
+        if (!sh && !(radius > 0)) fail(at(w, "radius"), "required (> 0) for template 'sphere'");
+      double total = 0;
+      for (const auto& mf : mix) total += mf.second;
+      std::vector<PackItem> items;
+      for (int c = 0; c < count; ++c) {
+        double u = rng.uniform() * total;
+        std::size_t pick = 0;
+        while (pick + 1 < mix.size() && u >= mix[pick].second) u -= mix[pick++].second;
+        items.push_back({mix[pick].first, radius, m});
+      }
+      std::stable_sort(items.begin(), items.end(), [](const PackItem& a, const PackItem& b) {
+        return (a.shape ? a.shape->bounding_radius : a.radius) > (b.shape ? b.shape->bounding_radius : b.radius);
+      });
+      const PackResult r = random_pack(sys, items, req, rng);
+      if (r.failed > 0)
+        fail(w, std::to_string(r.failed) + " of " + std::to_string(count) +
+                    " particles found no free place in the box; enlarge the box or lower count");
+    }
+  }
+  if (sys.body_count() == 0) fail("particles", "the scene has no particles (give 'particles' or 'generators')");
+}
+
+std::string energy_header() {
+  return "time_s,kinetic_translational_J,kinetic_rotational_J,gravitational_J,elastic_normal_J,"
+         "elastic_tangential_J,elastic_rolling_J,dissipated_J,external_work_J,model_work_J,"
+         "contacts_sphere_sphere,contacts_sphere_wall,max_overlap_fraction\n";
+}
+
+std::string energy_row(const DemSystem& sys) {
+  const EnergyReport e = sys.energy();
+  const ContactStats c = sys.contact_stats();
+  std::ostringstream os;
+  os.precision(10);
+  os << sys.time() << "," << e.kinetic_translational << "," << e.kinetic_rotational << ","
+     << e.gravitational << "," << e.elastic_normal << "," << e.elastic_tangential << ","
+     << e.elastic_rolling << "," << e.dissipated << "," << e.external_work << "," << e.model_work
+     << "," << c.sphere_sphere << "," << c.sphere_wall << "," << c.max_overlap_fraction << "\n";
+  return os.str();
+}
+
+void write_particles_csv(const DemSystem& sys, const std::string& path) {
+  std::ostringstream os;
+  os.precision(10);
+  os << "sphere,body,radius_m,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,fx_N,fy_N,fz_N\n";
+  for (int s = 0; s < sys.sphere_count(); ++s) {
+    const Vec3 &x = sys.sphere_position(s), &v = sys.sphere_velocity(s), &f = sys.sphere_force(s);
+    os << s << "," << sys.sphere_body(s) << "," << sys.sphere_radius(s) << "," << x.x() << ","
+       << x.y() << "," << x.z() << "," << v.x() << "," << v.y() << "," << v.z() << "," << f.x()
+       << "," << f.y() << "," << f.z() << "\n";
+  }
+  write_file_atomic(path, os.str());
+}
+
+}  // namespace
+
+void validate_scene_file(const std::string& path) {
+  Scene s = parse(path);
+  DemSystem sys(s.materials, s.settings);
+  Rng rng(s.seed);
+  populate(s, sys, rng);
+  try {
+    sys.step();  // checks the time step and builds the neighbour list
+  } catch (const std::invalid_argument& e) {
+    throw SceneError(std::string("dt: ") + e.what());
+  }
+}
+
+SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts) {
+  Scene s = parse(path);
+  if (opts.threads > 0) s.settings.threads = opts.threads;
+  if (opts.steps >= 0) s.steps = opts.steps;
+  DemSystem sys(s.materials, s.settings);
+  Rng rng(s.seed);
+  populate(s, sys, rng);
+  SceneSummary sum;
+  sum.name = s.name;
+  sum.bodies = sys.body_count();
+  sum.spheres = sys.sphere_count();
+  sum.dt = s.settings.dt;
+  sum.rayleigh_dt = sys.rayleigh_time_step();
+  if (s.settings.dt > s.settings.max_dt_fraction * sum.rayleigh_dt) {
+    std::ostringstream os;
+    os << "dt: " << s.settings.dt << " s is " << 100.0 * s.settings.dt / sum.rayleigh_dt
+       << " % of the Rayleigh time step " << sum.rayleigh_dt << " s of the smallest sphere (limit "
+       << 100.0 * s.settings.max_dt_fraction << " %, max_dt_fraction)";
+    throw SceneError(os.str());
+  }
+  const fs::path out = opts.out_dir.empty() ? fs::path(s.out_dir) : fs::path(opts.out_dir);
+  fs::create_directories(out);
+  sum.out_dir = out.string();
+  PvdCollection pvd_p((out / "particles.pvd").string()), pvd_c((out / "contacts.pvd").string());
+  std::ofstream energy;
+  if (s.energy) {
+    energy.open(out / "energy.csv");
+    energy << energy_header();
+  }
+  int frame = 0;
+  auto snapshot = [&] {
+    char name[64];
+    if (s.vtu) {
+      std::snprintf(name, sizeof name, "particles_%05d.vtu", frame);
+      write_particles_vtu(sys, (out / name).string());
+      pvd_p.add(sys.time(), name);
+      sum.files.push_back((out / name).string());
+    }
+    if (s.contacts) {
+      std::snprintf(name, sizeof name, "contacts_%05d.vtu", frame);
+      write_contacts_vtu(sys, (out / name).string());
+      pvd_c.add(sys.time(), name);
+      sum.files.push_back((out / name).string());
+    }
+    if (s.energy) energy << energy_row(sys) << std::flush;
+    ++frame;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  sys.step();  // first step: validates dt, builds lists (counts toward the steps)
+  snapshot();
+  Progress progress("dem " + s.name, s.steps, opts.quiet);
+  const std::int64_t every = s.every > 0 ? s.every : std::max<std::int64_t>(1, s.steps / 20);
+  for (std::int64_t k = 1; k < s.steps; ++k) {
+    sys.step();
+    if (sys.step_count() % every == 0 || k + 1 == s.steps) snapshot();
+    progress.update(sys.step_count(), sys.time());
+  }
+  progress.finish();
+  sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (s.csv) {
+    write_particles_csv(sys, (out / "particles.csv").string());
+    sum.files.push_back((out / "particles.csv").string());
+  }
+  if (s.vtu) sum.files.push_back((out / "particles.pvd").string());
+  if (s.contacts) sum.files.push_back((out / "contacts.pvd").string());
+  if (s.energy) sum.files.push_back((out / "energy.csv").string());
+  sum.steps = sys.step_count();
+  sum.sim_time = sys.time();
+  sum.energy = sys.energy();
+  sum.contacts = sys.contact_stats();
+  return sum;
+}
+
+}  // namespace bedtwin::dem

@@ -1,0 +1,41 @@
+#pragma once
+// Plain DEM scenes from JSON (format: docs/scene-format.md): materials and pairs, sphere and
+// clump templates, particles and generators, plane walls, run settings and outputs.
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "solver/dem/system.h"
+
+namespace bedtwin::dem {
+
+// A scene that cannot be run; the message names the offending key (e.g. "walls[1].normal").
+class SceneError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct SceneRunOptions {
+  std::string out_dir;        // overrides output.dir when set
+  bool quiet = false;
+  int threads = 0;            // 0: the scene's value (default: all cores)
+  std::int64_t steps = -1;    // < 0: the scene's value
+};
+
+struct SceneSummary {
+  std::string name;
+  int bodies = 0, spheres = 0;
+  std::int64_t steps = 0;
+  double dt = 0.0, rayleigh_dt = 0.0, sim_time = 0.0, wall_s = 0.0;
+  EnergyReport energy;
+  ContactStats contacts;
+  std::string out_dir;
+  std::vector<std::string> files;
+};
+
+SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts);
+// Validates without running; throws SceneError.
+void validate_scene_file(const std::string& path);
+
+}  // namespace bedtwin::dem

@@ -1,0 +1,695 @@
+#include "solver/dem/system.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+namespace bedtwin::dem {
+
+namespace {
+
+// Angular velocity (world) of a body with principal inverse inertia `inv_i`, orientation q
+// and angular momentum L (world): ω = R diag(I⁻¹) Rᵀ L.
+Vec3 omega_from_momentum(const Quat& q, const Vec3& inv_i, const Vec3& l) {
+  const Eigen::Matrix3d r = q.toRotationMatrix();
+  return r * inv_i.cwiseProduct(r.transpose() * l);
+}
+
+Quat rotation_quat(const Vec3& w, double t) {
+  const double wn = w.norm();
+  if (wn * t == 0.0) return Quat::Identity();
+  return Quat(Eigen::AngleAxisd(wn * t, w / wn));
+}
+
+std::string vec_str(const Vec3& v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << "(" << v.x() << ", " << v.y() << ", " << v.z() << ")";
+  return os.str();
+}
+
+}  // namespace
+
+DemSystem::DemSystem(MaterialTable materials, Settings settings)
+    : materials_(std::move(materials)), settings_(settings) {
+  if (!(settings_.dt > 0.0)) throw std::invalid_argument("dt must be > 0");
+  if (settings_.threads < 1) settings_.threads = 1;
+  nmat_ = materials_.size();
+}
+
+void DemSystem::set_threads(int n) { settings_.threads = std::max(1, n); }
+
+int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3& v,
+                          const Vec3& omega) {
+  if (!(radius > 0.0)) throw std::invalid_argument("sphere radius must be > 0");
+  if (material < 0 || material >= nmat_) throw std::invalid_argument("sphere material index out of range");
+  const double rho = materials_.material(material).density;
+  if (!(rho > 0.0)) throw std::invalid_argument("material '" + materials_.material(material).name + "' has no density; particles need one");
+  const double m = rho * 4.0 / 3.0 * std::numbers::pi * radius * radius * radius;
+  const double inertia = 0.4 * m * radius * radius;
+  const int b = body_count();
+  b_x_.push_back(x);
+  b_v_.push_back(v);
+  b_w_.push_back(omega);
+  b_l_.push_back(inertia * omega);
+  b_q_.push_back(Quat::Identity());
+  b_f_.push_back(Vec3::Zero());
+  b_t_.push_back(Vec3::Zero());
+  b_fext_.push_back(Vec3::Zero());
+  b_text_.push_back(Vec3::Zero());
+  b_mass_.push_back(m);
+  b_inv_mass_.push_back(1.0 / m);
+  b_inertia_.push_back(Vec3::Constant(inertia));
+  b_inv_inertia_.push_back(Vec3::Constant(1.0 / inertia));
+  b_first_.push_back(sphere_count());
+  b_nsph_.push_back(1);
+  b_clump_.push_back(0);
+  s_x_.push_back(x);
+  s_v_.push_back(v);
+  s_w_.push_back(omega);
+  s_f_.push_back(Vec3::Zero());
+  s_t_.push_back(Vec3::Zero());
+  s_offset_.push_back(Vec3::Zero());
+  s_xref_.push_back(x);
+  s_r_.push_back(radius);
+  s_mass_.push_back(m);
+  s_inertia_.push_back(inertia);
+  s_diss_.push_back(0.0);
+  s_model_.push_back(0.0);
+  s_mat_.push_back(material);
+  s_body_.push_back(b);
+  prepared_ = false;
+  return b;
+}
+
+int DemSystem::add_clump(const ClumpShape& shape, int material, const Vec3& x, const Quat& q,
+                         const Vec3& v, const Vec3& omega) {
+  if (shape.centres.empty()) throw std::invalid_argument("clump '" + shape.name + "' has no spheres");
+  if (material < 0 || material >= nmat_) throw std::invalid_argument("clump material index out of range");
+  const double rho = materials_.material(material).density;
+  if (!(rho > 0.0)) throw std::invalid_argument("material '" + materials_.material(material).name + "' has no density; particles need one");
+  const double m = rho * shape.volume;
+  const Vec3 inertia = rho * shape.principal_inertia;
+  const Quat qn = q.normalized();
+  const Eigen::Matrix3d r = qn.toRotationMatrix();
+  const int b = body_count();
+  b_x_.push_back(x);
+  b_v_.push_back(v);
+  b_w_.push_back(omega);
+  b_l_.push_back(r * inertia.cwiseProduct(r.transpose() * omega));
+  b_q_.push_back(qn);
+  b_f_.push_back(Vec3::Zero());
+  b_t_.push_back(Vec3::Zero());
+  b_fext_.push_back(Vec3::Zero());
+  b_text_.push_back(Vec3::Zero());
+  b_mass_.push_back(m);
+  b_inv_mass_.push_back(1.0 / m);
+  b_inertia_.push_back(inertia);
+  b_inv_inertia_.push_back(inertia.cwiseInverse());
+  b_first_.push_back(sphere_count());
+  b_nsph_.push_back(static_cast<int>(shape.centres.size()));
+  b_clump_.push_back(1);
+  const double mean_inertia = inertia.mean();
+  for (std::size_t k = 0; k < shape.centres.size(); ++k) {
+    const Vec3 arm = r * shape.centres[k];
+    s_x_.push_back(x + arm);
+    s_v_.push_back(v + omega.cross(arm));
+    s_w_.push_back(omega);
+    s_f_.push_back(Vec3::Zero());
+    s_t_.push_back(Vec3::Zero());
+    s_offset_.push_back(shape.centres[k]);
+    s_xref_.push_back(x + arm);
+    s_r_.push_back(shape.radii[k]);
+    s_mass_.push_back(m);
+    s_inertia_.push_back(mean_inertia);
+    s_diss_.push_back(0.0);
+    s_model_.push_back(0.0);
+  s_model_.push_back(0.0);
+    s_mat_.push_back(material);
+    s_body_.push_back(b);
+  }
+  prepared_ = false;
+  return b;
+}
+
+int DemSystem::add_plane(const Vec3& point, const Vec3& normal, int material) {
+  if (material < 0 || material >= nmat_) throw std::invalid_argument("wall material index out of range");
+  if (!(normal.norm() > 0.0)) throw std::invalid_argument("wall normal must be non-zero");
+  planes_.push_back({point, normal.normalized(), Vec3::Zero(), material});
+  prepared_ = false;
+  return static_cast<int>(planes_.size()) - 1;
+}
+
+void DemSystem::set_external_load(int body, const Vec3& force, const Vec3& torque) {
+  b_fext_.at(body) = force;
+  b_text_.at(body) = torque;
+}
+
+void DemSystem::set_body_velocity(int b, const Vec3& v) {
+  b_v_.at(b) = v;
+  update_spheres_of(b);
+}
+
+void DemSystem::set_body_angular_velocity(int b, const Vec3& w) {
+  const Eigen::Matrix3d r = b_q_.at(b).toRotationMatrix();
+  b_w_[b] = w;
+  b_l_[b] = r * b_inertia_[b].cwiseProduct(r.transpose() * w);
+  update_spheres_of(b);
+}
+
+double DemSystem::rayleigh_time_step() const {
+  double best = std::numeric_limits<double>::infinity();
+  for (int s = 0; s < sphere_count(); ++s) {
+    const Material& m = materials_.material(s_mat_[s]);
+    const double g = m.youngs_modulus / (2.0 * (1.0 + m.poisson_ratio));
+    const double t = std::numbers::pi * s_r_[s] * std::sqrt(m.density / g) /
+                     (0.1631 * m.poisson_ratio + 0.8766);
+    best = std::min(best, t);
+  }
+  return best;
+}
+
+void DemSystem::check_time_step() const {
+  if (sphere_count() == 0) return;
+  const double tr = rayleigh_time_step();
+  if (settings_.dt > settings_.max_dt_fraction * tr) {
+    std::ostringstream os;
+    os << "time step " << settings_.dt << " s is " << 100.0 * settings_.dt / tr
+       << " % of the Rayleigh time step " << tr << " s of the smallest sphere; the limit is "
+       << 100.0 * settings_.max_dt_fraction << " % (max_dt_fraction)";
+    throw std::invalid_argument(os.str());
+  }
+}
+
+void DemSystem::update_spheres_of(int b) {
+  const int first = b_first_[b];
+  if (!b_clump_[b]) {
+    s_x_[first] = b_x_[b];
+    s_v_[first] = b_v_[b];
+    s_w_[first] = b_w_[b];
+    return;
+  }
+  const Eigen::Matrix3d r = b_q_[b].toRotationMatrix();
+  for (int s = first; s < first + b_nsph_[b]; ++s) {
+    const Vec3 arm = r * s_offset_[s];
+    s_x_[s] = b_x_[b] + arm;
+    s_v_[s] = b_v_[b] + b_w_[b].cross(arm);
+    s_w_[s] = b_w_[b];
+  }
+}
+
+void DemSystem::prepare() {
+  check_time_step();
+  double rmin = std::numeric_limits<double>::infinity();
+  for (double r : s_r_) rmin = std::min(rmin, r);
+  skin_ = settings_.skin >= 0.0 ? settings_.skin : (std::isfinite(rmin) ? 0.5 * rmin : 0.0);
+  for (int b = 0; b < body_count(); ++b) update_spheres_of(b);
+  rebuild_neighbours();
+  compute_forces();
+  prepared_ = true;
+}
+
+bool DemSystem::needs_rebuild() const {
+  const double lim2 = 0.25 * skin_ * skin_;
+  const int n = sphere_count();
+  int flag = 0;
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : flag)
+  for (int s = 0; s < n; ++s)
+    if ((s_x_[s] - s_xref_[s]).squaredNorm() > lim2) flag = 1;
+  return flag != 0 || plane_drift() > 0.5 * skin_;
+}
+
+double DemSystem::plane_drift() const {
+  double d = 0.0;
+  for (std::size_t w = 0; w < planes_.size() && w < plane_ref_.size(); ++w)
+    d = std::max(d, std::abs((planes_[w].point - plane_ref_[w]).dot(planes_[w].normal)));
+  return d;
+}
+
+void DemSystem::rebuild_neighbours() {
+  ++rebuilds_;
+  const int n = sphere_count();
+  const int nt = settings_.threads;
+  std::vector<int> new_first(n + 1, 0);
+  std::vector<PairHistory> new_pairs;
+  if (n > 0) {
+    Vec3 lo = s_x_[0], hi = s_x_[0];
+    double rmax = 0.0;
+    for (int s = 0; s < n; ++s) {
+      lo = lo.cwiseMin(s_x_[s]);
+      hi = hi.cwiseMax(s_x_[s]);
+      rmax = std::max(rmax, s_r_[s]);
+    }
+    double h = 2.0 * rmax + skin_;
+    const Vec3 ext = hi - lo;
+    // Keep the grid at most ~2 cells per sphere for sparse scenes.
+    while (true) {
+      const double cells = (std::floor(ext.x() / h) + 1) * (std::floor(ext.y() / h) + 1) *
+                           (std::floor(ext.z() / h) + 1);
+      if (cells <= 2.0 * n + 27) break;
+      h *= 1.26;
+    }
+    const int nx = static_cast<int>(ext.x() / h) + 1, ny = static_cast<int>(ext.y() / h) + 1,
+              nz = static_cast<int>(ext.z() / h) + 1;
+    const double inv_h = 1.0 / h;
+    std::vector<int> cell_of(n), cell_start(static_cast<std::size_t>(nx) * ny * nz + 1, 0);
+    auto cell_coord = [&](const Vec3& x, int& cx, int& cy, int& cz) {
+      cx = std::min(nx - 1, static_cast<int>((x.x() - lo.x()) * inv_h));
+      cy = std::min(ny - 1, static_cast<int>((x.y() - lo.y()) * inv_h));
+      cz = std::min(nz - 1, static_cast<int>((x.z() - lo.z()) * inv_h));
+    };
+    for (int s = 0; s < n; ++s) {
+      int cx, cy, cz;
+      cell_coord(s_x_[s], cx, cy, cz);
+      cell_of[s] = (cz * ny + cy) * nx + cx;
+      ++cell_start[cell_of[s] + 1];
+    }
+    for (std::size_t c = 1; c < cell_start.size(); ++c) cell_start[c] += cell_start[c - 1];
+    std::vector<int> cell_items(n), fill(cell_start.begin(), cell_start.end() - 1);
+    for (int s = 0; s < n; ++s) cell_items[fill[cell_of[s]]++] = s;
+
+    auto visit = [&](int i, auto&& emit) {
+      int cx, cy, cz;
+      cell_coord(s_x_[i], cx, cy, cz);
+      const Vec3 xi = s_x_[i];
+      const double ri = s_r_[i] + skin_;
+      const int bi = s_body_[i];
+      for (int z = std::max(0, cz - 1); z <= std::min(nz - 1, cz + 1); ++z)
+        for (int y = std::max(0, cy - 1); y <= std::min(ny - 1, cy + 1); ++y)
+          for (int x = std::max(0, cx - 1); x <= std::min(nx - 1, cx + 1); ++x) {
+            const int c = (z * ny + y) * nx + x;
+            for (int k = cell_start[c]; k < cell_start[c + 1]; ++k) {
+              const int j = cell_items[k];
+              if (j <= i || s_body_[j] == bi) continue;
+              const double rc = ri + s_r_[j];
+              if ((xi - s_x_[j]).squaredNorm() < rc * rc) emit(j);
+            }
+          }
+    };
+#pragma omp parallel for schedule(static) num_threads(nt)
+    for (int i = 0; i < n; ++i) {
+      int cnt = 0;
+      visit(i, [&](int) { ++cnt; });
+      new_first[i + 1] = cnt;
+    }
+    for (int i = 0; i < n; ++i) new_first[i + 1] += new_first[i];
+    new_pairs.resize(new_first[n]);
+#pragma omp parallel for schedule(static) num_threads(nt)
+    for (int i = 0; i < n; ++i) {
+      int at = new_first[i];
+      visit(i, [&](int j) { new_pairs[at++] = PairHistory{j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0}; });
+      std::sort(new_pairs.begin() + new_first[i], new_pairs.begin() + new_first[i + 1],
+                [](const PairHistory& a, const PairHistory& b) { return a.j < b.j; });
+      // Carry contact history over from the previous list (both sorted by j).
+      if (!pair_first_.empty()) {
+        int o = pair_first_[i];
+        const int oe = pair_first_[i + 1];
+        for (int p = new_first[i]; p < new_first[i + 1] && o < oe; ++p) {
+          while (o < oe && pairs_[o].j < new_pairs[p].j) ++o;
+          if (o < oe && pairs_[o].j == new_pairs[p].j) new_pairs[p] = pairs_[o];
+        }
+      }
+    }
+  }
+  // Wall candidates.
+  std::vector<int> new_wfirst(n + 1, 0);
+  std::vector<PairHistory> new_walls;
+  const int nw = static_cast<int>(planes_.size());
+  for (int i = 0; i < n; ++i) {
+    for (int w = 0; w < nw; ++w) {
+      const double d = (s_x_[i] - planes_[w].point).dot(planes_[w].normal);
+      if (d < s_r_[i] + skin_) new_walls.push_back(PairHistory{w, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0});
+    }
+    new_wfirst[i + 1] = static_cast<int>(new_walls.size());
+    if (!wall_first_.empty()) {
+      int o = wall_first_[i];
+      const int oe = wall_first_[i + 1];
+      for (int p = new_wfirst[i]; p < new_wfirst[i + 1] && o < oe; ++p) {
+        while (o < oe && walls_[o].j < new_walls[p].j) ++o;
+        if (o < oe && walls_[o].j == new_walls[p].j) new_walls[p] = walls_[o];
+      }
+    }
+  }
+  pair_first_ = std::move(new_first);
+  pairs_ = std::move(new_pairs);
+  pair_out_.assign(pairs_.size(), PairOut{Vec3::Zero(), Vec3::Zero(), Vec3::Zero()});
+  wall_first_ = std::move(new_wfirst);
+  walls_ = std::move(new_walls);
+  wall_out_.assign(walls_.size(), PairOut{Vec3::Zero(), Vec3::Zero(), Vec3::Zero()});
+  // Incidence of each sphere as the second member of a pair, in increasing pair order.
+  second_first_.assign(n + 1, 0);
+  for (const PairHistory& p : pairs_) ++second_first_[p.j + 1];
+  for (int i = 0; i < n; ++i) second_first_[i + 1] += second_first_[i];
+  second_pairs_.resize(pairs_.size());
+  {
+    std::vector<int> at(second_first_.begin(), second_first_.end() - 1);
+    for (std::size_t p = 0; p < pairs_.size(); ++p) second_pairs_[at[pairs_[p].j]++] = static_cast<int>(p);
+  }
+  s_xref_ = s_x_;
+  plane_ref_.clear();
+  for (const Plane& pl : planes_) plane_ref_.push_back(pl.point);
+}
+
+// A contact that opens loses what its springs still held: count it as dissipated.
+void DemSystem::release_history(PairHistory& h, double& diss) {
+  diss += 0.5 * h.st * h.xi.squaredNorm();
+  if (h.kr > 0.0) diss += 0.5 * h.mr.squaredNorm() / h.kr;
+  h = PairHistory{h.j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
+}
+
+template <bool kSphereSphere>
+void DemSystem::contact_kernel(int /*i*/, const Vec3& n, double overlap, double r_star,
+                               double m_star, double arm_i, double arm_j, const Vec3& vrel,
+                               const Vec3& wi, const Vec3& wj, double inertia_i,
+                               double inertia_j, const PairLaw& law, PairHistory& h,
+                               double& diss, double& model_work, Vec3& f, Vec3& ti,
+                               Vec3& tj) const {
+  const double dt = settings_.dt;
+  const double vn = vrel.dot(n);
+  const double sn = hertz_stiffness(law.e_star, r_star, overlap);
+  const double gn = restitution_damping(law.beta, sn, m_star);
+  const double fn = 2.0 / 3.0 * sn * overlap - gn * vn;
+  diss += gn * vn * vn * dt;
+  const double fn_pos = std::max(fn, 0.0);
+  const Vec3 vt = vrel - vn * n;
+  const double st = mindlin_stiffness(law.g_star, r_star, overlap);
+  const double gt = restitution_damping(law.beta, st, m_star);
+  const TangentialResult tr = mindlin_tangential(h.xi, n, vt, dt, st, h.st, gt, law.mu_s * fn_pos);
+  h.st = st;
+  diss += tr.dissipated;
+  model_work += tr.model_work;
+  f = fn * n + tr.force;
+  const Vec3 nxf = n.cross(tr.force);
+  ti = -arm_i * nxf;
+  tj = -arm_j * nxf;
+  if (law.rolling == RollingModel::kConstantTorque) {
+    const Vec3 ri = rolling_cdt(law.mu_r, fn_pos, arm_i, wi);
+    ti += ri;
+    diss -= ri.dot(wi) * dt;
+    if constexpr (kSphereSphere) {
+      const Vec3 rj = rolling_cdt(law.mu_r, fn_pos, arm_j, wj);
+      tj += rj;
+      diss -= rj.dot(wj) * dt;
+    }
+  } else if (law.rolling == RollingModel::kEpsd) {
+    Vec3 wr = wi - wj;
+    wr -= wr.dot(n) * n;
+    const double kr = 2.25 * sn * law.mu_r * law.mu_r * r_star * r_star;
+    double cr = 0.0;
+    if (law.rolling_damping_ratio > 0.0) {
+      // Equivalent rotational inertia about the contact point (Ai et al. 2011).
+      const double ii = inertia_i + m_star * arm_i * arm_i;
+      const double ij = kSphereSphere ? inertia_j + m_star * arm_j * arm_j : 0.0;
+      const double ir = kSphereSphere ? ii * ij / (ii + ij) : ii;
+      cr = 2.0 * law.rolling_damping_ratio * std::sqrt(ir * kr);
+    }
+    const Vec3 m = rolling_epsd(h.mr, n, wr, dt, kr, h.kr, cr, law.mu_r * r_star * fn_pos, diss,
+                                model_work);
+    h.kr = kr;
+    ti += m;
+    tj -= m;
+  }
+}
+
+void DemSystem::compute_forces() {
+  const int n = sphere_count();
+  const int nt = settings_.threads;
+  double max_ov = 0.0;
+#pragma omp parallel for schedule(static) num_threads(nt) reduction(max : max_ov)
+  for (int i = 0; i < n; ++i) {
+    const Vec3 xi = s_x_[i];
+    const double ri = s_r_[i];
+    const int mi = s_mat_[i];
+    double diss = 0.0, mwork = 0.0;
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+      PairHistory& h = pairs_[p];
+      PairOut& out = pair_out_[p];
+      const int j = h.j;
+      const Vec3 d = xi - s_x_[j];
+      const double rs = ri + s_r_[j];
+      const double d2 = d.squaredNorm();
+      if (d2 >= rs * rs) {
+        out.f.setZero();
+        out.ti.setZero();
+        out.tj.setZero();
+        if (h.st != 0.0) release_history(h, diss);
+        continue;
+      }
+      const double dist = std::sqrt(d2);
+      const Vec3 nrm = d / dist;
+      const double overlap = rs - dist;
+      const double rj = s_r_[j];
+      max_ov = std::max(max_ov, overlap / std::min(ri, rj));
+      const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
+      const double r_star = ri * rj / rs;
+      const double m_star = s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]);
+      const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
+      contact_kernel<true>(i, nrm, overlap, r_star, m_star, arm_i, arm_j, vrel, s_w_[i],
+                           s_w_[j], s_inertia_[i], s_inertia_[j],
+                           materials_.law(mi, s_mat_[j]), h, diss, mwork, out.f, out.ti,
+                           out.tj);
+    }
+    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
+      PairHistory& h = walls_[p];
+      PairOut& out = wall_out_[p];
+      const Plane& pl = planes_[h.j];
+      const double dist = (xi - pl.point).dot(pl.normal);
+      const double overlap = ri - dist;
+      if (overlap <= 0.0) {
+        out.f.setZero();
+        out.ti.setZero();
+        if (h.st != 0.0) release_history(h, diss);
+        continue;
+      }
+      max_ov = std::max(max_ov, overlap / ri);
+      const double arm_i = ri - 0.5 * overlap;
+      const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
+      contact_kernel<false>(i, pl.normal, overlap, ri, s_mass_[i], arm_i, 0.0, vrel, s_w_[i],
+                            Vec3::Zero(), s_inertia_[i], 0.0, materials_.law(mi, pl.material),
+                            h, diss, mwork, out.f, out.ti, out.tj);
+    }
+    s_diss_[i] += diss;
+    s_model_[i] += mwork;
+  }
+  max_overlap_seen_ = std::max(max_overlap_seen_, max_ov);
+  if (max_ov > settings_.max_overlap_fraction) {
+    // Find the worst contact to name it.
+    for (int i = 0; i < n; ++i)
+      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+        const int j = pairs_[p].j;
+        const double ov = s_r_[i] + s_r_[j] - (s_x_[i] - s_x_[j]).norm();
+        if (ov / std::min(s_r_[i], s_r_[j]) >= max_ov) {
+          std::ostringstream os;
+          os << "overlap " << ov << " m between sphere " << i << " (body " << s_body_[i]
+             << ") and sphere " << j << " (body " << s_body_[j] << ") at step " << step_
+             << " is " << 100.0 * ov / std::min(s_r_[i], s_r_[j])
+             << " % of the smaller radius (limit " << 100.0 * settings_.max_overlap_fraction
+             << " %); reduce dt or check the initial positions";
+          throw BlowUpError(os.str());
+        }
+      }
+    std::ostringstream os;
+    os << "a sphere overlaps a wall by " << 100.0 * max_ov << " % of its radius at step "
+       << step_ << " (limit " << 100.0 * settings_.max_overlap_fraction << " %)";
+    throw BlowUpError(os.str());
+  }
+  // Gather per sphere in a fixed order.
+#pragma omp parallel for schedule(static) num_threads(nt)
+  for (int s = 0; s < n; ++s) {
+    Vec3 f = Vec3::Zero(), t = Vec3::Zero();
+    for (int p = pair_first_[s]; p < pair_first_[s + 1]; ++p) {
+      f += pair_out_[p].f;
+      t += pair_out_[p].ti;
+    }
+    for (int k = second_first_[s]; k < second_first_[s + 1]; ++k) {
+      const PairOut& o = pair_out_[second_pairs_[k]];
+      f -= o.f;
+      t += o.tj;
+    }
+    for (int p = wall_first_[s]; p < wall_first_[s + 1]; ++p) {
+      f += wall_out_[p].f;
+      t += wall_out_[p].ti;
+    }
+    s_f_[s] = f;
+    s_t_[s] = t;
+  }
+  const int nb = body_count();
+  const Vec3 g = settings_.gravity;
+#pragma omp parallel for schedule(static) num_threads(nt)
+  for (int b = 0; b < nb; ++b) {
+    const int first = b_first_[b];
+    Vec3 f = b_mass_[b] * g + b_fext_[b];
+    Vec3 t = b_text_[b];
+    if (!b_clump_[b]) {
+      f += s_f_[first];
+      t += s_t_[first];
+    } else {
+      for (int s = first; s < first + b_nsph_[b]; ++s) {
+        f += s_f_[s];
+        t += (s_x_[s] - b_x_[b]).cross(s_f_[s]) + s_t_[s];
+      }
+    }
+    b_f_[b] = f;
+    b_t_[b] = t;
+  }
+}
+
+void DemSystem::kick(double h) {
+  const int nb = body_count();
+  const double vmax2 = settings_.max_velocity * settings_.max_velocity;
+  int bad = 0;
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : bad)
+  for (int b = 0; b < nb; ++b) {
+    b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
+    b_l_[b] += h * b_t_[b];
+    if (!b_clump_[b]) {
+      b_w_[b] = b_inv_inertia_[b].x() * b_l_[b];
+      const int s = b_first_[b];
+      s_v_[s] = b_v_[b];
+      s_w_[s] = b_w_[b];
+    } else {
+      b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+      update_spheres_of(b);
+    }
+    const double v2 = b_v_[b].squaredNorm();
+    if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad = 1;
+  }
+  if (bad) check_state();
+}
+
+void DemSystem::check_state() {
+  const double vmax2 = settings_.max_velocity * settings_.max_velocity;
+  for (int b = 0; b < body_count(); ++b) {
+    const double v2 = b_v_[b].squaredNorm();
+    if (!(v2 <= vmax2) || !b_w_[b].allFinite() || !b_x_[b].allFinite()) {
+      std::ostringstream os;
+      os << "body " << b << (b_clump_[b] ? " (clump)" : " (sphere)") << " at step " << step_
+         << " has position " << vec_str(b_x_[b]) << ", velocity " << vec_str(b_v_[b])
+         << " and angular velocity " << vec_str(b_w_[b]) << "; the limit is |v| <= "
+         << settings_.max_velocity << " m/s (max_velocity). The run was stopped before writing"
+         << " unphysical output; reduce dt or check the initial state";
+      throw BlowUpError(os.str());
+    }
+  }
+}
+
+void DemSystem::drift(double h) {
+  const int nb = body_count();
+#pragma omp parallel for schedule(static) num_threads(settings_.threads)
+  for (int b = 0; b < nb; ++b) {
+    b_x_[b] += h * b_v_[b];
+    if (!b_clump_[b]) {
+      s_x_[b_first_[b]] = b_x_[b];
+      continue;
+    }
+    // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
+    const Vec3 w0 = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+    const Quat q_half = (rotation_quat(w0, 0.5 * h) * b_q_[b]).normalized();
+    const Vec3 w_half = omega_from_momentum(q_half, b_inv_inertia_[b], b_l_[b]);
+    b_q_[b] = (rotation_quat(w_half, h) * b_q_[b]).normalized();
+    b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+    update_spheres_of(b);
+  }
+}
+
+void DemSystem::step() {
+  if (!prepared_) prepare();
+  const double dt = settings_.dt;
+  // Work of external loads and moving walls (half-step velocities, midpoint rule).
+  double wext = 0.0;
+  kick(0.5 * dt);
+  for (int b = 0; b < body_count(); ++b)
+    if (b_fext_[b].squaredNorm() > 0.0 || b_text_[b].squaredNorm() > 0.0)
+      wext += (b_fext_[b].dot(b_v_[b]) + b_text_[b].dot(b_w_[b])) * dt;
+  drift(dt);
+  for (Plane& pl : planes_) pl.point += dt * pl.velocity;
+  if (needs_rebuild()) rebuild_neighbours();
+  compute_forces();
+  for (std::size_t p = 0; p < walls_.size(); ++p) {
+    const Vec3& vw = planes_[walls_[p].j].velocity;
+    if (vw.squaredNorm() > 0.0) wext += wall_out_[p].f.dot(vw) * dt;
+  }
+  external_work_ += wext;
+  kick(0.5 * dt);
+  ++step_;
+}
+
+void DemSystem::run(std::int64_t steps, const std::function<void(std::int64_t)>& each_step) {
+  for (std::int64_t k = 0; k < steps; ++k) {
+    step();
+    if (each_step) each_step(step_);
+  }
+}
+
+EnergyReport DemSystem::energy() const {
+  EnergyReport e;
+  for (int b = 0; b < body_count(); ++b) {
+    e.kinetic_translational += 0.5 * b_mass_[b] * b_v_[b].squaredNorm();
+    e.kinetic_rotational += 0.5 * b_w_[b].dot(b_l_[b]);
+    e.gravitational -= b_mass_[b] * settings_.gravity.dot(b_x_[b]);
+  }
+  const int n = sphere_count();
+  for (int i = 0; i < n && !pair_first_.empty(); ++i) {
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+      const int j = pairs_[p].j;
+      const double ov = s_r_[i] + s_r_[j] - (s_x_[i] - s_x_[j]).norm();
+      if (ov <= 0.0) continue;
+      const double r_star = s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]);
+      const PairLaw& law = materials_.law(s_mat_[i], s_mat_[j]);
+      e.elastic_normal += hertz_energy(law.e_star, r_star, ov);
+      e.elastic_tangential += 0.5 * pairs_[p].st * pairs_[p].xi.squaredNorm();
+      if (pairs_[p].kr > 0.0) e.elastic_rolling += 0.5 * pairs_[p].mr.squaredNorm() / pairs_[p].kr;
+    }
+    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
+      const Plane& pl = planes_[walls_[p].j];
+      const double ov = s_r_[i] - (s_x_[i] - pl.point).dot(pl.normal);
+      if (ov <= 0.0) continue;
+      const PairLaw& law = materials_.law(s_mat_[i], pl.material);
+      e.elastic_normal += hertz_energy(law.e_star, s_r_[i], ov);
+      e.elastic_tangential += 0.5 * walls_[p].st * walls_[p].xi.squaredNorm();
+      if (walls_[p].kr > 0.0) e.elastic_rolling += 0.5 * walls_[p].mr.squaredNorm() / walls_[p].kr;
+    }
+  }
+  for (double d : s_diss_) e.dissipated += d;
+  for (double d : s_model_) e.model_work += d;
+  e.external_work = external_work_;
+  return e;
+}
+
+ContactStats DemSystem::contact_stats() const {
+  ContactStats c;
+  for (const PairOut& o : pair_out_)
+    if (o.f.squaredNorm() > 0.0) ++c.sphere_sphere;
+  for (const PairOut& o : wall_out_)
+    if (o.f.squaredNorm() > 0.0) ++c.sphere_wall;
+  c.max_overlap_fraction = max_overlap_seen_;
+  if (sphere_count() > 0)
+    c.mean_contacts_per_sphere = (2.0 * c.sphere_sphere + c.sphere_wall) / sphere_count();
+  return c;
+}
+
+std::vector<DemSystem::ContactView> DemSystem::contacts() const {
+  std::vector<ContactView> out;
+  for (int i = 0; i < sphere_count() && !pair_first_.empty(); ++i) {
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+      if (pair_out_[p].f.squaredNorm() == 0.0) continue;
+      const int j = pairs_[p].j;
+      const Vec3 d = s_x_[i] - s_x_[j];
+      const double dist = d.norm();
+      const double ov = s_r_[i] + s_r_[j] - dist;
+      out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * d / dist, pair_out_[p].f});
+    }
+    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
+      if (wall_out_[p].f.squaredNorm() == 0.0) continue;
+      const Plane& pl = planes_[walls_[p].j];
+      const double dist = (s_x_[i] - pl.point).dot(pl.normal);
+      out.push_back({i, -(walls_[p].j + 1), s_x_[i] - dist * pl.normal, wall_out_[p].f});
+    }
+  }
+  return out;
+}
+
+}  // namespace bedtwin::dem

@@ -1,0 +1,204 @@
+#pragma once
+// The DEM system: rigid bodies made of one sphere (free spheres) or many (clumps), plane walls,
+// a Verlet neighbour list on a cell grid, the Hertz–Mindlin contact law and a velocity-Verlet
+// integrator. Hot data is kept as structures of arrays; every parallel loop writes only to its
+// own slots and every sum is taken in a fixed order, so results are bitwise identical for any
+// thread count.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "solver/dem/clump.h"
+#include "solver/dem/contact_law.h"
+#include "solver/dem/material.h"
+
+namespace bedtwin::dem {
+
+using Quat = Eigen::Quaterniond;
+
+struct Settings {
+  Vec3 gravity = Vec3(0.0, 0.0, -9.81);
+  double dt = 1e-5;                    // s
+  double skin = -1.0;                  // m; < 0: 0.5 × smallest sphere radius
+  double max_dt_fraction = 0.5;        // refuse dt above this fraction of the Rayleigh step
+  double max_velocity = 100.0;         // m/s; faster bodies stop the run
+  double max_overlap_fraction = 0.25;  // overlap / smaller radius beyond which the run stops
+  int threads = 1;
+};
+
+// Raised when a run becomes unphysical; the message names the body or contact.
+class BlowUpError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct EnergyReport {
+  double kinetic_translational = 0.0;
+  double kinetic_rotational = 0.0;
+  double gravitational = 0.0;  // −m g·x, zero at the origin
+  double elastic_normal = 0.0;
+  double elastic_tangential = 0.0;  // ½ S_t |ξ|² (Mindlin's spring, current stiffness)
+  double elastic_rolling = 0.0;     // ½ |M_r|² / k_r (EPSD)
+  double dissipated = 0.0;          // damping, sliding and rolling friction, since the start
+  double external_work = 0.0;       // work of external forces and moving walls, since the start
+  // Energy put into contact springs by their stiffness following the overlap (Mindlin no-slip
+  // and EPSD are not conservative), since the start.
+  double model_work = 0.0;
+  double total() const {
+    return kinetic_translational + kinetic_rotational + gravitational + elastic_normal +
+           elastic_tangential + elastic_rolling + dissipated - external_work - model_work;
+  }
+};
+
+struct ContactStats {
+  std::size_t sphere_sphere = 0;  // touching pairs (not counting same-clump spheres)
+  std::size_t sphere_wall = 0;
+  double max_overlap_fraction = 0.0;
+  double mean_contacts_per_sphere = 0.0;  // 2 × pairs + wall contacts, per sphere
+};
+
+struct Plane {
+  Vec3 point;
+  Vec3 normal;  // unit, pointing into the domain
+  Vec3 velocity = Vec3::Zero();  // rigid translation (prescribed)
+  int material = 0;
+};
+
+class DemSystem {
+ public:
+  DemSystem(MaterialTable materials, Settings settings);
+
+  // --- building ----------------------------------------------------------------------------
+  int add_sphere(const Vec3& x, double radius, int material, const Vec3& v = Vec3::Zero(),
+                 const Vec3& omega = Vec3::Zero());
+  int add_clump(const ClumpShape& shape, int material, const Vec3& x,
+                const Quat& q = Quat::Identity(), const Vec3& v = Vec3::Zero(),
+                const Vec3& omega = Vec3::Zero());
+  int add_plane(const Vec3& point, const Vec3& normal, int material);
+  void set_plane_velocity(int wall, const Vec3& v) { planes_.at(wall).velocity = v; }
+  void set_external_load(int body, const Vec3& force, const Vec3& torque);
+
+  // --- running -----------------------------------------------------------------------------
+  void step();
+  void run(std::int64_t steps, const std::function<void(std::int64_t)>& each_step = {});
+
+  // Rayleigh time step of the smallest sphere: π R √(ρ/G) / (0.1631 ν + 0.8766).
+  double rayleigh_time_step() const;
+  void set_threads(int n);
+
+  // --- state -------------------------------------------------------------------------------
+  int body_count() const { return static_cast<int>(b_mass_.size()); }
+  int sphere_count() const { return static_cast<int>(s_r_.size()); }
+  std::int64_t step_count() const { return step_; }
+  double time() const { return static_cast<double>(step_) * settings_.dt; }
+  const Settings& settings() const { return settings_; }
+  const MaterialTable& materials() const { return materials_; }
+
+  const Vec3& body_position(int b) const { return b_x_[b]; }
+  const Vec3& body_velocity(int b) const { return b_v_[b]; }
+  const Vec3& body_angular_velocity(int b) const { return b_w_[b]; }
+  const Vec3& body_angular_momentum(int b) const { return b_l_[b]; }
+  const Quat& body_orientation(int b) const { return b_q_[b]; }
+  double body_mass(int b) const { return b_mass_[b]; }
+  const Vec3& body_force(int b) const { return b_f_[b]; }
+  const Vec3& body_torque(int b) const { return b_t_[b]; }
+  bool body_is_clump(int b) const { return b_nsph_[b] > 1 || b_clump_[b]; }
+  void set_body_velocity(int b, const Vec3& v);
+  void set_body_angular_velocity(int b, const Vec3& w);
+
+  const Vec3& sphere_position(int s) const { return s_x_[s]; }
+  const Vec3& sphere_velocity(int s) const { return s_v_[s]; }
+  double sphere_radius(int s) const { return s_r_[s]; }
+  int sphere_body(int s) const { return s_body_[s]; }
+  int sphere_material(int s) const { return s_mat_[s]; }
+  const Vec3& sphere_force(int s) const { return s_f_[s]; }
+
+  const std::vector<Plane>& planes() const { return planes_; }
+
+  EnergyReport energy() const;
+  ContactStats contact_stats() const;
+
+  // Contacts currently touching, for force-network output.
+  struct ContactView {
+    int i, j;         // spheres; j < 0: wall −(j+1)
+    Vec3 point;       // contact point
+    Vec3 force;       // on sphere i
+  };
+  std::vector<ContactView> contacts() const;
+  std::int64_t neighbour_rebuilds() const { return rebuilds_; }
+
+ private:
+  struct PairHistory {
+    int j;
+    Vec3 xi;  // tangential displacement
+    Vec3 mr;  // EPSD rolling spring torque
+    double st = 0.0;  // tangential stiffness at the last step
+    double kr = 0.0;  // rolling stiffness at the last step
+  };
+  struct PairOut {
+    Vec3 f;   // on i
+    Vec3 ti;  // torque on i
+    Vec3 tj;  // torque on j
+  };
+
+  void prepare();
+  void check_time_step() const;
+  void rebuild_neighbours();
+  bool needs_rebuild() const;
+  void compute_forces();
+  void update_spheres_of(int b);
+  void kick(double h);
+  void drift(double h);
+  void check_state();
+  template <bool kSphereSphere>
+  void contact_kernel(int i, const Vec3& n, double overlap, double r_star, double m_star,
+                      double arm_i, double arm_j, const Vec3& vrel, const Vec3& wi,
+                      const Vec3& wj, double inertia_i, double inertia_j, const PairLaw& law,
+                      PairHistory& h, double& diss, double& model_work, Vec3& f, Vec3& ti,
+                      Vec3& tj) const;
+  double plane_drift() const;
+  static void release_history(PairHistory& h, double& diss);
+
+  MaterialTable materials_;
+  Settings settings_;
+  bool prepared_ = false;
+  std::int64_t step_ = 0;
+  std::int64_t rebuilds_ = 0;
+  double skin_ = 0.0;
+
+  // bodies
+  std::vector<Vec3> b_x_, b_v_, b_l_, b_w_, b_f_, b_t_, b_fext_, b_text_;
+  std::vector<Quat> b_q_;
+  std::vector<double> b_mass_, b_inv_mass_;
+  std::vector<Vec3> b_inertia_, b_inv_inertia_;  // principal (body frame)
+  std::vector<int> b_first_, b_nsph_;
+  std::vector<std::uint8_t> b_clump_;
+
+  // spheres
+  std::vector<Vec3> s_x_, s_v_, s_w_, s_f_, s_t_, s_offset_, s_xref_;
+  std::vector<double> s_r_, s_mass_, s_inertia_;
+  std::vector<double> s_diss_;   // energy dissipated by contacts this sphere owns (as i)
+  std::vector<double> s_model_;  // stiffness-change work of those contacts
+  std::vector<int> s_mat_, s_body_;
+
+  std::vector<Plane> planes_;
+
+  // neighbour list: pairs (i < j) grouped by i; wall candidates grouped by sphere
+  std::vector<int> pair_first_;
+  std::vector<PairHistory> pairs_;
+  std::vector<PairOut> pair_out_;
+  std::vector<int> second_first_, second_pairs_;  // pairs in which a sphere is j
+  std::vector<int> wall_first_;
+  std::vector<PairHistory> walls_;  // j = wall index
+  std::vector<PairOut> wall_out_;
+  std::vector<Vec3> plane_ref_;  // plane points at the last rebuild
+  double external_work_ = 0.0;
+  double max_overlap_seen_ = 0.0;
+  int nmat_ = 0;
+};
+
+}  // namespace bedtwin::dem

@@ -1,0 +1,363 @@
+#include "solver/dem/verification.h"
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "solver/dem/system.h"
+
+namespace bedtwin::dem {
+
+namespace {
+
+using verify::Result;
+constexpr double kPi = std::numbers::pi;
+
+MaterialTable one_material(double e_mod, double nu, double rho, const PairProperties& p) {
+  MaterialTable t;
+  t.set_default_pair(p);
+  t.add({"m", e_mod, nu, rho});
+  return t;
+}
+
+PairProperties frictionless(double e) {
+  PairProperties p;
+  p.restitution = e;
+  p.sliding_friction = 0.0;
+  p.rolling_friction = 0.0;
+  return p;
+}
+
+// Hertz theory for an elastic normal impact at relative speed v (Johnson 1985, §11.4):
+// δ_max = (15 m* v² / (16 E* √R*))^{2/5}, F_max = 4/3 E* √R* δ_max^{3/2}, t_c = 2.9432 δ_max/v.
+struct HertzImpact {
+  double overlap, force, duration;
+};
+HertzImpact hertz_theory(double e_star, double r_star, double m_star, double v) {
+  const double d = std::pow(15.0 * m_star * v * v / (16.0 * e_star * std::sqrt(r_star)), 0.4);
+  return {d, 4.0 / 3.0 * e_star * std::sqrt(r_star) * std::pow(d, 1.5), 2.94328 * d / v};
+}
+
+struct ImpactRecord {
+  double max_overlap = 0.0, max_force = 0.0, duration = 0.0;
+};
+
+// Runs until the spheres separate after first contact; returns what was observed on body 0.
+ImpactRecord record_impact(DemSystem& sys, const std::function<double()>& overlap) {
+  ImpactRecord r;
+  bool touched = false;
+  std::int64_t steps_in_contact = 0;
+  for (std::int64_t k = 0; k < 10'000'000; ++k) {
+    sys.step();
+    const double f = sys.body_force(0).norm();
+    const double ov = overlap();
+    if (ov > 0.0) {
+      touched = true;
+      ++steps_in_contact;
+      r.max_overlap = std::max(r.max_overlap, ov);
+      r.max_force = std::max(r.max_force, f);
+    } else if (touched) {
+      break;
+    }
+  }
+  r.duration = static_cast<double>(steps_in_contact) * sys.settings().dt;
+  return r;
+}
+
+const char* kHertzSource = "Hertz theory (Johnson 1985), as Chung & Ooi (2011) test ";
+
+std::vector<Result> hertz_sphere_sphere() {
+  // Chung & Ooi (2011) test 1: two identical glass spheres, R = 10 mm, 10 m/s each.
+  const double E = 4.8e10, nu = 0.2, rho = 2800.0, R = 0.01, v = 10.0;
+  Settings s;
+  s.gravity = Vec3::Zero();
+  s.dt = 2e-8;
+  DemSystem sys(one_material(E, nu, rho, frictionless(1.0)), s);
+  sys.add_sphere(Vec3(-R - 1e-5, 0, 0), R, 0, Vec3(v, 0, 0));
+  sys.add_sphere(Vec3(R + 1e-5, 0, 0), R, 0, Vec3(-v, 0, 0));
+  const auto rec = record_impact(sys, [&] {
+    return 2 * R - (sys.sphere_position(0) - sys.sphere_position(1)).norm();
+  });
+  const double m = rho * 4.0 / 3.0 * kPi * R * R * R;
+  const HertzImpact th = hertz_theory(E / (2 * (1 - nu * nu)), R / 2, m / 2, 2 * v);
+  const std::string src = std::string(kHertzSource) + "1";
+  return {verify::relative("dem/hertz_sphere_sphere/max_overlap", src, th.overlap, rec.max_overlap, 0.01, "m"),
+          verify::relative("dem/hertz_sphere_sphere/max_force", src, th.force, rec.max_force, 0.01, "N"),
+          verify::relative("dem/hertz_sphere_sphere/duration", src, th.duration, rec.duration, 0.01, "s")};
+}
+
+std::vector<Result> hertz_sphere_wall() {
+  // Chung & Ooi (2011) test 2: aluminium-alloy sphere on a wall of the same material, 0.2 m/s.
+  const double E = 7.0e10, nu = 0.33, rho = 2699.0, R = 0.1, v = 0.2;
+  Settings s;
+  s.gravity = Vec3::Zero();
+  s.dt = 1e-7;
+  DemSystem sys(one_material(E, nu, rho, frictionless(1.0)), s);
+  sys.add_sphere(Vec3(0, 0, R + 1e-6), R, 0, Vec3(0, 0, -v));
+  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  const auto rec = record_impact(sys, [&] { return R - sys.sphere_position(0).z(); });
+  const double m = rho * 4.0 / 3.0 * kPi * R * R * R;
+  const HertzImpact th = hertz_theory(E / (2 * (1 - nu * nu)), R, m, v);
+  const std::string src = std::string(kHertzSource) + "2";
+  return {verify::relative("dem/hertz_sphere_wall/max_overlap", src, th.overlap, rec.max_overlap, 0.01, "m"),
+          verify::relative("dem/hertz_sphere_wall/max_force", src, th.force, rec.max_force, 0.01, "N"),
+          verify::relative("dem/hertz_sphere_wall/duration", src, th.duration, rec.duration, 0.01, "s")};
+}
+
+std::vector<Result> restitution() {
+  std::vector<Result> out;
+  for (double e : {0.3, 0.6, 0.9}) {
+    const double R = 0.01, v = 1.0;
+    Settings s;
+    s.gravity = Vec3::Zero();
+    s.dt = 2e-7;
+    DemSystem sys(one_material(5e8, 0.25, 2700, frictionless(e)), s);
+    sys.add_sphere(Vec3(0, 0, R + 1e-6), R, 0, Vec3(0, 0, -v));
+    sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    record_impact(sys, [&] { return R - sys.sphere_position(0).z(); });
+    char name[64];
+    std::snprintf(name, sizeof name, "dem/restitution/e=%.1f", e);
+    out.push_back(verify::relative(name, "target restitution (EDEM damping, Chung & Ooi 2011 test 3)", e,
+                                   sys.body_velocity(0).z() / v, 0.02));
+  }
+  return out;
+}
+
+std::vector<Result> oblique_sliding() {
+  // Chung & Ooi (2011) tests 4/6: alumina sphere, R = 2.55 mm, 3.9 m/s, μ = 0.092, elastic.
+  // At incidence angles with tan θ > 7/2 μ (1+e) the sphere slides throughout the impact and
+  // rigid-body impulse theory gives Δv_t = −μ(1+e)v_n and ω = 5 μ (1+e) v_n / (2R).
+  std::vector<Result> out;
+  for (double deg : {45.0, 70.0}) {
+    const double E = 3.8e11, nu = 0.23, rho = 4000.0, R = 2.55e-3, speed = 3.9, mu = 0.092;
+    PairProperties p = frictionless(1.0);
+    p.sliding_friction = mu;
+    Settings s;
+    s.gravity = Vec3::Zero();
+    s.dt = 2e-9;
+    DemSystem sys(one_material(E, nu, rho, p), s);
+    const double th = deg * kPi / 180.0;
+    const double vn = speed * std::cos(th), vt = speed * std::sin(th);
+    sys.add_sphere(Vec3(0, 0, R + 1e-8), R, 0, Vec3(vt, 0, -vn));
+    sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    record_impact(sys, [&] { return R - sys.sphere_position(0).z(); });
+    const double dvt = mu * 2.0 * vn;
+    char name[80];
+    std::snprintf(name, sizeof name, "dem/oblique_sliding/%g_deg/", deg);
+    const char* src = "rigid-body impulse theory, gross sliding (Chung & Ooi 2011 tests 4, 6)";
+    out.push_back(verify::relative(std::string(name) + "tangential_velocity", src, vt - dvt,
+                                   sys.body_velocity(0).x(), 0.01, "m/s"));
+    out.push_back(verify::relative(std::string(name) + "angular_velocity", src,
+                                   5.0 * dvt / (2.0 * R), sys.body_angular_velocity(0).y(), 0.01, "rad/s"));
+  }
+  return out;
+}
+
+// Flat four-sphere clump on a plane with gravity tilted by θ.
+std::vector<Result> incline() {
+  std::vector<Result> out;
+  const double mu = 0.5, r = 0.01, g = 9.81;
+  const ClumpShape block = make_clump_shape(
+      "block", {Vec3(-r, -r, 0), Vec3(r, -r, 0), Vec3(-r, r, 0), Vec3(r, r, 0)}, {r, r, r, r});
+  for (double deg : {20.0, 35.0}) {
+    PairProperties p;
+    p.restitution = 0.3;
+    p.sliding_friction = mu;
+    p.rolling_friction = 0.0;
+    Settings s;
+    const double th = deg * kPi / 180.0;
+    s.gravity = Vec3(g * std::sin(th), 0, -g * std::cos(th));
+    s.dt = 2e-6;
+    DemSystem sys(one_material(1e8, 0.25, 2700, p), s);
+    sys.add_clump(block, 0, Vec3(0, 0, r - 2e-6));
+    sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    sys.run(50'000);  // 0.1 s: transients die out
+    const double x0 = sys.body_position(0).x(), v0 = sys.body_velocity(0).x();
+    sys.run(100'000);  // 0.2 s
+    const double x1 = sys.body_position(0).x(), v1 = sys.body_velocity(0).x();
+    char name[64];
+    if (std::tan(th) < mu) {
+      std::snprintf(name, sizeof name, "dem/incline/%g_deg/sticks", deg);
+      out.push_back(verify::absolute(name, "static friction holds below tan θ = μ_s (Coulomb)", 0.0,
+                                     x1 - x0, 1e-5, "m"));
+    } else {
+      std::snprintf(name, sizeof name, "dem/incline/%g_deg/acceleration", deg);
+      out.push_back(verify::relative(name, "a = g (sin θ − μ_s cos θ) (Coulomb sliding)",
+                                     g * (std::sin(th) - mu * std::cos(th)), (v1 - v0) / 0.2, 0.01,
+                                     "m/s²"));
+    }
+  }
+  return out;
+}
+
+std::vector<Result> rolling_friction() {
+  std::vector<Result> out;
+  for (RollingModel model : {RollingModel::kConstantTorque, RollingModel::kEpsd}) {
+    const double r = 0.01, mu_r = 0.05, g = 9.81, v = 1.0;
+    PairProperties p;
+    p.restitution = 0.3;
+    p.sliding_friction = 0.5;
+    p.rolling_friction = mu_r;
+    p.rolling = model;
+    Settings s;
+    s.gravity = Vec3(0, 0, -g);
+    s.dt = 2e-6;
+    DemSystem sys(one_material(1e8, 0.25, 2700, p), s);
+    const double rest = r - std::pow(3.0 * 2700 * 4.0 / 3.0 * kPi * r * r * r * g /
+                                         (4.0 * 1e8 / (2 * (1 - 0.0625)) * std::sqrt(r)), 2.0 / 3.0);
+    sys.add_sphere(Vec3(0, 0, rest), r, 0, Vec3(v, 0, 0), Vec3(0, v / r, 0));
+    sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    sys.run(25'000);
+    const double v0 = sys.body_velocity(0).x();
+    sys.run(100'000);  // 0.2 s
+    const double v1 = sys.body_velocity(0).x();
+    out.push_back(verify::relative(std::string("dem/rolling_friction/") + to_string(model),
+                                   "rolling deceleration 5/7 μ_r g (sphere, EDEM rolling model)",
+                                   5.0 / 7.0 * mu_r * g, (v0 - v1) / 0.2, 0.02, "m/s²"));
+  }
+  return out;
+}
+
+std::vector<Result> two_sphere_clump() {
+  // Union of two spheres of radius r at distance d: V = 2·4/3πr³ − π(4r+d)(2r−d)²/12;
+  // axial inertia = 2·8/15 π r⁵ − 2 I_cap, I_cap = π h³(20r² − 15rh + 3h²)/30, h = r − d/2.
+  const double r = 0.01, d = 0.012;
+  const ClumpShape c = make_clump_shape("pair", {Vec3(0, 0, -d / 2), Vec3(0, 0, d / 2)}, {r, r});
+  const double h = r - d / 2;
+  const double vol = 2 * 4.0 / 3.0 * kPi * r * r * r - kPi * (4 * r + d) * (2 * r - d) * (2 * r - d) / 12;
+  const double icap = kPi * h * h * h * (20 * r * r - 15 * r * h + 3 * h * h) / 30;
+  const double iax = 2 * 8.0 / 15.0 * kPi * std::pow(r, 5) - 2 * icap;
+  const char* src = "analytic union of two spheres (sphere minus lens)";
+  return {verify::relative("dem/clump_two_sphere/volume", src, vol, c.volume, 0.002, "m³"),
+          verify::relative("dem/clump_two_sphere/axial_inertia", src, iax, c.principal_inertia.minCoeff(), 0.002, "m⁵")};
+}
+
+std::vector<Result> free_rotation() {
+  std::vector<Result> out;
+  Settings s;
+  s.gravity = Vec3::Zero();
+  s.dt = 1e-5;
+  PairProperties p = frictionless(1.0);
+  {
+    // Asymmetric clump, torque-free: L exact, energy bounded.
+    const ClumpShape c = make_clump_shape(
+        "asym", {Vec3(0, 0, 0), Vec3(0.012, 0, 0), Vec3(0, 0.007, 0.003)}, {0.01, 0.006, 0.004});
+    DemSystem sys(one_material(1e8, 0.25, 2700, p), s);
+    const int b = sys.add_clump(c, 0, Vec3::Zero(), Quat::Identity(), Vec3::Zero(), Vec3(3, 20, 7));
+    const Vec3 l0 = sys.body_angular_momentum(b);
+    const double e0 = sys.energy().kinetic_rotational;
+    sys.run(100'000);
+    out.push_back(verify::absolute("dem/free_clump/angular_momentum_drift",
+                                   "torque-free rigid body conserves L (relative drift)", 0.0,
+                                   (sys.body_angular_momentum(b) - l0).norm() / l0.norm(), 1e-12));
+    out.push_back(verify::absolute("dem/free_clump/energy_drift",
+                                   "torque-free rigid body conserves kinetic energy (relative drift, 1e5 steps)",
+                                   0.0, std::abs(sys.energy().kinetic_rotational - e0) / e0, 1e-4));
+  }
+  {
+    // Symmetric top (three collinear spheres): the axis precesses about L at Ω = |L| / I_t.
+    const double r = 0.01;
+    const ClumpShape c = make_clump_shape(
+        "rod", {Vec3(-1.5 * r, 0, 0), Vec3(0, 0, 0), Vec3(1.5 * r, 0, 0)}, {r, r, r});
+    DemSystem sys(one_material(1e8, 0.25, 2700, p), s);
+    const int b = sys.add_clump(c, 0, Vec3::Zero(), Quat::Identity(), Vec3::Zero(), Vec3(15, 4, 0));
+    const Vec3 l = sys.body_angular_momentum(b);
+    const double it = c.principal_inertia.maxCoeff() * 2700;
+    const double rate = l.norm() / it;
+    // axis of symmetry = the principal axis with the smallest moment
+    int ax = 0;
+    c.principal_inertia.minCoeff(&ax);
+    auto axis_now = [&] { return Vec3(sys.body_orientation(b).toRotationMatrix().col(ax)); };
+    const Vec3 lhat = l.normalized();
+    auto perp = [&](Vec3 a) { return Vec3(a - a.dot(lhat) * lhat).normalized(); };
+    const Vec3 a0 = perp(axis_now());
+    const std::int64_t steps = static_cast<std::int64_t>(1.0 / rate / s.dt);  // ~1 rad
+    sys.run(steps);
+    const Vec3 a1 = perp(axis_now());
+    const double angle = std::atan2(a0.cross(a1).dot(lhat), a0.dot(a1));
+    out.push_back(verify::relative("dem/free_clump/precession_angle",
+                                   "symmetric top: precession rate |L|/I_t (Euler equations)",
+                                   rate * steps * s.dt, angle, 0.002, "rad"));
+  }
+  return out;
+}
+
+std::vector<Result> elastic_gas() {
+  // 125 frictionless elastic spheres in a closed box, no gravity: total energy is conserved.
+  Settings s;
+  s.gravity = Vec3::Zero();
+  s.dt = 1e-5;
+  DemSystem sys(one_material(1e7, 0.25, 2600, frictionless(1.0)), s);
+  std::mt19937_64 rng(12345);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const double L = 0.2, r = 0.01;
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j)
+      for (int k = 0; k < 5; ++k)
+        sys.add_sphere(Vec3(0.02 + 0.04 * i, 0.02 + 0.04 * j, 0.02 + 0.04 * k), r, 0,
+                       Vec3(u(rng), u(rng), u(rng)));
+  for (int a = 0; a < 3; ++a) {
+    Vec3 n = Vec3::Zero();
+    n[a] = 1;
+    sys.add_plane(Vec3::Zero(), n, 0);
+    sys.add_plane(L * n, -n, 0);
+  }
+  const double e0 = sys.energy().total();
+  double worst = 0.0;
+  for (int k = 0; k < 100; ++k) {
+    sys.run(1000);
+    worst = std::max(worst, std::abs(sys.energy().total() - e0) / e0);
+  }
+  return {verify::absolute("dem/elastic_gas/energy_drift",
+                           "elastic frictionless gas conserves energy (max relative error over 1e5 steps)",
+                           0.0, worst, 2e-3)};
+}
+
+std::vector<Result> energy_balance() {
+  // Spheres poured onto a floor with damping, sliding and rolling friction: the energy the
+  // bookkeeping says was dissipated closes the balance.
+  PairProperties p;
+  p.restitution = 0.5;
+  p.sliding_friction = 0.5;
+  p.rolling_friction = 0.05;
+  Settings s;
+  s.dt = 1e-5;
+  DemSystem sys(one_material(1e7, 0.25, 2600, p), s);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 6; ++j)
+      for (int k = 0; k < 6; ++k)
+        sys.add_sphere(Vec3(0.015 + 0.025 * i, 0.015 + 0.025 * j, 0.015 + 0.025 * k),
+                       0.01 * (1.0 + 0.1 * u(rng)), 0, Vec3(u(rng), u(rng), u(rng)));
+  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  sys.add_plane(Vec3::Zero(), Vec3(1, 0, 0), 0);
+  sys.add_plane(Vec3::Zero(), Vec3(0, 1, 0), 0);
+  sys.add_plane(Vec3(0.15, 0, 0), Vec3(-1, 0, 0), 0);
+  sys.add_plane(Vec3(0, 0.15, 0), Vec3(0, -1, 0), 0);
+  const EnergyReport e0 = sys.energy();
+  sys.run(50'000);
+  const EnergyReport e1 = sys.energy();
+  return {verify::absolute("dem/energy_balance/closure",
+                           "kinetic + potential + elastic + dissipated is constant (error / energy dissipated)",
+                           0.0, std::abs(e1.total() - e0.total()) / e1.dissipated, 0.01)};
+}
+
+}  // namespace
+
+std::vector<verify::Case> verification_cases() {
+  return {
+      {"dem/hertz_sphere_sphere", hertz_sphere_sphere},
+      {"dem/hertz_sphere_wall", hertz_sphere_wall},
+      {"dem/restitution", restitution},
+      {"dem/oblique_sliding", oblique_sliding},
+      {"dem/incline", incline},
+      {"dem/rolling_friction", rolling_friction},
+      {"dem/clump_two_sphere", two_sphere_clump},
+      {"dem/free_clump", free_rotation},
+      {"dem/elastic_gas", elastic_gas},
+      {"dem/energy_balance", energy_balance},
+  };
+}
+
+}  // namespace bedtwin::dem

@@ -1,0 +1,169 @@
+#include "solver/dem/vtk_writer.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <sstream>
+#include <stdexcept>
+
+#include "solver/dem/system.h"
+
+namespace bedtwin::dem {
+
+namespace {
+
+// Accumulates named arrays and writes them as one appended raw-binary block.
+class VtuBuilder {
+ public:
+  template <typename T>
+  void array(std::string section, std::string name, std::string type, int comps,
+             const std::vector<T>& v) {
+    arrays_.push_back({std::move(section), std::move(name), std::move(type), comps, offset_});
+    const std::uint64_t bytes = v.size() * sizeof(T);
+    blob_.append(reinterpret_cast<const char*>(&bytes), sizeof bytes);
+    blob_.append(reinterpret_cast<const char*>(v.data()), bytes);
+    offset_ += sizeof bytes + bytes;
+  }
+  std::string finish(std::size_t npoints, std::size_t ncells) const {
+    std::ostringstream x;
+    x << "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" "
+         "byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n"
+      << "<Piece NumberOfPoints=\"" << npoints << "\" NumberOfCells=\"" << ncells << "\">\n";
+    for (const char* sec : {"PointData", "CellData", "Points", "Cells"}) {
+      x << "<" << sec << ">\n";
+      for (const auto& a : arrays_)
+        if (a.section == sec)
+          x << "<DataArray type=\"" << a.type << "\" Name=\"" << a.name
+            << "\" NumberOfComponents=\"" << a.comps << "\" format=\"appended\" offset=\""
+            << a.offset << "\"/>\n";
+      x << "</" << sec << ">\n";
+    }
+    x << "</Piece>\n</UnstructuredGrid>\n<AppendedData encoding=\"raw\">\n_";
+    std::string out = x.str();
+    out += blob_;
+    out += "\n</AppendedData>\n</VTKFile>\n";
+    return out;
+  }
+
+ private:
+  struct Info {
+    std::string section, name, type;
+    int comps;
+    std::uint64_t offset;
+  };
+  std::vector<Info> arrays_;
+  std::string blob_;
+  std::uint64_t offset_ = 0;
+};
+
+void push3(std::vector<double>& v, const Vec3& a) {
+  v.push_back(a.x());
+  v.push_back(a.y());
+  v.push_back(a.z());
+}
+
+}  // namespace
+
+void write_file_atomic(const std::string& path, const std::string& data) {
+  const std::string tmp = path + ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot write '" + tmp + "': " + std::strerror(errno));
+  std::size_t done = 0;
+  while (done < data.size()) {
+    const ssize_t w = ::write(fd, data.data() + done, data.size() - done);
+    if (w < 0) {
+      ::close(fd);
+      throw std::runtime_error("write failed for '" + tmp + "': " + std::strerror(errno));
+    }
+    done += static_cast<std::size_t>(w);
+  }
+  ::fsync(fd);
+  ::close(fd);
+  if (std::rename(tmp.c_str(), path.c_str()) != 0)
+    throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(errno));
+}
+
+void write_particles_vtu(const DemSystem& sys, const std::string& path) {
+  const int n = sys.sphere_count();
+  std::vector<double> pts, vel, omega, force, radius;
+  std::vector<std::int32_t> body, mat, conn, offsets;
+  std::vector<std::uint8_t> types;
+  for (int s = 0; s < n; ++s) {
+    push3(pts, sys.sphere_position(s));
+    push3(vel, sys.sphere_velocity(s));
+    push3(omega, sys.body_angular_velocity(sys.sphere_body(s)));
+    push3(force, sys.sphere_force(s));
+    radius.push_back(sys.sphere_radius(s));
+    body.push_back(sys.sphere_body(s));
+    mat.push_back(sys.sphere_material(s));
+    conn.push_back(s);
+    offsets.push_back(s + 1);
+    types.push_back(1);  // VTK_VERTEX
+  }
+  VtuBuilder b;
+  b.array("PointData", "radius", "Float64", 1, radius);
+  b.array("PointData", "velocity", "Float64", 3, vel);
+  b.array("PointData", "angular_velocity", "Float64", 3, omega);
+  b.array("PointData", "force", "Float64", 3, force);
+  b.array("PointData", "clump_id", "Int32", 1, body);
+  b.array("PointData", "material", "Int32", 1, mat);
+  b.array("Points", "Points", "Float64", 3, pts);
+  b.array("Cells", "connectivity", "Int32", 1, conn);
+  b.array("Cells", "offsets", "Int32", 1, offsets);
+  b.array("Cells", "types", "UInt8", 1, types);
+  write_file_atomic(path, b.finish(n, n));
+}
+
+void write_contacts_vtu(const DemSystem& sys, const std::string& path) {
+  const auto cs = sys.contacts();
+  std::vector<double> pts, fmag, fn, fvec;
+  std::vector<std::int32_t> conn, offsets, kind;
+  std::vector<std::uint8_t> types;
+  int np = 0;
+  for (const auto& c : cs) {
+    const Vec3 a = sys.sphere_position(c.i);
+    const Vec3 b = c.j >= 0 ? sys.sphere_position(c.j) : c.point;
+    push3(pts, a);
+    push3(pts, b);
+    conn.push_back(np);
+    conn.push_back(np + 1);
+    np += 2;
+    offsets.push_back(np);
+    types.push_back(3);  // VTK_LINE
+    const Vec3 dir = (a - b).normalized();
+    fmag.push_back(c.force.norm());
+    fn.push_back(c.force.dot(dir));
+    push3(fvec, c.force);
+    kind.push_back(c.j >= 0 ? 0 : 1);
+  }
+  VtuBuilder b;
+  b.array("CellData", "force_magnitude", "Float64", 1, fmag);
+  b.array("CellData", "normal_force", "Float64", 1, fn);
+  b.array("CellData", "force", "Float64", 3, fvec);
+  b.array("CellData", "wall_contact", "Int32", 1, kind);
+  b.array("Points", "Points", "Float64", 3, pts);
+  b.array("Cells", "connectivity", "Int32", 1, conn);
+  b.array("Cells", "offsets", "Int32", 1, offsets);
+  b.array("Cells", "types", "UInt8", 1, types);
+  write_file_atomic(path, b.finish(static_cast<std::size_t>(np), cs.size()));
+}
+
+void PvdCollection::add(double time, const std::string& file) {
+  entries_.emplace_back(time, file);
+  write();
+}
+
+void PvdCollection::write() const {
+  std::ostringstream x;
+  x.precision(12);
+  x << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n";
+  for (const auto& [t, f] : entries_)
+    x << "<DataSet timestep=\"" << t << "\" part=\"0\" file=\"" << f << "\"/>\n";
+  x << "</Collection>\n</VTKFile>\n";
+  write_file_atomic(path_, x.str());
+}
+
+}  // namespace bedtwin::dem

@@ -1,0 +1,19 @@
+include(GoogleTest)
+add_executable(bedtwin_tests
+  dem/test_contact_law.cpp
+  dem/test_system.cpp
+  dem/test_scene.cpp
+  dem/test_verification.cpp
+)
+target_link_libraries(bedtwin_tests PRIVATE bedtwin_dem GTest::gtest_main nlohmann_json::nlohmann_json)
+target_compile_definitions(bedtwin_tests PRIVATE BEDTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(bedtwin_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+add_test(NAME cli_version COMMAND bedtwin --version)
+set_tests_properties(cli_version PROPERTIES PASS_REGULAR_EXPRESSION "bedtwin [0-9]+\\.[0-9]+\\.[0-9]+")
+add_test(NAME cli_dem_example COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2
+         $<TARGET_FILE:bedtwin> dem ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json
+         --steps 2000 --out ${CMAKE_BINARY_DIR}/test-out/clump-settle --quiet --json)
+set_tests_properties(cli_dem_example PROPERTIES PASS_REGULAR_EXPRESSION "\"spheres\": [1-9]")
+add_test(NAME cli_dem_rejects_bad_scene COMMAND bedtwin dem ${PROJECT_SOURCE_DIR}/tests/data/bad-scene.json --quiet)
+set_tests_properties(cli_dem_rejects_bad_scene PROPERTIES PASS_REGULAR_EXPRESSION "walls\\[0\\]\\.normal")

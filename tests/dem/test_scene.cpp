@@ -1,0 +1,109 @@
+// Scene files: invalid scenes are rejected naming the key; a valid one runs and writes
+// ParaView files.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "solver/dem/scene.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace bedtwin::dem;
+
+namespace {
+json base_scene() {
+  return json::parse(R"({
+    "dt": 1e-5, "steps": 200, "seed": 3,
+    "materials": [{"name": "granite", "youngs_modulus": 5e8, "poisson_ratio": 0.25, "density": 2700}],
+    "templates": [{"name": "duo", "spheres": [[0, 0, 0, 0.01], [0.012, 0, 0, 0.008]]}],
+    "generators": [{"count": 20, "templates": {"duo": 1, "sphere": 1}, "radius": 0.008,
+                    "material": "granite", "box": [[0, 0, 0], [0.1, 0.1, 0.1]]}],
+    "walls": [{"point": [0, 0, 0], "normal": [0, 0, 1], "material": "granite"}],
+    "output": {"every": 100, "csv": true}
+  })");
+}
+
+std::string write(const json& j, const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / "bedtwin-scene-tests";
+  fs::create_directories(dir);
+  const fs::path p = dir / name;
+  std::ofstream(p) << j.dump();
+  return p.string();
+}
+
+std::string error_of(const json& j) {
+  try {
+    validate_scene_file(write(j, "bad.json"));
+  } catch (const SceneError& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST(Scene, UnknownKeyIsNamed) {
+  json j = base_scene();
+  j["walls"][0]["colour"] = "red";
+  EXPECT_NE(error_of(j).find("walls[0].colour"), std::string::npos) << error_of(j);
+}
+
+TEST(Scene, UnknownMaterialIsNamed) {
+  json j = base_scene();
+  j["generators"][0]["material"] = "basalt";
+  EXPECT_NE(error_of(j).find("generators[0].material"), std::string::npos) << error_of(j);
+}
+
+TEST(Scene, OutOfRangeValueIsNamed) {
+  json j = base_scene();
+  j["materials"][0]["poisson_ratio"] = 0.7;
+  EXPECT_NE(error_of(j).find("materials[0].poisson_ratio"), std::string::npos) << error_of(j);
+}
+
+TEST(Scene, TooLargeTimeStepIsRefused) {
+  json j = base_scene();
+  j["dt"] = 1e-3;
+  EXPECT_NE(error_of(j).find("Rayleigh"), std::string::npos) << error_of(j);
+}
+
+TEST(Scene, InvalidJsonIsReported) {
+  const fs::path p = fs::temp_directory_path() / "bedtwin-broken.json";
+  std::ofstream(p) << "{\"dt\": 1e-5,";
+  try {
+    validate_scene_file(p.string());
+    FAIL();
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("invalid JSON"), std::string::npos);
+  }
+}
+
+TEST(Scene, RunsAndWritesParaViewFiles) {
+  const fs::path out = fs::temp_directory_path() / "bedtwin-scene-run";
+  fs::remove_all(out);
+  SceneRunOptions o;
+  o.out_dir = out.string();
+  o.quiet = true;
+  const SceneSummary s = run_scene_file(write(base_scene(), "ok.json"), o);
+  EXPECT_EQ(s.steps, 200);
+  EXPECT_EQ(s.bodies, 20);
+  EXPECT_GT(s.spheres, 20);
+  ASSERT_TRUE(fs::exists(out / "particles.pvd"));
+  ASSERT_TRUE(fs::exists(out / "particles_00002.vtu"));
+  ASSERT_TRUE(fs::exists(out / "contacts_00000.vtu"));
+  ASSERT_TRUE(fs::exists(out / "particles.csv"));
+  std::ifstream v(out / "particles_00002.vtu");
+  std::string head((std::istreambuf_iterator<char>(v)), {});
+  EXPECT_NE(head.find("NumberOfPoints=\"" + std::to_string(s.spheres) + "\""), std::string::npos);
+  // The appended block holds radius, velocity, ω, force, ids, points and cells exactly.
+  const std::size_t n = s.spheres;
+  const std::size_t payload = 8 * 10 + n * (8 + 24 * 3 + 4 + 4 + 24 + 4 + 4 + 1);
+  const auto start = head.find("<AppendedData encoding=\"raw\">\n_") + 31;
+  const auto end = head.rfind("\n</AppendedData>");
+  EXPECT_EQ(end - start, payload);
+  std::ifstream csv(out / "particles.csv");
+  std::string line;
+  int lines = 0;
+  while (std::getline(csv, line)) ++lines;
+  EXPECT_EQ(lines, s.spheres + 1);
+}

@@ -1,0 +1,153 @@
+// System-level behaviour: determinism, refusal of unsafe settings, blow-up diagnostics,
+// clump self-contact exclusion and contact history across neighbour-list rebuilds.
+#include <gtest/gtest.h>
+
+#include "solver/dem/generate.h"
+#include "solver/dem/system.h"
+
+using namespace bedtwin::dem;
+
+namespace {
+MaterialTable granite() {
+  PairProperties p;
+  p.restitution = 0.6;
+  p.sliding_friction = 0.861;
+  p.rolling_friction = 0.03;
+  MaterialTable t;
+  t.set_default_pair(p);
+  t.add({"granite", 5e8, 0.25, 2700});
+  return t;
+}
+
+DemSystem pile(int threads, bool clumps) {
+  Settings s;
+  s.dt = 1e-5;
+  s.threads = threads;
+  DemSystem sys(granite(), s);
+  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  sys.add_plane(Vec3::Zero(), Vec3(1, 0, 0), 0);
+  sys.add_plane(Vec3(0.1, 0, 0), Vec3(-1, 0, 0), 0);
+  static const ClumpShape stone = make_clump_shape(
+      "stone", {Vec3(0, 0, 0), Vec3(0.006, 0.002, 0), Vec3(-0.003, 0.005, 0.004)}, {0.005, 0.004, 0.0035});
+  std::vector<PackItem> items;
+  for (int k = 0; k < 300; ++k) items.push_back({clumps && k % 2 ? &stone : nullptr, 0.004, 0});
+  Rng rng(99);
+  PackRequest req;
+  req.lo = Vec3(0, 0, 0);
+  req.hi = Vec3(0.1, 0.1, 0.15);
+  random_pack(sys, items, req, rng);
+  return sys;
+}
+}  // namespace
+
+TEST(DemSystem, BitwiseIdenticalForOneAndTwoThreads) {
+  for (bool clumps : {false, true}) {
+    DemSystem a = pile(1, clumps), b = pile(2, clumps);
+    a.run(3000);
+    b.run(3000);
+    ASSERT_EQ(a.body_count(), b.body_count());
+    for (int k = 0; k < a.body_count(); ++k) {
+      ASSERT_EQ(a.body_position(k), b.body_position(k)) << "body " << k;
+      ASSERT_EQ(a.body_velocity(k), b.body_velocity(k)) << "body " << k;
+      ASSERT_EQ(a.body_angular_momentum(k), b.body_angular_momentum(k)) << "body " << k;
+    }
+    EXPECT_EQ(a.energy().dissipated, b.energy().dissipated);
+    EXPECT_GT(a.neighbour_rebuilds(), 1);
+  }
+}
+
+TEST(DemSystem, RefusesTimeStepAboveRayleighFraction) {
+  Settings s;
+  s.dt = 1e-3;
+  DemSystem sys(granite(), s);
+  sys.add_sphere(Vec3::Zero(), 0.01, 0);
+  try {
+    sys.step();
+    FAIL() << "expected refusal";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("Rayleigh"), std::string::npos) << e.what();
+  }
+  EXPECT_GT(sys.rayleigh_time_step(), 0.0);
+}
+
+TEST(DemSystem, BlowUpNamesTheBody) {
+  Settings s;
+  s.dt = 1e-6;
+  s.max_velocity = 5.0;
+  DemSystem sys(granite(), s);
+  sys.add_sphere(Vec3(0, 0, 1), 0.01, 0);
+  sys.add_sphere(Vec3(0.5, 0, 1), 0.01, 0, Vec3(10, 0, 0));
+  try {
+    sys.step();
+    FAIL() << "expected a blow-up error";
+  } catch (const BlowUpError& e) {
+    EXPECT_NE(std::string(e.what()).find("body 1"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DemSystem, DeepOverlapStopsTheRunNamingBothSpheres) {
+  Settings s;
+  s.dt = 1e-6;
+  DemSystem sys(granite(), s);
+  sys.add_sphere(Vec3(0, 0, 0), 0.01, 0);
+  sys.add_sphere(Vec3(0.01, 0, 0), 0.01, 0);
+  try {
+    sys.step();
+    FAIL() << "expected a blow-up error";
+  } catch (const BlowUpError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("sphere 0"), std::string::npos) << m;
+    EXPECT_NE(m.find("sphere 1"), std::string::npos) << m;
+  }
+}
+
+TEST(DemSystem, SpheresOfOneClumpNeverTouch) {
+  Settings s;
+  s.gravity = Vec3::Zero();
+  DemSystem sys(granite(), s);
+  const ClumpShape c = make_clump_shape("pair", {Vec3(0, 0, 0), Vec3(0.01, 0, 0)}, {0.01, 0.01});
+  sys.add_clump(c, 0, Vec3::Zero());
+  sys.run(10);
+  EXPECT_EQ(sys.contact_stats().sphere_sphere, 0u);
+  EXPECT_EQ(sys.body_velocity(0), Vec3::Zero());
+}
+
+TEST(DemSystem, ClumpMassUsesTheUnionNotTheSum) {
+  Settings s;
+  DemSystem sys(granite(), s);
+  const ClumpShape c = make_clump_shape("pair", {Vec3(0, 0, 0), Vec3(0.01, 0, 0)}, {0.01, 0.01});
+  const int b = sys.add_clump(c, 0, Vec3::Zero());
+  // Two spheres r = 1 cm, 1 cm apart: the lens π(4r+d)(2r−d)²/12 is counted once.
+  const double r = 0.01, d = 0.01;
+  const double union_volume = 2 * 4.0 / 3.0 * M_PI * r * r * r - M_PI * (4 * r + d) * (2 * r - d) * (2 * r - d) / 12;
+  EXPECT_NEAR(sys.body_mass(b), 2700 * union_volume, 2e-3 * 2700 * union_volume);
+}
+
+TEST(DemSystem, TangentialHistorySurvivesNeighbourRebuilds) {
+  // A sphere held by static friction on a slope stays put even though its neighbour lists are
+  // rebuilt (forced by a tiny skin and a moving neighbour): history is carried over.
+  PairProperties p;
+  p.restitution = 0.3;
+  p.sliding_friction = 0.6;
+  p.rolling_friction = 0.2;
+  MaterialTable t;
+  t.set_default_pair(p);
+  t.add({"granite", 1e8, 0.25, 2700});
+  Settings s;
+  s.dt = 2e-6;
+  s.skin = 1e-5;
+  const double th = 0.3;  // tan 0.3 = 0.31 < 0.6
+  s.gravity = Vec3(9.81 * std::sin(th), 0, -9.81 * std::cos(th));
+  DemSystem sys(t, s);
+  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  const ClumpShape block = make_clump_shape(
+      "block", {Vec3(-0.01, -0.01, 0), Vec3(0.01, -0.01, 0), Vec3(-0.01, 0.01, 0), Vec3(0.01, 0.01, 0)},
+      {0.01, 0.01, 0.01, 0.01});
+  sys.add_clump(block, 0, Vec3(0, 0, 0.01 - 1e-6));
+  sys.add_sphere(Vec3(0, 0.5, 0.5), 0.01, 0);  // falls freely: forces rebuilds
+  sys.run(20000);
+  const double x0 = sys.body_position(0).x();
+  sys.run(50000);
+  EXPECT_GT(sys.neighbour_rebuilds(), 5);
+  EXPECT_NEAR(sys.body_position(0).x(), x0, 1e-6);
+}
