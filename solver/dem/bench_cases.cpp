@@ -50,7 +50,6 @@ BenchResult run_bench(const BenchOptions& o) {
   if (o.case_name == "dense-bed") {
     // 13,702 × 5.6 mm, 9,400 × 8.0 mm, 3,426 × 11.2 mm in 0.6 × 0.6 × 0.4 m, dt 1.4e-5 s.
     s.dt = 1.4e-5;
-    s.skin = 0.008;  // as the peer's neighbour skin
     for (int k = 0; k < 3426; ++k) items.push_back({nullptr, 0.0112, 0});
     for (int k = 0; k < 9400; ++k) items.push_back({nullptr, 0.008, 0});
     for (int k = 0; k < 13702; ++k) items.push_back({nullptr, 0.0056, 0});

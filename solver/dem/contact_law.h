@@ -94,11 +94,9 @@ inline TangentialResult mindlin_tangential(Vec3& xi, const Vec3& n, const Vec3& 
 }
 
 // --- rolling -------------------------------------------------------------------------------
-// EDEM constant directional torque on one body: −μ_r F_n R ω̂.
-inline Vec3 rolling_cdt(double mu_r, double fn, double arm, const Vec3& omega) {
-  const double w = omega.norm();
-  if (w == 0.0 || fn <= 0.0) return Vec3::Zero();
-  return (-mu_r * fn * arm / w) * omega;
+// EDEM constant directional torque on one body: −μ_r F_n R ω̂ (ω̂ = ω/|ω|, zero at rest).
+inline Vec3 rolling_cdt(double mu_r, double fn, double arm, const Vec3& omega_unit) {
+  return (-mu_r * fn * arm) * omega_unit;
 }
 
 // EPSD rolling torque on body i; mr is the spring torque history (updated), wr = ω_i − ω_j

@@ -70,6 +70,7 @@ int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3
   s_x_.push_back(x);
   s_v_.push_back(v);
   s_w_.push_back(omega);
+  s_wu_.push_back(omega.squaredNorm() > 0 ? Vec3(omega.normalized()) : Vec3::Zero());
   s_f_.push_back(Vec3::Zero());
   s_t_.push_back(Vec3::Zero());
   s_offset_.push_back(Vec3::Zero());
@@ -118,6 +119,7 @@ int DemSystem::add_clump(const ClumpShape& shape, int material, const Vec3& x, c
     s_x_.push_back(x + arm);
     s_v_.push_back(v + omega.cross(arm));
     s_w_.push_back(omega);
+    s_wu_.push_back(omega.squaredNorm() > 0 ? Vec3(omega.normalized()) : Vec3::Zero());
     s_f_.push_back(Vec3::Zero());
     s_t_.push_back(Vec3::Zero());
     s_offset_.push_back(shape.centres[k]);
@@ -190,6 +192,7 @@ void DemSystem::update_spheres_of(int b) {
     s_x_[first] = b_x_[b];
     s_v_[first] = b_v_[b];
     s_w_[first] = b_w_[b];
+    update_unit_omega(first);
     return;
   }
   const Eigen::Matrix3d r = b_q_[b].toRotationMatrix();
@@ -198,6 +201,7 @@ void DemSystem::update_spheres_of(int b) {
     s_x_[s] = b_x_[b] + arm;
     s_v_[s] = b_v_[b] + b_w_[b].cross(arm);
     s_w_[s] = b_w_[b];
+    update_unit_omega(s);
   }
 }
 
@@ -335,10 +339,18 @@ void DemSystem::rebuild_neighbours() {
   }
   pair_first_ = std::move(new_first);
   pairs_ = std::move(new_pairs);
-  pair_out_.assign(pairs_.size(), PairOut{Vec3::Zero(), Vec3::Zero(), Vec3::Zero()});
+  pair_out_.assign(pairs_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
+  pair_j_.resize(pairs_.size());
+  pair_active_.resize(pairs_.size());
+  for (std::size_t p = 0; p < pairs_.size(); ++p) {
+    pair_j_[p] = pairs_[p].j;
+    pair_active_[p] = pairs_[p].st != 0.0 ? 1 : 0;  // carried-over contacts are still open
+  }
   wall_first_ = std::move(new_wfirst);
   walls_ = std::move(new_walls);
-  wall_out_.assign(walls_.size(), PairOut{Vec3::Zero(), Vec3::Zero(), Vec3::Zero()});
+  wall_out_.assign(walls_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
+  wall_active_.resize(walls_.size());
+  for (std::size_t p = 0; p < walls_.size(); ++p) wall_active_[p] = walls_[p].st != 0.0 ? 1 : 0;
   // Incidence of each sphere as the second member of a pair, in increasing pair order.
   second_first_.assign(n + 1, 0);
   for (const PairHistory& p : pairs_) ++second_first_[p.j + 1];
@@ -361,22 +373,23 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
 }
 
 template <bool kSphereSphere>
-void DemSystem::contact_kernel(int /*i*/, const Vec3& n, double overlap, double r_star,
-                               double m_star, double arm_i, double arm_j, const Vec3& vrel,
-                               const Vec3& wi, const Vec3& wj, double inertia_i,
-                               double inertia_j, const PairLaw& law, PairHistory& h,
-                               double& diss, double& model_work, Vec3& f, Vec3& ti,
-                               Vec3& tj) const {
+inline void DemSystem::contact_kernel(const Vec3& n, double overlap, double r_star, double m_star,
+                               double arm_i, double arm_j, const Vec3& vrel, int si, int sj,
+                               double inertia_i, double inertia_j, const PairLaw& law,
+                               PairHistory& h, double& diss, double& model_work, Vec3& f,
+                               Vec3& ti, Vec3& tj) const {
   const double dt = settings_.dt;
   const double vn = vrel.dot(n);
-  const double sn = hertz_stiffness(law.e_star, r_star, overlap);
+  // S_n = 2E*√(R*δ) and S_t = 8G*√(R*δ) share the square root; so do their dashpots.
+  const double sqrt_rd = std::sqrt(r_star * overlap);
+  const double sn = 2.0 * law.e_star * sqrt_rd;
   const double gn = restitution_damping(law.beta, sn, m_star);
   const double fn = 2.0 / 3.0 * sn * overlap - gn * vn;
   diss += gn * vn * vn * dt;
   const double fn_pos = std::max(fn, 0.0);
   const Vec3 vt = vrel - vn * n;
-  const double st = mindlin_stiffness(law.g_star, r_star, overlap);
-  const double gt = restitution_damping(law.beta, st, m_star);
+  const double st = 8.0 * law.g_star * sqrt_rd;
+  const double gt = gn * law.sqrt_st_over_sn;
   const TangentialResult tr = mindlin_tangential(h.xi, n, vt, dt, st, h.st, gt, law.mu_s * fn_pos);
   h.st = st;
   diss += tr.dissipated;
@@ -386,16 +399,16 @@ void DemSystem::contact_kernel(int /*i*/, const Vec3& n, double overlap, double 
   ti = -arm_i * nxf;
   tj = -arm_j * nxf;
   if (law.rolling == RollingModel::kConstantTorque) {
-    const Vec3 ri = rolling_cdt(law.mu_r, fn_pos, arm_i, wi);
+    const Vec3 ri = rolling_cdt(law.mu_r, fn_pos, arm_i, s_wu_[si]);
     ti += ri;
-    diss -= ri.dot(wi) * dt;
+    diss -= ri.dot(s_w_[si]) * dt;
     if constexpr (kSphereSphere) {
-      const Vec3 rj = rolling_cdt(law.mu_r, fn_pos, arm_j, wj);
+      const Vec3 rj = rolling_cdt(law.mu_r, fn_pos, arm_j, s_wu_[sj]);
       tj += rj;
-      diss -= rj.dot(wj) * dt;
+      diss -= rj.dot(s_w_[sj]) * dt;
     }
   } else if (law.rolling == RollingModel::kEpsd) {
-    Vec3 wr = wi - wj;
+    Vec3 wr = kSphereSphere ? Vec3(s_w_[si] - s_w_[sj]) : s_w_[si];
     wr -= wr.dot(n) * n;
     const double kr = 2.25 * sn * law.mu_r * law.mu_r * r_star * r_star;
     double cr = 0.0;
@@ -417,124 +430,132 @@ void DemSystem::contact_kernel(int /*i*/, const Vec3& n, double overlap, double 
 void DemSystem::compute_forces() {
   const int n = sphere_count();
   const int nt = settings_.threads;
-  double max_ov = 0.0;
-#pragma omp parallel for schedule(static) num_threads(nt) reduction(max : max_ov)
+  const double lim = settings_.max_overlap_fraction;
+  int too_deep = 0;
+#pragma omp parallel for schedule(static) num_threads(nt) reduction(max : too_deep)
   for (int i = 0; i < n; ++i) {
     const Vec3 xi = s_x_[i];
     const double ri = s_r_[i];
     const int mi = s_mat_[i];
     double diss = 0.0, mwork = 0.0;
+    Vec3 fi = Vec3::Zero(), ti_sum = Vec3::Zero();
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-      PairHistory& h = pairs_[p];
-      PairOut& out = pair_out_[p];
-      const int j = h.j;
+      const int j = pair_j_[p];
       const Vec3 d = xi - s_x_[j];
-      const double rs = ri + s_r_[j];
+      const double rj = s_r_[j];
+      const double rs = ri + rj;
       const double d2 = d.squaredNorm();
       if (d2 >= rs * rs) {
-        out.f.setZero();
-        out.ti.setZero();
-        out.tj.setZero();
-        if (h.st != 0.0) release_history(h, diss);
+        if (pair_active_[p]) {
+          pair_active_[p] = 0;
+          release_history(pairs_[p], diss);
+        }
         continue;
       }
+      pair_active_[p] = 1;
       const double dist = std::sqrt(d2);
-      const Vec3 nrm = d / dist;
+      const Vec3 nrm = d * (1.0 / dist);
       const double overlap = rs - dist;
-      const double rj = s_r_[j];
-      max_ov = std::max(max_ov, overlap / std::min(ri, rj));
+      if (overlap > lim * std::min(ri, rj)) too_deep = 1;
       const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
       const double r_star = ri * rj / rs;
       const double m_star = s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]);
       const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
-      contact_kernel<true>(i, nrm, overlap, r_star, m_star, arm_i, arm_j, vrel, s_w_[i],
-                           s_w_[j], s_inertia_[i], s_inertia_[j],
-                           materials_.law(mi, s_mat_[j]), h, diss, mwork, out.f, out.ti,
-                           out.tj);
+      PairOut& out = pair_out_[p];
+      Vec3 ti;
+      contact_kernel<true>(nrm, overlap, r_star, m_star, arm_i, arm_j, vrel, i, j,
+                           s_inertia_[i], s_inertia_[j], materials_.law(mi, s_mat_[j]),
+                           pairs_[p], diss, mwork, out.f, ti, out.tj);
+      fi += out.f;
+      ti_sum += ti;
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
       PairHistory& h = walls_[p];
-      PairOut& out = wall_out_[p];
       const Plane& pl = planes_[h.j];
       const double dist = (xi - pl.point).dot(pl.normal);
       const double overlap = ri - dist;
       if (overlap <= 0.0) {
-        out.f.setZero();
-        out.ti.setZero();
-        if (h.st != 0.0) release_history(h, diss);
+        if (wall_active_[p]) {
+          wall_active_[p] = 0;
+          release_history(h, diss);
+        }
         continue;
       }
-      max_ov = std::max(max_ov, overlap / ri);
+      wall_active_[p] = 1;
+      if (overlap > lim * ri) too_deep = 1;
       const double arm_i = ri - 0.5 * overlap;
       const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
-      contact_kernel<false>(i, pl.normal, overlap, ri, s_mass_[i], arm_i, 0.0, vrel, s_w_[i],
-                            Vec3::Zero(), s_inertia_[i], 0.0, materials_.law(mi, pl.material),
-                            h, diss, mwork, out.f, out.ti, out.tj);
+      PairOut& out = wall_out_[p];
+      Vec3 ti, tunused;
+      contact_kernel<false>(pl.normal, overlap, ri, s_mass_[i], arm_i, 0.0, vrel, i, i,
+                            s_inertia_[i], 0.0, materials_.law(mi, pl.material), h, diss, mwork,
+                            out.f, ti, tunused);
+      fi += out.f;
+      ti_sum += ti;
     }
+    s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
+    s_t_[i] = ti_sum;
     s_diss_[i] += diss;
     s_model_[i] += mwork;
   }
-  max_overlap_seen_ = std::max(max_overlap_seen_, max_ov);
-  if (max_ov > settings_.max_overlap_fraction) {
-    // Find the worst contact to name it.
-    for (int i = 0; i < n; ++i)
-      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-        const int j = pairs_[p].j;
-        const double ov = s_r_[i] + s_r_[j] - (s_x_[i] - s_x_[j]).norm();
-        if (ov / std::min(s_r_[i], s_r_[j]) >= max_ov) {
-          std::ostringstream os;
-          os << "overlap " << ov << " m between sphere " << i << " (body " << s_body_[i]
-             << ") and sphere " << j << " (body " << s_body_[j] << ") at step " << step_
-             << " is " << 100.0 * ov / std::min(s_r_[i], s_r_[j])
-             << " % of the smaller radius (limit " << 100.0 * settings_.max_overlap_fraction
-             << " %); reduce dt or check the initial positions";
-          throw BlowUpError(os.str());
-        }
-      }
-    std::ostringstream os;
-    os << "a sphere overlaps a wall by " << 100.0 * max_ov << " % of its radius at step "
-       << step_ << " (limit " << 100.0 * settings_.max_overlap_fraction << " %)";
-    throw BlowUpError(os.str());
-  }
-  // Gather per sphere in a fixed order.
-#pragma omp parallel for schedule(static) num_threads(nt)
-  for (int s = 0; s < n; ++s) {
-    Vec3 f = Vec3::Zero(), t = Vec3::Zero();
-    for (int p = pair_first_[s]; p < pair_first_[s + 1]; ++p) {
-      f += pair_out_[p].f;
-      t += pair_out_[p].ti;
-    }
-    for (int k = second_first_[s]; k < second_first_[s + 1]; ++k) {
-      const PairOut& o = pair_out_[second_pairs_[k]];
-      f -= o.f;
-      t += o.tj;
-    }
-    for (int p = wall_first_[s]; p < wall_first_[s + 1]; ++p) {
-      f += wall_out_[p].f;
-      t += wall_out_[p].ti;
-    }
-    s_f_[s] = f;
-    s_t_[s] = t;
-  }
+  if (too_deep) report_deep_overlap();
+  // Gather per sphere in a fixed order, then per body.
   const int nb = body_count();
   const Vec3 g = settings_.gravity;
 #pragma omp parallel for schedule(static) num_threads(nt)
   for (int b = 0; b < nb; ++b) {
-    const int first = b_first_[b];
-    Vec3 f = b_mass_[b] * g + b_fext_[b];
-    Vec3 t = b_text_[b];
-    if (!b_clump_[b]) {
-      f += s_f_[first];
-      t += s_t_[first];
-    } else {
-      for (int s = first; s < first + b_nsph_[b]; ++s) {
-        f += s_f_[s];
-        t += (s_x_[s] - b_x_[b]).cross(s_f_[s]) + s_t_[s];
+    const int first = b_first_[b], last = first + b_nsph_[b];
+    Vec3 fb = b_mass_[b] * g + b_fext_[b];
+    Vec3 tb = b_text_[b];
+    for (int s = first; s < last; ++s) {
+      Vec3 f = s_f_[s], t = s_t_[s];
+      for (int k = second_first_[s]; k < second_first_[s + 1]; ++k) {
+        const int p = second_pairs_[k];
+        if (pair_active_[p]) {
+          f -= pair_out_[p].f;
+          t += pair_out_[p].tj;
+        }
+      }
+      s_f_[s] = f;
+      s_t_[s] = t;
+      fb += f;
+      tb += b_clump_[b] ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
+    }
+    b_f_[b] = fb;
+    b_t_[b] = tb;
+  }
+}
+
+void DemSystem::report_deep_overlap() const {
+  const double lim = settings_.max_overlap_fraction;
+  for (int i = 0; i < sphere_count(); ++i) {
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+      const int j = pair_j_[p];
+      const double ov = s_r_[i] + s_r_[j] - (s_x_[i] - s_x_[j]).norm();
+      const double rmin = std::min(s_r_[i], s_r_[j]);
+      if (ov > lim * rmin) {
+        std::ostringstream os;
+        os << "overlap " << ov << " m between sphere " << i << " (body " << s_body_[i]
+           << ") and sphere " << j << " (body " << s_body_[j] << ") at step " << step_ << " is "
+           << 100.0 * ov / rmin << " % of the smaller radius (limit " << 100.0 * lim
+           << " %, max_overlap_fraction); reduce dt or check the initial positions";
+        throw BlowUpError(os.str());
       }
     }
-    b_f_[b] = f;
-    b_t_[b] = t;
+    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
+      const Plane& pl = planes_[walls_[p].j];
+      const double ov = s_r_[i] - (s_x_[i] - pl.point).dot(pl.normal);
+      if (ov > lim * s_r_[i]) {
+        std::ostringstream os;
+        os << "overlap " << ov << " m between sphere " << i << " (body " << s_body_[i]
+           << ") and wall " << walls_[p].j << " at step " << step_ << " is "
+           << 100.0 * ov / s_r_[i] << " % of its radius (limit " << 100.0 * lim
+           << " %, max_overlap_fraction); reduce dt or check the initial positions";
+        throw BlowUpError(os.str());
+      }
+    }
   }
+  throw BlowUpError("an overlap beyond max_overlap_fraction was detected at step " + std::to_string(step_));
 }
 
 void DemSystem::kick(double h) {
@@ -583,6 +604,7 @@ void DemSystem::drift(double h) {
     b_x_[b] += h * b_v_[b];
     if (!b_clump_[b]) {
       s_x_[b_first_[b]] = b_x_[b];
+      update_unit_omega(b_first_[b]);
       continue;
     }
     // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
@@ -610,7 +632,7 @@ void DemSystem::step() {
   compute_forces();
   for (std::size_t p = 0; p < walls_.size(); ++p) {
     const Vec3& vw = planes_[walls_[p].j].velocity;
-    if (vw.squaredNorm() > 0.0) wext += wall_out_[p].f.dot(vw) * dt;
+    if (wall_active_[p] && vw.squaredNorm() > 0.0) wext += wall_out_[p].f.dot(vw) * dt;
   }
   external_work_ += wext;
   kick(0.5 * dt);
@@ -661,11 +683,22 @@ EnergyReport DemSystem::energy() const {
 
 ContactStats DemSystem::contact_stats() const {
   ContactStats c;
-  for (const PairOut& o : pair_out_)
-    if (o.f.squaredNorm() > 0.0) ++c.sphere_sphere;
-  for (const PairOut& o : wall_out_)
-    if (o.f.squaredNorm() > 0.0) ++c.sphere_wall;
-  c.max_overlap_fraction = max_overlap_seen_;
+  for (int i = 0; i < sphere_count() && !pair_first_.empty(); ++i) {
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+      if (!pair_active_[p]) continue;
+      ++c.sphere_sphere;
+      const int j = pair_j_[p];
+      const double ov = s_r_[i] + s_r_[j] - (s_x_[i] - s_x_[j]).norm();
+      c.max_overlap_fraction = std::max(c.max_overlap_fraction, ov / std::min(s_r_[i], s_r_[j]));
+    }
+    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
+      if (!wall_active_[p]) continue;
+      ++c.sphere_wall;
+      const Plane& pl = planes_[walls_[p].j];
+      const double ov = s_r_[i] - (s_x_[i] - pl.point).dot(pl.normal);
+      c.max_overlap_fraction = std::max(c.max_overlap_fraction, ov / s_r_[i]);
+    }
+  }
   if (sphere_count() > 0)
     c.mean_contacts_per_sphere = (2.0 * c.sphere_sphere + c.sphere_wall) / sphere_count();
   return c;
@@ -675,7 +708,7 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
   std::vector<ContactView> out;
   for (int i = 0; i < sphere_count() && !pair_first_.empty(); ++i) {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-      if (pair_out_[p].f.squaredNorm() == 0.0) continue;
+      if (!pair_active_[p]) continue;
       const int j = pairs_[p].j;
       const Vec3 d = s_x_[i] - s_x_[j];
       const double dist = d.norm();
@@ -683,7 +716,7 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
       out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * d / dist, pair_out_[p].f});
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
-      if (wall_out_[p].f.squaredNorm() == 0.0) continue;
+      if (!wall_active_[p]) continue;
       const Plane& pl = planes_[walls_[p].j];
       const double dist = (s_x_[i] - pl.point).dot(pl.normal);
       out.push_back({i, -(walls_[p].j + 1), s_x_[i] - dist * pl.normal, wall_out_[p].f});

@@ -57,7 +57,7 @@ struct EnergyReport {
 struct ContactStats {
   std::size_t sphere_sphere = 0;  // touching pairs (not counting same-clump spheres)
   std::size_t sphere_wall = 0;
-  double max_overlap_fraction = 0.0;
+  double max_overlap_fraction = 0.0;  // largest overlap / smaller radius among current contacts
   double mean_contacts_per_sphere = 0.0;  // 2 × pairs + wall contacts, per sphere
 };
 
@@ -140,9 +140,8 @@ class DemSystem {
     double kr = 0.0;  // rolling stiffness at the last step
   };
   struct PairOut {
-    Vec3 f;   // on i
-    Vec3 ti;  // torque on i
-    Vec3 tj;  // torque on j
+    Vec3 f;   // on i (j receives −f)
+    Vec3 tj;  // torque on j (i's share is summed in place)
   };
 
   void prepare();
@@ -155,13 +154,14 @@ class DemSystem {
   void drift(double h);
   void check_state();
   template <bool kSphereSphere>
-  void contact_kernel(int i, const Vec3& n, double overlap, double r_star, double m_star,
-                      double arm_i, double arm_j, const Vec3& vrel, const Vec3& wi,
-                      const Vec3& wj, double inertia_i, double inertia_j, const PairLaw& law,
+  [[gnu::always_inline]] inline void contact_kernel(const Vec3& n, double overlap, double r_star, double m_star,
+                      double arm_i, double arm_j, const Vec3& vrel, int si, int sj,
+                      double inertia_i, double inertia_j, const PairLaw& law,
                       PairHistory& h, double& diss, double& model_work, Vec3& f, Vec3& ti,
                       Vec3& tj) const;
   double plane_drift() const;
   static void release_history(PairHistory& h, double& diss);
+  [[noreturn]] void report_deep_overlap() const;
 
   MaterialTable materials_;
   Settings settings_;
@@ -179,7 +179,7 @@ class DemSystem {
   std::vector<std::uint8_t> b_clump_;
 
   // spheres
-  std::vector<Vec3> s_x_, s_v_, s_w_, s_f_, s_t_, s_offset_, s_xref_;
+  std::vector<Vec3> s_x_, s_v_, s_w_, s_wu_, s_f_, s_t_, s_offset_, s_xref_;  // s_wu_: ω/|ω|
   std::vector<double> s_r_, s_mass_, s_inertia_;
   std::vector<double> s_diss_;   // energy dissipated by contacts this sphere owns (as i)
   std::vector<double> s_model_;  // stiffness-change work of those contacts
@@ -189,6 +189,9 @@ class DemSystem {
 
   // neighbour list: pairs (i < j) grouped by i; wall candidates grouped by sphere
   std::vector<int> pair_first_;
+  std::vector<int> pair_j_;                   // partner of each pair (contiguous for the scan)
+  std::vector<std::uint8_t> pair_active_;     // touching at the last force evaluation
+  std::vector<std::uint8_t> wall_active_;
   std::vector<PairHistory> pairs_;
   std::vector<PairOut> pair_out_;
   std::vector<int> second_first_, second_pairs_;  // pairs in which a sphere is j
@@ -197,7 +200,10 @@ class DemSystem {
   std::vector<PairOut> wall_out_;
   std::vector<Vec3> plane_ref_;  // plane points at the last rebuild
   double external_work_ = 0.0;
-  double max_overlap_seen_ = 0.0;
+  void update_unit_omega(int s) {
+    const double w2 = s_w_[s].squaredNorm();
+    s_wu_[s] = w2 > 0.0 ? Vec3(s_w_[s] / std::sqrt(w2)) : Vec3::Zero();
+  }
   int nmat_ = 0;
 };
 

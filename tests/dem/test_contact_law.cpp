@@ -84,8 +84,8 @@ TEST(ContactLaw, HistoryRotatesOntoTangentPlaneKeepingMagnitude) {
 }
 
 TEST(ContactLaw, ConstantTorqueRollingOpposesSpin) {
-  const Vec3 w(0, 5, 0);
-  const Vec3 t = rolling_cdt(0.03, 10.0, 0.01, w);
+  const Vec3 w_unit(0, 1, 0);
+  const Vec3 t = rolling_cdt(0.03, 10.0, 0.01, w_unit);
   EXPECT_NEAR(t.y(), -0.03 * 10.0 * 0.01, 1e-15);
   EXPECT_EQ(rolling_cdt(0.03, 10.0, 0.01, Vec3::Zero()), Vec3::Zero());
 }
