@@ -367,16 +367,23 @@ void write_particles_csv(const DemSystem& sys, const std::string& path) {
 
 }  // namespace
 
+namespace {
+// First step: checks the time step against the Rayleigh step and builds the neighbour list.
+void first_step(DemSystem& sys) {
+  try {
+    sys.step();
+  } catch (const std::invalid_argument& e) {
+    throw SceneError(std::string("dt: ") + e.what());
+  }
+}
+}  // namespace
+
 void validate_scene_file(const std::string& path) {
   Scene s = parse(path);
   DemSystem sys(s.materials, s.settings);
   Rng rng(s.seed);
   populate(s, sys, rng);
-  try {
-    sys.step();  // checks the time step and builds the neighbour list
-  } catch (const std::invalid_argument& e) {
-    throw SceneError(std::string("dt: ") + e.what());
-  }
+  first_step(sys);
 }
 
 SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts) {
@@ -392,13 +399,8 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
   sum.spheres = sys.sphere_count();
   sum.dt = s.settings.dt;
   sum.rayleigh_dt = sys.rayleigh_time_step();
-  if (s.settings.dt > s.settings.max_dt_fraction * sum.rayleigh_dt) {
-    std::ostringstream os;
-    os << "dt: " << s.settings.dt << " s is " << 100.0 * s.settings.dt / sum.rayleigh_dt
-       << " % of the Rayleigh time step " << sum.rayleigh_dt << " s of the smallest sphere (limit "
-       << 100.0 * s.settings.max_dt_fraction << " %, max_dt_fraction)";
-    throw SceneError(os.str());
-  }
+  const auto t0 = std::chrono::steady_clock::now();
+  first_step(sys);  // refuses a bad dt before anything is written; counts toward the steps
   const fs::path out = opts.out_dir.empty() ? fs::path(s.out_dir) : fs::path(opts.out_dir);
   fs::create_directories(out);
   sum.out_dir = out.string();
@@ -426,8 +428,6 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
     if (s.energy) energy << energy_row(sys) << std::flush;
     ++frame;
   };
-  const auto t0 = std::chrono::steady_clock::now();
-  sys.step();  // first step: validates dt, builds lists (counts toward the steps)
   snapshot();
   Progress progress("dem " + s.name, s.steps, opts.quiet);
   const std::int64_t every = s.every > 0 ? s.every : std::max<std::int64_t>(1, s.steps / 20);
