@@ -89,10 +89,12 @@ int cmd_bench(const bedtwin::dem::BenchOptions& o, bool as_json) {
          {"sphere_steps_per_s", r.sphere_steps_per_s},
          {"threads", r.threads},
          {"contacts_per_sphere", r.contacts_per_sphere},
+         {"neighbour_pairs_per_sphere", r.neighbour_pairs_per_sphere},
          {"settle_steps", r.settle_steps},
          {"settle_wall_s", r.settle_wall_s},
          {"kinetic_energy_after_settle_J", r.kinetic_energy_J},
-         {"bed_height_m", r.bed_height_m}};
+         {"bed_height_m", r.bed_height_m},
+         {"bed_from_cache", r.bed_from_cache}};
   if (r.clumps > 0) {
     j["clumps"] = r.clumps;
     j["clump_steps_per_s"] = r.clump_steps_per_s;
@@ -142,6 +144,7 @@ int main(int argc, char** argv) {
   bench_dem->add_option("--settle-steps", bo.settle_steps, "Settling steps (default: the case's)");
   bench_dem->add_option("--steps", bo.timed_steps, "Timed steps (default: the case's)");
   bench_dem->add_option("--stones", bo.stones_dir, "Folder of stoneS/M/L.multisphere (clump-bed)");
+  bench_dem->add_option("--bed", bo.bed_cache, "Checkpoint of the settled bed: reused if present, else written after settling");
   bench_dem->add_flag("--quiet", bo.quiet, "No progress on the terminal");
   bench_dem->add_flag("--json", bench_json, "Print one JSON object");
 

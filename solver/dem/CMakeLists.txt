@@ -7,7 +7,10 @@ add_library(bedtwin_dem
   scene.cpp
   verification.cpp
   bench_cases.cpp
+  checkpoint.cpp
+  reorder.cpp
   ../verify/report.cpp
+  ../common/atomic_file.cpp
 )
 target_include_directories(bedtwin_dem PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(bedtwin_dem PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json)

@@ -44,6 +44,7 @@ BenchResult run_bench(const BenchOptions& o) {
   const int all = omp_get_max_threads();
   Settings s;
   s.threads = all;
+  s.sort_every_rebuilds = 10;
   std::vector<ClumpShape> stones;
   std::vector<PackItem> items;
   double height = 0.0;
@@ -78,33 +79,39 @@ BenchResult run_bench(const BenchOptions& o) {
   if (o.settle_steps >= 0) r.settle_steps = o.settle_steps;
   if (o.timed_steps >= 0) r.steps = o.timed_steps;
   DemSystem sys(bench_materials(), s);
-  add_box(sys);
-  Rng rng(49979687);
-  PackRequest req;
-  req.lo = Vec3(0, 0, 0);
-  req.hi = Vec3(0.6, 0.6, height);
-  req.velocity = Vec3(0, 0, -0.5);
-  const PackResult pr = random_pack(sys, items, req, rng);
-  if (pr.failed > 0) {
-    // Dense random packing may leave some particles without a place; put them above.
-    std::vector<PackItem> rest(items.end() - pr.failed, items.end());
-    req.lo.z() = height;
-    req.hi.z() = 2.0 * height;
-    random_pack(sys, rest, req, rng);
-  }
   const auto t0 = std::chrono::steady_clock::now();
-  {
+  if (!o.bed_cache.empty() && std::filesystem::exists(o.bed_cache)) {
+    sys.read_checkpoint(o.bed_cache);
+    r.bed_from_cache = true;
+  } else {
+    add_box(sys);
+    Rng rng(49979687);
+    PackRequest req;
+    req.lo = Vec3(0, 0, 0);
+    req.hi = Vec3(0.6, 0.6, height);
+    req.velocity = Vec3(0, 0, -0.5);
+    const PackResult pr = random_pack(sys, items, req, rng);
+    if (pr.failed > 0) {
+      // Dense random packing may leave some particles without a place; put them above.
+      std::vector<PackItem> rest(items.end() - pr.failed, items.end());
+      req.lo.z() = height;
+      req.hi.z() = 2.0 * height;
+      random_pack(sys, rest, req, rng);
+    }
     Progress p("settle " + o.case_name, r.settle_steps, o.quiet);
     for (std::int64_t k = 0; k < r.settle_steps; ++k) {
       sys.step();
       p.update(k + 1, sys.time());
     }
+    p.finish();
+    if (!o.bed_cache.empty()) sys.write_checkpoint(o.bed_cache);
   }
   r.settle_wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const EnergyReport e = sys.energy();
   r.kinetic_energy_J = e.kinetic_translational + e.kinetic_rotational;
   for (int k = 0; k < sys.sphere_count(); ++k)
     r.bed_height_m = std::max(r.bed_height_m, sys.sphere_position(k).z() + sys.sphere_radius(k));
+  sys.sort_spatially();  // start the timed phase from cell order
   sys.set_threads(o.threads);
   r.threads = o.threads;
   sys.step();  // warm the caches with the new thread count
@@ -115,7 +122,9 @@ BenchResult run_bench(const BenchOptions& o) {
   r.clumps = o.case_name == "clump-bed" ? sys.body_count() : 0;
   r.sphere_steps_per_s = r.spheres * static_cast<double>(r.steps) / r.wall_s;
   r.clump_steps_per_s = r.clumps * static_cast<double>(r.steps) / r.wall_s;
-  r.contacts_per_sphere = sys.contact_stats().mean_contacts_per_sphere;
+  const ContactStats cs = sys.contact_stats();
+  r.contacts_per_sphere = cs.mean_contacts_per_sphere;
+  r.neighbour_pairs_per_sphere = static_cast<double>(cs.neighbour_pairs) / r.spheres;
   return r;
 }
 

@@ -12,6 +12,7 @@ struct BenchOptions {
   std::int64_t settle_steps = -1;       // < 0: the case's value
   std::int64_t timed_steps = -1;        // < 0: the case's value
   std::string stones_dir;               // clump templates (stoneS/M/L.multisphere)
+  std::string bed_cache;                // checkpoint of the settled bed: read if present, else written
   bool quiet = false;
 };
 
@@ -22,8 +23,10 @@ struct BenchResult {
   double wall_s = 0.0, settle_wall_s = 0.0;
   double sphere_steps_per_s = 0.0, clump_steps_per_s = 0.0;
   double contacts_per_sphere = 0.0;
+  double neighbour_pairs_per_sphere = 0.0;
   double kinetic_energy_J = 0.0;  // at the end of settling
   double bed_height_m = 0.0;      // highest sphere top after settling
+  bool bed_from_cache = false;
 };
 
 BenchResult run_bench(const BenchOptions& opts);

@@ -81,7 +81,8 @@ void MaterialTable::rebuild() {
                         (1.0 - mb.poisson_ratio * mb.poisson_ratio) / mb.youngs_modulus);
       l.g_star = 1.0 / ((2.0 - ma.poisson_ratio) / ga + (2.0 - mb.poisson_ratio) / gb);
       l.beta = restitution_beta(p.restitution);
-      l.sqrt_st_over_sn = std::sqrt(4.0 * l.g_star / l.e_star);
+      l.st_over_sn = 4.0 * l.g_star / l.e_star;
+      l.sqrt_st_over_sn = std::sqrt(l.st_over_sn);
       l.mu_s = p.sliding_friction;
       l.mu_r = p.rolling_friction;
       l.rolling = p.rolling_friction > 0.0 ? p.rolling : RollingModel::kNone;

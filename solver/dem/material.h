@@ -41,6 +41,7 @@ struct PairLaw {
   double e_star = 0.0;  // effective Young's modulus E*
   double g_star = 0.0;  // effective shear modulus G*
   double beta = 0.0;    // ln e / sqrt(ln²e + π²)  (≤ 0)
+  double st_over_sn = 0.0;       // S_t/S_n = 4 G*/E*
   double sqrt_st_over_sn = 0.0;  // √(S_t/S_n) = √(4 G*/E*): tangential dashpot from the normal one
   double mu_s = 0.0;
   double mu_r = 0.0;

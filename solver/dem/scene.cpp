@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 
+#include "solver/common/atomic_file.h"
 #include "solver/common/progress.h"
 #include "solver/dem/generate.h"
 #include "solver/dem/vtk_writer.h"
@@ -117,7 +118,7 @@ Scene parse(const std::string& path) {
   s.base = fs::path(path).parent_path();
   const json& d = s.doc;
   allow_keys(d, "", {"name", "seed", "dt", "steps", "threads", "gravity", "skin", "max_dt_fraction",
-                     "max_velocity", "max_overlap_fraction", "materials", "pairs", "default_pair",
+                     "max_velocity", "max_overlap_fraction", "sort_every_rebuilds", "materials", "pairs", "default_pair",
                      "templates", "particles", "generators", "walls", "output"});
   s.name = text(d, "", "name", fs::path(path).stem().string());
   s.seed = static_cast<std::uint64_t>(number(d, "", "seed", 1, 0, 9.007e15));
@@ -129,6 +130,7 @@ Scene parse(const std::string& path) {
   s.settings.max_dt_fraction = number(d, "", "max_dt_fraction", 0.5, 1e-6, 1.0);
   s.settings.max_velocity = number(d, "", "max_velocity", 100, 1e-9, 1e9);
   s.settings.max_overlap_fraction = number(d, "", "max_overlap_fraction", 0.25, 1e-6, 1.0);
+  s.settings.sort_every_rebuilds = static_cast<int>(number(d, "", "sort_every_rebuilds", 10, 0, 1e9));
 
   auto pair_props = [&](const json& p, const std::string& where, bool with_materials) {
     if (with_materials)

@@ -67,6 +67,7 @@ int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3
   b_first_.push_back(sphere_count());
   b_nsph_.push_back(1);
   b_clump_.push_back(0);
+  b_id_.push_back(b);
   s_x_.push_back(x);
   s_v_.push_back(v);
   s_w_.push_back(omega);
@@ -113,6 +114,7 @@ int DemSystem::add_clump(const ClumpShape& shape, int material, const Vec3& x, c
   b_first_.push_back(sphere_count());
   b_nsph_.push_back(static_cast<int>(shape.centres.size()));
   b_clump_.push_back(1);
+  b_id_.push_back(b);
   const double mean_inertia = inertia.mean();
   for (std::size_t k = 0; k < shape.centres.size(); ++k) {
     const Vec3 arm = r * shape.centres[k];
@@ -339,9 +341,16 @@ void DemSystem::rebuild_neighbours() {
   }
   pair_first_ = std::move(new_first);
   pairs_ = std::move(new_pairs);
-  pair_out_.assign(pairs_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
   pair_j_.resize(pairs_.size());
   pair_active_.resize(pairs_.size());
+  pair_const_.resize(pairs_.size());
+  for (int i = 0; i < n; ++i)
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+      const int j = pairs_[p].j;
+      pair_const_[p] = make_const(s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]),
+                                  s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]),
+                                  materials_.law(s_mat_[i], s_mat_[j]));
+    }
   for (std::size_t p = 0; p < pairs_.size(); ++p) {
     pair_j_[p] = pairs_[p].j;
     pair_active_[p] = pairs_[p].st != 0.0 ? 1 : 0;  // carried-over contacts are still open
@@ -350,19 +359,29 @@ void DemSystem::rebuild_neighbours() {
   walls_ = std::move(new_walls);
   wall_out_.assign(walls_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
   wall_active_.resize(walls_.size());
+  wall_const_.resize(walls_.size());
+  for (int i = 0; i < n; ++i)
+    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p)
+      wall_const_[p] = make_const(s_r_[i], s_mass_[i], materials_.law(s_mat_[i], planes_[walls_[p].j].material));
   for (std::size_t p = 0; p < walls_.size(); ++p) wall_active_[p] = walls_[p].st != 0.0 ? 1 : 0;
   // Incidence of each sphere as the second member of a pair, in increasing pair order.
   second_first_.assign(n + 1, 0);
   for (const PairHistory& p : pairs_) ++second_first_[p.j + 1];
   for (int i = 0; i < n; ++i) second_first_[i + 1] += second_first_[i];
-  second_pairs_.resize(pairs_.size());
+  pair_slot_.resize(pairs_.size());
+  j_share_.assign(pairs_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
   {
     std::vector<int> at(second_first_.begin(), second_first_.end() - 1);
-    for (std::size_t p = 0; p < pairs_.size(); ++p) second_pairs_[at[pairs_[p].j]++] = static_cast<int>(p);
+    for (std::size_t p = 0; p < pairs_.size(); ++p) pair_slot_[p] = at[pairs_[p].j]++;
   }
   s_xref_ = s_x_;
   plane_ref_.clear();
   for (const Plane& pl : planes_) plane_ref_.push_back(pl.point);
+}
+
+DemSystem::PairConst DemSystem::make_const(double r_star, double m_star, const PairLaw& law) const {
+  const double kn = 2.0 * law.e_star * std::sqrt(r_star);
+  return {r_star, m_star, kn, restitution_damping(law.beta, kn, m_star)};
 }
 
 // A contact that opens loses what its springs still held: count it as dissipated.
@@ -373,22 +392,24 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
 }
 
 template <bool kSphereSphere>
-inline void DemSystem::contact_kernel(const Vec3& n, double overlap, double r_star, double m_star,
+inline void DemSystem::contact_kernel(const Vec3& n, double overlap, const PairConst& c,
                                double arm_i, double arm_j, const Vec3& vrel, int si, int sj,
                                double inertia_i, double inertia_j, const PairLaw& law,
                                PairHistory& h, double& diss, double& model_work, Vec3& f,
                                Vec3& ti, Vec3& tj) const {
   const double dt = settings_.dt;
   const double vn = vrel.dot(n);
-  // S_n = 2E*√(R*δ) and S_t = 8G*√(R*δ) share the square root; so do their dashpots.
-  const double sqrt_rd = std::sqrt(r_star * overlap);
-  const double sn = 2.0 * law.e_star * sqrt_rd;
-  const double gn = restitution_damping(law.beta, sn, m_star);
+  // S_n = 2E*√(R*δ) = kn √δ, its dashpot −2√(5/6)β√(S_n m*) = gn δ^{1/4}; S_t = S_n 4G*/E*
+  // and its dashpot follows with √(S_t/S_n). The pair constants are computed at rebuilds.
+  const double m_star = c.m_star, r_star = c.r_star;
+  const double sqrt_d = std::sqrt(overlap);
+  const double sn = c.kn * sqrt_d;
+  const double gn = c.gn * std::sqrt(sqrt_d);
   const double fn = 2.0 / 3.0 * sn * overlap - gn * vn;
   diss += gn * vn * vn * dt;
   const double fn_pos = std::max(fn, 0.0);
   const Vec3 vt = vrel - vn * n;
-  const double st = 8.0 * law.g_star * sqrt_rd;
+  const double st = sn * law.st_over_sn;
   const double gt = gn * law.sqrt_st_over_sn;
   const TangentialResult tr = mindlin_tangential(h.xi, n, vt, dt, st, h.st, gt, law.mu_s * fn_pos);
   h.st = st;
@@ -449,6 +470,7 @@ void DemSystem::compute_forces() {
         if (pair_active_[p]) {
           pair_active_[p] = 0;
           release_history(pairs_[p], diss);
+          j_share_[pair_slot_[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
         }
         continue;
       }
@@ -458,16 +480,14 @@ void DemSystem::compute_forces() {
       const double overlap = rs - dist;
       if (overlap > lim * std::min(ri, rj)) too_deep = 1;
       const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
-      const double r_star = ri * rj / rs;
-      const double m_star = s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]);
       const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
-      PairOut& out = pair_out_[p];
-      Vec3 ti;
-      contact_kernel<true>(nrm, overlap, r_star, m_star, arm_i, arm_j, vrel, i, j,
+      Vec3 f, ti, tj;
+      contact_kernel<true>(nrm, overlap, pair_const_[p], arm_i, arm_j, vrel, i, j,
                            s_inertia_[i], s_inertia_[j], materials_.law(mi, s_mat_[j]),
-                           pairs_[p], diss, mwork, out.f, ti, out.tj);
-      fi += out.f;
+                           pairs_[p], diss, mwork, f, ti, tj);
+      fi += f;
       ti_sum += ti;
+      j_share_[pair_slot_[p]] = PairOut{-f, tj};
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
       PairHistory& h = walls_[p];
@@ -487,7 +507,7 @@ void DemSystem::compute_forces() {
       const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
       PairOut& out = wall_out_[p];
       Vec3 ti, tunused;
-      contact_kernel<false>(pl.normal, overlap, ri, s_mass_[i], arm_i, 0.0, vrel, i, i,
+      contact_kernel<false>(pl.normal, overlap, wall_const_[p], arm_i, 0.0, vrel, i, i,
                             s_inertia_[i], 0.0, materials_.law(mi, pl.material), h, diss, mwork,
                             out.f, ti, tunused);
       fi += out.f;
@@ -510,11 +530,8 @@ void DemSystem::compute_forces() {
     for (int s = first; s < last; ++s) {
       Vec3 f = s_f_[s], t = s_t_[s];
       for (int k = second_first_[s]; k < second_first_[s + 1]; ++k) {
-        const int p = second_pairs_[k];
-        if (pair_active_[p]) {
-          f -= pair_out_[p].f;
-          t += pair_out_[p].tj;
-        }
+        f += j_share_[k].f;
+        t += j_share_[k].t;
       }
       s_f_[s] = f;
       s_t_[s] = t;
@@ -628,7 +645,12 @@ void DemSystem::step() {
       wext += (b_fext_[b].dot(b_v_[b]) + b_text_[b].dot(b_w_[b])) * dt;
   drift(dt);
   for (Plane& pl : planes_) pl.point += dt * pl.velocity;
-  if (needs_rebuild()) rebuild_neighbours();
+  if (needs_rebuild()) {
+    if (settings_.sort_every_rebuilds > 0 && (rebuilds_ + 1) % settings_.sort_every_rebuilds == 0)
+      sort_spatially();  // ends with a rebuild
+    else
+      rebuild_neighbours();
+  }
   compute_forces();
   for (std::size_t p = 0; p < walls_.size(); ++p) {
     const Vec3& vw = planes_[walls_[p].j].velocity;
@@ -699,6 +721,7 @@ ContactStats DemSystem::contact_stats() const {
       c.max_overlap_fraction = std::max(c.max_overlap_fraction, ov / s_r_[i]);
     }
   }
+  c.neighbour_pairs = pairs_.size();
   if (sphere_count() > 0)
     c.mean_contacts_per_sphere = (2.0 * c.sphere_sphere + c.sphere_wall) / sphere_count();
   return c;
@@ -713,7 +736,7 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
       const Vec3 d = s_x_[i] - s_x_[j];
       const double dist = d.norm();
       const double ov = s_r_[i] + s_r_[j] - dist;
-      out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * d / dist, pair_out_[p].f});
+      out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * d / dist, Vec3(-j_share_[pair_slot_[p]].f)});
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
       if (!wall_active_[p]) continue;

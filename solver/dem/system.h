@@ -28,6 +28,10 @@ struct Settings {
   double max_velocity = 100.0;         // m/s; faster bodies stop the run
   double max_overlap_fraction = 0.25;  // overlap / smaller radius beyond which the run stops
   int threads = 1;
+  // Every this many neighbour-list rebuilds, bodies are renumbered in cell order so that
+  // neighbours sit close in memory (0: never). Body slots then change; `body_id` keeps the
+  // number a body was created with.
+  int sort_every_rebuilds = 0;
 };
 
 // Raised when a run becomes unphysical; the message names the body or contact.
@@ -59,6 +63,7 @@ struct ContactStats {
   std::size_t sphere_wall = 0;
   double max_overlap_fraction = 0.0;  // largest overlap / smaller radius among current contacts
   double mean_contacts_per_sphere = 0.0;  // 2 × pairs + wall contacts, per sphere
+  std::size_t neighbour_pairs = 0;        // candidate pairs in the Verlet list
 };
 
 struct Plane {
@@ -107,6 +112,9 @@ class DemSystem {
   const Vec3& body_force(int b) const { return b_f_[b]; }
   const Vec3& body_torque(int b) const { return b_t_[b]; }
   bool body_is_clump(int b) const { return b_nsph_[b] > 1 || b_clump_[b]; }
+  int body_id(int b) const { return b_id_[b]; }  // creation number of the body in slot b
+  // Renumbers bodies and spheres in cell order (keeping contact history); see Settings.
+  void sort_spatially();
   void set_body_velocity(int b, const Vec3& v);
   void set_body_angular_velocity(int b, const Vec3& w);
 
@@ -131,6 +139,16 @@ class DemSystem {
   std::vector<ContactView> contacts() const;
   std::int64_t neighbour_rebuilds() const { return rebuilds_; }
 
+  // --- checkpoint/restart ---------------------------------------------------------------
+  // The complete dynamic state: bodies, spheres, walls, neighbour lists with contact history
+  // and their reference positions, step counter, energy accumulators and a caller value (for
+  // example an RNG state). Reading it into a system built with the same materials and
+  // settings (checked by fingerprint; thread count and sort_every_rebuilds excluded: they
+  // change only the order of sums) continues bitwise identically when they match too.
+  void write_checkpoint(const std::string& path, std::uint64_t user_value = 0) const;
+  std::uint64_t read_checkpoint(const std::string& path);
+  std::uint64_t fingerprint() const;  // of materials, pair laws and settings
+
  private:
   struct PairHistory {
     int j;
@@ -139,9 +157,17 @@ class DemSystem {
     double st = 0.0;  // tangential stiffness at the last step
     double kr = 0.0;  // rolling stiffness at the last step
   };
+  // Constants of a pair that do not change while it stays in the list.
+  struct PairConst {
+    double r_star;  // R* = R_i R_j / (R_i + R_j)  (wall: R_i)
+    double m_star;  // m* of the two bodies (wall: m_i)
+    double kn;      // 2 E* √R*: S_n = kn √δ
+    double gn;      // −2√(5/6) β √(kn m*): normal dashpot = gn δ^{1/4}
+  };
+  PairConst make_const(double r_star, double m_star, const PairLaw& law) const;
   struct PairOut {
-    Vec3 f;   // on i (j receives −f)
-    Vec3 tj;  // torque on j (i's share is summed in place)
+    Vec3 f;  // force
+    Vec3 t;  // torque
   };
 
   void prepare();
@@ -154,7 +180,7 @@ class DemSystem {
   void drift(double h);
   void check_state();
   template <bool kSphereSphere>
-  [[gnu::always_inline]] inline void contact_kernel(const Vec3& n, double overlap, double r_star, double m_star,
+  [[gnu::always_inline]] inline void contact_kernel(const Vec3& n, double overlap, const PairConst& c,
                       double arm_i, double arm_j, const Vec3& vrel, int si, int sj,
                       double inertia_i, double inertia_j, const PairLaw& law,
                       PairHistory& h, double& diss, double& model_work, Vec3& f, Vec3& ti,
@@ -177,6 +203,7 @@ class DemSystem {
   std::vector<Vec3> b_inertia_, b_inv_inertia_;  // principal (body frame)
   std::vector<int> b_first_, b_nsph_;
   std::vector<std::uint8_t> b_clump_;
+  std::vector<int> b_id_;
 
   // spheres
   std::vector<Vec3> s_x_, s_v_, s_w_, s_wu_, s_f_, s_t_, s_offset_, s_xref_;  // s_wu_: ω/|ω|
@@ -193,8 +220,13 @@ class DemSystem {
   std::vector<std::uint8_t> pair_active_;     // touching at the last force evaluation
   std::vector<std::uint8_t> wall_active_;
   std::vector<PairHistory> pairs_;
-  std::vector<PairOut> pair_out_;
-  std::vector<int> second_first_, second_pairs_;  // pairs in which a sphere is j
+  std::vector<PairConst> pair_const_, wall_const_;
+  // What each pair gives its second sphere j (−f and j's torque), stored grouped by j so the
+  // gather reads it in sequence: pair p writes slot pair_slot_[p]; sphere j owns the slots
+  // second_first_[j] .. second_first_[j+1]. Slots of open pairs are zero.
+  std::vector<PairOut> j_share_;
+  std::vector<int> pair_slot_;
+  std::vector<int> second_first_;
   std::vector<int> wall_first_;
   std::vector<PairHistory> walls_;  // j = wall index
   std::vector<PairOut> wall_out_;

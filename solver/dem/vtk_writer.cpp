@@ -1,17 +1,17 @@
 #include "solver/dem/vtk_writer.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <sstream>
 #include <stdexcept>
 
+#include "solver/common/atomic_file.h"
 #include "solver/dem/system.h"
 
 namespace bedtwin::dem {
+
+using bedtwin::write_file_atomic;
 
 namespace {
 
@@ -67,25 +67,6 @@ void push3(std::vector<double>& v, const Vec3& a) {
 
 }  // namespace
 
-void write_file_atomic(const std::string& path, const std::string& data) {
-  const std::string tmp = path + ".tmp";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd < 0) throw std::runtime_error("cannot write '" + tmp + "': " + std::strerror(errno));
-  std::size_t done = 0;
-  while (done < data.size()) {
-    const ssize_t w = ::write(fd, data.data() + done, data.size() - done);
-    if (w < 0) {
-      ::close(fd);
-      throw std::runtime_error("write failed for '" + tmp + "': " + std::strerror(errno));
-    }
-    done += static_cast<std::size_t>(w);
-  }
-  ::fsync(fd);
-  ::close(fd);
-  if (std::rename(tmp.c_str(), path.c_str()) != 0)
-    throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(errno));
-}
-
 void write_particles_vtu(const DemSystem& sys, const std::string& path) {
   const int n = sys.sphere_count();
   std::vector<double> pts, vel, omega, force, radius;
@@ -97,7 +78,7 @@ void write_particles_vtu(const DemSystem& sys, const std::string& path) {
     push3(omega, sys.body_angular_velocity(sys.sphere_body(s)));
     push3(force, sys.sphere_force(s));
     radius.push_back(sys.sphere_radius(s));
-    body.push_back(sys.sphere_body(s));
+    body.push_back(sys.body_id(sys.sphere_body(s)));
     mat.push_back(sys.sphere_material(s));
     conn.push_back(s);
     offsets.push_back(s + 1);

@@ -27,7 +27,4 @@ class PvdCollection {
   std::vector<std::pair<double, std::string>> entries_;
 };
 
-// Writes `data` to `path` through a temporary file, fsync and rename.
-void write_file_atomic(const std::string& path, const std::string& data);
-
 }  // namespace bedtwin::dem

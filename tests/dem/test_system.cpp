@@ -2,6 +2,8 @@
 // clump self-contact exclusion and contact history across neighbour-list rebuilds.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "solver/dem/generate.h"
 #include "solver/dem/system.h"
 
@@ -19,10 +21,16 @@ MaterialTable granite() {
   return t;
 }
 
-DemSystem pile(int threads, bool clumps) {
+Settings pile_settings(int threads) {
   Settings s;
   s.dt = 1e-5;
   s.threads = threads;
+  s.sort_every_rebuilds = 4;  // exercise renumbering too
+  return s;
+}
+
+DemSystem pile(int threads, bool clumps) {
+  const Settings s = pile_settings(threads);
   DemSystem sys(granite(), s);
   sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
   sys.add_plane(Vec3::Zero(), Vec3(1, 0, 0), 0);
@@ -150,4 +158,77 @@ TEST(DemSystem, TangentialHistorySurvivesNeighbourRebuilds) {
   sys.run(50000);
   EXPECT_GT(sys.neighbour_rebuilds(), 5);
   EXPECT_NEAR(sys.body_position(0).x(), x0, 1e-6);
+}
+
+TEST(DemSystem, RestartFromCheckpointIsBitwiseIdentical) {
+  const std::string path = ::testing::TempDir() + "/bedtwin-restart.ckpt";
+  for (bool clumps : {false, true}) {
+    DemSystem full = pile(2, clumps);
+    full.run(2500);
+    DemSystem first = pile(1, clumps);
+    first.run(1200);
+    first.write_checkpoint(path, 42);
+    DemSystem resumed(granite(), pile_settings(2));
+    EXPECT_EQ(resumed.read_checkpoint(path), 42u);
+    EXPECT_EQ(resumed.step_count(), 1200);
+    resumed.run(1300);
+    ASSERT_EQ(resumed.body_count(), full.body_count());
+    for (int k = 0; k < full.body_count(); ++k) {
+      ASSERT_EQ(resumed.body_position(k), full.body_position(k)) << "body " << k;
+      ASSERT_EQ(resumed.body_angular_momentum(k), full.body_angular_momentum(k)) << "body " << k;
+      ASSERT_EQ(resumed.body_orientation(k).coeffs(), full.body_orientation(k).coeffs()) << "body " << k;
+    }
+    EXPECT_EQ(resumed.energy().dissipated, full.energy().dissipated);
+    EXPECT_EQ(resumed.neighbour_rebuilds(), full.neighbour_rebuilds());
+  }
+}
+
+TEST(DemSystem, CheckpointRefusesOtherSettingsAndDamagedFiles) {
+  const std::string path = ::testing::TempDir() + "/bedtwin-refuse.ckpt";
+  DemSystem a = pile(1, false);
+  a.run(10);
+  a.write_checkpoint(path);
+  Settings s;
+  s.dt = 2e-5;  // differs
+  DemSystem b(granite(), s);
+  EXPECT_THROW(b.read_checkpoint(path), std::runtime_error);
+  // Truncate: refused with a message naming the file.
+  std::string data;
+  {
+    std::ifstream in(path, std::ios::binary);
+    data.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    out.write(data.data(), static_cast<std::streamsize>(data.size() / 2));
+  }
+  DemSystem c(granite(), pile_settings(1));
+  try {
+    c.read_checkpoint(path);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+}
+
+TEST(DemSystem, SpatialSortKeepsBodiesAndContacts) {
+  // Renumbering changes only the order of sums: a short run with and without it agrees to
+  // round-off, body by body (matched by creation id), and keeps every contact's history.
+  for (bool clumps : {false, true}) {
+    DemSystem a = pile(1, clumps), b = pile(1, clumps);
+    a.run(1500);
+    b.run(1500);
+    const auto before = b.contact_stats();
+    b.sort_spatially();
+    EXPECT_EQ(b.contact_stats().sphere_sphere, before.sphere_sphere);
+    a.run(200);
+    b.run(200);
+    std::vector<int> slot_of(b.body_count());
+    for (int k = 0; k < b.body_count(); ++k) slot_of[b.body_id(k)] = k;
+    for (int k = 0; k < a.body_count(); ++k) {
+      const int kb = slot_of[a.body_id(k)];
+      ASSERT_LT((a.body_position(k) - b.body_position(kb)).norm(), 1e-9) << "body id " << a.body_id(k);
+      ASSERT_LT((a.body_velocity(k) - b.body_velocity(kb)).norm(), 1e-6) << "body id " << a.body_id(k);
+    }
+  }
 }

@@ -1,0 +1,10 @@
+#pragma once
+#include <string>
+
+namespace bedtwin {
+// Writes `data` to `path` through a temporary file in the same folder, fsync and rename, so a
+// reader sees either the old file or the complete new one.
+void write_file_atomic(const std::string& path, const std::string& data);
+// Reads a whole file; throws std::runtime_error naming the path.
+std::string read_file(const std::string& path);
+}  // namespace bedtwin

@@ -1,0 +1,208 @@
+// Checkpoint/restart of a DemSystem: a versioned binary file written atomically.
+#include <array>
+#include <cstring>
+#include <sstream>
+#include <type_traits>
+
+#include "solver/common/atomic_file.h"
+#include "solver/dem/system.h"
+
+namespace bedtwin::dem {
+
+namespace {
+
+constexpr char kMagic[8] = {'B', 'T', 'D', 'E', 'M', 'C', 'K', '1'};
+constexpr std::uint32_t kVersion = 1;
+
+static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 must be three packed doubles");
+static_assert(sizeof(Quat) == 4 * sizeof(double), "Quat must be four packed doubles");
+
+class Writer {
+ public:
+  template <typename T>
+  void pod(const T& v) {
+    out_.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  }
+  template <typename T>
+  void vec(const std::vector<T>& v) {
+    pod<std::uint64_t>(v.size());
+    out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+  }
+  std::string& str() { return out_; }
+
+ private:
+  std::string out_;
+};
+
+class Reader {
+ public:
+  Reader(const std::string& data, std::string path) : d_(data), path_(std::move(path)) {}
+  template <typename T>
+  T pod() {
+    T v;
+    need(sizeof(T));
+    std::memcpy(&v, d_.data() + at_, sizeof(T));
+    at_ += sizeof(T);
+    return v;
+  }
+  template <typename T>
+  void vec(std::vector<T>& v) {
+    const auto n = pod<std::uint64_t>();
+    if (n > (d_.size() - at_) / std::max<std::size_t>(1, sizeof(T))) corrupt("array length");
+    v.resize(n);
+    need(n * sizeof(T));
+    std::memcpy(static_cast<void*>(v.data()), d_.data() + at_, n * sizeof(T));
+    at_ += n * sizeof(T);
+  }
+  bool done() const { return at_ == d_.size(); }
+  [[noreturn]] void corrupt(const std::string& what) const {
+    throw std::runtime_error("checkpoint '" + path_ + "' is truncated or corrupt (" + what + ")");
+  }
+
+ private:
+  void need(std::size_t n) const {
+    if (d_.size() - at_ < n) corrupt("unexpected end");
+  }
+  const std::string& d_;
+  std::string path_;
+  std::size_t at_ = 0;
+};
+
+std::uint64_t fnv1a(const void* p, std::size_t n, std::uint64_t h) {
+  const auto* b = static_cast<const unsigned char*>(p);
+  for (std::size_t k = 0; k < n; ++k) h = (h ^ b[k]) * 0x100000001b3ULL;
+  return h;
+}
+
+}  // namespace
+
+std::uint64_t DemSystem::fingerprint() const {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  auto mix = [&](double v) { h = fnv1a(&v, sizeof v, h); };
+  for (int a = 0; a < materials_.size(); ++a) {
+    const Material& m = materials_.material(a);
+    mix(m.youngs_modulus);
+    mix(m.poisson_ratio);
+    mix(m.density);
+    for (int b = 0; b < materials_.size(); ++b) {
+      const PairLaw& l = materials_.law(a, b);
+      for (double v : {l.e_star, l.g_star, l.beta, l.mu_s, l.mu_r, l.rolling_damping_ratio,
+                       static_cast<double>(l.rolling)})
+        mix(v);
+    }
+  }
+  for (double v : {settings_.gravity.x(), settings_.gravity.y(), settings_.gravity.z(), settings_.dt,
+                   settings_.skin, settings_.max_dt_fraction, settings_.max_velocity,
+                   settings_.max_overlap_fraction})
+    mix(v);
+  return h;
+}
+
+void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_value) const {
+  Writer w;
+  w.str().append(kMagic, sizeof kMagic);
+  w.pod(kVersion);
+  w.pod(fingerprint());
+  w.pod(user_value);
+  w.pod<std::uint8_t>(prepared_ ? 1 : 0);
+  w.pod(step_);
+  w.pod(rebuilds_);
+  w.pod(skin_);
+  w.pod(external_work_);
+  for (const auto* v : {&b_x_, &b_v_, &b_l_, &b_w_, &b_f_, &b_t_, &b_fext_, &b_text_, &b_inertia_, &b_inv_inertia_}) w.vec(*v);
+  w.vec(b_q_);
+  w.vec(b_mass_);
+  w.vec(b_inv_mass_);
+  w.vec(b_first_);
+  w.vec(b_nsph_);
+  w.vec(b_clump_);
+  w.vec(b_id_);
+  for (const auto* v : {&s_x_, &s_v_, &s_w_, &s_wu_, &s_f_, &s_t_, &s_offset_, &s_xref_}) w.vec(*v);
+  for (const auto* v : {&s_r_, &s_mass_, &s_inertia_, &s_diss_, &s_model_}) w.vec(*v);
+  w.vec(s_mat_);
+  w.vec(s_body_);
+  w.vec(planes_);
+  w.vec(plane_ref_);
+  w.vec(pair_first_);
+  w.vec(pair_j_);
+  w.vec(pair_active_);
+  w.vec(wall_active_);
+  w.vec(pairs_);
+  w.vec(pair_const_);
+  w.vec(wall_const_);
+  w.vec(j_share_);
+  w.vec(pair_slot_);
+  w.vec(second_first_);
+  w.vec(wall_first_);
+  w.vec(walls_);
+  w.vec(wall_out_);
+  w.str().append(kMagic, sizeof kMagic);  // trailer: a complete file ends with the magic
+  bedtwin::write_file_atomic(path, w.str());
+}
+
+std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
+  const std::string data = bedtwin::read_file(path);
+  Reader r(data, path);
+  if (data.size() < 2 * sizeof kMagic || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0)
+    throw std::runtime_error("'" + path + "' is not a BedTwin DEM checkpoint");
+  if (std::memcmp(data.data() + data.size() - sizeof kMagic, kMagic, sizeof kMagic) != 0)
+    r.corrupt("missing trailer");
+  r.pod<std::array<char, 8>>();
+  const auto version = r.pod<std::uint32_t>();
+  if (version != kVersion)
+    throw std::runtime_error("checkpoint '" + path + "' has format version " + std::to_string(version) +
+                             "; this build reads version " + std::to_string(kVersion));
+  if (r.pod<std::uint64_t>() != fingerprint())
+    throw std::runtime_error("checkpoint '" + path + "' was written with other materials or settings (dt, gravity, skin, limits)");
+  const auto user = r.pod<std::uint64_t>();
+  prepared_ = r.pod<std::uint8_t>() != 0;
+  step_ = r.pod<std::int64_t>();
+  rebuilds_ = r.pod<std::int64_t>();
+  skin_ = r.pod<double>();
+  external_work_ = r.pod<double>();
+  for (auto* v : {&b_x_, &b_v_, &b_l_, &b_w_, &b_f_, &b_t_, &b_fext_, &b_text_, &b_inertia_, &b_inv_inertia_}) r.vec(*v);
+  r.vec(b_q_);
+  r.vec(b_mass_);
+  r.vec(b_inv_mass_);
+  r.vec(b_first_);
+  r.vec(b_nsph_);
+  r.vec(b_clump_);
+  r.vec(b_id_);
+  for (auto* v : {&s_x_, &s_v_, &s_w_, &s_wu_, &s_f_, &s_t_, &s_offset_, &s_xref_}) r.vec(*v);
+  for (auto* v : {&s_r_, &s_mass_, &s_inertia_, &s_diss_, &s_model_}) r.vec(*v);
+  r.vec(s_mat_);
+  r.vec(s_body_);
+  r.vec(planes_);
+  r.vec(plane_ref_);
+  r.vec(pair_first_);
+  r.vec(pair_j_);
+  r.vec(pair_active_);
+  r.vec(wall_active_);
+  r.vec(pairs_);
+  r.vec(pair_const_);
+  r.vec(wall_const_);
+  r.vec(j_share_);
+  r.vec(pair_slot_);
+  r.vec(second_first_);
+  r.vec(wall_first_);
+  r.vec(walls_);
+  r.vec(wall_out_);
+  r.pod<std::array<char, 8>>();
+  if (!r.done()) r.corrupt("trailing bytes");
+  // Cross-checks so a damaged file never yields an inconsistent system.
+  const std::size_t nb = b_x_.size(), ns = s_x_.size();
+  if (b_q_.size() != nb || b_first_.size() != nb || b_id_.size() != nb || s_body_.size() != ns || s_r_.size() != ns ||
+      (prepared_ && (pair_first_.size() != ns + 1 || wall_first_.size() != ns + 1 ||
+                     pair_j_.size() != pairs_.size() || pair_slot_.size() != pairs_.size() || j_share_.size() != pairs_.size() ||
+                     pair_const_.size() != pairs_.size() || wall_const_.size() != walls_.size())))
+    r.corrupt("inconsistent array sizes");
+  for (int m : s_mat_)
+    if (m < 0 || m >= nmat_) r.corrupt("material index");
+  for (int k : pair_slot_)
+    if (k < 0 || static_cast<std::size_t>(k) >= pairs_.size()) r.corrupt("pair slot");
+  for (int j : pair_j_)
+    if (j < 0 || static_cast<std::size_t>(j) >= ns) r.corrupt("pair partner");
+  return user;
+}
+
+}  // namespace bedtwin::dem

@@ -1,0 +1,111 @@
+// Spatial renumbering of bodies and spheres (cell order), keeping contact history.
+#include <algorithm>
+#include <numeric>
+
+#include "solver/dem/system.h"
+
+namespace bedtwin::dem {
+
+namespace {
+template <typename T>
+void permute(std::vector<T>& v, const std::vector<int>& new_to_old) {
+  std::vector<T> out;
+  out.reserve(v.size());
+  for (int o : new_to_old) out.push_back(v[o]);
+  v = std::move(out);
+}
+}  // namespace
+
+void DemSystem::sort_spatially() {
+  const int nb = body_count(), ns = sphere_count();
+  if (nb < 2 || pair_first_.empty()) {
+    rebuild_neighbours();
+    return;
+  }
+  // Cell keys, z-major, cells of the largest sphere diameter.
+  Vec3 lo = b_x_[0];
+  double rmax = 0.0;
+  for (int b = 0; b < nb; ++b) lo = lo.cwiseMin(b_x_[b]);
+  for (int s = 0; s < ns; ++s) rmax = std::max(rmax, s_r_[s]);
+  const double inv_h = 1.0 / (2.0 * rmax + skin_);
+  std::vector<std::uint64_t> key(nb);
+  for (int b = 0; b < nb; ++b) {
+    const Vec3 c = (b_x_[b] - lo) * inv_h;
+    const auto cx = static_cast<std::uint64_t>(c.x()), cy = static_cast<std::uint64_t>(c.y()),
+               cz = static_cast<std::uint64_t>(c.z());
+    key[b] = (std::min<std::uint64_t>(cz, 0x1fffff) << 42) | (std::min<std::uint64_t>(cy, 0x1fffff) << 21) |
+             std::min<std::uint64_t>(cx, 0x1fffff);
+  }
+  std::vector<int> body_order(nb);  // new → old
+  std::iota(body_order.begin(), body_order.end(), 0);
+  std::stable_sort(body_order.begin(), body_order.end(), [&](int a, int b) { return key[a] < key[b]; });
+  std::vector<int> new_body(nb), sphere_order, new_sphere(ns);
+  sphere_order.reserve(ns);
+  for (int k = 0; k < nb; ++k) {
+    const int ob = body_order[k];
+    new_body[ob] = k;
+    for (int s = b_first_[ob]; s < b_first_[ob] + b_nsph_[ob]; ++s) {
+      new_sphere[s] = static_cast<int>(sphere_order.size());
+      sphere_order.push_back(s);
+    }
+  }
+  // Contact history in the new numbering; a pair whose members swap roles flips its history.
+  struct Entry {
+    int i;
+    PairHistory h;
+  };
+  std::vector<Entry> pe, we;
+  pe.reserve(pairs_.size());
+  for (int i = 0; i < ns; ++i) {
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+      if (!pair_active_[p]) continue;  // only open contacts carry history
+      PairHistory h = pairs_[p];
+      int a = new_sphere[i], b = new_sphere[pair_j_[p]];
+      if (a > b) {
+        std::swap(a, b);
+        h.xi = -h.xi;
+        h.mr = -h.mr;
+      }
+      h.j = b;
+      pe.push_back({a, h});
+    }
+    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p)
+      if (wall_active_[p]) we.push_back({new_sphere[i], walls_[p]});
+  }
+  auto by_pair = [](const Entry& x, const Entry& y) { return x.i != y.i ? x.i < y.i : x.h.j < y.h.j; };
+  std::sort(pe.begin(), pe.end(), by_pair);
+  std::sort(we.begin(), we.end(), by_pair);
+  auto to_csr = [&](const std::vector<Entry>& e, std::vector<int>& first, std::vector<PairHistory>& list) {
+    first.assign(ns + 1, 0);
+    list.clear();
+    for (const Entry& x : e) {
+      ++first[x.i + 1];
+      list.push_back(x.h);
+    }
+    for (int i = 0; i < ns; ++i) first[i + 1] += first[i];
+  };
+  to_csr(pe, pair_first_, pairs_);
+  to_csr(we, wall_first_, walls_);
+
+  // Bodies.
+  for (auto* v : {&b_x_, &b_v_, &b_l_, &b_w_, &b_f_, &b_t_, &b_fext_, &b_text_, &b_inertia_, &b_inv_inertia_}) permute(*v, body_order);
+  permute(b_q_, body_order);
+  permute(b_mass_, body_order);
+  permute(b_inv_mass_, body_order);
+  permute(b_nsph_, body_order);
+  permute(b_clump_, body_order);
+  permute(b_id_, body_order);
+  for (int k = 0, at = 0; k < nb; ++k) {
+    b_first_[k] = at;
+    at += b_nsph_[k];
+  }
+  // Spheres.
+  for (auto* v : {&s_x_, &s_v_, &s_w_, &s_wu_, &s_f_, &s_t_, &s_offset_, &s_xref_}) permute(*v, sphere_order);
+  for (auto* v : {&s_r_, &s_mass_, &s_inertia_, &s_diss_, &s_model_}) permute(*v, sphere_order);
+  permute(s_mat_, sphere_order);
+  permute(s_body_, sphere_order);
+  for (int& b : s_body_) b = new_body[b];
+  rebuild_neighbours();  // merges the history above into the new candidate lists
+}
+
+}  // namespace bedtwin::dem
