@@ -4,6 +4,7 @@ add_executable(bedtwin_tests
   dem/test_system.cpp
   dem/test_scene.cpp
   dem/test_verification.cpp
+  dem/test_mesh.cpp
 )
 target_link_libraries(bedtwin_tests PRIVATE bedtwin_dem GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(bedtwin_tests PRIVATE BEDTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -8,6 +8,8 @@ add_library(bedtwin_dem
   verification.cpp
   bench_cases.cpp
   checkpoint.cpp
+  mesh.cpp
+  mesh_contact.cpp
   reorder.cpp
   ../verify/report.cpp
   ../common/atomic_file.cpp

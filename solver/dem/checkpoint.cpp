@@ -136,6 +136,26 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
   w.vec(wall_first_);
   w.vec(walls_);
   w.vec(wall_out_);
+  w.pod<std::uint64_t>(meshes_.size());
+  for (std::size_t m = 0; m < meshes_.size(); ++m) {
+    w.vec(meshes_[m].vertices);
+    w.vec(meshes_[m].vertex_velocities);
+    w.vec(mesh_ref_[m]);
+    w.vec(mesh_vertex_forces_[m]);
+  }
+  w.vec(mesh_velocity_);
+  w.vec(mesh_cand_first_);
+  w.vec(mesh_cand_);
+  {
+    std::vector<std::uint32_t> counts;
+    std::vector<MeshContact> flat;
+    for (const auto& v : mesh_contacts_) {
+      counts.push_back(static_cast<std::uint32_t>(v.size()));
+      flat.insert(flat.end(), v.begin(), v.end());
+    }
+    w.vec(counts);
+    w.vec(flat);
+  }
   w.str().append(kMagic, sizeof kMagic);  // trailer: a complete file ends with the magic
   bedtwin::write_file_atomic(path, w.str());
 }
@@ -187,6 +207,43 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   r.vec(wall_first_);
   r.vec(walls_);
   r.vec(wall_out_);
+  if (r.pod<std::uint64_t>() != meshes_.size())
+    throw std::runtime_error("checkpoint '" + path + "' was written with another number of meshes");
+  for (std::size_t m = 0; m < meshes_.size(); ++m) {
+    const std::size_t nv = meshes_[m].vertices.size();
+    r.vec(meshes_[m].vertices);
+    r.vec(meshes_[m].vertex_velocities);
+    r.vec(mesh_ref_[m]);
+    r.vec(mesh_vertex_forces_[m]);
+    if (meshes_[m].vertices.size() != nv || meshes_[m].vertex_velocities.size() != nv ||
+        mesh_ref_[m].size() != nv || mesh_vertex_forces_[m].size() != nv)
+      throw std::runtime_error("checkpoint '" + path + "': mesh " + std::to_string(m) + " has another vertex count");
+  }
+  r.vec(mesh_velocity_);
+  r.vec(mesh_cand_first_);
+  r.vec(mesh_cand_);
+  {
+    std::vector<std::uint32_t> counts;
+    std::vector<MeshContact> flat;
+    r.vec(counts);
+    r.vec(flat);
+    std::size_t at = 0;
+    mesh_contacts_.assign(counts.size(), {});
+    for (std::size_t k = 0; k < counts.size(); ++k) {
+      if (flat.size() - at < counts[k]) r.corrupt("mesh contacts");
+      mesh_contacts_[k].assign(flat.begin() + at, flat.begin() + at + counts[k]);
+      at += counts[k];
+    }
+    for (const MeshCandidate& c : mesh_cand_)
+      if (c.mesh < 0 || c.mesh >= mesh_count() || c.tri < 0 ||
+          c.tri >= static_cast<int>(meshes_[c.mesh].triangles.size()))
+        r.corrupt("mesh candidate");
+    for (const auto& v : mesh_contacts_)
+      for (const MeshContact& c : v)
+        if (c.mesh < 0 || c.mesh >= mesh_count() || c.tri < 0 ||
+            c.tri >= static_cast<int>(meshes_[c.mesh].triangles.size()))
+          r.corrupt("mesh contact");
+  }
   r.pod<std::array<char, 8>>();
   if (!r.done()) r.corrupt("trailing bytes");
   // Cross-checks so a damaged file never yields an inconsistent system.

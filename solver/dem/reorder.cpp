@@ -104,6 +104,7 @@ void DemSystem::sort_spatially() {
   for (auto* v : {&s_r_, &s_mass_, &s_inertia_, &s_diss_, &s_model_}) permute(*v, sphere_order);
   permute(s_mat_, sphere_order);
   permute(s_body_, sphere_order);
+  if (!mesh_contacts_.empty()) permute(mesh_contacts_, sphere_order);
   for (int& b : s_body_) b = new_body[b];
   rebuild_neighbours();  // merges the history above into the new candidate lists
 }

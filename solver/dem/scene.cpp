@@ -248,9 +248,24 @@ void populate(const Scene& s, DemSystem& sys, Rng& rng) {
     for (std::size_t k = 0; k < d["walls"].size(); ++k) {
       const std::string w = "walls[" + std::to_string(k) + "]";
       const json& j = d["walls"][k];
-      allow_keys(j, w, {"type", "point", "normal", "material", "velocity"});
       const std::string type = text(j, w, "type", "plane");
-      if (type != "plane") fail(at(w, "type"), "unknown wall type '" + type + "' (expected plane)");
+      if (type == "mesh") {
+        allow_keys(j, w, {"type", "file", "material", "velocity", "scale", "translate"});
+        TriangleMesh mesh;
+        try {
+          mesh = read_mesh_file((s.base / text(j, w, "file", "", true)).string());
+        } catch (const std::exception& e) {
+          fail(at(w, "file"), e.what());
+        }
+        const double scale = number(j, w, "scale", 1.0, 1e-12, 1e12);
+        const Vec3 shift = vec3(j, w, "translate", Vec3::Zero());
+        for (Vec3& v : mesh.vertices) v = scale * v + shift;
+        const int id = sys.add_mesh(std::move(mesh), material_index(s, j, w));
+        sys.set_mesh_velocity(id, vec3(j, w, "velocity", Vec3::Zero()));
+        continue;
+      }
+      allow_keys(j, w, {"type", "point", "normal", "material", "velocity"});
+      if (type != "plane") fail(at(w, "type"), "unknown wall type '" + type + "' (expected plane or mesh)");
       const Vec3 n = vec3(j, w, "normal", Vec3::Zero(), true);
       if (n.norm() == 0.0) fail(at(w, "normal"), "must be non-zero");
       const int id = sys.add_plane(vec3(j, w, "point", Vec3::Zero(), true), n, material_index(s, j, w));
@@ -407,6 +422,8 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
   fs::create_directories(out);
   sum.out_dir = out.string();
   PvdCollection pvd_p((out / "particles.pvd").string()), pvd_c((out / "contacts.pvd").string());
+  std::vector<PvdCollection> pvd_m;
+  for (int m = 0; m < sys.mesh_count(); ++m) pvd_m.emplace_back((out / ("mesh" + std::to_string(m) + ".pvd")).string());
   std::ofstream energy;
   if (s.energy) {
     energy.open(out / "energy.csv");
@@ -425,6 +442,12 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
       std::snprintf(name, sizeof name, "contacts_%05d.vtu", frame);
       write_contacts_vtu(sys, (out / name).string());
       pvd_c.add(sys.time(), name);
+      sum.files.push_back((out / name).string());
+    }
+    for (int m = 0; m < sys.mesh_count() && s.vtu; ++m) {
+      std::snprintf(name, sizeof name, "mesh%d_%05d.vtu", m, frame);
+      write_mesh_vtu(sys, m, (out / name).string());
+      pvd_m[m].add(sys.time(), name);
       sum.files.push_back((out / name).string());
     }
     if (s.energy) energy << energy_row(sys) << std::flush;

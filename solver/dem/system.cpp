@@ -225,7 +225,11 @@ bool DemSystem::needs_rebuild() const {
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : flag)
   for (int s = 0; s < n; ++s)
     if ((s_x_[s] - s_xref_[s]).squaredNorm() > lim2) flag = 1;
-  return flag != 0 || plane_drift() > 0.5 * skin_;
+  if (flag != 0 || plane_drift() > 0.5 * skin_) return true;
+  for (int m = 0; m < mesh_count(); ++m)
+    for (std::size_t v = 0; v < meshes_[m].vertices.size(); ++v)
+      if ((meshes_[m].vertices[v] - mesh_ref_[m][v]).squaredNorm() > lim2) return true;
+  return false;
 }
 
 double DemSystem::plane_drift() const {
@@ -374,6 +378,7 @@ void DemSystem::rebuild_neighbours() {
     std::vector<int> at(second_first_.begin(), second_first_.end() - 1);
     for (std::size_t p = 0; p < pairs_.size(); ++p) pair_slot_[p] = at[pairs_[p].j]++;
   }
+  find_mesh_candidates();
   s_xref_ = s_x_;
   plane_ref_.clear();
   for (const Plane& pl : planes_) plane_ref_.push_back(pl.point);
@@ -391,62 +396,7 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
   h = PairHistory{h.j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
 }
 
-template <bool kSphereSphere>
-inline void DemSystem::contact_kernel(const Vec3& n, double overlap, const PairConst& c,
-                               double arm_i, double arm_j, const Vec3& vrel, int si, int sj,
-                               double inertia_i, double inertia_j, const PairLaw& law,
-                               PairHistory& h, double& diss, double& model_work, Vec3& f,
-                               Vec3& ti, Vec3& tj) const {
-  const double dt = settings_.dt;
-  const double vn = vrel.dot(n);
-  // S_n = 2E*√(R*δ) = kn √δ, its dashpot −2√(5/6)β√(S_n m*) = gn δ^{1/4}; S_t = S_n 4G*/E*
-  // and its dashpot follows with √(S_t/S_n). The pair constants are computed at rebuilds.
-  const double m_star = c.m_star, r_star = c.r_star;
-  const double sqrt_d = std::sqrt(overlap);
-  const double sn = c.kn * sqrt_d;
-  const double gn = c.gn * std::sqrt(sqrt_d);
-  const double fn = 2.0 / 3.0 * sn * overlap - gn * vn;
-  diss += gn * vn * vn * dt;
-  const double fn_pos = std::max(fn, 0.0);
-  const Vec3 vt = vrel - vn * n;
-  const double st = sn * law.st_over_sn;
-  const double gt = gn * law.sqrt_st_over_sn;
-  const TangentialResult tr = mindlin_tangential(h.xi, n, vt, dt, st, h.st, gt, law.mu_s * fn_pos);
-  h.st = st;
-  diss += tr.dissipated;
-  model_work += tr.model_work;
-  f = fn * n + tr.force;
-  const Vec3 nxf = n.cross(tr.force);
-  ti = -arm_i * nxf;
-  tj = -arm_j * nxf;
-  if (law.rolling == RollingModel::kConstantTorque) {
-    const Vec3 ri = rolling_cdt(law.mu_r, fn_pos, arm_i, s_wu_[si]);
-    ti += ri;
-    diss -= ri.dot(s_w_[si]) * dt;
-    if constexpr (kSphereSphere) {
-      const Vec3 rj = rolling_cdt(law.mu_r, fn_pos, arm_j, s_wu_[sj]);
-      tj += rj;
-      diss -= rj.dot(s_w_[sj]) * dt;
-    }
-  } else if (law.rolling == RollingModel::kEpsd) {
-    Vec3 wr = kSphereSphere ? Vec3(s_w_[si] - s_w_[sj]) : s_w_[si];
-    wr -= wr.dot(n) * n;
-    const double kr = 2.25 * sn * law.mu_r * law.mu_r * r_star * r_star;
-    double cr = 0.0;
-    if (law.rolling_damping_ratio > 0.0) {
-      // Equivalent rotational inertia about the contact point (Ai et al. 2011).
-      const double ii = inertia_i + m_star * arm_i * arm_i;
-      const double ij = kSphereSphere ? inertia_j + m_star * arm_j * arm_j : 0.0;
-      const double ir = kSphereSphere ? ii * ij / (ii + ij) : ii;
-      cr = 2.0 * law.rolling_damping_ratio * std::sqrt(ir * kr);
-    }
-    const Vec3 m = rolling_epsd(h.mr, n, wr, dt, kr, h.kr, cr, law.mu_r * r_star * fn_pos, diss,
-                                model_work);
-    h.kr = kr;
-    ti += m;
-    tj -= m;
-  }
-}
+#include "solver/dem/contact_kernel.inl"
 
 void DemSystem::compute_forces() {
   const int n = sphere_count();
@@ -513,12 +463,26 @@ void DemSystem::compute_forces() {
       fi += out.f;
       ti_sum += ti;
     }
+    if (!meshes_.empty() && (mesh_cand_first_[i] != mesh_cand_first_[i + 1] || !mesh_contacts_[i].empty())) {
+      bool deep = false;
+      mesh_contacts_of(i, diss, mwork, fi, ti_sum, deep);
+      if (deep) too_deep = 1;
+    }
     s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
     s_t_[i] = ti_sum;
     s_diss_[i] += diss;
     s_model_[i] += mwork;
   }
   if (too_deep) report_deep_overlap();
+  if (!meshes_.empty()) {
+    // Loads on the meshes, split on vertices by the barycentric weights, in sphere order.
+    for (auto& vf : mesh_vertex_forces_) std::fill(vf.begin(), vf.end(), Vec3::Zero());
+    for (int i = 0; i < n; ++i)
+      for (const MeshContact& mc : mesh_contacts_[i]) {
+        const auto& tr = meshes_[mc.mesh].triangles[mc.tri];
+        for (int k = 0; k < 3; ++k) mesh_vertex_forces_[mc.mesh][tr[k]] -= mc.bary[k] * mc.force;
+      }
+  }
   // Gather per sphere in a fixed order, then per body.
   const int nb = body_count();
   const Vec3 g = settings_.gravity;
@@ -572,6 +536,18 @@ void DemSystem::report_deep_overlap() const {
       }
     }
   }
+  for (int i = 0; i < sphere_count() && !mesh_contacts_.empty(); ++i)
+    for (const MeshContact& mc : mesh_contacts_[i]) {
+      const double ov = s_r_[i] - (s_x_[i] - mc.point).norm();
+      if (ov > lim * s_r_[i]) {
+        std::ostringstream os;
+        os << "overlap " << ov << " m between sphere " << i << " (body " << s_body_[i]
+           << ") and mesh " << mc.mesh << " ('" << meshes_[mc.mesh].name << "', triangle " << mc.tri
+           << ") at step " << step_ << " is " << 100.0 * ov / s_r_[i] << " % of its radius (limit "
+           << 100.0 * lim << " %, max_overlap_fraction); reduce dt or check the initial positions";
+        throw BlowUpError(os.str());
+      }
+    }
   throw BlowUpError("an overlap beyond max_overlap_fraction was detected at step " + std::to_string(step_));
 }
 
@@ -645,6 +621,9 @@ void DemSystem::step() {
       wext += (b_fext_[b].dot(b_v_[b]) + b_text_[b].dot(b_w_[b])) * dt;
   drift(dt);
   for (Plane& pl : planes_) pl.point += dt * pl.velocity;
+  for (int m = 0; m < mesh_count(); ++m)
+    if (mesh_velocity_[m].squaredNorm() > 0.0)
+      for (Vec3& v : meshes_[m].vertices) v += dt * mesh_velocity_[m];
   if (needs_rebuild()) {
     if (settings_.sort_every_rebuilds > 0 && (rebuilds_ + 1) % settings_.sort_every_rebuilds == 0)
       sort_spatially();  // ends with a rebuild
@@ -656,6 +635,9 @@ void DemSystem::step() {
     const Vec3& vw = planes_[walls_[p].j].velocity;
     if (wall_active_[p] && vw.squaredNorm() > 0.0) wext += wall_out_[p].f.dot(vw) * dt;
   }
+  for (int m = 0; m < mesh_count(); ++m)
+    for (std::size_t v = 0; v < meshes_[m].vertices.size(); ++v)
+      wext -= mesh_vertex_forces_[m][v].dot(meshes_[m].vertex_velocities[v]) * dt;
   external_work_ += wext;
   kick(0.5 * dt);
   ++step_;
@@ -697,6 +679,15 @@ EnergyReport DemSystem::energy() const {
       if (walls_[p].kr > 0.0) e.elastic_rolling += 0.5 * walls_[p].mr.squaredNorm() / walls_[p].kr;
     }
   }
+  for (int i = 0; i < n && !mesh_contacts_.empty(); ++i)
+    for (const MeshContact& mc : mesh_contacts_[i]) {
+      const double ov = s_r_[i] - (s_x_[i] - mc.point).norm();
+      if (ov <= 0.0) continue;
+      const PairLaw& law = materials_.law(s_mat_[i], meshes_[mc.mesh].material);
+      e.elastic_normal += hertz_energy(law.e_star, s_r_[i], ov);
+      e.elastic_tangential += 0.5 * mc.h.st * mc.h.xi.squaredNorm();
+      if (mc.h.kr > 0.0) e.elastic_rolling += 0.5 * mc.h.mr.squaredNorm() / mc.h.kr;
+    }
   for (double d : s_diss_) e.dissipated += d;
   for (double d : s_model_) e.model_work += d;
   e.external_work = external_work_;
@@ -721,6 +712,7 @@ ContactStats DemSystem::contact_stats() const {
       c.max_overlap_fraction = std::max(c.max_overlap_fraction, ov / s_r_[i]);
     }
   }
+  for (const auto& v : mesh_contacts_) c.sphere_wall += v.size();
   c.neighbour_pairs = pairs_.size();
   if (sphere_count() > 0)
     c.mean_contacts_per_sphere = (2.0 * c.sphere_sphere + c.sphere_wall) / sphere_count();
@@ -744,6 +736,9 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
       const double dist = (s_x_[i] - pl.point).dot(pl.normal);
       out.push_back({i, -(walls_[p].j + 1), s_x_[i] - dist * pl.normal, wall_out_[p].f});
     }
+    if (!mesh_contacts_.empty())
+      for (const MeshContact& mc : mesh_contacts_[i])
+        out.push_back({i, -(static_cast<int>(planes_.size()) + mc.mesh + 1), mc.point, mc.force});
   }
   return out;
 }

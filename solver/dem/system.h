@@ -15,6 +15,7 @@
 #include "solver/dem/clump.h"
 #include "solver/dem/contact_law.h"
 #include "solver/dem/material.h"
+#include "solver/dem/mesh.h"
 
 namespace bedtwin::dem {
 
@@ -86,6 +87,18 @@ class DemSystem {
   int add_plane(const Vec3& point, const Vec3& normal, int material);
   void set_plane_velocity(int wall, const Vec3& v) { planes_.at(wall).velocity = v; }
   void set_external_load(int body, const Vec3& force, const Vec3& torque);
+  // Triangle-mesh walls. The mesh's topology is built here when missing.
+  int add_mesh(TriangleMesh mesh, int material);
+  // Rigid translation of a mesh at a prescribed velocity (vertices move every step).
+  void set_mesh_velocity(int mesh, const Vec3& v);
+  // Vertices set from outside (for example a flexible sleeper), with their velocities.
+  void set_mesh_vertices(int mesh, const std::vector<Vec3>& positions, const std::vector<Vec3>& velocities);
+  const TriangleMesh& mesh(int m) const { return meshes_.at(m); }
+  int mesh_count() const { return static_cast<int>(meshes_.size()); }
+  // Loads on a mesh from the last force evaluation: the total force, and that force split on
+  // the vertices with the barycentric weights of each contact point (sums to the total).
+  Vec3 mesh_force(int m) const;
+  const std::vector<Vec3>& mesh_vertex_forces(int m) const { return mesh_vertex_forces_.at(m); }
 
   // --- running -----------------------------------------------------------------------------
   void step();
@@ -169,6 +182,22 @@ class DemSystem {
     Vec3 f;  // force
     Vec3 t;  // torque
   };
+  // A sphere–mesh contact: one per touched feature after duplicates and shadowed edges and
+  // vertices are removed; its history follows it across triangles (matched by position).
+  struct MeshContact {
+    int mesh;
+    int tri;
+    Vec3 point;
+    Vec3 bary;  // barycentric weights of the point on `tri`
+    Vec3 force;  // on the sphere
+    PairHistory h;
+  };
+  struct MeshCandidate {
+    int mesh;
+    int tri;
+  };
+  void mesh_contacts_of(int i, double& diss, double& mwork, Vec3& f, Vec3& t, bool& too_deep);
+  void find_mesh_candidates();
 
   void prepare();
   void check_time_step() const;
@@ -231,6 +260,13 @@ class DemSystem {
   std::vector<PairHistory> walls_;  // j = wall index
   std::vector<PairOut> wall_out_;
   std::vector<Vec3> plane_ref_;  // plane points at the last rebuild
+  std::vector<TriangleMesh> meshes_;
+  std::vector<Vec3> mesh_velocity_;                 // rigid translation per mesh
+  std::vector<std::vector<Vec3>> mesh_ref_;         // vertices at the last rebuild
+  std::vector<std::vector<Vec3>> mesh_vertex_forces_;
+  std::vector<int> mesh_cand_first_;
+  std::vector<MeshCandidate> mesh_cand_;
+  std::vector<std::vector<MeshContact>> mesh_contacts_;  // per sphere
   double external_work_ = 0.0;
   void update_unit_omega(int s) {
     const double w2 = s_w_[s].squaredNorm();

@@ -343,6 +343,33 @@ std::vector<Result> energy_balance() {
                            0.0, std::abs(e1.total() - e0.total()) / e1.dissipated, 0.01)};
 }
 
+std::vector<Result> clump_mesh_vs_plane() {
+  // The same clump dropped, tumbling, on a plane and on a 40×40-square triangulated floor.
+  PairProperties p;
+  p.restitution = 0.5;
+  p.sliding_friction = 0.6;
+  p.rolling_friction = 0.02;
+  Settings s;
+  s.dt = 2e-6;
+  const ClumpShape stone = make_clump_shape(
+      "stone", {Vec3(0, 0, 0), Vec3(0.008, 0.003, 0.001), Vec3(-0.004, 0.006, 0.005), Vec3(0.002, -0.006, 0.004)},
+      {0.006, 0.005, 0.004, 0.0045});
+  DemSystem plane(one_material(1e8, 0.25, 2700, p), s), mesh(one_material(1e8, 0.25, 2700, p), s);
+  const Quat q = Quat(Eigen::AngleAxisd(0.7, Vec3(1, 2, 0.5).normalized()));
+  for (DemSystem* sys : {&plane, &mesh}) sys->add_clump(stone, 0, Vec3(0.0013, 0.0021, 0.03), q, Vec3(0.3, 0.1, -0.5), Vec3(10, -5, 3));
+  plane.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  mesh.add_mesh(make_grid_mesh(-0.2, 0.2, -0.2, 0.2, 0, 40, 40), 0);
+  double worst = 0.0;
+  for (int k = 0; k < 100; ++k) {
+    plane.run(1000);
+    mesh.run(1000);
+    worst = std::max(worst, (plane.body_position(0) - mesh.body_position(0)).norm());
+  }
+  return {verify::absolute("dem/clump_mesh_vs_plane/position_difference",
+                           "clump on a plane (same clump, same start): largest distance over 0.2 s", 0.0,
+                           worst, 1e-9, "m")};
+}
+
 }  // namespace
 
 std::vector<verify::Case> verification_cases() {
@@ -357,6 +384,7 @@ std::vector<verify::Case> verification_cases() {
       {"dem/free_clump", free_rotation},
       {"dem/elastic_gas", elastic_gas},
       {"dem/energy_balance", energy_balance},
+      {"dem/clump_mesh_vs_plane", clump_mesh_vs_plane},
   };
 }
 

@@ -132,6 +132,31 @@ void write_contacts_vtu(const DemSystem& sys, const std::string& path) {
   write_file_atomic(path, b.finish(static_cast<std::size_t>(np), cs.size()));
 }
 
+void write_mesh_vtu(const DemSystem& sys, int m, const std::string& path) {
+  const TriangleMesh& mesh = sys.mesh(m);
+  std::vector<double> pts, load, vel;
+  std::vector<std::int32_t> conn, offsets;
+  std::vector<std::uint8_t> types;
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+    push3(pts, mesh.vertices[v]);
+    push3(load, sys.mesh_vertex_forces(m)[v]);
+    push3(vel, mesh.vertex_velocities[v]);
+  }
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    for (int k = 0; k < 3; ++k) conn.push_back(mesh.triangles[t][k]);
+    offsets.push_back(static_cast<std::int32_t>(3 * (t + 1)));
+    types.push_back(5);  // VTK_TRIANGLE
+  }
+  VtuBuilder b;
+  b.array("PointData", "contact_load", "Float64", 3, load);
+  b.array("PointData", "velocity", "Float64", 3, vel);
+  b.array("Points", "Points", "Float64", 3, pts);
+  b.array("Cells", "connectivity", "Int32", 1, conn);
+  b.array("Cells", "offsets", "Int32", 1, offsets);
+  b.array("Cells", "types", "UInt8", 1, types);
+  write_file_atomic(path, b.finish(mesh.vertices.size(), mesh.triangles.size()));
+}
+
 void PvdCollection::add(double time, const std::string& file) {
   entries_.emplace_back(time, file);
   write();

@@ -16,6 +16,9 @@ void write_particles_vtu(const DemSystem& sys, const std::string& path);
 // force magnitude and normal-force cell data.
 void write_contacts_vtu(const DemSystem& sys, const std::string& path);
 
+// A mesh wall as triangles, with the contact load on each vertex.
+void write_mesh_vtu(const DemSystem& sys, int mesh, const std::string& path);
+
 class PvdCollection {
  public:
   explicit PvdCollection(std::string path) : path_(std::move(path)) {}

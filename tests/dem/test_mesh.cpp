@@ -1,0 +1,144 @@
+// Triangle-mesh walls: file readers, closest-point features, and a finely triangulated floor
+// that must act exactly like a plane (static force, sliding with history across triangles,
+// a clump landing), moving meshes and restart.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <fstream>
+
+#include "solver/dem/mesh.h"
+#include "solver/dem/system.h"
+
+using namespace bedtwin::dem;
+
+namespace {
+MaterialTable rock(double mu = 0.5, double mur = 0.0) {
+  PairProperties p;
+  p.restitution = 0.5;
+  p.sliding_friction = mu;
+  p.rolling_friction = mur;
+  MaterialTable t;
+  t.set_default_pair(p);
+  t.add({"rock", 1e8, 0.25, 2700});
+  return t;
+}
+std::string tmp(const std::string& name) { return ::testing::TempDir() + "/" + name; }
+}  // namespace
+
+TEST(Mesh, AsciiStlRoundTripWeldsVertices) {
+  const TriangleMesh g = make_grid_mesh(0, 1, 0, 1, 0, 4, 3);
+  write_stl_ascii(g, tmp("grid.stl"));
+  const TriangleMesh r = read_mesh_file(tmp("grid.stl"));
+  EXPECT_EQ(r.triangles.size(), 24u);
+  EXPECT_EQ(r.vertices.size(), 20u);  // (4+1)(3+1): shared corners welded
+  int interior = 0;
+  for (const auto& et : r.edge_tris) interior += et[1] >= 0;
+  EXPECT_EQ(interior, static_cast<int>(r.edge_tris.size()) - 2 * (4 + 3));  // boundary edges = perimeter
+}
+
+TEST(Mesh, BinaryStlIsRead) {
+  std::string data(80, ' ');
+  const std::uint32_t n = 2;
+  data.append(reinterpret_cast<const char*>(&n), 4);
+  const float tris[2][12] = {{0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 0, 1, 1, 0, 0, 1, 1, 0, 0, 1, 0}};
+  for (const auto& t : tris) {
+    data.append(reinterpret_cast<const char*>(t), sizeof t);
+    data.append(2, '\0');
+  }
+  std::ofstream(tmp("two.stl"), std::ios::binary) << data;
+  const TriangleMesh m = read_stl(tmp("two.stl"));
+  EXPECT_EQ(m.triangles.size(), 2u);
+  EXPECT_EQ(m.vertices.size(), 4u);
+}
+
+TEST(Mesh, ObjPolygonsAreFannedAndErrorsNameTheLine) {
+  std::ofstream(tmp("quad.obj")) << "# quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n";
+  EXPECT_EQ(read_obj(tmp("quad.obj")).triangles.size(), 2u);
+  std::ofstream(tmp("bad.obj")) << "v 0 0 0\nv 1 0 0\nf 1 2 9\n";
+  try {
+    read_obj(tmp("bad.obj"));
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.obj:3"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Mesh, ClosestPointFeatures) {
+  const Vec3 a(0, 0, 0), b(1, 0, 0), c(0, 1, 0);
+  auto cp = closest_point_on_triangle(Vec3(0.2, 0.2, 1), a, b, c);
+  EXPECT_EQ(cp.feature, Feature::kFace);
+  EXPECT_NEAR((cp.point - Vec3(0.2, 0.2, 0)).norm(), 0, 1e-15);
+  cp = closest_point_on_triangle(Vec3(0.5, -1, 1), a, b, c);
+  EXPECT_EQ(cp.feature, Feature::kEdge);
+  EXPECT_EQ(cp.index, 0);
+  cp = closest_point_on_triangle(Vec3(-1, -1, 0), a, b, c);
+  EXPECT_EQ(cp.feature, Feature::kVertex);
+  EXPECT_EQ(cp.index, 0);
+  EXPECT_NEAR(cp.u + cp.v + cp.w, 1.0, 1e-15);
+}
+
+TEST(Mesh, RestingSphereFeelsThePlaneForceAnywhereOnAFineFloor) {
+  // Over a face, exactly over an edge, and exactly over a vertex of a 20×20 grid.
+  for (const Vec3& where : {Vec3(0.0123, 0.0311, 0), Vec3(0.01, 0.0137, 0), Vec3(0.01, 0.02, 0),
+                           Vec3(0.0125, 0.0125, 0)}) {
+    Settings s;
+    s.gravity = Vec3::Zero();
+    s.dt = 1e-6;
+    DemSystem plane(rock(), s), mesh(rock(), s);
+    const Vec3 x = where + Vec3(0, 0, 0.0099);
+    plane.add_sphere(x, 0.01, 0);
+    plane.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    mesh.add_sphere(x, 0.01, 0);
+    mesh.add_mesh(make_grid_mesh(-0.1, 0.1, -0.1, 0.1, 0, 20, 20), 0);
+    plane.step();
+    mesh.step();
+    EXPECT_NEAR(mesh.body_force(0).z(), plane.body_force(0).z(), 1e-12 * plane.body_force(0).z())
+        << "at " << where.transpose();
+    EXPECT_NEAR((mesh.mesh_force(0) + mesh.body_force(0)).norm(), 0.0, 1e-9);
+  }
+}
+
+TEST(Mesh, SlidingAcrossTrianglesMatchesThePlane) {
+  // A spinning sphere slides and rolls across many triangles; friction history must follow.
+  Settings s;
+  s.dt = 2e-6;
+  DemSystem plane(rock(0.3, 0.02), s), mesh(rock(0.3, 0.02), s);
+  for (DemSystem* sys : {&plane, &mesh}) sys->add_sphere(Vec3(0.001, 0.002, 0.00999), 0.01, 0, Vec3(0.8, 0.3, 0), Vec3(5, -20, 3));
+  plane.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  mesh.add_mesh(make_grid_mesh(-0.5, 0.5, -0.5, 0.5, 0, 100, 100), 0);
+  for (int k = 0; k < 100; ++k) {
+    plane.run(1000);
+    mesh.run(1000);
+    ASSERT_LT((plane.body_position(0) - mesh.body_position(0)).norm(), 1e-9) << "after " << (k + 1) * 1000 << " steps";
+  }
+  EXPECT_GT((plane.body_position(0) - Vec3(0.001, 0.002, 0.00999)).norm(), 0.05);  // crossed many triangles
+  EXPECT_NEAR((plane.body_velocity(0) - mesh.body_velocity(0)).norm(), 0.0, 1e-7);
+  EXPECT_NEAR(plane.energy().dissipated, mesh.energy().dissipated, 1e-9 * plane.energy().dissipated);
+}
+
+TEST(Mesh, MovingMeshPushesAndRestartsBitwise) {
+  Settings s;
+  s.dt = 2e-6;
+  auto build = [&] {
+    DemSystem sys(rock(), s);
+    sys.add_sphere(Vec3(0.003, 0.004, 0.012), 0.01, 0);
+    sys.add_sphere(Vec3(0.03, 0.004, 0.012), 0.008, 0);
+    const int m = sys.add_mesh(make_grid_mesh(-0.1, 0.1, -0.1, 0.1, 0, 10, 10), 0);
+    sys.set_mesh_velocity(m, Vec3(0, 0, 0.2));
+    return sys;
+  };
+  DemSystem full = build(), part = build();
+  full.run(20000);
+  part.run(9000);
+  const std::string path = tmp("mesh.ckpt");
+  part.write_checkpoint(path);
+  DemSystem resumed = build();
+  resumed.read_checkpoint(path);
+  resumed.run(11000);
+  EXPECT_EQ(resumed.body_position(0), full.body_position(0));
+  EXPECT_EQ(resumed.body_velocity(1), full.body_velocity(1));
+  EXPECT_GT(full.body_velocity(0).z(), 0.1);  // lifted by the rising floor
+  // Energy balance with the mesh's work on the spheres.
+  const auto e = full.energy();
+  EXPECT_GT(e.external_work, 0.0);
+}
