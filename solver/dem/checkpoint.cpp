@@ -91,6 +91,11 @@ std::uint64_t DemSystem::fingerprint() const {
         mix(v);
     }
   }
+  for (int a = 0; a < 3; ++a) {
+    mix(periodic_[a] ? 1.0 : 0.0);
+    mix(period_lo_[a]);
+    mix(period_len_[a]);
+  }
   for (double v : {settings_.gravity.x(), settings_.gravity.y(), settings_.gravity.z(), settings_.dt,
                    settings_.skin, settings_.max_dt_fraction, settings_.max_velocity,
                    settings_.max_overlap_fraction})
@@ -117,6 +122,7 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
   w.vec(b_nsph_);
   w.vec(b_clump_);
   w.vec(b_id_);
+  w.vec(b_image_);
   for (const auto* v : {&s_x_, &s_v_, &s_w_, &s_wu_, &s_f_, &s_t_, &s_offset_, &s_xref_}) w.vec(*v);
   for (const auto* v : {&s_r_, &s_mass_, &s_inertia_, &s_diss_, &s_model_}) w.vec(*v);
   w.vec(s_mat_);
@@ -188,6 +194,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   r.vec(b_nsph_);
   r.vec(b_clump_);
   r.vec(b_id_);
+  r.vec(b_image_);
   for (auto* v : {&s_x_, &s_v_, &s_w_, &s_wu_, &s_f_, &s_t_, &s_offset_, &s_xref_}) r.vec(*v);
   for (auto* v : {&s_r_, &s_mass_, &s_inertia_, &s_diss_, &s_model_}) r.vec(*v);
   r.vec(s_mat_);
@@ -248,7 +255,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   if (!r.done()) r.corrupt("trailing bytes");
   // Cross-checks so a damaged file never yields an inconsistent system.
   const std::size_t nb = b_x_.size(), ns = s_x_.size();
-  if (b_q_.size() != nb || b_first_.size() != nb || b_id_.size() != nb || s_body_.size() != ns || s_r_.size() != ns ||
+  if (b_q_.size() != nb || b_first_.size() != nb || b_id_.size() != nb || b_image_.size() != nb || s_body_.size() != ns || s_r_.size() != ns ||
       (prepared_ && (pair_first_.size() != ns + 1 || wall_first_.size() != ns + 1 ||
                      pair_j_.size() != pairs_.size() || pair_slot_.size() != pairs_.size() || j_share_.size() != pairs_.size() ||
                      pair_const_.size() != pairs_.size() || wall_const_.size() != walls_.size())))

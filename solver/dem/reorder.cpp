@@ -95,6 +95,7 @@ void DemSystem::sort_spatially() {
   permute(b_nsph_, body_order);
   permute(b_clump_, body_order);
   permute(b_id_, body_order);
+  permute(b_image_, body_order);
   for (int k = 0, at = 0; k < nb; ++k) {
     b_first_[k] = at;
     at += b_nsph_[k];

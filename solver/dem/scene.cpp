@@ -118,7 +118,7 @@ Scene parse(const std::string& path) {
   s.base = fs::path(path).parent_path();
   const json& d = s.doc;
   allow_keys(d, "", {"name", "seed", "dt", "steps", "threads", "gravity", "skin", "max_dt_fraction",
-                     "max_velocity", "max_overlap_fraction", "sort_every_rebuilds", "materials", "pairs", "default_pair",
+                     "max_velocity", "max_overlap_fraction", "sort_every_rebuilds", "periodic", "materials", "pairs", "default_pair",
                      "templates", "particles", "generators", "walls", "output"});
   s.name = text(d, "", "name", fs::path(path).stem().string());
   s.seed = static_cast<std::uint64_t>(number(d, "", "seed", 1, 0, 9.007e15));
@@ -243,6 +243,19 @@ const ClumpShape* shape_of(const Scene& s, const std::string& name, const std::s
 
 void populate(const Scene& s, DemSystem& sys, Rng& rng) {
   const json& d = s.doc;
+  if (d.contains("periodic")) {
+    if (!d["periodic"].is_array()) fail("periodic", "expected an array of {axis, lo, hi}");
+    for (std::size_t k = 0; k < d["periodic"].size(); ++k) {
+      const std::string w = "periodic[" + std::to_string(k) + "]";
+      const json& j = d["periodic"][k];
+      allow_keys(j, w, {"axis", "lo", "hi"});
+      const std::string ax = text(j, w, "axis", "", true);
+      if (ax != "x" && ax != "y" && ax != "z") fail(at(w, "axis"), "expected \"x\", \"y\" or \"z\"");
+      const double lo = number(j, w, "lo", 0, -1e9, 1e9, true), hi = number(j, w, "hi", 0, -1e9, 1e9, true);
+      if (!(hi > lo)) fail(at(w, "hi"), "must exceed lo");
+      sys.set_periodic(ax[0] - 'x', lo, hi);
+    }
+  }
   if (d.contains("walls")) {
     if (!d["walls"].is_array()) fail("walls", "expected an array");
     for (std::size_t k = 0; k < d["walls"].size(); ++k) {
@@ -390,7 +403,8 @@ void first_step(DemSystem& sys) {
   try {
     sys.step();
   } catch (const std::invalid_argument& e) {
-    throw SceneError(std::string("dt: ") + e.what());
+    const std::string m = e.what();
+    throw SceneError((m.rfind("periodic", 0) == 0 ? "periodic: " : "dt: ") + m);
   }
 }
 }  // namespace

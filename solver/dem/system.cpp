@@ -68,6 +68,7 @@ int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3
   b_nsph_.push_back(1);
   b_clump_.push_back(0);
   b_id_.push_back(b);
+  b_image_.push_back(Eigen::Vector3i::Zero());
   s_x_.push_back(x);
   s_v_.push_back(v);
   s_w_.push_back(omega);
@@ -115,6 +116,7 @@ int DemSystem::add_clump(const ClumpShape& shape, int material, const Vec3& x, c
   b_nsph_.push_back(static_cast<int>(shape.centres.size()));
   b_clump_.push_back(1);
   b_id_.push_back(b);
+  b_image_.push_back(Eigen::Vector3i::Zero());
   const double mean_inertia = inertia.mean();
   for (std::size_t k = 0; k < shape.centres.size(); ++k) {
     const Vec3 arm = r * shape.centres[k];
@@ -145,6 +147,39 @@ int DemSystem::add_plane(const Vec3& point, const Vec3& normal, int material) {
   planes_.push_back({point, normal.normalized(), Vec3::Zero(), material});
   prepared_ = false;
   return static_cast<int>(planes_.size()) - 1;
+}
+
+void DemSystem::set_periodic(int axis, double lo, double hi) {
+  if (axis < 0 || axis > 2) throw std::invalid_argument("periodic axis must be 0, 1 or 2");
+  if (!(hi > lo)) throw std::invalid_argument("periodic bounds need hi > lo");
+  periodic_[axis] = true;
+  any_periodic_ = true;
+  period_lo_[axis] = lo;
+  period_len_[axis] = hi - lo;
+  prepared_ = false;
+}
+
+Vec3 DemSystem::body_unwrapped_position(int b) const {
+  Vec3 x = b_x_.at(b);
+  for (int a = 0; a < 3; ++a)
+    if (periodic_[a]) x[a] += b_image_[b][a] * period_len_[a];
+  return x;
+}
+
+void DemSystem::wrap_bodies() {
+  for (int b = 0; b < body_count(); ++b) {
+    bool moved = false;
+    for (int a = 0; a < 3; ++a) {
+      if (!periodic_[a]) continue;
+      const int k = static_cast<int>(std::floor((b_x_[b][a] - period_lo_[a]) / period_len_[a]));
+      if (k != 0) {
+        b_x_[b][a] -= k * period_len_[a];
+        b_image_[b][a] += k;
+        moved = true;
+      }
+    }
+    if (moved) update_spheres_of(b);
+  }
 }
 
 void DemSystem::set_external_load(int body, const Vec3& force, const Vec3& torque) {
@@ -212,6 +247,15 @@ void DemSystem::prepare() {
   double rmin = std::numeric_limits<double>::infinity();
   for (double r : s_r_) rmin = std::min(rmin, r);
   skin_ = settings_.skin >= 0.0 ? settings_.skin : (std::isfinite(rmin) ? 0.5 * rmin : 0.0);
+  double rmax = 0.0;
+  for (double r : s_r_) rmax = std::max(rmax, r);
+  for (int a = 0; a < 3; ++a)
+    if (periodic_[a] && period_len_[a] <= 2.0 * (2.0 * rmax + skin_)) {
+      std::ostringstream os;
+      os << "periodic length " << period_len_[a] << " m on axis " << a << " is too short: it must exceed "
+         << 2.0 * (2.0 * rmax + skin_) << " m (twice the largest diameter plus the skin)";
+      throw std::invalid_argument(os.str());
+    }
   for (int b = 0; b < body_count(); ++b) update_spheres_of(b);
   rebuild_neighbours();
   compute_forces();
@@ -241,6 +285,7 @@ double DemSystem::plane_drift() const {
 
 void DemSystem::rebuild_neighbours() {
   ++rebuilds_;
+  if (any_periodic_) wrap_bodies();
   const int n = sphere_count();
   const int nt = settings_.threads;
   std::vector<int> new_first(n + 1, 0);
@@ -254,6 +299,11 @@ void DemSystem::rebuild_neighbours() {
       rmax = std::max(rmax, s_r_[s]);
     }
     double h = 2.0 * rmax + skin_;
+    for (int a = 0; a < 3; ++a)
+      if (periodic_[a]) {
+        lo[a] = period_lo_[a];
+        hi[a] = period_lo_[a] + period_len_[a];
+      }
     const Vec3 ext = hi - lo;
     // Keep the grid at most ~2 cells per sphere for sparse scenes.
     while (true) {
@@ -262,14 +312,30 @@ void DemSystem::rebuild_neighbours() {
       if (cells <= 2.0 * n + 27) break;
       h *= 1.26;
     }
-    const int nx = static_cast<int>(ext.x() / h) + 1, ny = static_cast<int>(ext.y() / h) + 1,
-              nz = static_cast<int>(ext.z() / h) + 1;
-    const double inv_h = 1.0 / h;
+    int nc[3];
+    Vec3 inv;
+    for (int a = 0; a < 3; ++a) {
+      if (periodic_[a]) {
+        // Whole cells over the period; fewer than three would visit a cell twice.
+        nc[a] = static_cast<int>(period_len_[a] / h);
+        if (nc[a] < 3) nc[a] = 1;
+        inv[a] = nc[a] / period_len_[a];
+      } else {
+        nc[a] = static_cast<int>(ext[a] / h) + 1;
+        inv[a] = 1.0 / h;
+      }
+    }
+    const int nx = nc[0], ny = nc[1], nz = nc[2];
     std::vector<int> cell_of(n), cell_start(static_cast<std::size_t>(nx) * ny * nz + 1, 0);
+    auto coord = [&](double x, int a) {
+      double u = x - lo[a];
+      if (periodic_[a]) u -= period_len_[a] * std::floor(u / period_len_[a]);
+      return std::clamp(static_cast<int>(u * inv[a]), 0, nc[a] - 1);
+    };
     auto cell_coord = [&](const Vec3& x, int& cx, int& cy, int& cz) {
-      cx = std::min(nx - 1, static_cast<int>((x.x() - lo.x()) * inv_h));
-      cy = std::min(ny - 1, static_cast<int>((x.y() - lo.y()) * inv_h));
-      cz = std::min(nz - 1, static_cast<int>((x.z() - lo.z()) * inv_h));
+      cx = coord(x.x(), 0);
+      cy = coord(x.y(), 1);
+      cz = coord(x.z(), 2);
     };
     for (int s = 0; s < n; ++s) {
       int cx, cy, cz;
@@ -287,15 +353,31 @@ void DemSystem::rebuild_neighbours() {
       const Vec3 xi = s_x_[i];
       const double ri = s_r_[i] + skin_;
       const int bi = s_body_[i];
-      for (int z = std::max(0, cz - 1); z <= std::min(nz - 1, cz + 1); ++z)
-        for (int y = std::max(0, cy - 1); y <= std::min(ny - 1, cy + 1); ++y)
-          for (int x = std::max(0, cx - 1); x <= std::min(nx - 1, cx + 1); ++x) {
-            const int c = (z * ny + y) * nx + x;
+      // Neighbour cell range on an axis: clamped, or wrapped when periodic.
+      auto range = [&](int c, int a, int& from, int& to) {
+        if (periodic_[a]) {
+          from = nc[a] == 1 ? 0 : -1;
+          to = nc[a] == 1 ? 0 : 1;
+        } else {
+          from = std::max(0, c - 1) - c;
+          to = std::min(nc[a] - 1, c + 1) - c;
+        }
+      };
+      auto wrap = [&](int c, int a) { return periodic_[a] ? (c + nc[a]) % nc[a] : c; };
+      int z0, z1, y0, y1, x0, x1;
+      range(cz, 2, z0, z1);
+      range(cy, 1, y0, y1);
+      range(cx, 0, x0, x1);
+      for (int dz = z0; dz <= z1; ++dz)
+        for (int dy = y0; dy <= y1; ++dy)
+          for (int dx = x0; dx <= x1; ++dx) {
+            const int c = (wrap(cz + dz, 2) * ny + wrap(cy + dy, 1)) * nx + wrap(cx + dx, 0);
             for (int k = cell_start[c]; k < cell_start[c + 1]; ++k) {
               const int j = cell_items[k];
               if (j <= i || s_body_[j] == bi) continue;
               const double rc = ri + s_r_[j];
-              if ((xi - s_x_[j]).squaredNorm() < rc * rc) emit(j);
+              const Vec3 d = any_periodic_ ? min_image(xi - s_x_[j]) : Vec3(xi - s_x_[j]);
+              if (d.squaredNorm() < rc * rc) emit(j);
             }
           }
     };
@@ -412,7 +494,7 @@ void DemSystem::compute_forces() {
     Vec3 fi = Vec3::Zero(), ti_sum = Vec3::Zero();
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
       const int j = pair_j_[p];
-      const Vec3 d = xi - s_x_[j];
+      const Vec3 d = any_periodic_ ? min_image(xi - s_x_[j]) : Vec3(xi - s_x_[j]);
       const double rj = s_r_[j];
       const double rs = ri + rj;
       const double d2 = d.squaredNorm();
@@ -512,7 +594,7 @@ void DemSystem::report_deep_overlap() const {
   for (int i = 0; i < sphere_count(); ++i) {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
       const int j = pair_j_[p];
-      const double ov = s_r_[i] + s_r_[j] - (s_x_[i] - s_x_[j]).norm();
+      const double ov = s_r_[i] + s_r_[j] - min_image(s_x_[i] - s_x_[j]).norm();
       const double rmin = std::min(s_r_[i], s_r_[j]);
       if (ov > lim * rmin) {
         std::ostringstream os;
@@ -655,13 +737,13 @@ EnergyReport DemSystem::energy() const {
   for (int b = 0; b < body_count(); ++b) {
     e.kinetic_translational += 0.5 * b_mass_[b] * b_v_[b].squaredNorm();
     e.kinetic_rotational += 0.5 * b_w_[b].dot(b_l_[b]);
-    e.gravitational -= b_mass_[b] * settings_.gravity.dot(b_x_[b]);
+    e.gravitational -= b_mass_[b] * settings_.gravity.dot(body_unwrapped_position(b));
   }
   const int n = sphere_count();
   for (int i = 0; i < n && !pair_first_.empty(); ++i) {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
       const int j = pairs_[p].j;
-      const double ov = s_r_[i] + s_r_[j] - (s_x_[i] - s_x_[j]).norm();
+      const double ov = s_r_[i] + s_r_[j] - min_image(s_x_[i] - s_x_[j]).norm();
       if (ov <= 0.0) continue;
       const double r_star = s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]);
       const PairLaw& law = materials_.law(s_mat_[i], s_mat_[j]);
@@ -701,7 +783,7 @@ ContactStats DemSystem::contact_stats() const {
       if (!pair_active_[p]) continue;
       ++c.sphere_sphere;
       const int j = pair_j_[p];
-      const double ov = s_r_[i] + s_r_[j] - (s_x_[i] - s_x_[j]).norm();
+      const double ov = s_r_[i] + s_r_[j] - min_image(s_x_[i] - s_x_[j]).norm();
       c.max_overlap_fraction = std::max(c.max_overlap_fraction, ov / std::min(s_r_[i], s_r_[j]));
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
@@ -725,20 +807,20 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
       if (!pair_active_[p]) continue;
       const int j = pairs_[p].j;
-      const Vec3 d = s_x_[i] - s_x_[j];
+      const Vec3 d = min_image(s_x_[i] - s_x_[j]);
       const double dist = d.norm();
       const double ov = s_r_[i] + s_r_[j] - dist;
-      out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * d / dist, Vec3(-j_share_[pair_slot_[p]].f)});
+      out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * d / dist, Vec3(-j_share_[pair_slot_[p]].f), Vec3(s_x_[i] - d)});
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
       if (!wall_active_[p]) continue;
       const Plane& pl = planes_[walls_[p].j];
       const double dist = (s_x_[i] - pl.point).dot(pl.normal);
-      out.push_back({i, -(walls_[p].j + 1), s_x_[i] - dist * pl.normal, wall_out_[p].f});
+      out.push_back({i, -(walls_[p].j + 1), s_x_[i] - dist * pl.normal, wall_out_[p].f, Vec3(s_x_[i] - dist * pl.normal)});
     }
     if (!mesh_contacts_.empty())
       for (const MeshContact& mc : mesh_contacts_[i])
-        out.push_back({i, -(static_cast<int>(planes_.size()) + mc.mesh + 1), mc.point, mc.force});
+        out.push_back({i, -(static_cast<int>(planes_.size()) + mc.mesh + 1), mc.point, mc.force, mc.point});
   }
   return out;
 }

@@ -85,6 +85,13 @@ class DemSystem {
                 const Quat& q = Quat::Identity(), const Vec3& v = Vec3::Zero(),
                 const Vec3& omega = Vec3::Zero());
   int add_plane(const Vec3& point, const Vec3& normal, int material);
+  // Periodic boundary on an axis (0 = x, 1 = y, 2 = z): bodies leaving [lo, hi) re-enter on the
+  // other side and contacts see the nearest image. The period must exceed twice the largest
+  // sphere diameter plus the skin.
+  void set_periodic(int axis, double lo, double hi);
+  bool periodic(int axis) const { return periodic_[axis]; }
+  // Position without the periodic wraps (for displacement and settlement).
+  Vec3 body_unwrapped_position(int b) const;
   void set_plane_velocity(int wall, const Vec3& v) { planes_.at(wall).velocity = v; }
   void set_external_load(int body, const Vec3& force, const Vec3& torque);
   // Triangle-mesh walls. The mesh's topology is built here when missing.
@@ -148,6 +155,7 @@ class DemSystem {
     int i, j;         // spheres; j < 0: wall −(j+1)
     Vec3 point;       // contact point
     Vec3 force;       // on sphere i
+    Vec3 other;       // centre of j as seen from i (nearest periodic image); walls: the point
   };
   std::vector<ContactView> contacts() const;
   std::int64_t neighbour_rebuilds() const { return rebuilds_; }
@@ -233,6 +241,7 @@ class DemSystem {
   std::vector<int> b_first_, b_nsph_;
   std::vector<std::uint8_t> b_clump_;
   std::vector<int> b_id_;
+  std::vector<Eigen::Vector3i> b_image_;  // periodic wraps per axis
 
   // spheres
   std::vector<Vec3> s_x_, s_v_, s_w_, s_wu_, s_f_, s_t_, s_offset_, s_xref_;  // s_wu_: ω/|ω|
@@ -273,6 +282,15 @@ class DemSystem {
     s_wu_[s] = w2 > 0.0 ? Vec3(s_w_[s] / std::sqrt(w2)) : Vec3::Zero();
   }
   int nmat_ = 0;
+  bool periodic_[3] = {false, false, false};
+  bool any_periodic_ = false;
+  Vec3 period_lo_ = Vec3::Zero(), period_len_ = Vec3::Zero();
+  Vec3 min_image(Vec3 d) const {
+    for (int a = 0; a < 3; ++a)
+      if (periodic_[a]) d[a] -= period_len_[a] * std::nearbyint(d[a] / period_len_[a]);
+    return d;
+  }
+  void wrap_bodies();
 };
 
 }  // namespace bedtwin::dem

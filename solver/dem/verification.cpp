@@ -343,6 +343,30 @@ std::vector<Result> energy_balance() {
                            0.0, std::abs(e1.total() - e0.total()) / e1.dissipated, 0.01)};
 }
 
+std::vector<Result> periodic_impact() {
+  // Test 1 again, but the two spheres meet across a periodic boundary at x = 0 ≡ 0.1 m.
+  const double E = 4.8e10, nu = 0.2, rho = 2800.0, R = 0.01, v = 10.0, L = 0.1;
+  Settings s;
+  s.gravity = Vec3::Zero();
+  s.dt = 2e-8;
+  DemSystem sys(one_material(E, nu, rho, frictionless(1.0)), s);
+  sys.set_periodic(0, 0.0, L);
+  sys.add_sphere(Vec3(R + 1e-5, 0, 0), R, 0, Vec3(-v, 0, 0));
+  sys.add_sphere(Vec3(L - R - 1e-5, 0, 0), R, 0, Vec3(v, 0, 0));
+  const auto rec = record_impact(sys, [&] {
+    Vec3 d = sys.sphere_position(0) - sys.sphere_position(1);
+    d.x() -= L * std::nearbyint(d.x() / L);
+    return 2 * R - d.norm();
+  });
+  const double m = rho * 4.0 / 3.0 * kPi * R * R * R;
+  const HertzImpact th = hertz_theory(E / (2 * (1 - nu * nu)), R / 2, m / 2, 2 * v);
+  const std::string src = std::string(kHertzSource) + "1, across a periodic boundary";
+  return {verify::relative("dem/periodic_impact/max_force", src, th.force, rec.max_force, 0.01, "N"),
+          verify::relative("dem/periodic_impact/duration", src, th.duration, rec.duration, 0.01, "s"),
+          verify::relative("dem/periodic_impact/rebound_speed", "elastic: speed after = speed before", v,
+                           std::abs(sys.body_velocity(0).x()), 0.001, "m/s")};
+}
+
 std::vector<Result> clump_mesh_vs_plane() {
   // The same clump dropped, tumbling, on a plane and on a 40×40-square triangulated floor.
   PairProperties p;
@@ -385,6 +409,7 @@ std::vector<verify::Case> verification_cases() {
       {"dem/elastic_gas", elastic_gas},
       {"dem/energy_balance", energy_balance},
       {"dem/clump_mesh_vs_plane", clump_mesh_vs_plane},
+      {"dem/periodic_impact", periodic_impact},
   };
 }
 

@@ -106,7 +106,7 @@ void write_contacts_vtu(const DemSystem& sys, const std::string& path) {
   int np = 0;
   for (const auto& c : cs) {
     const Vec3 a = sys.sphere_position(c.i);
-    const Vec3 b = c.j >= 0 ? sys.sphere_position(c.j) : c.point;
+    const Vec3 b = c.other;
     push3(pts, a);
     push3(pts, b);
     conn.push_back(np);

@@ -232,3 +232,52 @@ TEST(DemSystem, SpatialSortKeepsBodiesAndContacts) {
     }
   }
 }
+
+TEST(DemSystem, PeriodicBoxConservesMomentumAndWrapsBodies) {
+  PairProperties p;
+  p.restitution = 0.8;
+  p.sliding_friction = 0.4;
+  p.rolling_friction = 0.02;
+  MaterialTable t;
+  t.set_default_pair(p);
+  t.add({"granite", 1e7, 0.25, 2600});
+  Settings s;
+  s.gravity = Vec3::Zero();
+  s.dt = 1e-5;
+  s.threads = 2;
+  DemSystem sys(t, s);
+  const double L = 0.12;
+  for (int a = 0; a < 3; ++a) sys.set_periodic(a, 0.0, L);
+  Rng rng(5);
+  std::vector<PackItem> items(60, PackItem{nullptr, 0.008, 0});
+  PackRequest req;
+  req.lo = Vec3::Zero();
+  req.hi = Vec3::Constant(L);
+  random_pack(sys, items, req, rng);
+  for (int b = 0; b < sys.body_count(); ++b)
+    sys.set_body_velocity(b, Vec3(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)));
+  auto momentum = [&] {
+    Vec3 p = Vec3::Zero();
+    for (int b = 0; b < sys.body_count(); ++b) p += sys.body_mass(b) * sys.body_velocity(b);
+    return p;
+  };
+  const Vec3 p0 = momentum();
+  const Vec3 x0 = sys.body_unwrapped_position(0);
+  sys.run(30000);
+  EXPECT_LT((momentum() - p0).norm(), 1e-12 * sys.body_count() * sys.body_mass(0));
+  for (int b = 0; b < sys.body_count(); ++b)
+    for (int a = 0; a < 3; ++a) {
+      EXPECT_GE(sys.body_position(b)[a], -0.01);
+      EXPECT_LE(sys.body_position(b)[a], L + 0.01);
+    }
+  EXPECT_GT(sys.energy().dissipated, 0.0);  // they did collide
+  EXPECT_GT((sys.body_unwrapped_position(0) - x0).norm(), 0.0);
+}
+
+TEST(DemSystem, PeriodicLengthTooShortIsRefused) {
+  Settings s;
+  DemSystem sys(granite(), s);
+  sys.set_periodic(0, 0.0, 0.03);
+  sys.add_sphere(Vec3(0.01, 0, 0), 0.01, 0);
+  EXPECT_THROW(sys.step(), std::invalid_argument);
+}
