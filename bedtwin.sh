@@ -7,12 +7,14 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 BUILD="${BEDTWIN_BUILD_DIR:-$ROOT/build}"
 JOBS="${BEDTWIN_JOBS:-$(nproc)}"
 
-# Debian packages the build, tests and demo need.
+# Debian packages the build, tests and demo need (paraview: pvpython checks that our output
+# files load in ParaView).
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
   libeigen3-dev libboost-dev libboost-system-dev nlohmann-json3-dev
   libsqlite3-dev libhdf5-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev
+  paraview
 )
 
 log() { printf '\033[1m[bedtwin]\033[0m %s\n' "$*" >&2; }

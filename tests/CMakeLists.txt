@@ -18,3 +18,13 @@ add_test(NAME cli_dem_example COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2
 set_tests_properties(cli_dem_example PROPERTIES PASS_REGULAR_EXPRESSION "\"spheres\": [1-9]")
 add_test(NAME cli_dem_rejects_bad_scene COMMAND bedtwin dem ${PROJECT_SOURCE_DIR}/tests/data/bad-scene.json --quiet)
 set_tests_properties(cli_dem_rejects_bad_scene PROPERTIES PASS_REGULAR_EXPRESSION "walls\\[0\\]\\.normal")
+
+# ParaView itself must read what we write (particles, contact network, mesh walls).
+add_test(NAME paraview_run_trough COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2
+         $<TARGET_FILE:bedtwin> dem ${PROJECT_SOURCE_DIR}/examples/dem/clump-trough.json
+         --steps 12000 --out ${CMAKE_BINARY_DIR}/test-out/paraview --quiet)
+set_tests_properties(paraview_run_trough PROPERTIES FIXTURES_SETUP trough_run)
+find_program(PVPYTHON pvpython REQUIRED)
+add_test(NAME paraview_reads_outputs COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_outputs.py
+         ${CMAKE_BINARY_DIR}/test-out/paraview 3000)
+set_tests_properties(paraview_reads_outputs PROPERTIES FIXTURES_REQUIRED trough_run PASS_REGULAR_EXPRESSION "paraview read 3000 spheres")
