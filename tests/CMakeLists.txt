@@ -28,3 +28,8 @@ find_program(PVPYTHON pvpython REQUIRED)
 add_test(NAME paraview_reads_outputs COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_outputs.py
          ${CMAKE_BINARY_DIR}/test-out/paraview 3000)
 set_tests_properties(paraview_reads_outputs PROPERTIES FIXTURES_REQUIRED trough_run PASS_REGULAR_EXPRESSION "paraview read 3000 spheres")
+
+# SIGTERM makes `bedtwin dem` write its checkpoint and exit with status 3; --restart finishes it.
+add_test(NAME cli_dem_sigterm_checkpoints COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/sigterm_restart.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json ${CMAKE_BINARY_DIR}/test-out/sigterm)
+set_tests_properties(cli_dem_sigterm_checkpoints PROPERTIES PASS_REGULAR_EXPRESSION "resumed to step 15000")

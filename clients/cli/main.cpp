@@ -1,5 +1,6 @@
 // bedtwin: the command-line client. Subcommands run the solver locally (dem, verify, bench).
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
 #include <fmt/core.h>
 #include <iostream>
@@ -14,8 +15,18 @@ namespace {
 
 using nlohmann::json;
 
+extern "C" void on_stop_signal(int) { bedtwin::dem::request_stop(); }
+
 int cmd_dem(const std::string& scene, const bedtwin::dem::SceneRunOptions& o, bool as_json) {
+  // SIGTERM, SIGINT and SIGUSR1 write a checkpoint and stop with exit status 3.
+  for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop_signal);
   const auto s = bedtwin::dem::run_scene_file(scene, o);
+  if (s.checkpointed) {
+    std::cerr << "bedtwin: stopped at step " << s.steps << "; checkpoint written to " << s.checkpoint
+              << " (continue with --restart " << s.checkpoint << ")\n";
+    if (as_json) std::cout << json{{"checkpointed", true}, {"checkpoint", s.checkpoint}, {"steps", s.steps}}.dump(2) << "\n";
+    return bedtwin::dem::kExitCheckpointed;
+  }
   if (as_json) {
     json j{{"scene", s.name},
            {"bodies", s.bodies},
@@ -125,6 +136,9 @@ int main(int argc, char** argv) {
   dem->add_option("--out", dem_opts.out_dir, "Output folder (default: the scene's output.dir)");
   dem->add_option("--threads", dem_opts.threads, "Threads (default: the scene's, else all cores)")->check(CLI::Range(1, 1024));
   dem->add_option("--steps", dem_opts.steps, "Override the number of steps")->check(CLI::Range(1LL, 1000000000000LL));
+  dem->add_option("--restart", dem_opts.restart, "Continue from a checkpoint of the same scene")->check(CLI::ExistingFile);
+  dem->add_option("--checkpoint", dem_opts.checkpoint, "Checkpoint file (default: OUT/checkpoint.bin)");
+  dem->add_option("--checkpoint-every", dem_opts.checkpoint_every, "Steps between checkpoints (default: only on SIGTERM/SIGINT/SIGUSR1)")->check(CLI::Range(0LL, 1000000000000LL));
   dem->add_flag("--quiet", dem_opts.quiet, "No progress on the terminal");
   dem->add_flag("--json", dem_json, "Print the summary as JSON");
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <cstdio>
 #include <stdexcept>
 
 #include "solver/common/progress.h"
@@ -81,9 +82,15 @@ BenchResult run_bench(const BenchOptions& o) {
   DemSystem sys(bench_materials(), s);
   const auto t0 = std::chrono::steady_clock::now();
   if (!o.bed_cache.empty() && std::filesystem::exists(o.bed_cache)) {
-    sys.read_checkpoint(o.bed_cache);
-    r.bed_from_cache = true;
-  } else {
+    try {
+      sys.read_checkpoint(o.bed_cache);
+      r.bed_from_cache = true;
+    } catch (const std::runtime_error& e) {
+      std::fprintf(stderr, "bench: not reusing the settled bed (%s); settling again\n", e.what());
+      sys = DemSystem(bench_materials(), s);
+    }
+  }
+  if (!r.bed_from_cache) {
     add_box(sys);
     Rng rng(49979687);
     PackRequest req;

@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -409,6 +410,14 @@ void first_step(DemSystem& sys) {
 }
 }  // namespace
 
+namespace {
+std::atomic<bool> g_stop{false};
+}  // namespace
+
+void request_stop() { g_stop.store(true); }
+bool stop_requested() { return g_stop.load(); }
+void clear_stop_request() { g_stop.store(false); }
+
 void validate_scene_file(const std::string& path) {
   Scene s = parse(path);
   DemSystem sys(s.materials, s.settings);
@@ -431,19 +440,49 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
   sum.dt = s.settings.dt;
   sum.rayleigh_dt = sys.rayleigh_time_step();
   const auto t0 = std::chrono::steady_clock::now();
-  first_step(sys);  // refuses a bad dt before anything is written; counts toward the steps
+  const std::int64_t every = s.every > 0 ? s.every : std::max<std::int64_t>(1, s.steps / 20);
+  if (opts.restart.empty()) {
+    first_step(sys);  // refuses a bad dt before anything is written; counts toward the steps
+  } else {
+    try {
+      sys.read_checkpoint(opts.restart);
+    } catch (const std::runtime_error& e) {
+      throw SceneError(std::string("restart: ") + e.what());
+    }
+  }
   const fs::path out = opts.out_dir.empty() ? fs::path(s.out_dir) : fs::path(opts.out_dir);
   fs::create_directories(out);
   sum.out_dir = out.string();
+  const std::string ckpt = opts.checkpoint.empty() ? (out / "checkpoint.bin").string() : opts.checkpoint;
   PvdCollection pvd_p((out / "particles.pvd").string()), pvd_c((out / "contacts.pvd").string());
   std::vector<PvdCollection> pvd_m;
   for (int m = 0; m < sys.mesh_count(); ++m) pvd_m.emplace_back((out / ("mesh" + std::to_string(m) + ".pvd")).string());
   std::ofstream energy;
   if (s.energy) {
-    energy.open(out / "energy.csv");
-    energy << energy_header();
+    if (opts.restart.empty()) {
+      energy.open(out / "energy.csv");
+      energy << energy_header();
+    } else {
+      energy.open(out / "energy.csv", std::ios::app);
+    }
   }
   int frame = 0;
+  if (!opts.restart.empty()) {
+    // Frames written before the checkpoint: at step 1 and every `every` steps after.
+    frame = 1 + static_cast<int>(sys.step_count() / every);
+    char name[64];
+    for (int f = 0; f < frame; ++f) {
+      const double t = (f == 0 ? 1 : f * every) * s.settings.dt;
+      std::snprintf(name, sizeof name, "particles_%05d.vtu", f);
+      if (s.vtu) pvd_p.add(t, name);
+      std::snprintf(name, sizeof name, "contacts_%05d.vtu", f);
+      if (s.contacts) pvd_c.add(t, name);
+      for (int m = 0; m < sys.mesh_count() && s.vtu; ++m) {
+        std::snprintf(name, sizeof name, "mesh%d_%05d.vtu", m, f);
+        pvd_m[m].add(t, name);
+      }
+    }
+  }
   auto snapshot = [&] {
     char name[64];
     if (s.vtu) {
@@ -467,13 +506,21 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
     if (s.energy) energy << energy_row(sys) << std::flush;
     ++frame;
   };
-  snapshot();
+  if (opts.restart.empty()) snapshot();
   Progress progress("dem " + s.name, s.steps, opts.quiet);
-  const std::int64_t every = s.every > 0 ? s.every : std::max<std::int64_t>(1, s.steps / 20);
-  for (std::int64_t k = 1; k < s.steps; ++k) {
+  while (sys.step_count() < s.steps) {
     sys.step();
-    if (sys.step_count() % every == 0 || k + 1 == s.steps) snapshot();
+    if (sys.step_count() % every == 0 || sys.step_count() == s.steps) snapshot();
     progress.update(sys.step_count(), sys.time());
+    const bool periodic_ckpt = opts.checkpoint_every > 0 && sys.step_count() % opts.checkpoint_every == 0;
+    if (periodic_ckpt || stop_requested()) {
+      sys.write_checkpoint(ckpt);
+      sum.checkpoint = ckpt;
+      if (stop_requested() && sys.step_count() < s.steps) {
+        sum.checkpointed = true;
+        break;
+      }
+    }
   }
   progress.finish();
   sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

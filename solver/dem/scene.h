@@ -21,7 +21,18 @@ struct SceneRunOptions {
   bool quiet = false;
   int threads = 0;            // 0: the scene's value (default: all cores)
   std::int64_t steps = -1;    // < 0: the scene's value
+  std::string restart;        // continue from this checkpoint (same scene)
+  std::string checkpoint;     // where checkpoints go (default: OUT/checkpoint.bin)
+  std::int64_t checkpoint_every = 0;  // steps between checkpoints (0: only when stopped)
 };
+
+// Asks a running scene to write a checkpoint and return (safe to call from a signal handler).
+void request_stop();
+bool stop_requested();
+void clear_stop_request();
+
+// Exit status of `bedtwin dem` when a run was stopped after writing its checkpoint.
+inline constexpr int kExitCheckpointed = 3;
 
 struct SceneSummary {
   std::string name;
@@ -32,6 +43,8 @@ struct SceneSummary {
   ContactStats contacts;
   std::string out_dir;
   std::vector<std::string> files;
+  bool checkpointed = false;  // stopped early; `checkpoint` continues it
+  std::string checkpoint;
 };
 
 SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts);

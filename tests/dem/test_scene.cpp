@@ -107,3 +107,56 @@ TEST(Scene, RunsAndWritesParaViewFiles) {
   while (std::getline(csv, line)) ++lines;
   EXPECT_EQ(lines, s.spheres + 1);
 }
+
+TEST(Scene, StopThenRestartGivesTheUninterruptedResult) {
+  json j = base_scene();
+  j["steps"] = 600;
+  j["output"]["every"] = 200;
+  const std::string scene = write(j, "restart.json");
+  const fs::path a = fs::temp_directory_path() / "bedtwin-full", b = fs::temp_directory_path() / "bedtwin-split";
+  fs::remove_all(a);
+  fs::remove_all(b);
+  SceneRunOptions o;
+  o.quiet = true;
+  o.out_dir = a.string();
+  run_scene_file(scene, o);
+  // Stopped by a signal (as SIGTERM does) right away: checkpoint written, run reports it.
+  o.out_dir = b.string();
+  request_stop();
+  const SceneSummary stopped = run_scene_file(scene, o);
+  clear_stop_request();
+  ASSERT_TRUE(stopped.checkpointed);
+  EXPECT_LT(stopped.steps, 600);
+  o.restart = stopped.checkpoint;
+  const SceneSummary resumed = run_scene_file(scene, o);
+  EXPECT_FALSE(resumed.checkpointed);
+  EXPECT_EQ(resumed.steps, 600);
+  auto slurp = [](const fs::path& p) {
+    std::ifstream in(p);
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  };
+  EXPECT_EQ(slurp(a / "particles.csv"), slurp(b / "particles.csv"));
+  EXPECT_EQ(slurp(a / "particles_00003.vtu"), slurp(b / "particles_00003.vtu"));
+  EXPECT_NE(slurp(b / "particles.pvd").find("particles_00001.vtu"), std::string::npos);
+}
+
+TEST(Scene, RestartFromAnotherSceneIsRefused) {
+  json j = base_scene();
+  const std::string scene = write(j, "r1.json");
+  SceneRunOptions o;
+  o.quiet = true;
+  o.out_dir = (fs::temp_directory_path() / "bedtwin-r1").string();
+  o.checkpoint_every = 100;
+  const SceneSummary s1 = run_scene_file(scene, o);
+  j["materials"][0]["youngs_modulus"] = 6e8;
+  SceneRunOptions o2;
+  o2.quiet = true;
+  o2.out_dir = (fs::temp_directory_path() / "bedtwin-r2").string();
+  o2.restart = s1.checkpoint;
+  try {
+    run_scene_file(write(j, "r2.json"), o2);
+    FAIL();
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("restart:"), std::string::npos) << e.what();
+  }
+}
