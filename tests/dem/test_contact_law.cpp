@@ -100,3 +100,15 @@ TEST(ContactLaw, EpsdTorqueIsCappedAtMuRRFn) {
   EXPECT_LT(m.y(), 0.0);
   EXPECT_GT(diss, 0.0);
 }
+
+TEST(ContactLaw, KernelStiffnessRatiosFollowFromTheParts) {
+  // The kernel takes S_t = S_n · 4G*/E* and the tangential dashpot = normal · √(S_t/S_n).
+  MaterialTable t;
+  t.add({"a", 5e8, 0.25, 2700});
+  t.add({"b", 3e10, 0.2, 2500});
+  const PairLaw& l = t.law(0, 1);
+  const double r = 0.007, d = 3e-5, m = 0.02;
+  const double sn = hertz_stiffness(l.e_star, r, d), st = mindlin_stiffness(l.g_star, r, d);
+  EXPECT_NEAR(st, sn * l.st_over_sn, 1e-9 * st);
+  EXPECT_NEAR(restitution_damping(l.beta, st, m), restitution_damping(l.beta, sn, m) * l.sqrt_st_over_sn, 1e-12);
+}
