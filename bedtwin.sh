@@ -34,14 +34,29 @@ ensure_packages() {
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 }
 
+# x86-64-v3 (AVX2, FMA, BMI2) when this CPU has it, else the portable x86-64-v2. The build runs
+# where it was built; BEDTWIN_ARCH overrides (for example BEDTWIN_ARCH=x86-64-v2 for a binary
+# to copy to older machines).
+pick_arch() {
+  if [ -n "${BEDTWIN_ARCH:-}" ]; then echo "$BEDTWIN_ARCH"; return; fi
+  local flags
+  flags="$(grep -m1 '^flags' /proc/cpuinfo 2>/dev/null || true)"
+  for f in avx2 fma bmi2 movbe; do
+    case " $flags " in *" $f "*) ;; *) echo x86-64-v2; return ;; esac
+  done
+  echo x86-64-v3
+}
+
 configure() {
   if [ ! -f "$BUILD/CMakeCache.txt" ]; then
-    log "configuring $BUILD (Release)"
+    local arch
+    arch="$(pick_arch)"
+    log "configuring $BUILD (Release, -march=$arch)"
     local gen=()
     command -v ninja >/dev/null && gen=(-G Ninja)
     local launcher=()
     command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-    cmake -S "$ROOT" -B "$BUILD" "${gen[@]}" "${launcher[@]}" -DCMAKE_BUILD_TYPE=Release
+    cmake -S "$ROOT" -B "$BUILD" "${gen[@]}" "${launcher[@]}" -DCMAKE_BUILD_TYPE=Release -DBEDTWIN_ARCH="$arch"
   fi
 }
 
