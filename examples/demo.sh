@@ -14,5 +14,7 @@ echo
 echo "-- clump bed settling (examples/dem/clump-settle.json) --"
 "$BIN/bedtwin" dem examples/dem/clump-settle.json --out runs/demo/clump-settle
 echo
-echo "Last energy rows (runs/demo/clump-settle/energy.csv):"
-tail -n 3 runs/demo/clump-settle/energy.csv | cut -d, -f1,2,4,8,11,12
+echo "Energy and contacts at the last outputs (runs/demo/clump-settle/energy.csv):"
+f=runs/demo/clump-settle/energy.csv
+{ head -n 1 "$f"; tail -n 3 "$f"; } | cut -d, -f1,2,4,8,11,12 |
+  awk -F, '{ printf "%-8s %-26s %-18s %-14s %-22s %s\n", $1, $2, $3, $4, $5, $6 }'
