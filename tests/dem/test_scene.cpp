@@ -160,3 +160,22 @@ TEST(Scene, RestartFromAnotherSceneIsRefused) {
     EXPECT_NE(std::string(e.what()).find("restart:"), std::string::npos) << e.what();
   }
 }
+
+TEST(Scene, BadMeshFileIsNamed) {
+  json j = base_scene();
+  j["walls"].push_back({{"type", "mesh"}, {"file", "missing-floor.stl"}, {"material", "granite"}});
+  EXPECT_NE(error_of(j).find("walls[1].file"), std::string::npos) << error_of(j);
+  std::ofstream(fs::temp_directory_path() / "bedtwin-scene-tests" / "broken.stl") << "solid x\n facet normal 0 0 1\n  outer loop\n   vertex 0 0\n";
+  j["walls"][1]["file"] = "broken.stl";
+  const std::string e = error_of(j);
+  EXPECT_NE(e.find("walls[1].file"), std::string::npos) << e;
+  EXPECT_NE(e.find("broken.stl:4"), std::string::npos) << e;
+}
+
+TEST(Scene, PeriodicSettingsAreChecked) {
+  json j = base_scene();
+  j["periodic"] = json::array({{{"axis", "w"}, {"lo", 0}, {"hi", 1}}});
+  EXPECT_NE(error_of(j).find("periodic[0].axis"), std::string::npos) << error_of(j);
+  j["periodic"] = json::array({{{"axis", "x"}, {"lo", 0}, {"hi", 0.02}}});
+  EXPECT_NE(error_of(j).find("periodic: periodic length"), std::string::npos) << error_of(j);
+}
