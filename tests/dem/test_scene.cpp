@@ -25,8 +25,14 @@ json base_scene() {
   })");
 }
 
+// One folder per test: ctest runs the tests in parallel processes.
+fs::path test_dir() {
+  return fs::temp_directory_path() / "bedtwin-scene-tests" /
+         ::testing::UnitTest::GetInstance()->current_test_info()->name();
+}
+
 std::string write(const json& j, const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / "bedtwin-scene-tests";
+  const fs::path dir = test_dir();
   fs::create_directories(dir);
   const fs::path p = dir / name;
   std::ofstream(p) << j.dump();
@@ -68,7 +74,8 @@ TEST(Scene, TooLargeTimeStepIsRefused) {
 }
 
 TEST(Scene, InvalidJsonIsReported) {
-  const fs::path p = fs::temp_directory_path() / "bedtwin-broken.json";
+  fs::create_directories(test_dir());
+  const fs::path p = test_dir() / "broken.json";
   std::ofstream(p) << "{\"dt\": 1e-5,";
   try {
     validate_scene_file(p.string());
@@ -79,7 +86,7 @@ TEST(Scene, InvalidJsonIsReported) {
 }
 
 TEST(Scene, RunsAndWritesParaViewFiles) {
-  const fs::path out = fs::temp_directory_path() / "bedtwin-scene-run";
+  const fs::path out = test_dir() / "run";
   fs::remove_all(out);
   SceneRunOptions o;
   o.out_dir = out.string();
@@ -113,7 +120,7 @@ TEST(Scene, StopThenRestartGivesTheUninterruptedResult) {
   j["steps"] = 600;
   j["output"]["every"] = 200;
   const std::string scene = write(j, "restart.json");
-  const fs::path a = fs::temp_directory_path() / "bedtwin-full", b = fs::temp_directory_path() / "bedtwin-split";
+  const fs::path a = test_dir() / "full", b = test_dir() / "split";
   fs::remove_all(a);
   fs::remove_all(b);
   SceneRunOptions o;
@@ -145,13 +152,13 @@ TEST(Scene, RestartFromAnotherSceneIsRefused) {
   const std::string scene = write(j, "r1.json");
   SceneRunOptions o;
   o.quiet = true;
-  o.out_dir = (fs::temp_directory_path() / "bedtwin-r1").string();
+  o.out_dir = (test_dir() / "r1").string();
   o.checkpoint_every = 100;
   const SceneSummary s1 = run_scene_file(scene, o);
   j["materials"][0]["youngs_modulus"] = 6e8;
   SceneRunOptions o2;
   o2.quiet = true;
-  o2.out_dir = (fs::temp_directory_path() / "bedtwin-r2").string();
+  o2.out_dir = (test_dir() / "r2").string();
   o2.restart = s1.checkpoint;
   try {
     run_scene_file(write(j, "r2.json"), o2);
@@ -165,7 +172,7 @@ TEST(Scene, BadMeshFileIsNamed) {
   json j = base_scene();
   j["walls"].push_back({{"type", "mesh"}, {"file", "missing-floor.stl"}, {"material", "granite"}});
   EXPECT_NE(error_of(j).find("walls[1].file"), std::string::npos) << error_of(j);
-  std::ofstream(fs::temp_directory_path() / "bedtwin-scene-tests" / "broken.stl") << "solid x\n facet normal 0 0 1\n  outer loop\n   vertex 0 0\n";
+  std::ofstream(test_dir() / "broken.stl") << "solid x\n facet normal 0 0 1\n  outer loop\n   vertex 0 0\n";
   j["walls"][1]["file"] = "broken.stl";
   const std::string e = error_of(j);
   EXPECT_NE(e.find("walls[1].file"), std::string::npos) << e;
