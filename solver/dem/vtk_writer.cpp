@@ -27,6 +27,14 @@ class VtuBuilder {
     blob_.append(reinterpret_cast<const char*>(v.data()), bytes);
     offset_ += sizeof bytes + bytes;
   }
+  // Points and the unstructured cells over them (VTK connectivity, offsets and cell types).
+  void geometry(const std::vector<double>& pts, const std::vector<std::int32_t>& conn,
+                const std::vector<std::int32_t>& offsets, const std::vector<std::uint8_t>& types) {
+    array("Points", "Points", "Float64", 3, pts);
+    array("Cells", "connectivity", "Int32", 1, conn);
+    array("Cells", "offsets", "Int32", 1, offsets);
+    array("Cells", "types", "UInt8", 1, types);
+  }
   std::string finish(std::size_t npoints, std::size_t ncells) const {
     std::ostringstream x;
     x << "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" "
@@ -91,10 +99,7 @@ void write_particles_vtu(const DemSystem& sys, const std::string& path) {
   b.array("PointData", "force", "Float64", 3, force);
   b.array("PointData", "clump_id", "Int32", 1, body);
   b.array("PointData", "material", "Int32", 1, mat);
-  b.array("Points", "Points", "Float64", 3, pts);
-  b.array("Cells", "connectivity", "Int32", 1, conn);
-  b.array("Cells", "offsets", "Int32", 1, offsets);
-  b.array("Cells", "types", "UInt8", 1, types);
+  b.geometry(pts, conn, offsets, types);
   write_file_atomic(path, b.finish(n, n));
 }
 
@@ -125,10 +130,7 @@ void write_contacts_vtu(const DemSystem& sys, const std::string& path) {
   b.array("CellData", "normal_force", "Float64", 1, fn);
   b.array("CellData", "force", "Float64", 3, fvec);
   b.array("CellData", "wall_contact", "Int32", 1, kind);
-  b.array("Points", "Points", "Float64", 3, pts);
-  b.array("Cells", "connectivity", "Int32", 1, conn);
-  b.array("Cells", "offsets", "Int32", 1, offsets);
-  b.array("Cells", "types", "UInt8", 1, types);
+  b.geometry(pts, conn, offsets, types);
   write_file_atomic(path, b.finish(static_cast<std::size_t>(np), cs.size()));
 }
 
@@ -150,10 +152,7 @@ void write_mesh_vtu(const DemSystem& sys, int m, const std::string& path) {
   VtuBuilder b;
   b.array("PointData", "contact_load", "Float64", 3, load);
   b.array("PointData", "velocity", "Float64", 3, vel);
-  b.array("Points", "Points", "Float64", 3, pts);
-  b.array("Cells", "connectivity", "Int32", 1, conn);
-  b.array("Cells", "offsets", "Int32", 1, offsets);
-  b.array("Cells", "types", "UInt8", 1, types);
+  b.geometry(pts, conn, offsets, types);
   write_file_atomic(path, b.finish(mesh.vertices.size(), mesh.triangles.size()));
 }
 
