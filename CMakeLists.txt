@@ -40,6 +40,8 @@ configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/bedtwin/version.
 add_library(bedtwin_version INTERFACE)
 target_include_directories(bedtwin_version INTERFACE ${CMAKE_BINARY_DIR}/generated)
 
+add_subdirectory(db)
+add_subdirectory(protocol)
 add_subdirectory(solver)
 add_subdirectory(server)
 add_subdirectory(clients)

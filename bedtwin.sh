@@ -14,7 +14,8 @@ PACKAGES=(
   libeigen3-dev libboost-dev libboost-system-dev nlohmann-json3-dev
   libsqlite3-dev libhdf5-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev
-  paraview
+  libssl-dev python3 python3-h5py python3-matplotlib
+  paraview python3-paraview
 )
 
 log() { printf '\033[1m[bedtwin]\033[0m %s\n' "$*" >&2; }
@@ -48,7 +49,8 @@ pick_arch() {
 }
 
 configure() {
-  if [ ! -f "$BUILD/CMakeCache.txt" ]; then
+  # A configure that failed half-way leaves a cache but no build files: configure again.
+  if [ ! -f "$BUILD/CMakeCache.txt" ] || { [ ! -f "$BUILD/build.ninja" ] && [ ! -f "$BUILD/Makefile" ]; }; then
     local arch
     arch="$(pick_arch)"
     log "configuring $BUILD (Release, -march=$arch)"

@@ -1,1 +1,3 @@
+add_subdirectory(common)
 add_subdirectory(dem)
+add_subdirectory(program)

@@ -1,12 +1,18 @@
-// bedtwin: the command-line client. Subcommands run the solver locally (dem, verify, bench).
+// bedtwin: the command-line tool. Local: dem, run, verify, bench. Client of bedtwin-server:
+// submit, jobs, status, cancel, results.
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
 #include <fmt/core.h>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "bedtwin/version.h"
+#include "clients/cli/remote.h"
+#include "solver/program/program.h"
 #include "solver/dem/bench_cases.h"
 #include "solver/dem/scene.h"
 #include "solver/verify/report.h"
@@ -58,6 +64,48 @@ int cmd_dem(const std::string& scene, const bedtwin::dem::SceneRunOptions& o, bo
   fmt::print("output           {} ({} files; open particles.pvd / contacts.pvd in ParaView)\n",
              s.out_dir, s.files.size());
   return 0;
+}
+
+// The worker: one program into one run folder (the server's local executor runs this too).
+int cmd_run(const std::string& file, bedtwin::program::WorkerOptions o, bool events) {
+  for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop_signal);
+  json program;
+  {
+    std::ifstream in(file);
+    if (!in) {
+      std::cerr << "bedtwin: cannot open program file '" << file << "'\n";
+      return bedtwin::program::kExitInvalid;
+    }
+    try {
+      program = json::parse(in);
+    } catch (const json::parse_error& e) {
+      std::cerr << "bedtwin: program file '" << file << "' is not JSON: " << e.what() << "\n";
+      return bedtwin::program::kExitInvalid;
+    }
+  }
+  const bool tty = isatty(STDERR_FILENO) != 0;
+  o.emit = [&](const json& ev) {
+    if (events) {
+      std::cout << ev.dump() << "\n" << std::flush;
+      return;
+    }
+    const std::string kind = ev.value("event", "");
+    if (kind == "started")
+      fmt::print(stderr, "{} '{}': {} spheres in {} bodies, {} steps of {:.3g} s{}\n", ev["type"].get<std::string>(),
+                 ev["name"].get<std::string>(), ev["spheres"].get<int>(), ev["bodies"].get<int>(),
+                 ev["total"].get<long long>(), ev["dt"].get<double>(), ev["resumed"].get<bool>() ? " (resumed)" : "");
+    else if (kind == "progress")
+      fmt::print(stderr, "{}step {}/{} ({:.1f} %), t = {:.4g} s{}", tty ? "\r" : "", ev["step"].get<long long>(),
+                 ev["total"].get<long long>(), ev["percent"].get<double>(), ev["sim_time"].get<double>(), tty ? "\033[K" : "\n");
+    else if (kind == "checkpointed")
+      fmt::print(stderr, "\nstopped at step {}; checkpoint written; run the same command again to continue\n",
+                 ev["step"].get<long long>());
+    else if (kind == "error")
+      fmt::print(stderr, "\nbedtwin: error: {}\n", ev["message"].get<std::string>());
+    else if (kind == "done")
+      std::cout << (tty ? "\n" : "") << ev["summary"].dump(2) << "\n";
+  };
+  return bedtwin::program::run_worker(program, o);
 }
 
 int cmd_verify(const std::string& filter, bool as_json) {
@@ -162,8 +210,24 @@ int main(int argc, char** argv) {
   bench_dem->add_flag("--quiet", bo.quiet, "No progress on the terminal");
   bench_dem->add_flag("--json", bench_json, "Print one JSON object");
 
+  auto* run = app.add_subcommand("run", "Run a program into a run folder (the job worker; docs/programs.md)");
+  std::string run_program;
+  bedtwin::program::WorkerOptions run_opts;
+  bool run_events = false;
+  run->add_option("program", run_program, "Program file (JSON)")->required();
+  run->add_option("--out", run_opts.out_dir, "Run folder; an unfinished run of the same program there resumes")->required();
+  run->add_option("--threads", run_opts.threads, "Solver threads (default: all cores)")->check(CLI::Range(1, 1024));
+  run->add_option("--checkpoint-every", run_opts.checkpoint_every, "Steps between checkpoints (default: a tenth of the run)")->check(CLI::Range(1LL, 1000000000000LL));
+  run->add_option("--files-root", run_opts.base_dir, "Folder that relative file names in the program resolve against (default: the current one, as for the server)");
+  run->add_flag("--fresh", run_opts.fresh, "Start over instead of resuming");
+  run->add_flag("--events", run_events, "JSON lines on stdout (started, progress, checkpointed, error, done)");
+
+  auto remote = bedtwin::cli::add_remote_commands(app);
+
   CLI11_PARSE(app, argc, argv);
   try {
+    if (*run) return cmd_run(run_program, run_opts, run_events);
+    if (const int rc = remote(); rc >= 0) return rc;
     if (*dem) return cmd_dem(scene, dem_opts, dem_json);
     if (*verify) return cmd_verify(filter, verify_json);
     if (*bench_dem) return cmd_bench(bo, bench_json);

@@ -36,6 +36,17 @@ void write_file_atomic(const std::string& path, const std::string& data) {
     throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(errno));
 }
 
+void sync_and_rename(const std::string& tmp, const std::string& path) {
+  const int fd = ::open(tmp.c_str(), O_RDONLY);
+  if (fd < 0) throw std::runtime_error("cannot open '" + tmp + "': " + std::strerror(errno));
+  const int rc = ::fsync(fd);
+  const int err = errno;
+  ::close(fd);
+  if (rc != 0) throw std::runtime_error("fsync failed for '" + tmp + "': " + std::strerror(err));
+  if (std::rename(tmp.c_str(), path.c_str()) != 0)
+    throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(errno));
+}
+
 std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error("cannot open '" + path + "'");

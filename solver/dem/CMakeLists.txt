@@ -12,7 +12,6 @@ add_library(bedtwin_dem
   mesh_contact.cpp
   reorder.cpp
   ../verify/report.cpp
-  ../common/atomic_file.cpp
 )
 target_include_directories(bedtwin_dem PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(bedtwin_dem PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(bedtwin_dem PUBLIC bedtwin_common Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)

@@ -107,21 +107,16 @@ int material_index(const Scene& s, const json& j, const std::string& where) {
   return m;
 }
 
-Scene parse(const std::string& path) {
+Scene parse_doc(json doc, const fs::path& base, const std::string& default_name) {
   Scene s;
-  std::ifstream in(path);
-  if (!in) throw SceneError("cannot open scene file '" + path + "'");
-  try {
-    s.doc = json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw SceneError(path + ": invalid JSON: " + e.what());
-  }
-  s.base = fs::path(path).parent_path();
+  s.doc = std::move(doc);
+  if (!s.doc.is_object()) throw SceneError("a scene must be a JSON object");
+  s.base = base;
   const json& d = s.doc;
   allow_keys(d, "", {"name", "seed", "dt", "steps", "threads", "gravity", "skin", "max_dt_fraction",
                      "max_velocity", "max_overlap_fraction", "sort_every_rebuilds", "periodic", "materials", "pairs", "default_pair",
                      "templates", "particles", "generators", "walls", "output"});
-  s.name = text(d, "", "name", fs::path(path).stem().string());
+  s.name = text(d, "", "name", default_name);
   s.seed = static_cast<std::uint64_t>(number(d, "", "seed", 1, 0, 9.007e15));
   s.settings.dt = number(d, "", "dt", 0, 1e-12, 1.0, true);
   s.steps = static_cast<std::int64_t>(number(d, "", "steps", 0, 1, 1e12, true));
@@ -233,6 +228,18 @@ Scene parse(const std::string& path) {
     }
   }
   return s;
+}
+
+Scene parse(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw SceneError("cannot open scene file '" + path + "'");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw SceneError(path + ": invalid JSON: " + e.what());
+  }
+  return parse_doc(std::move(doc), fs::path(path).parent_path(), fs::path(path).stem().string());
 }
 
 const ClumpShape* shape_of(const Scene& s, const std::string& name, const std::string& where) {
@@ -366,20 +373,18 @@ void populate(const Scene& s, DemSystem& sys, Rng& rng) {
 }
 
 std::string energy_header() {
-  return "time_s,kinetic_translational_J,kinetic_rotational_J,gravitational_J,elastic_normal_J,"
-         "elastic_tangential_J,elastic_rolling_J,dissipated_J,external_work_J,model_work_J,"
-         "contacts_sphere_sphere,contacts_sphere_wall,max_overlap_fraction\n";
+  std::string h;
+  for (const SeriesColumn& c : sample_columns())
+    h += (h.empty() ? "" : ",") + c.name + (c.unit == "1" ? "" : "_" + c.unit);
+  return h + "\n";
 }
 
 std::string energy_row(const DemSystem& sys) {
-  const EnergyReport e = sys.energy();
-  const ContactStats c = sys.contact_stats();
   std::ostringstream os;
-  os.precision(10);
-  os << sys.time() << "," << e.kinetic_translational << "," << e.kinetic_rotational << ","
-     << e.gravitational << "," << e.elastic_normal << "," << e.elastic_tangential << ","
-     << e.elastic_rolling << "," << e.dissipated << "," << e.external_work << "," << e.model_work
-     << "," << c.sphere_sphere << "," << c.sphere_wall << "," << c.max_overlap_fraction << "\n";
+  os.precision(17);  // round-trips: the run file is built from these rows
+  const std::vector<double> r = sample_row(sys);
+  for (std::size_t k = 0; k < r.size(); ++k) os << (k ? "," : "") << r[k];
+  os << "\n";
   return os.str();
 }
 
@@ -418,16 +423,78 @@ void request_stop() { g_stop.store(true); }
 bool stop_requested() { return g_stop.load(); }
 void clear_stop_request() { g_stop.store(false); }
 
-void validate_scene_file(const std::string& path) {
-  Scene s = parse(path);
+namespace {
+
+SceneInfo validate(const Scene& s) {
   DemSystem sys(s.materials, s.settings);
   Rng rng(s.seed);
   populate(s, sys, rng);
   first_step(sys);
+  return {s.name, s.steps, sys.body_count(), sys.sphere_count(), s.settings.dt, sys.rayleigh_time_step()};
+}
+
+// Keeps the rows of a time-series CSV up to time t (a restart continues from its checkpoint;
+// rows written after it by a killed run would otherwise appear twice).
+void truncate_csv_after(const fs::path& file, double t) {
+  std::ifstream in(file);
+  if (!in) return;
+  std::string line, kept;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (!header && std::stod(line) > t * (1.0 + 1e-12)) break;
+    kept += line + "\n";
+    header = false;
+  }
+  in.close();
+  write_file_atomic(file.string(), kept);
+}
+
+SceneSummary run(Scene s, const SceneRunOptions& opts);
+
+}  // namespace
+
+SceneInfo validate_scene_file(const std::string& path) { return validate(parse(path)); }
+
+std::vector<SeriesColumn> sample_columns() {
+  return {{"time", "s"},
+          {"kinetic_translational", "J"},
+          {"kinetic_rotational", "J"},
+          {"gravitational", "J"},
+          {"elastic_normal", "J"},
+          {"elastic_tangential", "J"},
+          {"elastic_rolling", "J"},
+          {"dissipated", "J"},
+          {"external_work", "J"},
+          {"model_work", "J"},
+          {"contacts_sphere_sphere", "1"},
+          {"contacts_sphere_wall", "1"},
+          {"max_overlap_fraction", "1"}};
+}
+
+std::vector<double> sample_row(const DemSystem& sys) {
+  const EnergyReport e = sys.energy();
+  const ContactStats c = sys.contact_stats();
+  return {sys.time(), e.kinetic_translational, e.kinetic_rotational, e.gravitational,
+          e.elastic_normal, e.elastic_tangential, e.elastic_rolling, e.dissipated,
+          e.external_work, e.model_work, static_cast<double>(c.sphere_sphere),
+          static_cast<double>(c.sphere_wall), c.max_overlap_fraction};
+}
+
+SceneInfo validate_scene(const json& doc, const std::string& base_dir) {
+  return validate(parse_doc(doc, base_dir, "scene"));
 }
 
 SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts) {
-  Scene s = parse(path);
+  return run(parse(path), opts);
+}
+
+SceneSummary run_scene(const json& doc, const std::string& base_dir, const SceneRunOptions& opts) {
+  return run(parse_doc(doc, base_dir, "scene"), opts);
+}
+
+namespace {
+
+SceneSummary run(Scene s, const SceneRunOptions& opts) {
   if (opts.threads > 0) s.settings.threads = opts.threads;
   if (opts.steps >= 0) s.steps = opts.steps;
   DemSystem sys(s.materials, s.settings);
@@ -463,6 +530,7 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
       energy.open(out / "energy.csv");
       energy << energy_header();
     } else {
+      truncate_csv_after(out / "energy.csv", sys.time());
       energy.open(out / "energy.csv", std::ios::app);
     }
   }
@@ -504,6 +572,7 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
       sum.files.push_back((out / name).string());
     }
     if (s.energy) energy << energy_row(sys) << std::flush;
+    if (opts.on_sample) opts.on_sample(sys);
     ++frame;
   };
   if (opts.restart.empty()) snapshot();
@@ -512,6 +581,7 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
     sys.step();
     if (sys.step_count() % every == 0 || sys.step_count() == s.steps) snapshot();
     progress.update(sys.step_count(), sys.time());
+    if (opts.on_progress) opts.on_progress(sys.step_count(), s.steps, sys.time());
     const bool periodic_ckpt = opts.checkpoint_every > 0 && sys.step_count() % opts.checkpoint_every == 0;
     if (periodic_ckpt || stop_requested()) {
       sys.write_checkpoint(ckpt);
@@ -537,5 +607,7 @@ SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts
   sum.contacts = sys.contact_stats();
   return sum;
 }
+
+}  // namespace
 
 }  // namespace bedtwin::dem

@@ -2,6 +2,8 @@
 // Plain DEM scenes from JSON (format: docs/scene-format.md): materials and pairs, sphere and
 // clump templates, particles and generators, plane walls, run settings and outputs.
 #include <cstdint>
+#include <functional>
+#include <nlohmann/json_fwd.hpp>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -24,6 +26,9 @@ struct SceneRunOptions {
   std::string restart;        // continue from this checkpoint (same scene)
   std::string checkpoint;     // where checkpoints go (default: OUT/checkpoint.bin)
   std::int64_t checkpoint_every = 0;  // steps between checkpoints (0: only when stopped)
+  // Called after every step (the callee rate-limits) and at every output sample.
+  std::function<void(std::int64_t step, std::int64_t total, double sim_time)> on_progress;
+  std::function<void(const DemSystem&)> on_sample;
 };
 
 // Asks a running scene to write a checkpoint and return (safe to call from a signal handler).
@@ -48,7 +53,23 @@ struct SceneSummary {
 };
 
 SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts);
-// Validates without running; throws SceneError.
-void validate_scene_file(const std::string& path);
+// A scene given as JSON; relative file names (meshes, templates) resolve against base_dir.
+SceneSummary run_scene(const nlohmann::json& doc, const std::string& base_dir, const SceneRunOptions& opts);
+// Validate without running (builds the model and takes one step); throw SceneError naming the key.
+struct SceneInfo {
+  std::string name;
+  std::int64_t steps = 0;
+  int bodies = 0, spheres = 0;
+  double dt = 0.0, rayleigh_dt = 0.0;
+};
+SceneInfo validate_scene_file(const std::string& path);
+SceneInfo validate_scene(const nlohmann::json& doc, const std::string& base_dir);
+
+// The time series written at each output sample (energy.csv: name_unit columns), and one row.
+struct SeriesColumn {
+  std::string name, unit;  // unit "1": dimensionless or a count
+};
+std::vector<SeriesColumn> sample_columns();
+std::vector<double> sample_row(const DemSystem& sys);
 
 }  // namespace bedtwin::dem

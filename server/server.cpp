@@ -1,0 +1,626 @@
+#include "server/server.h"
+
+#include <unistd.h>
+
+#include <utility>  // before Asio: Boost 1.74 uses std::exchange without including it
+#include <boost/asio.hpp>
+#include <chrono>
+#include <deque>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <set>
+#include <spdlog/spdlog.h>
+
+#include "bedtwin/version.h"
+#include "db/run_file.h"
+#include "db/store.h"
+#include "server/jobs.h"
+#include "solver/common/atomic_file.h"
+#include "solver/program/program.h"
+
+namespace bedtwin::server {
+
+namespace asio = boost::asio;
+namespace fs = std::filesystem;
+using asio::ip::tcp;
+using protocol::RpcError;
+namespace code = protocol::code;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+class Server;
+
+// One connection: reads lines, answers them in order, and carries notifications. Reading
+// pauses while too many answers wait to be written (the client is not reading); progress
+// notifications are dropped for a client that falls behind (the next one supersedes them).
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(tcp::socket s, Server& srv, std::size_t max_line)
+      : sock_(std::move(s)), srv_(srv), buf_(max_line + 2), idle_(sock_.get_executor()) {}
+
+  void start();
+  void send(std::string line, bool droppable);
+  void close();
+  void fail_and_close(const std::string& line);  // sends one last line, then closes
+
+  protocol::CallContext ctx;
+  struct Sub {
+    Clock::time_point last{};
+  };
+  std::map<std::int64_t, Sub> subs;
+  bool sub_all = false;
+  double sub_interval_s = 0.5;
+  std::size_t dropped = 0;
+
+ private:
+  void do_read();
+  void do_write();
+  void arm_idle();
+
+  tcp::socket sock_;
+  Server& srv_;
+  asio::streambuf buf_;
+  asio::steady_timer idle_;
+  std::deque<std::string> out_;
+  std::size_t out_bytes_ = 0;
+  bool writing_ = false, paused_ = false, closed_ = false, close_after_write_ = false;
+};
+
+class RateLimiter {  // a token bucket per caller
+ public:
+  bool allow(const std::string& who, int per_minute) {
+    const auto now = Clock::now();
+    auto& b = buckets_[who];
+    if (b.last == Clock::time_point{}) b.tokens = per_minute;
+    b.tokens = std::min<double>(per_minute, b.tokens + per_minute * std::chrono::duration<double>(now - b.last).count() / 60.0);
+    b.last = now;
+    if (b.tokens < 1.0) return false;
+    b.tokens -= 1.0;
+    return true;
+  }
+
+ private:
+  struct Bucket {
+    double tokens = 0;
+    Clock::time_point last{};
+  };
+  std::map<std::string, Bucket> buckets_;
+};
+
+class Server {
+ public:
+  Server(asio::io_context& io, const Config& cfg);
+  void start();
+  void stop();
+  void remove(const std::shared_ptr<Session>& s) { sessions_.erase(s); }
+  const Config& cfg() const { return cfg_; }
+  protocol::Dispatcher& dispatcher() { return disp_; }
+  void log_call(const protocol::CallContext& ctx, const protocol::CallRecord& r);
+
+ private:
+  void accept();
+  void register_methods();
+  void broadcast(std::int64_t job, const std::string& kind, const json& params);
+  json results(const json& p);
+
+  asio::io_context& io_;
+  Config cfg_;
+  db::Store store_;
+  JobManager jobs_;
+  tcp::acceptor acceptor_;
+  asio::signal_set signals_;
+  protocol::Dispatcher disp_;
+  std::set<std::shared_ptr<Session>> sessions_;
+  RateLimiter submit_limiter_;
+  bool tokens_configured_ = false;
+  Clock::time_point started_ = Clock::now();
+  std::uint64_t connection_counter_ = 0;
+};
+
+// ---- Session ---------------------------------------------------------------------------
+
+void Session::start() {
+  boost::system::error_code ec;
+  const auto ep = sock_.remote_endpoint(ec);
+  ctx.peer = ec ? "?" : ep.address().to_string() + ":" + std::to_string(ep.port());
+  ctx.session = this;
+  arm_idle();
+  do_read();
+}
+
+void Session::arm_idle() {
+  idle_.expires_after(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(srv_.cfg().idle_timeout_s)));
+  idle_.async_wait([self = shared_from_this()](boost::system::error_code ec) {
+    if (ec) return;
+    spdlog::info("connection {} idle for {} s: closed", self->ctx.peer, self->srv_.cfg().idle_timeout_s);
+    self->close();
+  });
+}
+
+void Session::do_read() {
+  if (closed_ || paused_) return;
+  asio::async_read_until(sock_, buf_, '\n', [self = shared_from_this()](boost::system::error_code ec, std::size_t n) {
+    if (self->closed_) return;
+    if (ec == asio::error::not_found) {  // the line outgrew the buffer: answer, then close
+      self->fail_and_close(protocol::Dispatcher::error_line(
+          code::kTooLarge,
+          "message larger than " + std::to_string(self->srv_.cfg().limits.max_message_bytes) + " bytes; closing",
+          json{{"reason", "message_too_large"}, {"field", ""}, {"detail", "the connection is closed"}}));
+      return;
+    }
+    if (ec) {
+      self->close();
+      return;
+    }
+    self->arm_idle();
+    std::string line(asio::buffers_begin(self->buf_.data()), asio::buffers_begin(self->buf_.data()) + static_cast<std::ptrdiff_t>(n - 1));
+    self->buf_.consume(n);
+    auto reply = self->srv_.dispatcher().handle_line(
+        line, self->ctx, [&](const protocol::CallRecord& r) { self->srv_.log_call(self->ctx, r); });
+    if (reply) self->send(std::move(*reply), false);
+    if (self->out_.size() >= self->srv_.cfg().max_inflight) self->paused_ = true;
+    self->do_read();
+  });
+}
+
+void Session::fail_and_close(const std::string& line) {
+  close_after_write_ = true;
+  send(line, false);
+}
+
+void Session::send(std::string line, bool droppable) {
+  if (closed_) return;
+  if (droppable && out_bytes_ > (256u << 10)) {
+    ++dropped;
+    return;
+  }
+  if (out_bytes_ + line.size() > srv_.cfg().max_queued_output) {
+    spdlog::warn("connection {} does not read its answers ({} bytes queued): closed", ctx.peer, out_bytes_);
+    close();
+    return;
+  }
+  line += '\n';
+  out_bytes_ += line.size();
+  out_.push_back(std::move(line));
+  if (!writing_) do_write();
+}
+
+void Session::do_write() {
+  if (out_.empty() || closed_) return;
+  writing_ = true;
+  asio::async_write(sock_, asio::buffer(out_.front()), [self = shared_from_this()](boost::system::error_code ec, std::size_t) {
+    self->writing_ = false;
+    if (ec) {
+      self->close();
+      return;
+    }
+    self->out_bytes_ -= self->out_.front().size();
+    self->out_.pop_front();
+    if (self->out_.empty() && self->close_after_write_) {
+      boost::system::error_code ignore;
+      self->sock_.shutdown(tcp::socket::shutdown_both, ignore);
+      self->close();
+      return;
+    }
+    if (self->paused_ && self->out_.size() < std::max<std::size_t>(1, self->srv_.cfg().max_inflight / 2)) {
+      self->paused_ = false;
+      self->do_read();
+    }
+    self->do_write();
+  });
+}
+
+void Session::close() {
+  if (closed_) return;
+  closed_ = true;
+  boost::system::error_code ignore;
+  idle_.cancel();
+  sock_.close(ignore);
+  srv_.remove(shared_from_this());
+}
+
+// ---- Server ----------------------------------------------------------------------------
+
+tcp::endpoint parse_listen(const std::string& s) {
+  const auto colon = s.rfind(':');
+  if (colon == std::string::npos) throw std::invalid_argument("--listen '" + s + "' is not HOST:PORT");
+  boost::system::error_code ec;
+  const auto addr = asio::ip::make_address(s.substr(0, colon), ec);
+  if (ec) throw std::invalid_argument("--listen '" + s + "': '" + s.substr(0, colon) + "' is not an IP address");
+  const std::string port = s.substr(colon + 1);
+  if (port.empty() || port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos || std::stoi(port) > 65535)
+    throw std::invalid_argument("--listen '" + s + "': bad port");
+  return {addr, static_cast<unsigned short>(std::stoi(port))};
+}
+
+std::string default_worker() {
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("bedtwin") : (self.parent_path() / "bedtwin").string();
+}
+
+Server::Server(asio::io_context& io, const Config& cfg)
+    : io_(io), cfg_(cfg),
+      store_((fs::create_directories(cfg.data_dir), (fs::path(cfg.data_dir) / "bedtwin.sqlite").string())),
+      jobs_(io, store_,
+            make_local_executor(io, {cfg.worker.empty() ? default_worker() : cfg.worker, cfg.threads,
+                                     fs::absolute(cfg.files_root).string()}),
+            cfg.data_dir, cfg.max_parallel),
+      acceptor_(io), signals_(io, SIGINT, SIGTERM), disp_(cfg.limits) {
+  register_methods();
+  jobs_.on_notify = [this](std::int64_t id, const std::string& kind, const json& p) { broadcast(id, kind, p); };
+}
+
+void Server::start() {
+  const tcp::endpoint ep = parse_listen(cfg_.listen);
+  acceptor_.open(ep.protocol());
+  acceptor_.set_option(tcp::acceptor::reuse_address(true));
+  acceptor_.bind(ep);
+  acceptor_.listen();
+  const auto bound = acceptor_.local_endpoint();
+  tokens_configured_ = store_.token_count() > 0;
+  write_file_atomic((fs::path(cfg_.data_dir) / "server.json").string(),
+                    json{{"host", bound.address().to_string()}, {"port", bound.port()}, {"pid", ::getpid()},
+                         {"version", kVersion}}
+                        .dump() + "\n");
+  spdlog::info("bedtwin-server {} listening on {}:{} (data {}, {} job(s) at a time)", kVersion,
+               bound.address().to_string(), bound.port(), cfg_.data_dir, cfg_.max_parallel);
+  if (tokens_configured_)
+    spdlog::info("auth: bearer tokens required (server.hello {{\"token\": ...}})");
+  else
+    spdlog::info("auth: no tokens configured: only loopback clients are served, with full access");
+  if (!ep.address().is_loopback() && !tokens_configured_)
+    spdlog::warn("listening beyond loopback without tokens: remote clients will be refused");
+  signals_.async_wait([this](boost::system::error_code ec, int sig) {
+    if (!ec) {
+      spdlog::info("signal {}: stopping (running jobs write their checkpoints)", sig);
+      stop();
+    }
+  });
+  jobs_.recover();
+  accept();
+}
+
+void Server::accept() {
+  acceptor_.async_accept([this](boost::system::error_code ec, tcp::socket sock) {
+    if (ec) {
+      if (ec != asio::error::operation_aborted) {
+        spdlog::warn("accept failed: {}", ec.message());
+        accept();
+      }
+      return;
+    }
+    ++connection_counter_;
+    auto s = std::make_shared<Session>(std::move(sock), *this, cfg_.limits.max_message_bytes);
+    if (sessions_.size() >= cfg_.max_connections) {
+      sessions_.insert(s);
+      s->start();
+      s->fail_and_close(protocol::Dispatcher::error_line(
+          code::kOverloaded, "too many connections (" + std::to_string(cfg_.max_connections) + "); try later",
+          json{{"reason", "too_many_connections"}, {"field", ""}, {"detail", ""}}));
+    } else {
+      sessions_.insert(s);
+      s->start();
+    }
+    accept();
+  });
+}
+
+void Server::stop() {
+  boost::system::error_code ignore;
+  acceptor_.close(ignore);
+  auto all = sessions_;
+  for (auto& s : all) s->close();
+  jobs_.shutdown([this] {
+    spdlog::info("all workers stopped; bye");
+    io_.stop();
+  });
+}
+
+void Server::log_call(const protocol::CallContext& ctx, const protocol::CallRecord& r) {
+  spdlog::info("request peer={} who={} method={} outcome={} ms={:.3f}", ctx.peer,
+               ctx.identity.empty() ? "-" : ctx.identity, r.method.empty() ? "-" : r.method,
+               r.error_code ? "error:" + std::to_string(*r.error_code) : std::string("ok"), 1e3 * r.duration_s);
+}
+
+void Server::broadcast(std::int64_t job, const std::string& kind, const json& params) {
+  const bool progress = kind == "job.progress";
+  const auto now = Clock::now();
+  std::string line;
+  const auto all = sessions_;  // a send may close (and remove) a session
+  for (const auto& s : all) {
+    auto it = s->subs.find(job);
+    if (it == s->subs.end()) {
+      if (!s->sub_all) continue;
+      it = s->subs.emplace(job, Session::Sub{}).first;
+    }
+    if (progress) {
+      if (now - it->second.last < std::chrono::duration<double>(s->sub_interval_s)) continue;
+      it->second.last = now;
+    }
+    if (line.empty()) line = protocol::notification_line(kind, params);
+    s->send(line, progress);
+  }
+}
+
+std::int64_t job_id_param(const json& p) { return protocol::get_int(p, "job_id", std::nullopt, 1); }
+
+// Indices of the points to keep: all inside [lo, hi], or per bucket its first, min and max
+// and last sample (so peaks survive decimation), at most max_points in all.
+std::vector<std::size_t> decimate(const std::vector<double>& t, const std::vector<double>& v, double lo, double hi,
+                                  std::size_t max_points) {
+  std::size_t a = 0, b = t.size();
+  while (a < b && t[a] < lo) ++a;
+  while (b > a && t[b - 1] > hi) --b;
+  std::vector<std::size_t> idx;
+  const std::size_t n = b - a;
+  if (n <= max_points) {
+    for (std::size_t k = a; k < b; ++k) idx.push_back(k);
+    return idx;
+  }
+  const std::size_t buckets = std::max<std::size_t>(1, max_points / 2);
+  for (std::size_t q = 0; q < buckets; ++q) {
+    const std::size_t s = a + n * q / buckets, e = a + n * (q + 1) / buckets;
+    if (s >= e) continue;
+    std::size_t mn = s, mx = s;
+    for (std::size_t k = s; k < e; ++k) {
+      if (v[k] < v[mn]) mn = k;
+      if (v[k] > v[mx]) mx = k;
+    }
+    idx.push_back(std::min(mn, mx));
+    if (mn != mx) idx.push_back(std::max(mn, mx));
+  }
+  return idx;
+}
+
+json Server::results(const json& p) {
+  protocol::allow_only(p, {"job_id", "series", "from", "to", "max_points", "summary"});
+  const std::int64_t id = job_id_param(p);
+  auto j = store_.job(id);
+  if (!j) throw RpcError(code::kNotFound, "not_found", "no job " + std::to_string(id), "job_id");
+  auto run = store_.run_of_job(id);
+  if (j->state != "succeeded" || !run || !run->complete)
+    throw RpcError(code::kBadState, "not_complete",
+                   "job " + std::to_string(id) + " has no results (state " + j->state + ")", "job_id");
+  const double lo = protocol::get_number(p, "from", -1e300), hi = protocol::get_number(p, "to", 1e300);
+  const auto max_points = static_cast<std::size_t>(protocol::get_int(p, "max_points", 2000, 2, 1000000));
+  std::vector<std::string> names;
+  db::RunFileReader rf(run->h5_path);
+  const auto available = rf.series();
+  if (p.contains("series")) {
+    const json& s = p["series"];
+    if (s.is_string()) {
+      names.push_back(s.get<std::string>());
+    } else if (s.is_array()) {
+      for (const json& e : s) {
+        if (!e.is_string()) throw RpcError(code::kInvalidParams, "wrong_type", "'series' must hold names", "series");
+        names.push_back(e.get<std::string>());
+      }
+    } else {
+      throw RpcError(code::kInvalidParams, "wrong_type", "'series' must be a name or an array of names", "series");
+    }
+  } else {
+    for (const auto& s : available)
+      if (s.name != "time") names.push_back(s.name);
+  }
+  json avail = json::array();
+  for (const auto& s : available) avail.push_back({{"name", s.name}, {"unit", s.unit}, {"length", s.length}});
+  const std::vector<double> t = rf.read("time");
+  json series = json::object();
+  for (const std::string& n : names) {
+    if (!rf.has_series(n))
+      throw RpcError(code::kNotFound, "no_series", "run of job " + std::to_string(id) + " has no series '" + n + "'",
+                     "series", "see 'available'");
+    const std::vector<double> v = rf.read(n);
+    std::string unit;
+    for (const auto& s : available)
+      if (s.name == n) unit = s.unit;
+    json tt = json::array(), vv = json::array();
+    for (std::size_t k : decimate(t, v, lo, hi, max_points)) {
+      tt.push_back(t[k]);
+      vv.push_back(v[k]);
+    }
+    series[n] = {{"unit", unit}, {"time", std::move(tt)}, {"values", std::move(vv)}, {"length", v.size()}};
+  }
+  json out{{"job_id", id}, {"available", avail}, {"series", series}, {"decimation", "min-max per bucket"}};
+  if (protocol::get_bool(p, "summary", true)) out["summary"] = json::parse(run->summary_json);
+  json artifacts = json::array();
+  const fs::path dir = j->run_dir;
+  std::error_code ec;
+  std::size_t count = 0;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator() && count < 2000; ++it, ++count)
+    if (it->is_regular_file() && it->path().filename().string()[0] != '.')
+      artifacts.push_back({{"path", fs::relative(it->path(), dir).string()}, {"bytes", it->file_size()}});
+  out["artifacts"] = artifacts;
+  out["run_dir"] = dir.string();
+  return out;
+}
+
+void Server::register_methods() {
+  using protocol::Method;
+  using protocol::Scope;
+  disp_.add("server.hello", Method{Scope::kNone, [this](const json& p, protocol::CallContext& ctx) {
+    protocol::allow_only(p, {"client", "token", "protocol", "version"});
+    const std::string client = protocol::get_string(p, "client", "unknown");
+    if (p.contains("protocol") && protocol::get_string(p, "protocol") != protocol::kProtocolName)
+      throw RpcError(code::kInvalidParams, "bad_protocol", "this server speaks '" + std::string(protocol::kProtocolName) + "'", "protocol");
+    if (p.contains("version") && protocol::get_int(p, "version") > protocol::kProtocolVersion)
+      throw RpcError(code::kInvalidParams, "bad_version",
+                     "protocol version " + std::to_string(protocol::get_int(p, "version")) + " is newer than the server's " +
+                         std::to_string(protocol::kProtocolVersion), "version");
+    const std::string token = protocol::get_string(p, "token", "");
+    std::string mode;
+    if (!token.empty() || tokens_configured_) {
+      if (token.empty()) throw RpcError(code::kUnauthorized, "token_required", "this server requires a bearer token", "token");
+      auto scope = store_.token_scope(db::sha256_hex(token));
+      if (!scope) throw RpcError(code::kUnauthorized, "bad_token", "unknown or revoked token", "token");
+      ctx.granted = *protocol::scope_from_name(*scope);
+      ctx.identity = "token:" + db::sha256_hex(token).substr(0, 12);
+      mode = "token";
+    } else {
+      const bool loopback = ctx.peer.rfind("127.", 0) == 0 || ctx.peer.rfind("::1", 0) == 0;
+      if (!loopback)
+        throw RpcError(code::kUnauthorized, "loopback_only", "no tokens are configured: only loopback clients are served", "token");
+      ctx.granted = Scope::kAdmin;
+      ctx.identity = "local";
+      mode = "loopback";
+    }
+    ctx.hello_done = true;
+    json methods = json::array();
+    for (const char* m : {"server.hello", "server.health", "program.validate", "job.submit", "job.get", "job.list",
+                          "job.cancel", "job.subscribe", "job.unsubscribe", "run.results"})
+      methods.push_back(m);
+    return json{{"protocol", protocol::kProtocolName}, {"version", protocol::kProtocolVersion},
+                {"server", std::string("bedtwin-server ") + kVersion}, {"client", client},
+                {"auth", {{"mode", mode}, {"scope", protocol::scope_name(ctx.granted)}}},
+                {"methods", methods},
+                {"limits", {{"max_message_bytes", cfg_.limits.max_message_bytes}, {"max_depth", cfg_.limits.max_depth},
+                            {"max_batch", cfg_.limits.max_batch}, {"submits_per_minute", cfg_.submits_per_minute}}}};
+  }, true});
+
+  disp_.add("server.health", Method{Scope::kRead, [this](const json& p, protocol::CallContext&) {
+    protocol::allow_only(p, {});
+    return json{{"status", "ok"}, {"version", kVersion},
+                {"uptime_s", std::chrono::duration<double>(Clock::now() - started_).count()},
+                {"jobs", store_.job_counts()}, {"running", jobs_.running_count()},
+                {"steps_per_s", jobs_.total_steps_per_s()}, {"connections", sessions_.size()},
+                {"schema_version", store_.schema_version()}};
+  }});
+
+  auto validate = [this](const json& p) {
+    const json& prog = protocol::require(p, "program");
+    try {
+      return program::validate_program(prog, fs::absolute(cfg_.files_root).string());
+    } catch (const program::ProgramError& e) {
+      throw RpcError(code::kInvalidProgram, "invalid_program", e.what(), "program" + (e.field().empty() ? "" : "." + e.field()));
+    }
+  };
+  auto info_json = [](const program::ProgramInfo& i) {
+    return json{{"type", i.type}, {"name", i.name}, {"total_steps", i.total_steps}, {"spheres", i.spheres},
+                {"bodies", i.bodies}, {"dt_s", i.dt}, {"rayleigh_dt_s", i.rayleigh_dt}};
+  };
+
+  disp_.add("program.validate", Method{Scope::kRead, [=](const json& p, protocol::CallContext&) {
+    protocol::allow_only(p, {"program"});
+    json out = info_json(validate(p));
+    out["valid"] = true;
+    return out;
+  }});
+
+  disp_.add("job.submit", Method{Scope::kSubmit, [=, this](const json& p, protocol::CallContext& ctx) {
+    protocol::allow_only(p, {"program", "idempotency_key", "name"});
+    std::optional<std::string> key;
+    if (p.contains("idempotency_key")) {
+      key = protocol::get_string(p, "idempotency_key");
+      if (key->empty() || key->size() > 200)
+        throw RpcError(code::kInvalidParams, "out_of_range", "'idempotency_key' must have 1 to 200 characters", "idempotency_key");
+    }
+    if (!submit_limiter_.allow(ctx.identity, cfg_.submits_per_minute))
+      throw RpcError(code::kRateLimited, "rate_limited",
+                     "more than " + std::to_string(cfg_.submits_per_minute) + " submits per minute", "", "wait and retry");
+    const program::ProgramInfo info = validate(p);
+    const std::string name = protocol::get_string(p, "name", info.name);
+    try {
+      auto r = store_.submit(program::canonical_text(p.at("program")), name, info.type, info.total_steps, key, ctx.identity);
+      if (!r.existing) jobs_.kick();
+      json out = jobs_.job_json(r.job);
+      out["existing"] = r.existing;
+      return out;
+    } catch (const db::ConflictError& e) {
+      throw RpcError(code::kConflict, "idempotency_conflict", e.what(), "idempotency_key");
+    }
+  }});
+
+  disp_.add("job.get", Method{Scope::kRead, [this](const json& p, protocol::CallContext&) {
+    protocol::allow_only(p, {"job_id"});
+    const auto id = job_id_param(p);
+    auto j = store_.job(id);
+    if (!j) throw RpcError(code::kNotFound, "not_found", "no job " + std::to_string(id), "job_id");
+    return jobs_.job_json(*j);
+  }});
+
+  disp_.add("job.list", Method{Scope::kRead, [this](const json& p, protocol::CallContext&) {
+    protocol::allow_only(p, {"state", "name", "after", "limit"});
+    db::JobFilter f;
+    if (p.contains("state")) {
+      f.state = protocol::get_string(p, "state");
+      static const std::set<std::string> states{"queued", "running", "succeeded", "failed", "cancelled", "interrupted"};
+      if (!states.count(*f.state))
+        throw RpcError(code::kInvalidParams, "bad_state_name", "unknown state '" + *f.state + "'", "state",
+                       "queued, running, succeeded, failed, cancelled or interrupted");
+    }
+    if (p.contains("name")) f.name_contains = protocol::get_string(p, "name");
+    f.after_id = protocol::get_int(p, "after", 0, 0);
+    f.limit = static_cast<int>(protocol::get_int(p, "limit", 50, 1, 500));
+    json arr = json::array();
+    const auto list = store_.jobs(f);
+    for (const auto& j : list) arr.push_back(jobs_.job_json(j));
+    json next = static_cast<int>(list.size()) == f.limit ? json(list.back().id) : json(nullptr);
+    return json{{"jobs", arr}, {"next_after", next}};
+  }});
+
+  disp_.add("job.cancel", Method{Scope::kSubmit, [this](const json& p, protocol::CallContext&) {
+    protocol::allow_only(p, {"job_id"});
+    const auto id = job_id_param(p);
+    try {
+      return jobs_.job_json(jobs_.cancel(id));
+    } catch (const std::out_of_range& e) {
+      throw RpcError(code::kNotFound, "not_found", e.what(), "job_id");
+    } catch (const std::logic_error& e) {
+      throw RpcError(code::kBadState, "already_ended", e.what(), "job_id");
+    }
+  }});
+
+  disp_.add("job.subscribe", Method{Scope::kRead, [this](const json& p, protocol::CallContext& ctx) {
+    protocol::allow_only(p, {"job_id", "interval_s"});
+    auto* s = static_cast<Session*>(ctx.session);
+    const double iv = protocol::get_number(p, "interval_s", 0.5);
+    if (!(iv >= 0.05 && iv <= 3600))
+      throw RpcError(code::kInvalidParams, "out_of_range", "'interval_s' must be in [0.05, 3600]", "interval_s");
+    s->sub_interval_s = iv;
+    if (!p.contains("job_id")) {
+      s->sub_all = true;
+      return json{{"subscribed", "all"}, {"interval_s", iv}};
+    }
+    const auto id = job_id_param(p);
+    auto j = store_.job(id);
+    if (!j) throw RpcError(code::kNotFound, "not_found", "no job " + std::to_string(id), "job_id");
+    s->subs[id] = {};
+    return json{{"subscribed", id}, {"interval_s", iv}, {"job", jobs_.job_json(*j)}};
+  }});
+
+  disp_.add("job.unsubscribe", Method{Scope::kRead, [](const json& p, protocol::CallContext& ctx) {
+    protocol::allow_only(p, {"job_id"});
+    auto* s = static_cast<Session*>(ctx.session);
+    if (!p.contains("job_id")) {
+      s->sub_all = false;
+      s->subs.clear();
+      return json{{"unsubscribed", "all"}};
+    }
+    s->subs.erase(job_id_param(p));
+    return json{{"unsubscribed", job_id_param(p)}};
+  }});
+
+  disp_.add("run.results", Method{Scope::kRead, [this](const json& p, protocol::CallContext&) {
+    try {
+      return results(p);
+    } catch (const db::RunFileError& e) {
+      throw RpcError(code::kStorage, "run_file", e.what(), "job_id");
+    }
+  }});
+}
+
+}  // namespace
+
+int run(const Config& cfg) {
+  asio::io_context io(1);
+  Server srv(io, cfg);
+  srv.start();
+  io.run();
+  return 0;
+}
+
+}  // namespace bedtwin::server

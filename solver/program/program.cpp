@@ -1,0 +1,240 @@
+#include "solver/program/program.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "bedtwin/version.h"
+#include "db/run_file.h"
+#include "solver/common/atomic_file.h"
+#include "solver/dem/scene.h"
+
+namespace bedtwin::program {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kProgramKeys[] = {"type", "name", "description", "scene"};
+
+// "walls[0].normal: expected ..." -> field "scene.walls[0].normal".
+ProgramError from_scene_error(const std::string& what) {
+  const auto colon = what.find(": ");
+  std::string field = "scene";
+  if (colon != std::string::npos && what.find(' ') >= colon) field += "." + what.substr(0, colon);
+  return ProgramError(field, "scene." + what);
+}
+
+}  // namespace
+
+std::string canonical_text(const json& program) { return program.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+ProgramInfo validate_program(const json& p, const std::string& base_dir) {
+  if (!p.is_object()) throw ProgramError("", "a program must be a JSON object");
+  for (const auto& [k, v] : p.items()) {
+    bool known = false;
+    for (const char* a : kProgramKeys) known = known || k == a;
+    if (!known)
+      throw ProgramError(k, "unknown key '" + k + "' (accepted: type, name, description, scene)");
+  }
+  if (!p.contains("type") || !p["type"].is_string()) throw ProgramError("type", "'type' must be a string (\"dem\")");
+  const std::string type = p["type"].get<std::string>();
+  if (type != "dem") throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem)");
+  if (p.contains("name") && (!p["name"].is_string() || p["name"].get<std::string>().size() > 200))
+    throw ProgramError("name", "'name' must be a string of at most 200 characters");
+  if (p.contains("description") && !p["description"].is_string())
+    throw ProgramError("description", "'description' must be a string");
+  if (!p.contains("scene") || !p["scene"].is_object())
+    throw ProgramError("scene", "'scene' must be an object (docs/scene-format.md)");
+  dem::SceneInfo si;
+  try {
+    si = dem::validate_scene(p["scene"], base_dir);
+  } catch (const dem::SceneError& e) {
+    throw from_scene_error(e.what());
+  } catch (const std::invalid_argument& e) {
+    throw ProgramError("scene", std::string("scene: ") + e.what());
+  }
+  ProgramInfo info;
+  info.type = type;
+  info.name = p.contains("name") ? p["name"].get<std::string>() : si.name;
+  info.total_steps = si.steps;
+  info.spheres = si.spheres;
+  info.bodies = si.bodies;
+  info.dt = si.dt;
+  info.rayleigh_dt = si.rayleigh_dt;
+  return info;
+}
+
+namespace {
+
+// Holds an exclusive lock on the run folder: two workers never write one run.
+class FolderLock {
+ public:
+  explicit FolderLock(const fs::path& dir) {
+    fd_ = ::open((dir / ".lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw ProgramError("", "cannot create the lock file in '" + dir.string() + "'");
+    // A worker of a killed server may still be writing its checkpoint: wait for it.
+    for (int k = 0; k < 600; ++k) {
+      if (::flock(fd_, LOCK_EX | LOCK_NB) == 0) return;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    ::close(fd_);
+    fd_ = -1;
+    throw ProgramError("", "another worker holds '" + dir.string() + "' (waited 60 s)");
+  }
+  ~FolderLock() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+
+ private:
+  int fd_ = -1;
+};
+
+std::vector<db::Series> read_energy_csv(const fs::path& file) {
+  std::vector<db::Series> series;
+  for (const dem::SeriesColumn& c : dem::sample_columns()) series.push_back({c.name, c.unit, {}});
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("cannot read '" + file.string() + "'");
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::istringstream is(line);
+    std::string cell;
+    std::size_t k = 0;
+    while (std::getline(is, cell, ',') && k < series.size()) series[k++].values.push_back(std::stod(cell));
+    if (k != series.size()) throw std::runtime_error("short row in '" + file.string() + "'");
+  }
+  return series;
+}
+
+int fail(const WorkerOptions& o, int code, const std::string& msg, const std::string& field = {}) {
+  if (o.emit) o.emit(json{{"event", "error"}, {"exit_code", code}, {"message", msg}, {"field", field}});
+  return code;
+}
+
+}  // namespace
+
+int run_worker(const json& program, const WorkerOptions& o) {
+  const fs::path dir = o.out_dir;
+  try {
+    const ProgramInfo info = validate_program(program, o.base_dir);
+    fs::create_directories(dir);
+    FolderLock lock(dir);
+    const std::string text = canonical_text(program);
+    const fs::path program_file = dir / "program.json";
+    const fs::path output = dir / "output";
+    const fs::path ckpt = output / "checkpoint.bin";
+    const fs::path summary_file = dir / "summary.json";
+    bool resume = false;
+    if (fs::exists(program_file)) {
+      if (read_file(program_file.string()) != text)
+        return fail(o, kExitInvalid, "'" + dir.string() + "' holds a run of another program; use another --out");
+      if (!o.fresh && fs::exists(summary_file)) {
+        if (o.emit) o.emit(json{{"event", "done"}, {"summary", json::parse(read_file(summary_file.string()))}, {"already_complete", true}});
+        return kExitOk;
+      }
+      resume = !o.fresh && fs::exists(ckpt);
+    }
+    if (!resume) {
+      fs::remove(summary_file);
+      fs::remove(dir / "results.h5");
+      fs::remove_all(output);
+      write_file_atomic(program_file.string(), text);
+    }
+
+    dem::SceneRunOptions so;
+    so.out_dir = output.string();
+    so.quiet = true;
+    so.threads = o.threads;
+    so.checkpoint = ckpt.string();
+    so.checkpoint_every = o.checkpoint_every >= 0 ? o.checkpoint_every : std::max<std::int64_t>(1, info.total_steps / 10);
+    if (resume) so.restart = ckpt.string();
+    json scene = program["scene"];
+    if (!scene.contains("output")) scene["output"] = json::object();
+    scene["output"]["energy"] = true;  // the run file's series come from it
+
+    db::Snapshot snap;
+    so.on_sample = [&snap](const dem::DemSystem& sys) {
+      const auto n = static_cast<std::size_t>(sys.sphere_count());
+      snap.time = sys.time();
+      snap.positions.resize(3 * n);
+      snap.velocities.resize(3 * n);
+      snap.radius.resize(n);
+      snap.body.resize(n);
+      for (std::size_t s = 0; s < n; ++s) {
+        const int i = static_cast<int>(s);
+        for (int a = 0; a < 3; ++a) {
+          snap.positions[3 * s + a] = sys.sphere_position(i)[a];
+          snap.velocities[3 * s + a] = sys.sphere_velocity(i)[a];
+        }
+        snap.radius[s] = sys.sphere_radius(i);
+        snap.body[s] = sys.sphere_body(i);
+      }
+    };
+    const auto t0 = std::chrono::steady_clock::now();
+    auto last = t0;  // the first event after one interval: the first step includes the setup
+    std::int64_t first_step = -1;
+    so.on_progress = [&](std::int64_t step, std::int64_t total, double t) {
+      const auto now = std::chrono::steady_clock::now();
+      if (first_step < 0) first_step = step;
+      if (step < total && now - last < std::chrono::duration<double>(o.progress_interval_s)) return;
+      last = now;
+      const double wall = std::chrono::duration<double>(now - t0).count();
+      const double rate = wall > 0 ? static_cast<double>(step - first_step + 1) / wall : 0.0;
+      json ev{{"event", "progress"}, {"step", step}, {"total", total}, {"sim_time", t},
+              {"percent", total > 0 ? 100.0 * static_cast<double>(step) / static_cast<double>(total) : 100.0},
+              {"steps_per_s", rate}};
+      ev["eta_s"] = rate > 0 ? json(static_cast<double>(total - step) / rate) : json(nullptr);
+      if (o.emit) o.emit(ev);
+    };
+    if (o.emit)
+      o.emit(json{{"event", "started"}, {"name", info.name}, {"type", info.type}, {"total", info.total_steps},
+                  {"spheres", info.spheres}, {"bodies", info.bodies}, {"dt", info.dt},
+                  {"rayleigh_dt", info.rayleigh_dt}, {"resumed", resume}, {"code_version", kVersion}});
+    const dem::SceneSummary s = dem::run_scene(scene, o.base_dir, so);
+    if (s.checkpointed) {
+      if (o.emit) o.emit(json{{"event", "checkpointed"}, {"step", s.steps}, {"sim_time", s.sim_time}, {"checkpoint", s.checkpoint}});
+      return kExitCheckpointed;
+    }
+    json summary{{"name", info.name},
+                 {"type", info.type},
+                 {"bodies", s.bodies},
+                 {"spheres", s.spheres},
+                 {"steps", s.steps},
+                 {"dt_s", s.dt},
+                 {"rayleigh_dt_s", s.rayleigh_dt},
+                 {"sim_time_s", s.sim_time},
+                 {"kinetic_energy_J", s.energy.kinetic_translational + s.energy.kinetic_rotational},
+                 {"dissipated_J", s.energy.dissipated},
+                 {"contacts_per_sphere", s.contacts.mean_contacts_per_sphere},
+                 {"max_overlap_fraction", s.contacts.max_overlap_fraction},
+                 {"resumed", resume},
+                 {"code_version", kVersion}};
+    db::RunFileContents rc;
+    rc.program_json = text;
+    rc.code_version = kVersion;
+    rc.summary_json = summary.dump();
+    rc.series = read_energy_csv(output / "energy.csv");
+    rc.snapshot = std::move(snap);
+    const fs::path h5 = dir / "results.h5";
+    db::write_run_file(h5.string(), rc);
+    db::write_xdmf_sidecar(h5.string(), (dir / "results.xmf").string(), rc.snapshot.radius.size());
+    summary["files"] = {{"results", "results.h5"}, {"xdmf", "results.xmf"}, {"particles", "output/particles.pvd"},
+                        {"contacts", "output/contacts.pvd"}, {"energy", "output/energy.csv"}};
+    write_file_atomic(summary_file.string(), summary.dump(2) + "\n");
+    if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
+    return kExitOk;
+  } catch (const ProgramError& e) {
+    return fail(o, kExitInvalid, e.what(), e.field());
+  } catch (const std::exception& e) {
+    return fail(o, kExitFailed, e.what());
+  }
+}
+
+}  // namespace bedtwin::program
