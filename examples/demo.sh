@@ -1,20 +1,51 @@
 #!/usr/bin/env bash
-# The demo: the largest real piece that exists end to end. Today that is the DEM engine:
-# its verification report, then a bed of ballast-like clumps settling in a box, written for
-# ParaView.
+# The demo: the largest real piece that exists, end to end through the service. The DEM
+# engine's verification report, then bedtwin-server on its embedded defaults (loopback, a free
+# port), the demo program submitted over JSON-RPC with live progress, its results read back
+# through the protocol, and the server stopped cleanly.
 set -euo pipefail
 BIN="${1:-build/bin}"
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$ROOT"
+BIN="$(cd "$BIN" && pwd)"
+DATA="$ROOT/runs/demo-server"
 echo "== BedTwin $("$BIN/bedtwin" --version | awk '{print $2}') demo =="
 echo
 echo "-- DEM verification (analytic and published references) --"
 "$BIN/bedtwin" verify --filter dem/ | tail -n 1
 echo
-echo "-- clump bed settling (examples/dem/clump-settle.json) --"
-"$BIN/bedtwin" dem examples/dem/clump-settle.json --out runs/demo/clump-settle
+echo "-- bedtwin-server (data in $DATA) --"
+mkdir -p "$DATA"
+rm -f "$DATA/server.json"
+"$BIN/bedtwin-server" --data "$DATA" --listen 127.0.0.1:0 --files-root "$ROOT" >"$DATA/server.log" 2>&1 &
+SERVER_PID=$!
+stop_server() {
+  if kill -0 "$SERVER_PID" 2>/dev/null; then
+    kill -TERM "$SERVER_PID"
+    wait "$SERVER_PID" || true
+  fi
+}
+trap stop_server EXIT
+for _ in $(seq 1 300); do
+  [ -f "$DATA/server.json" ] && break
+  kill -0 "$SERVER_PID" 2>/dev/null || { cat "$DATA/server.log"; exit 1; }
+  sleep 0.1
+done
+PORT="$(sed -E 's/.*"port":([0-9]+).*/\1/' "$DATA/server.json")"
+export BEDTWIN_SERVER="127.0.0.1:$PORT"
+grep -m2 -E "listening|auth:" "$DATA/server.log" | sed -E 's/^[^ ]+ [a-z]+ /  /'
 echo
-echo "Energy and contacts at the last outputs (runs/demo/clump-settle/energy.csv):"
-f=runs/demo/clump-settle/energy.csv
-{ head -n 1 "$f"; tail -n 3 "$f"; } | cut -d, -f1,2,4,8,11,12 |
-  awk -F, '{ printf "%-8s %-26s %-18s %-14s %-22s %s\n", $1, $2, $3, $4, $5, $6 }'
+echo "-- submit examples/programs/clump-settle.json (400 ballast-like clumps settling) --"
+JOB_OUT="$("$BIN/bedtwin" submit examples/programs/clump-settle.json --watch)"
+echo "$JOB_OUT"
+JOB="$(echo "$JOB_OUT" | awk '/^job /{print $2; exit}')"
+echo
+echo "-- results of job $JOB over the protocol (kinetic energy, decimated to 8 points) --"
+"$BIN/bedtwin" results "$JOB" --series kinetic_translational --max-points 8 | sed -n '/^kinetic_translational/,$p'
+echo
+"$BIN/bedtwin" jobs | tail -n 5
+RUN_DIR="$DATA/runs/$JOB"
+echo
+echo "Open in ParaView: $RUN_DIR/output/particles.pvd (particles), $RUN_DIR/output/contacts.pvd"
+echo "(force network), $RUN_DIR/results.xmf (final state from results.h5). Arrays: $RUN_DIR/results.h5."
+echo "The server stays reachable while it runs at $BEDTWIN_SERVER; stopping it now (SIGTERM)."

@@ -143,9 +143,12 @@ std::optional<json> Dispatcher::handle_one(const json& req, CallContext& ctx,
     id_ok = v.is_string() || v.is_number_integer() || v.is_null();
     if (id_ok) id = v;
   }
+  // A malformed request is answered even without an id (with a null id); a well-formed
+  // notification gets no response, errors included.
+  bool well_formed = false;
   auto fail = [&](int c, const std::string& msg, const json& data) -> std::optional<json> {
     done(c);
-    if (!has_id && id_ok) return std::nullopt;  // notifications get no response, errors included
+    if (!has_id && well_formed) return std::nullopt;
     return error_response(id, c, msg, data);
   };
   if (!id_ok) return fail(code::kInvalidRequest, "'id' must be a string, an integer or null", reason("bad_id", "id"));
@@ -160,12 +163,13 @@ std::optional<json> Dispatcher::handle_one(const json& req, CallContext& ctx,
   json params = json::object();
   if (req.contains("params")) {
     params = req.at("params");
-    if (params.is_array())
-      return fail(code::kInvalidParams, "parameters are named: 'params' must be an object",
-                  reason("positional_params", "params"));
-    if (!params.is_object())
+    if (!params.is_object() && !params.is_array())
       return fail(code::kInvalidRequest, "'params' must be an object", reason("bad_params", "params"));
   }
+  well_formed = true;
+  if (params.is_array())
+    return fail(code::kInvalidParams, "parameters are named: 'params' must be an object",
+                reason("positional_params", "params"));
   const auto it = methods_.find(rec.method);
   if (it == methods_.end())
     return fail(code::kMethodNotFound, "unknown method '" + rec.method + "'", reason("unknown_method", "method"));

@@ -51,6 +51,8 @@ int main(int argc, char** argv) {
   create->add_option("--scope", scope, "read, submit or admin")->check(CLI::IsMember({"read", "submit", "admin"}))->capture_default_str();
   create->add_option("--label", label, "Who or what the token is for");
   token->require_subcommand(1);
+  token->fallthrough();
+  create->fallthrough();  // --data may follow the subcommand
 
   CLI11_PARSE(app, argc, argv);
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %l %v");

@@ -379,14 +379,15 @@ std::vector<std::size_t> decimate(const std::vector<double>& t, const std::vecto
 json Server::results(const json& p) {
   protocol::allow_only(p, {"job_id", "series", "from", "to", "max_points", "summary"});
   const std::int64_t id = job_id_param(p);
+  const double lo = protocol::get_number(p, "from", -1e300), hi = protocol::get_number(p, "to", 1e300);
+  const auto max_points = static_cast<std::size_t>(protocol::get_int(p, "max_points", 2000, 2, 1000000));
+  const bool with_summary = protocol::get_bool(p, "summary", true);
   auto j = store_.job(id);
   if (!j) throw RpcError(code::kNotFound, "not_found", "no job " + std::to_string(id), "job_id");
   auto run = store_.run_of_job(id);
   if (j->state != "succeeded" || !run || !run->complete)
     throw RpcError(code::kBadState, "not_complete",
                    "job " + std::to_string(id) + " has no results (state " + j->state + ")", "job_id");
-  const double lo = protocol::get_number(p, "from", -1e300), hi = protocol::get_number(p, "to", 1e300);
-  const auto max_points = static_cast<std::size_t>(protocol::get_int(p, "max_points", 2000, 2, 1000000));
   std::vector<std::string> names;
   db::RunFileReader rf(run->h5_path);
   const auto available = rf.series();
@@ -426,7 +427,7 @@ json Server::results(const json& p) {
     series[n] = {{"unit", unit}, {"time", std::move(tt)}, {"values", std::move(vv)}, {"length", v.size()}};
   }
   json out{{"job_id", id}, {"available", avail}, {"series", series}, {"decimation", "min-max per bucket"}};
-  if (protocol::get_bool(p, "summary", true)) out["summary"] = json::parse(run->summary_json);
+  if (with_summary) out["summary"] = json::parse(run->summary_json);
   json artifacts = json::array();
   const fs::path dir = j->run_dir;
   std::error_code ec;

@@ -5,8 +5,10 @@ add_executable(bedtwin_tests
   dem/test_scene.cpp
   dem/test_verification.cpp
   dem/test_mesh.cpp
+  protocol/test_jsonrpc.cpp
+  db/test_store.cpp
 )
-target_link_libraries(bedtwin_tests PRIVATE bedtwin_dem GTest::gtest_main nlohmann_json::nlohmann_json)
+target_link_libraries(bedtwin_tests PRIVATE bedtwin_dem bedtwin_protocol bedtwin_db GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(bedtwin_tests PRIVATE BEDTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(bedtwin_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
@@ -33,3 +35,13 @@ set_tests_properties(paraview_reads_outputs PROPERTIES FIXTURES_REQUIRED trough_
 add_test(NAME cli_dem_sigterm_checkpoints COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/sigterm_restart.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json ${CMAKE_BINARY_DIR}/test-out/sigterm)
 set_tests_properties(cli_dem_sigterm_checkpoints PROPERTIES PASS_REGULAR_EXPRESSION "resumed to step 15000")
+
+# End to end against a real bedtwin-server on an ephemeral port (tests/e2e). Debian's python3
+# (h5py, numpy), not whatever python3 comes first on PATH.
+set(BEDTWIN_PYTHON /usr/bin/python3 CACHE FILEPATH "Python with h5py and numpy for the end-to-end tests")
+foreach(t service crash_resume malformed load)
+  add_test(NAME e2e_${t} COMMAND ${CMAKE_COMMAND} -E env BEDTWIN_BIN=$<TARGET_FILE_DIR:bedtwin-server>
+           BEDTWIN_SOURCE=${PROJECT_SOURCE_DIR} PYTHONDONTWRITEBYTECODE=1
+           ${BEDTWIN_PYTHON} -W ignore::ResourceWarning ${PROJECT_SOURCE_DIR}/tests/e2e/test_${t}.py)
+  set_tests_properties(e2e_${t} PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+endforeach()
