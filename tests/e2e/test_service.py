@@ -89,6 +89,16 @@ class ServiceTest(unittest.TestCase):
         self.assertEqual(r.returncode, 3)
         self.assertIn("no job 999999", r.stderr)
 
+    def test_python_example_plots(self):
+        out = self.server.data / "energy.png"
+        r = subprocess.run(["/usr/bin/python3", str(SOURCE / "clients" / "python" / "example_plot.py"),
+                            str(SOURCE / "tests" / "data" / "programs" / "tiny.json"), "--server", self.server.address,
+                            "--out", str(out)], capture_output=True, text=True, timeout=600)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        data = out.read_bytes()
+        self.assertEqual(data[:8], b"\x89PNG\r\n\x1a\n")
+        self.assertGreater(len(data), 10000)
+
     def test_idempotency(self):
         prog = load_program("tiny.json")
         with self.server.client() as c:
