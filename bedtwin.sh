@@ -7,15 +7,16 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 BUILD="${BEDTWIN_BUILD_DIR:-$ROOT/build}"
 JOBS="${BEDTWIN_JOBS:-$(nproc)}"
 
-# Debian packages the build, tests and demo need (paraview: pvpython checks that our output
-# files load in ParaView).
+# Debian packages the build, tests and demo need (python3-paraview: pvpython checks that our
+# output files load in ParaView; prometheus: promtool checks our /metrics; python3-h5py: the
+# run files open in h5py).
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
   libeigen3-dev libboost-dev libboost-system-dev nlohmann-json3-dev
   libsqlite3-dev libhdf5-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev
   libssl-dev python3 python3-h5py python3-matplotlib
-  paraview python3-paraview
+  paraview python3-paraview prometheus
 )
 
 log() { printf '\033[1m[bedtwin]\033[0m %s\n' "$*" >&2; }

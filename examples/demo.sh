@@ -17,7 +17,7 @@ echo
 echo "-- bedtwin-server (data in $DATA) --"
 mkdir -p "$DATA"
 rm -f "$DATA/server.json"
-"$BIN/bedtwin-server" --data "$DATA" --listen 127.0.0.1:0 --files-root "$ROOT" >"$DATA/server.log" 2>&1 &
+"$BIN/bedtwin-server" --data "$DATA" --listen 127.0.0.1:0 --http 127.0.0.1:0 --files-root "$ROOT" >"$DATA/server.log" 2>&1 &
 SERVER_PID=$!
 stop_server() {
   if kill -0 "$SERVER_PID" 2>/dev/null; then

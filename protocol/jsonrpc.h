@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace bedtwin::protocol {
 
@@ -102,6 +103,12 @@ class Dispatcher {
   explicit Dispatcher(Limits limits = {}) : limits_(limits) {}
   void add(const std::string& name, Method m) { methods_[name] = std::move(m); }
   const Limits& limits() const { return limits_; }
+  bool has(std::string_view name) const { return methods_.find(name) != methods_.end(); }
+  std::vector<std::string> names() const {
+    std::vector<std::string> v;
+    for (const auto& [k, m] : methods_) v.push_back(k);
+    return v;
+  }
 
   // Handles one line (a request, a notification or a batch). Returns the response line, or
   // nothing when no response is due (notifications only). `log` receives one record per call.

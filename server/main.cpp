@@ -33,6 +33,7 @@ int main(int argc, char** argv) {
   bedtwin::server::Config cfg;
   app.add_option("--data", cfg.data_dir, "Run store folder (bedtwin.sqlite, runs/)")->capture_default_str();
   app.add_option("--listen", cfg.listen, "HOST:PORT to listen on (loopback by default; port 0 picks a free one)")->capture_default_str();
+  app.add_option("--http", cfg.http_listen, "HOST:PORT for HTTP (dashboard, /metrics, /api/v1); 'off' for none")->capture_default_str();
   app.add_option("--worker", cfg.worker, "The bedtwin executable that runs jobs (default: next to this server)");
   app.add_option("--files-root", cfg.files_root, "Folder that relative file names in programs resolve against")->capture_default_str();
   app.add_option("--jobs", cfg.max_parallel, "Jobs run at once")->check(CLI::Range(1, 256))->capture_default_str();

@@ -15,7 +15,9 @@
 #include "bedtwin/version.h"
 #include "db/run_file.h"
 #include "db/store.h"
+#include "server/http.h"
 #include "server/jobs.h"
+#include "server/metrics.h"
 #include "solver/common/atomic_file.h"
 #include "solver/program/program.h"
 
@@ -105,6 +107,8 @@ class Server {
   void register_methods();
   void broadcast(std::int64_t job, const std::string& kind, const json& params);
   json results(const json& p);
+  HttpResponse route(const HttpRequest& r);
+  Metrics::Gauges gauges();
 
   asio::io_context& io_;
   Config cfg_;
@@ -113,6 +117,8 @@ class Server {
   tcp::acceptor acceptor_;
   asio::signal_set signals_;
   protocol::Dispatcher disp_;
+  Metrics metrics_;
+  std::unique_ptr<HttpServer> http_;
   std::set<std::shared_ptr<Session>> sessions_;
   RateLimiter submit_limiter_;
   bool tokens_configured_ = false;
@@ -262,10 +268,20 @@ void Server::start() {
   acceptor_.listen();
   const auto bound = acceptor_.local_endpoint();
   tokens_configured_ = store_.token_count() > 0;
-  write_file_atomic((fs::path(cfg_.data_dir) / "server.json").string(),
-                    json{{"host", bound.address().to_string()}, {"port", bound.port()}, {"pid", ::getpid()},
-                         {"version", kVersion}}
-                        .dump() + "\n");
+  json info{{"host", bound.address().to_string()}, {"port", bound.port()}, {"pid", ::getpid()}, {"version", kVersion}};
+  if (!cfg_.http_listen.empty() && cfg_.http_listen != "off") {
+    const tcp::endpoint hep = parse_listen(cfg_.http_listen);
+    http_ = std::make_unique<HttpServer>(io_, hep, [this](const HttpRequest& r) {
+      const auto t0 = Clock::now();
+      HttpResponse out = route(r);
+      metrics_.http(out.route, out.status, std::chrono::duration<double>(Clock::now() - t0).count());
+      return out;
+    }, cfg_.idle_timeout_s);
+    info["http_port"] = http_->port();
+    spdlog::info("HTTP for dashboards and Prometheus on http://{}:{}/ (/metrics, /healthz, /api/v1/jobs)",
+                 hep.address().to_string(), http_->port());
+  }
+  write_file_atomic((fs::path(cfg_.data_dir) / "server.json").string(), info.dump() + "\n");
   spdlog::info("bedtwin-server {} listening on {}:{} (data {}, {} job(s) at a time)", kVersion,
                bound.address().to_string(), bound.port(), cfg_.data_dir, cfg_.max_parallel);
   if (tokens_configured_)
@@ -312,6 +328,7 @@ void Server::accept() {
 void Server::stop() {
   boost::system::error_code ignore;
   acceptor_.close(ignore);
+  if (http_) http_->stop();
   auto all = sessions_;
   for (auto& s : all) s->close();
   jobs_.shutdown([this] {
@@ -321,6 +338,8 @@ void Server::stop() {
 }
 
 void Server::log_call(const protocol::CallContext& ctx, const protocol::CallRecord& r) {
+  // Unknown names are counted together: a hostile client must not grow the label set.
+  metrics_.rpc(disp_.has(r.method) ? r.method : std::string("unknown"), !r.error_code, r.duration_s);
   spdlog::info("request peer={} who={} method={} outcome={} ms={:.3f}", ctx.peer,
                ctx.identity.empty() ? "-" : ctx.identity, r.method.empty() ? "-" : r.method,
                r.error_code ? "error:" + std::to_string(*r.error_code) : std::string("ok"), 1e3 * r.duration_s);
@@ -376,6 +395,26 @@ std::vector<std::size_t> decimate(const std::vector<double>& t, const std::vecto
   return idx;
 }
 
+struct SeriesSlice {
+  std::string unit;
+  std::vector<double> time, values;
+  std::size_t length = 0;
+};
+
+SeriesSlice slice(const db::RunFileReader& rf, const std::vector<db::SeriesInfo>& available, const std::vector<double>& t,
+                  const std::string& name, double lo, double hi, std::size_t max_points) {
+  const std::vector<double> v = rf.read(name);
+  SeriesSlice s;
+  for (const auto& a : available)
+    if (a.name == name) s.unit = a.unit;
+  s.length = v.size();
+  for (std::size_t k : decimate(t, v, lo, hi, max_points)) {
+    s.time.push_back(t[k]);
+    s.values.push_back(v[k]);
+  }
+  return s;
+}
+
 json Server::results(const json& p) {
   protocol::allow_only(p, {"job_id", "series", "from", "to", "max_points", "summary"});
   const std::int64_t id = job_id_param(p);
@@ -415,16 +454,8 @@ json Server::results(const json& p) {
     if (!rf.has_series(n))
       throw RpcError(code::kNotFound, "no_series", "run of job " + std::to_string(id) + " has no series '" + n + "'",
                      "series", "see 'available'");
-    const std::vector<double> v = rf.read(n);
-    std::string unit;
-    for (const auto& s : available)
-      if (s.name == n) unit = s.unit;
-    json tt = json::array(), vv = json::array();
-    for (std::size_t k : decimate(t, v, lo, hi, max_points)) {
-      tt.push_back(t[k]);
-      vv.push_back(v[k]);
-    }
-    series[n] = {{"unit", unit}, {"time", std::move(tt)}, {"values", std::move(vv)}, {"length", v.size()}};
+    SeriesSlice sl = slice(rf, available, t, n, lo, hi, max_points);
+    series[n] = {{"unit", sl.unit}, {"time", std::move(sl.time)}, {"values", std::move(sl.values)}, {"length", sl.length}};
   }
   json out{{"job_id", id}, {"available", avail}, {"series", series}, {"decimation", "min-max per bucket"}};
   if (with_summary) out["summary"] = json::parse(run->summary_json);
@@ -438,6 +469,108 @@ json Server::results(const json& p) {
   out["artifacts"] = artifacts;
   out["run_dir"] = dir.string();
   return out;
+}
+
+Metrics::Gauges Server::gauges() {
+  Metrics::Gauges g;
+  g.jobs_by_state = store_.job_counts();
+  g.queue_length = g.jobs_by_state["queued"];
+  g.running = static_cast<std::int64_t>(jobs_.running_count());
+  g.connections = static_cast<std::int64_t>(sessions_.size());
+  g.steps_per_s = jobs_.total_steps_per_s();
+  g.uptime_s = std::chrono::duration<double>(Clock::now() - started_).count();
+  return g;
+}
+
+namespace {
+HttpResponse json_response(int status, const json& body, const char* route) {
+  return {status, "application/json", body.dump(-1, ' ', false, json::error_handler_t::replace), route};
+}
+HttpResponse http_error(int status, const std::string& msg, const char* route) {
+  return json_response(status, json{{"error", msg}}, route);
+}
+// "12" -> 12; anything else -> nothing.
+std::optional<std::int64_t> to_id(const std::string& s) {
+  if (s.empty() || s.size() > 18 || s.find_first_not_of("0123456789") != std::string::npos) return std::nullopt;
+  const std::int64_t v = std::stoll(s);
+  return v > 0 ? std::optional<std::int64_t>(v) : std::nullopt;
+}
+std::optional<double> to_number(const std::map<std::string, std::string>& q, const char* key) {
+  auto it = q.find(key);
+  if (it == q.end() || it->second.empty()) return std::nullopt;
+  std::size_t used = 0;
+  const double v = std::stod(it->second, &used);
+  if (used != it->second.size() || !std::isfinite(v)) throw std::invalid_argument(key);
+  return v;
+}
+}  // namespace
+
+// Read-only HTTP: health, metrics, and JSON the Grafana Infinity data source reads.
+HttpResponse Server::route(const HttpRequest& r) {
+  if (r.path == "/healthz") return json_response(200, json{{"status", "ok"}, {"version", kVersion}}, "/healthz");
+  // The same rule as the protocol: tokens when configured, else loopback only.
+  if (tokens_configured_) {
+    const std::string prefix = "Bearer ";
+    if (r.authorization.rfind(prefix, 0) != 0) return http_error(401, "a bearer token is required", "unauthorized");
+    if (!store_.token_scope(db::sha256_hex(r.authorization.substr(prefix.size()))))
+      return http_error(401, "unknown or revoked token", "unauthorized");
+  } else if (!r.loopback) {
+    return http_error(403, "no tokens are configured: only loopback clients are served", "forbidden");
+  }
+  if (r.path == "/metrics") return {200, "text/plain; version=0.0.4; charset=utf-8", metrics_.render(gauges()), "/metrics"};
+  std::vector<std::string> parts;
+  for (std::size_t a = 1; a <= r.path.size();) {
+    const std::size_t b = std::min(r.path.find('/', a), r.path.size());
+    parts.push_back(r.path.substr(a, b - a));
+    a = b + 1;
+  }
+  try {
+    if (parts.size() >= 3 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "jobs") {
+      if (parts.size() == 3) {
+        db::JobFilter f;
+        if (auto it = r.query.find("state"); it != r.query.end() && !it->second.empty()) f.state = it->second;
+        f.limit = static_cast<int>(std::clamp(to_number(r.query, "limit").value_or(100.0), 1.0, 500.0));
+        f.after_id = static_cast<std::int64_t>(std::max(0.0, to_number(r.query, "after").value_or(0.0)));
+        json arr = json::array();
+        for (const auto& j : store_.jobs(f)) arr.push_back(jobs_.job_json(j));
+        return json_response(200, arr, "/api/v1/jobs");
+      }
+      if (parts.size() == 4) {
+        const auto id = to_id(parts[3]);
+        auto j = id ? store_.job(*id) : std::nullopt;
+        if (!j) return http_error(404, "no job " + parts[3], "/api/v1/jobs/{id}");
+        return json_response(200, jobs_.job_json(*j), "/api/v1/jobs/{id}");
+      }
+    }
+    if (parts.size() >= 5 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "runs" && parts[4] == "series") {
+      const char* route = parts.size() == 5 ? "/api/v1/runs/{id}/series" : "/api/v1/runs/{id}/series/{name}";
+      const auto id = to_id(parts[3]);
+      auto run = id ? store_.run_of_job(*id) : std::nullopt;
+      if (!run || !run->complete) return http_error(404, "no complete run for job " + parts[3], route);
+      db::RunFileReader rf(run->h5_path);
+      const auto available = rf.series();
+      if (parts.size() == 5) {
+        json arr = json::array();
+        for (const auto& a : available) arr.push_back({{"name", a.name}, {"unit", a.unit}, {"length", a.length}});
+        return json_response(200, arr, route);
+      }
+      if (parts.size() != 6 || !rf.has_series(parts[5])) return http_error(404, "no series '" + parts[5] + "'", route);
+      const double mp = to_number(r.query, "max_points").value_or(2000);
+      if (!(mp >= 2 && mp <= 1e6)) return http_error(400, "max_points must be in [2, 1000000]", route);
+      const SeriesSlice sl = slice(rf, available, rf.read("time"), parts[5], to_number(r.query, "from").value_or(-1e300),
+                                   to_number(r.query, "to").value_or(1e300), static_cast<std::size_t>(mp));
+      json rows = json::array();
+      for (std::size_t k = 0; k < sl.time.size(); ++k) rows.push_back({{"time", sl.time[k]}, {"value", sl.values[k]}});
+      return json_response(200, json{{"job_id", *id}, {"name", parts[5]}, {"unit", sl.unit}, {"length", sl.length}, {"rows", rows}},
+                           route);
+    }
+  } catch (const std::invalid_argument& e) {
+    return http_error(400, std::string("bad query parameter '") + e.what() + "'", "bad_request");
+  } catch (const db::RunFileError& e) {
+    return http_error(500, e.what(), "run_file");
+  }
+  return http_error(404, "no such resource; try /healthz, /metrics, /api/v1/jobs, /api/v1/jobs/{id}, "
+                    "/api/v1/runs/{id}/series, /api/v1/runs/{id}/series/{name}?from=&to=&max_points=", "not_found");
 }
 
 void Server::register_methods() {
@@ -470,10 +603,7 @@ void Server::register_methods() {
       mode = "loopback";
     }
     ctx.hello_done = true;
-    json methods = json::array();
-    for (const char* m : {"server.hello", "server.health", "program.validate", "job.submit", "job.get", "job.list",
-                          "job.cancel", "job.subscribe", "job.unsubscribe", "run.results"})
-      methods.push_back(m);
+    const json methods = disp_.names();
     return json{{"protocol", protocol::kProtocolName}, {"version", protocol::kProtocolVersion},
                 {"server", std::string("bedtwin-server ") + kVersion}, {"client", client},
                 {"auth", {{"mode", mode}, {"scope", protocol::scope_name(ctx.granted)}}},

@@ -10,6 +10,7 @@ namespace bedtwin::server {
 struct Config {
   std::string data_dir = "bedtwin-data";
   std::string listen = "127.0.0.1:7878";  // port 0: any free port (written to DATA/server.json)
+  std::string http_listen = "127.0.0.1:7879";  // HTTP for dashboards and Prometheus; "off": none
   std::string worker;                      // the `bedtwin` executable (default: next to the server)
   std::string files_root = ".";            // relative file names in programs resolve here
   int max_parallel = 1;                    // jobs at once

@@ -40,7 +40,7 @@ class Server:
             self.log.close()
         self.log = open(self.data / "server.log", "ab")
         self.proc = subprocess.Popen(
-            [str(BIN / "bedtwin-server"), "--data", str(self.data), "--listen", "127.0.0.1:0",
+            [str(BIN / "bedtwin-server"), "--data", str(self.data), "--listen", "127.0.0.1:0", "--http", "127.0.0.1:0",
              "--files-root", str(SOURCE), "--threads", str(self.threads), *self.extra],
             stdout=self.log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + 30
@@ -51,7 +51,9 @@ class Server:
             if time.monotonic() > deadline:
                 raise RuntimeError("bedtwin-server did not start within 30 s")
             time.sleep(0.02)
-        self.port = json.loads(info.read_text())["port"]
+        self.info = json.loads(info.read_text())
+        self.port = self.info["port"]
+        self.http_port = self.info.get("http_port")
         return self
 
     @property
