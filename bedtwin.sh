@@ -9,12 +9,13 @@ JOBS="${BEDTWIN_JOBS:-$(nproc)}"
 
 # Debian packages the build, tests and demo need (python3-paraview: pvpython checks that our
 # output files load in ParaView; prometheus: promtool checks our /metrics; python3-h5py: the
-# run files open in h5py).
+# run files open in h5py; clang: the libFuzzer target).
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
   libeigen3-dev libboost-dev libboost-system-dev nlohmann-json3-dev
   libsqlite3-dev libhdf5-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev
+  clang libclang-rt-14-dev
   libssl-dev python3 python3-h5py python3-matplotlib
   paraview python3-paraview prometheus
 )

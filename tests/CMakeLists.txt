@@ -45,3 +45,8 @@ foreach(t service http crash_resume malformed load)
            ${BEDTWIN_PYTHON} -W ignore::ResourceWarning ${PROJECT_SOURCE_DIR}/tests/e2e/test_${t}.py)
   set_tests_properties(e2e_${t} PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
 endforeach()
+
+# libFuzzer (clang) on the message codec and dispatcher: the stored corpus, then 20 s of new inputs.
+find_program(CLANGXX clang++ REQUIRED)
+add_test(NAME fuzz_dispatcher COMMAND bash ${PROJECT_SOURCE_DIR}/tests/fuzz/run.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+set_tests_properties(fuzz_dispatcher PROPERTIES TIMEOUT 300 PASS_REGULAR_EXPRESSION "fuzzing finished without a crash")
