@@ -9,7 +9,7 @@ JOBS="${BEDTWIN_JOBS:-$(nproc)}"
 
 # Debian packages the build, tests and demo need (python3-paraview: pvpython checks that our
 # output files load in ParaView; prometheus: promtool checks our /metrics; python3-h5py: the
-# run files open in h5py; clang: the libFuzzer target).
+# run files open in h5py; clang: the libFuzzer target; chromium: the dashboard test).
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
   libeigen3-dev libboost-dev libboost-system-dev nlohmann-json3-dev
@@ -17,7 +17,7 @@ PACKAGES=(
   libcli11-dev libspdlog-dev libfmt-dev
   clang libclang-rt-14-dev
   libssl-dev python3 python3-h5py python3-matplotlib
-  paraview python3-paraview prometheus
+  paraview python3-paraview prometheus chromium fonts-dejavu-core
 )
 
 log() { printf '\033[1m[bedtwin]\033[0m %s\n' "$*" >&2; }

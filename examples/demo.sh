@@ -32,8 +32,10 @@ for _ in $(seq 1 300); do
   sleep 0.1
 done
 PORT="$(sed -E 's/.*"port":([0-9]+).*/\1/' "$DATA/server.json")"
+HTTP_PORT="$(sed -E 's/.*"http_port":([0-9]+).*/\1/' "$DATA/server.json")"
 export BEDTWIN_SERVER="127.0.0.1:$PORT"
 grep -m2 -E "listening|auth:" "$DATA/server.log" | sed -E 's/^[^ ]+ [a-z]+ /  /'
+echo "  dashboard: http://127.0.0.1:$HTTP_PORT/   metrics: http://127.0.0.1:$HTTP_PORT/metrics"
 echo
 echo "-- submit examples/programs/clump-settle.json (400 ballast-like clumps settling) --"
 JOB_OUT="$("$BIN/bedtwin" submit examples/programs/clump-settle.json --watch)"
@@ -45,6 +47,11 @@ echo "-- results of job $JOB over the protocol (kinetic energy, decimated to 8 p
 echo
 "$BIN/bedtwin" jobs | tail -n 5
 RUN_DIR="$DATA/runs/$JOB"
+if command -v chromium >/dev/null; then
+  chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,900 \
+    --virtual-time-budget=6000 --screenshot="$DATA/dashboard.png" "http://127.0.0.1:$HTTP_PORT/?job=$JOB" \
+    >/dev/null 2>&1 && echo "Dashboard screenshot: $DATA/dashboard.png"
+fi
 echo
 echo "Open in ParaView: $RUN_DIR/output/particles.pvd (particles), $RUN_DIR/output/contacts.pvd"
 echo "(force network), $RUN_DIR/results.xmf (final state from results.h5). Arrays: $RUN_DIR/results.h5."

@@ -23,6 +23,8 @@
 
 namespace bedtwin::server {
 
+extern const char* const kDashboardHtml;
+
 namespace asio = boost::asio;
 namespace fs = std::filesystem;
 using asio::ip::tcp;
@@ -508,6 +510,8 @@ std::optional<double> to_number(const std::map<std::string, std::string>& q, con
 // Read-only HTTP: health, metrics, and JSON the Grafana Infinity data source reads.
 HttpResponse Server::route(const HttpRequest& r) {
   if (r.path == "/healthz") return json_response(200, json{{"status", "ok"}, {"version", kVersion}}, "/healthz");
+  // The page holds no data; what it shows comes from the API below, under the same auth rule.
+  if (r.path == "/" || r.path == "/index.html") return {200, "text/html; charset=utf-8", kDashboardHtml, "/"};
   // The same rule as the protocol: tokens when configured, else loopback only.
   if (tokens_configured_) {
     const std::string prefix = "Bearer ";
@@ -518,6 +522,12 @@ HttpResponse Server::route(const HttpRequest& r) {
     return http_error(403, "no tokens are configured: only loopback clients are served", "forbidden");
   }
   if (r.path == "/metrics") return {200, "text/plain; version=0.0.4; charset=utf-8", metrics_.render(gauges()), "/metrics"};
+  if (r.path == "/api/v1/health") {
+    const Metrics::Gauges g = gauges();
+    return json_response(200, json{{"status", "ok"}, {"version", kVersion}, {"uptime_s", g.uptime_s}, {"jobs", g.jobs_by_state},
+                                   {"running", g.running}, {"steps_per_s", g.steps_per_s}, {"connections", g.connections}},
+                         "/api/v1/health");
+  }
   std::vector<std::string> parts;
   for (std::size_t a = 1; a <= r.path.size();) {
     const std::size_t b = std::min(r.path.find('/', a), r.path.size());
