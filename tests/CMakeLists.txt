@@ -31,6 +31,18 @@ add_test(NAME paraview_reads_outputs COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/t
          ${CMAKE_BINARY_DIR}/test-out/paraview 3000)
 set_tests_properties(paraview_reads_outputs PROPERTIES FIXTURES_REQUIRED trough_run PASS_REGULAR_EXPRESSION "paraview read 3000 spheres")
 
+# The run file's XDMF sidecar opens in ParaView (the worker writes both).
+add_test(NAME worker_run_tiny COMMAND $<TARGET_FILE:bedtwin> run ${PROJECT_SOURCE_DIR}/tests/data/programs/tiny.json
+         --out ${CMAKE_BINARY_DIR}/test-out/worker-tiny --fresh --threads 2 --files-root ${PROJECT_SOURCE_DIR})
+set_tests_properties(worker_run_tiny PROPERTIES FIXTURES_SETUP worker_tiny PASS_REGULAR_EXPRESSION "\"steps\": 6000")
+add_test(NAME paraview_reads_run_file COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_run_file.py
+         ${CMAKE_BINARY_DIR}/test-out/worker-tiny 720)
+set_tests_properties(paraview_reads_run_file PROPERTIES FIXTURES_REQUIRED worker_tiny PASS_REGULAR_EXPRESSION "paraview read results.xmf: 720 spheres")
+
+add_test(NAME worker_exit_codes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/worker_exit_codes.sh $<TARGET_FILE:bedtwin>
+         ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/test-out/worker-codes)
+set_tests_properties(worker_exit_codes PROPERTIES PASS_REGULAR_EXPRESSION "worker exit codes ok")
+
 # SIGTERM makes `bedtwin dem` write its checkpoint and exit with status 3; --restart finishes it.
 add_test(NAME cli_dem_sigterm_checkpoints COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/sigterm_restart.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json ${CMAKE_BINARY_DIR}/test-out/sigterm)
