@@ -42,6 +42,7 @@ target_include_directories(bedtwin_version INTERFACE ${CMAKE_BINARY_DIR}/generat
 
 add_subdirectory(db)
 add_subdirectory(protocol)
+add_subdirectory(analysis)
 add_subdirectory(solver)
 add_subdirectory(server)
 add_subdirectory(clients)

@@ -98,14 +98,52 @@ void write_dataset(hid_t parent, const std::string& name, hid_t file_type, hid_t
 
 }  // namespace
 
+namespace {
+
+void check_series(const std::vector<Series>& series) {
+  if (series.empty() || series.front().name != "time") throw RunFileError("the 'time' series must come first");
+  for (const Series& s : series) {
+    if (s.values.size() != series.front().values.size())
+      throw RunFileError("series '" + s.name + "' has " + std::to_string(s.values.size()) + " values, time has " +
+                         std::to_string(series.front().values.size()));
+    if (s.name.empty() || s.name.find('/') != std::string::npos || s.name == "." || s.name == "..")
+      throw RunFileError("series name '" + s.name + "' is not usable in HDF5");
+  }
+}
+
+// /series in creation order (time first), each with its unit and attributes.
+void write_series_group(hid_t file, const std::vector<Series>& series) {
+  H gcpl(H5Pcreate(H5P_GROUP_CREATE), H5Pclose, "create group property list");
+  check(H5Pset_link_creation_order(gcpl, H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED), "track order");
+  H g(H5Gcreate2(file, "series", H5P_DEFAULT, gcpl, H5P_DEFAULT), H5Gclose, "create /series");
+  for (const Series& s : series) {
+    write_dataset(g, s.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, s.values.data(), s.values.size(), 0, s.unit);
+    if (s.attrs.empty()) continue;
+    H ds(H5Dopen2(g, s.name.c_str(), H5P_DEFAULT), H5Dclose, "open series");
+    for (const auto& [k, v] : s.attrs) write_string_attr(ds, k.c_str(), v);
+  }
+}
+
+}  // namespace
+
+void write_measurement_file(const std::string& path, const std::string& metadata_json, const std::vector<Series>& series) {
+  quiet_hdf5();
+  check_series(series);
+  const std::string tmp = path + ".tmp";
+  {
+    H file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose, ("create " + tmp).c_str());
+    write_string_attr(file, "format", "bedtwin-measurement");
+    write_int_attr(file, "format_version", 1);
+    write_string_attr(file, "metadata", metadata_json);
+    write_series_group(file, series);
+    check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flush " + tmp);
+  }
+  sync_and_rename(tmp, path);
+}
+
 void write_run_file(const std::string& path, const RunFileContents& c) {
   quiet_hdf5();
-  if (c.series.empty() || c.series.front().name != "time")
-    throw RunFileError("a run file needs the 'time' series first");
-  for (const Series& s : c.series)
-    if (s.values.size() != c.series.front().values.size())
-      throw RunFileError("series '" + s.name + "' has " + std::to_string(s.values.size()) + " values, time has " +
-                         std::to_string(c.series.front().values.size()));
+  check_series(c.series);
   const std::string tmp = path + ".tmp";
   {
     H file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
@@ -115,11 +153,7 @@ void write_run_file(const std::string& path, const RunFileContents& c) {
     write_string_attr(file, "program", c.program_json);
     write_string_attr(file, "code_version", c.code_version);
     write_string_attr(file, "summary", c.summary_json);
-    H gcpl(H5Pcreate(H5P_GROUP_CREATE), H5Pclose, "create group property list");
-    check(H5Pset_link_creation_order(gcpl, H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED), "track order");
-    H series(H5Gcreate2(file, "series", H5P_DEFAULT, gcpl, H5P_DEFAULT), H5Gclose, "create /series");
-    for (const Series& s : c.series)
-      write_dataset(series, s.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, s.values.data(), s.values.size(), 0, s.unit);
+    write_series_group(file, c.series);
     H snap(H5Gcreate2(file, "snapshot", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose, "create /snapshot");
     const Snapshot& p = c.snapshot;
     const std::size_t n = p.radius.size();
@@ -167,7 +201,7 @@ RunFileReader::RunFileReader(const std::string& path) : path_(path) {
   if (!fs::exists(path)) throw RunFileError("run file '" + path + "' does not exist");
   file_ = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (file_ < 0) throw RunFileError("cannot open run file '" + path + "' (not HDF5 or damaged)");
-  if (attribute("format") != "bedtwin-run") {
+  if (const std::string f = attribute("format"); f != "bedtwin-run" && f != "bedtwin-measurement") {
     H5Fclose(file_);
     file_ = -1;
     throw RunFileError("'" + path + "' is not a bedtwin run file");
@@ -179,6 +213,13 @@ RunFileReader::~RunFileReader() {
 }
 
 std::string RunFileReader::attribute(const std::string& name) const { return read_string_attr(file_, name.c_str()); }
+
+std::string RunFileReader::series_attribute(const std::string& series, const std::string& name) const {
+  if (!has_series(series)) throw RunFileError("no series '" + series + "' in the file");
+  H g(H5Gopen2(file_, "series", H5P_DEFAULT), H5Gclose, "open /series");
+  H ds(H5Dopen2(g, series.c_str(), H5P_DEFAULT), H5Dclose, "open series");
+  return read_string_attr(ds, name.c_str());
+}
 
 std::vector<SeriesInfo> RunFileReader::series() const {
   H g(H5Gopen2(file_, "series", H5P_DEFAULT), H5Gclose, "open /series");

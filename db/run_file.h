@@ -8,6 +8,7 @@
 // The file is written under a temporary name and renamed, so a reader only ever sees a whole
 // file. An XDMF sidecar (results.xmf) lets ParaView open the snapshot directly.
 #include <cstdint>
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -22,6 +23,7 @@ class RunFileError : public std::runtime_error {
 struct Series {
   std::string name, unit;
   std::vector<double> values;
+  std::map<std::string, std::string> attrs;  // more string attributes (quantity, logged_unit, ...)
 };
 
 struct Snapshot {
@@ -38,6 +40,9 @@ struct RunFileContents {
 };
 
 void write_run_file(const std::string& path, const RunFileContents& c);
+// An imported bench log: format "bedtwin-measurement", attribute `metadata` (log.json as JSON
+// text), /series as in a run file (time first, SI units, NaN for a missing sample).
+void write_measurement_file(const std::string& path, const std::string& metadata_json, const std::vector<Series>& series);
 // Writes an XDMF 3 file next to the run file describing its snapshot as points.
 void write_xdmf_sidecar(const std::string& h5_path, const std::string& xmf_path, std::size_t spheres);
 
@@ -46,6 +51,7 @@ struct SeriesInfo {
   std::size_t length = 0;
 };
 
+// Reads run files and measurement files (both have /series).
 class RunFileReader {
  public:
   explicit RunFileReader(const std::string& path);
@@ -57,6 +63,7 @@ class RunFileReader {
   bool has_series(const std::string& name) const;
   std::vector<double> read(const std::string& name) const;
   std::string attribute(const std::string& name) const;  // a string attribute of /
+  std::string series_attribute(const std::string& series, const std::string& name) const;
 
  private:
   std::string path_;

@@ -48,10 +48,15 @@ CREATE TABLE runs (
 );
 CREATE TABLE measurements (
   id INTEGER PRIMARY KEY,
+  sha256 TEXT NOT NULL UNIQUE,
   name TEXT NOT NULL,
+  recorded_at TEXT NOT NULL DEFAULT '',
   source TEXT NOT NULL,
   h5_path TEXT NOT NULL,
+  samples INTEGER NOT NULL,
+  duration_s REAL NOT NULL,
   metadata TEXT NOT NULL DEFAULT '{}',
+  imported_by TEXT NOT NULL DEFAULT '',
   created_at TEXT NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ','now'))
 );
 CREATE TABLE comparisons (
@@ -287,6 +292,56 @@ std::optional<RunRecord> Store::run_of_job(std::int64_t job_id) {
   r.summary_json = q.text(4);
   r.created_at = q.text(5);
   return r;
+}
+
+Store::ImportedMeasurement Store::add_measurement(const MeasurementRecord& m) {
+  Transaction t(c_);
+  Statement q(c_, "SELECT id FROM measurements WHERE sha256 = ?1");
+  q.bind(1, m.sha256);
+  if (q.step()) return {*measurement(q.i64(0)), true};
+  Statement ins(c_,
+                "INSERT INTO measurements(sha256, name, recorded_at, source, h5_path, samples, duration_s, metadata, imported_by) "
+                "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
+  ins.bind(1, m.sha256).bind(2, m.name).bind(3, m.recorded_at).bind(4, m.source).bind(5, m.h5_path);
+  ins.bind(6, m.samples).bind(7, m.duration_s).bind(8, m.metadata_json).bind(9, m.imported_by).run();
+  const std::int64_t id = c_.last_insert_id();
+  t.commit();
+  return {*measurement(id), false};
+}
+
+namespace {
+constexpr const char* kMeasurementColumns =
+    "id, sha256, name, recorded_at, source, h5_path, samples, duration_s, metadata, imported_by, created_at FROM measurements ";
+MeasurementRecord read_measurement(const Statement& q) {
+  MeasurementRecord m;
+  m.id = q.i64(0);
+  m.sha256 = q.text(1);
+  m.name = q.text(2);
+  m.recorded_at = q.text(3);
+  m.source = q.text(4);
+  m.h5_path = q.text(5);
+  m.samples = q.i64(6);
+  m.duration_s = q.f64(7);
+  m.metadata_json = q.text(8);
+  m.imported_by = q.text(9);
+  m.created_at = q.text(10);
+  return m;
+}
+}  // namespace
+
+std::optional<MeasurementRecord> Store::measurement(std::int64_t id) {
+  Statement q(c_, std::string("SELECT ") + kMeasurementColumns + "WHERE id = ?1");
+  q.bind(1, id);
+  if (!q.step()) return std::nullopt;
+  return read_measurement(q);
+}
+
+std::vector<MeasurementRecord> Store::measurements(std::int64_t after_id, int limit) {
+  Statement q(c_, std::string("SELECT ") + kMeasurementColumns + "WHERE id > ?1 ORDER BY id LIMIT ?2");
+  q.bind(1, after_id).bind(2, static_cast<std::int64_t>(limit));
+  std::vector<MeasurementRecord> out;
+  while (q.step()) out.push_back(read_measurement(q));
+  return out;
 }
 
 void Store::add_token(const std::string& sha, const std::string& scope, const std::string& label) {

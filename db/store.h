@@ -43,6 +43,13 @@ struct RunRecord {
   bool complete = false;
 };
 
+struct MeasurementRecord {
+  std::int64_t id = 0;
+  std::string sha256, name, recorded_at, source, h5_path, metadata_json, imported_by, created_at;
+  std::int64_t samples = 0;
+  double duration_s = 0.0;
+};
+
 struct JobFilter {
   std::optional<std::string> state;
   std::optional<std::string> name_contains;
@@ -85,6 +92,15 @@ class Store {
   // Runs.
   void add_run(std::int64_t job_id, const std::string& h5_path, const std::string& summary_json);
   std::optional<RunRecord> run_of_job(std::int64_t job_id);
+
+  // Measurements (imported bench logs). The same content imported again returns the first.
+  struct ImportedMeasurement {
+    MeasurementRecord m;
+    bool existing = false;
+  };
+  ImportedMeasurement add_measurement(const MeasurementRecord& m);
+  std::optional<MeasurementRecord> measurement(std::int64_t id);
+  std::vector<MeasurementRecord> measurements(std::int64_t after_id, int limit);
 
   // Tokens (only SHA-256 hashes are stored).
   void add_token(const std::string& sha256_hex, const std::string& scope, const std::string& label);

@@ -30,6 +30,7 @@ inline constexpr int kMethodNotFound = -32601;
 inline constexpr int kInvalidParams = -32602;
 inline constexpr int kInternalError = -32603;
 inline constexpr int kInvalidProgram = 1001;   // the program fails validation
+inline constexpr int kInvalidLog = 1002;       // a bench log is malformed (file, line, key named)
 inline constexpr int kNotFound = 1004;         // no such job / run / series
 inline constexpr int kConflict = 1009;         // idempotency key reused with another program
 inline constexpr int kBadState = 1010;         // e.g. results of a job that has not succeeded

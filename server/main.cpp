@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   app.add_option("--http", cfg.http_listen, "HOST:PORT for HTTP (dashboard, /metrics, /api/v1); 'off' for none")->capture_default_str();
   app.add_option("--worker", cfg.worker, "The bedtwin executable that runs jobs (default: next to this server)");
   app.add_option("--files-root", cfg.files_root, "Folder that relative file names in programs resolve against")->capture_default_str();
+  app.add_option("--import-root", cfg.import_root, "Folder below which measurement.import may read bench logs by path (default: none)");
   app.add_option("--jobs", cfg.max_parallel, "Jobs run at once")->check(CLI::Range(1, 256))->capture_default_str();
   app.add_option("--threads", cfg.threads, "Solver threads per job (0: all cores)")->check(CLI::Range(0, 1024))->capture_default_str();
   app.add_option("--max-message", cfg.limits.max_message_bytes, "Largest message in bytes")->check(CLI::Range(1024, 1 << 30))->capture_default_str();

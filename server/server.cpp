@@ -12,6 +12,7 @@
 #include <set>
 #include <spdlog/spdlog.h>
 
+#include "analysis/import.h"
 #include "bedtwin/version.h"
 #include "db/run_file.h"
 #include "db/store.h"
@@ -109,6 +110,8 @@ class Server {
   void register_methods();
   void broadcast(std::int64_t job, const std::string& kind, const json& params);
   json results(const json& p);
+  json import_measurement(const json& p, const protocol::CallContext& ctx);
+  json measurement_series(const json& p);
   HttpResponse route(const HttpRequest& r);
   Metrics::Gauges gauges();
 
@@ -552,6 +555,30 @@ HttpResponse Server::route(const HttpRequest& r) {
         return json_response(200, jobs_.job_json(*j), "/api/v1/jobs/{id}");
       }
     }
+    if (parts.size() == 3 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "measurements") {
+      json arr = json::array();
+      for (const auto& m : store_.measurements(0, 500)) arr.push_back(analysis::measurement_json(m));
+      return json_response(200, arr, "/api/v1/measurements");
+    }
+    if (parts.size() == 6 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "measurements" && parts[4] == "series") {
+      const char* route = "/api/v1/measurements/{id}/series/{name}";
+      const auto id = to_id(parts[3]);
+      if (!id || !store_.measurement(*id)) return http_error(404, "no measurement " + parts[3], route);
+      const double mp = to_number(r.query, "max_points").value_or(2000);
+      if (!(mp >= 2 && mp <= 1e6)) return http_error(400, "max_points must be in [2, 1000000]", route);
+      json q{{"measurement_id", *id}, {"series", parts[5]}, {"max_points", static_cast<std::int64_t>(mp)}};
+      if (auto v = to_number(r.query, "from")) q["from"] = *v;
+      if (auto v = to_number(r.query, "to")) q["to"] = *v;
+      try {
+        const json m = measurement_series(q);
+        const json& s = m["series"][parts[5]];
+        json rows = json::array();
+        for (std::size_t k = 0; k < s["time"].size(); ++k) rows.push_back({{"time", s["time"][k]}, {"value", s["values"][k]}});
+        return json_response(200, json{{"measurement_id", *id}, {"name", parts[5]}, {"unit", s["unit"]}, {"rows", rows}}, route);
+      } catch (const RpcError& e) {
+        return http_error(404, e.what(), route);
+      }
+    }
     if (parts.size() >= 5 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "runs" && parts[4] == "series") {
       const char* route = parts.size() == 5 ? "/api/v1/runs/{id}/series" : "/api/v1/runs/{id}/series/{name}";
       const auto id = to_id(parts[3]);
@@ -581,6 +608,102 @@ HttpResponse Server::route(const HttpRequest& r) {
   }
   return http_error(404, "no such resource; try /healthz, /metrics, /api/v1/jobs, /api/v1/jobs/{id}, "
                     "/api/v1/runs/{id}/series, /api/v1/runs/{id}/series/{name}?from=&to=&max_points=", "not_found");
+}
+
+// True when `p` lies inside `root` (both canonical).
+bool inside(const fs::path& root, const fs::path& p) {
+  auto r = root.begin(), q = p.begin();
+  for (; r != root.end(); ++r, ++q)
+    if (q == p.end() || *r != *q) return false;
+  return true;
+}
+
+json Server::import_measurement(const json& p, const protocol::CallContext& ctx) {
+  protocol::allow_only(p, {"path", "log_json", "data_csv"});
+  std::string log_json, data_csv, source;
+  if (p.contains("path")) {
+    if (p.contains("log_json") || p.contains("data_csv"))
+      throw RpcError(code::kInvalidParams, "ambiguous", "give either 'path' or 'log_json' with 'data_csv'", "path");
+    if (cfg_.import_root.empty())
+      throw RpcError(code::kForbidden, "no_import_root",
+                     "this server reads no files for clients (start it with --import-root DIR, or send the log inline)", "path");
+    const fs::path root = fs::weakly_canonical(fs::absolute(cfg_.import_root));
+    const std::string given = protocol::get_string(p, "path");
+    const fs::path dir = fs::weakly_canonical(fs::path(given).is_absolute() ? fs::path(given) : root / given);
+    if (!inside(root, dir))
+      throw RpcError(code::kForbidden, "outside_import_root", "'" + given + "' is outside the import root", "path");
+    if (!fs::is_directory(dir)) throw RpcError(code::kNotFound, "no_such_log", "no bench-log folder '" + given + "'", "path");
+    for (const char* f : {"log.json", "data.csv"})
+      if (!fs::is_regular_file(dir / f))
+        throw RpcError(code::kInvalidLog, "invalid_log", given + "/" + f + ": missing", "path");
+    log_json = read_file((dir / "log.json").string());
+    data_csv = read_file((dir / "data.csv").string());
+    source = dir.string();
+  } else {
+    const json& lj = protocol::require(p, "log_json");
+    log_json = lj.is_string() ? lj.get<std::string>() : lj.dump();
+    data_csv = protocol::get_string(p, "data_csv");
+    source = "inline";
+  }
+  try {
+    const analysis::Imported imp =
+        analysis::import_bench_log(store_, cfg_.data_dir, log_json, data_csv, source, ctx.identity);
+    json out = analysis::measurement_json(imp.record);
+    out["existing"] = imp.existing;
+    return out;
+  } catch (const analysis::BenchLogError& e) {
+    const bool in_json = e.file().size() >= 8 && e.file().compare(e.file().size() - 8, 8, "log.json") == 0;
+    std::string field = in_json ? "log_json" : "data_csv";
+    if (in_json && !e.key().empty()) field += "." + e.key();
+    std::string detail = e.line() ? "line " + std::to_string(e.line()) : std::string();
+    if (!in_json && !e.key().empty()) detail += (detail.empty() ? "" : ", ") + std::string("column ") + e.key();
+    throw RpcError(code::kInvalidLog, "invalid_log", e.what(), field, detail);
+  }
+}
+
+json Server::measurement_series(const json& p) {
+  protocol::allow_only(p, {"measurement_id", "series", "from", "to", "max_points"});
+  const auto id = protocol::get_int(p, "measurement_id", std::nullopt, 1);
+  const double lo = protocol::get_number(p, "from", -1e300), hi = protocol::get_number(p, "to", 1e300);
+  const auto max_points = static_cast<std::size_t>(protocol::get_int(p, "max_points", 2000, 2, 1000000));
+  auto m = store_.measurement(id);
+  if (!m) throw RpcError(code::kNotFound, "not_found", "no measurement " + std::to_string(id), "measurement_id");
+  json out = analysis::measurement_json(*m);
+  db::RunFileReader rf(m->h5_path);
+  const auto available = rf.series();
+  const std::vector<double> t = rf.read("time");
+  std::vector<std::string> names;
+  if (p.contains("series")) {
+    const json& s = p["series"];
+    if (s.is_string()) names.push_back(s.get<std::string>());
+    else if (s.is_array()) for (const json& e : s) names.push_back(e.is_string() ? e.get<std::string>() : std::string());
+    else throw RpcError(code::kInvalidParams, "wrong_type", "'series' must be a name or an array of names", "series");
+  }
+  json series = json::object();
+  for (const std::string& n : names) {
+    if (!rf.has_series(n) || n == "time")
+      throw RpcError(code::kNotFound, "no_series", "measurement " + std::to_string(id) + " has no channel '" + n + "'", "series");
+    // Missing samples (NaN) are left out before decimating: JSON has no NaN.
+    const std::vector<double> v = rf.read(n);
+    std::vector<double> ft, fv;
+    for (std::size_t k = 0; k < v.size(); ++k)
+      if (std::isfinite(v[k])) {
+        ft.push_back(t[k]);
+        fv.push_back(v[k]);
+      }
+    json tt = json::array(), vv = json::array();
+    for (std::size_t k : decimate(ft, fv, lo, hi, max_points)) {
+      tt.push_back(ft[k]);
+      vv.push_back(fv[k]);
+    }
+    SeriesSlice sl;
+    sl.length = v.size();
+    for (const auto& a : available)
+      if (a.name == n) sl.unit = a.unit;
+    series[n] = {{"unit", sl.unit}, {"time", tt}, {"values", vv}, {"length", sl.length}};
+  }
+  out["series"] = series;
+  return out;
 }
 
 void Server::register_methods() {
@@ -743,6 +866,29 @@ void Server::register_methods() {
     }
     s->subs.erase(job_id_param(p));
     return json{{"unsubscribed", job_id_param(p)}};
+  }});
+
+  disp_.add("measurement.import", Method{Scope::kSubmit, [this](const json& p, protocol::CallContext& ctx) {
+    return import_measurement(p, ctx);
+  }});
+
+  disp_.add("measurement.list", Method{Scope::kRead, [this](const json& p, protocol::CallContext&) {
+    protocol::allow_only(p, {"after", "limit"});
+    const auto after = protocol::get_int(p, "after", 0, 0);
+    const int limit = static_cast<int>(protocol::get_int(p, "limit", 50, 1, 500));
+    json arr = json::array();
+    const auto list = store_.measurements(after, limit);
+    for (const auto& m : list) arr.push_back(analysis::measurement_json(m));
+    return json{{"measurements", arr},
+                {"next_after", static_cast<int>(list.size()) == limit ? json(list.back().id) : json(nullptr)}};
+  }});
+
+  disp_.add("measurement.get", Method{Scope::kRead, [this](const json& p, protocol::CallContext&) {
+    try {
+      return measurement_series(p);
+    } catch (const db::RunFileError& e) {
+      throw RpcError(code::kStorage, "measurement_file", e.what(), "measurement_id");
+    }
   }});
 
   disp_.add("run.results", Method{Scope::kRead, [this](const json& p, protocol::CallContext&) {

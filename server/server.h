@@ -13,6 +13,7 @@ struct Config {
   std::string http_listen = "127.0.0.1:7879";  // HTTP for dashboards and Prometheus; "off": none
   std::string worker;                      // the `bedtwin` executable (default: next to the server)
   std::string files_root = ".";            // relative file names in programs resolve here
+  std::string import_root;                 // measurement.import by path: only below this folder
   int max_parallel = 1;                    // jobs at once
   int threads = 0;                         // solver threads per job (0: all cores)
   protocol::Limits limits;

@@ -1,5 +1,5 @@
 // bedtwin: the command-line tool. Local: dem, run, verify, bench. Client of bedtwin-server:
-// submit, jobs, status, cancel, results.
+// submit, jobs, status, cancel, results, import, measurements.
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
@@ -34,20 +34,11 @@ int cmd_dem(const std::string& scene, const bedtwin::dem::SceneRunOptions& o, bo
     return bedtwin::dem::kExitCheckpointed;
   }
   if (as_json) {
-    json j{{"scene", s.name},
-           {"bodies", s.bodies},
-           {"spheres", s.spheres},
-           {"steps", s.steps},
-           {"dt_s", s.dt},
-           {"rayleigh_dt_s", s.rayleigh_dt},
-           {"sim_time_s", s.sim_time},
-           {"wall_s", s.wall_s},
-           {"kinetic_energy_J", s.energy.kinetic_translational + s.energy.kinetic_rotational},
-           {"dissipated_J", s.energy.dissipated},
-           {"contacts_per_sphere", s.contacts.mean_contacts_per_sphere},
-           {"max_overlap_fraction", s.contacts.max_overlap_fraction},
-           {"out_dir", s.out_dir},
-           {"files", s.files}};
+    json j = bedtwin::dem::summary_figures(s);
+    j["scene"] = s.name;
+    j["wall_s"] = s.wall_s;
+    j["out_dir"] = s.out_dir;
+    j["files"] = s.files;
     std::cout << j.dump(2) << "\n";
     return 0;
   }

@@ -4,6 +4,7 @@
 
 #include <cstdlib>
 #include <fmt/core.h>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -36,10 +37,30 @@ void add_common(CLI::App* c, Common& o) {
   c->add_flag("--json", o.as_json, "Print JSON for scripts");
 }
 
-std::unique_ptr<Client> connect(const Common& o) {
+std::unique_ptr<Client> connect(const Common& o, json* hello = nullptr) {
   auto c = std::make_unique<Client>(protocol::parse_endpoint(o.server.empty() ? env_or("BEDTWIN_SERVER", "127.0.0.1:7878") : o.server));
-  c->hello("bedtwin-cli", o.token.empty() ? env_or("BEDTWIN_TOKEN", "") : o.token);
+  const json h = c->hello("bedtwin-cli", o.token.empty() ? env_or("BEDTWIN_TOKEN", "") : o.token);
+  if (hello) *hello = h;
   return c;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::invalid_argument("cannot read '" + path + "'");
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+void print_measurement(const json& m) {
+  fmt::print("measurement {}  {}\n", m["measurement_id"].get<std::int64_t>(), m["name"].get<std::string>());
+  fmt::print("  recorded   {}\n", m["recorded_at"].get<std::string>());
+  fmt::print("  samples    {} over {:.6g} s ({} missing cells)\n", m["samples"].get<std::int64_t>(),
+             m["duration_s"].get<double>(), m["missing_samples"].get<std::int64_t>());
+  for (const json& c : m["channels"])
+    fmt::print("  {:<10} {:<22} {:<6} (logged in {}){}\n", c["name"].get<std::string>(), c["quantity"].get<std::string>(),
+               c["unit"].get<std::string>(), c["logged_unit"].get<std::string>(),
+               c.contains("sleeper") ? fmt::format(", sleeper {}", c["sleeper"].get<int>()) : std::string());
 }
 
 std::string fmt_duration(double s) {
@@ -150,6 +171,8 @@ std::function<int()> add_remote_commands(CLI::App& app) {
     std::optional<double> from, to;
     int max_points = 2000;
     bool csv = false;
+    std::string log_dir;
+    bool by_path = false;
   };
   auto st = std::make_shared<State>();
 
@@ -182,6 +205,16 @@ std::function<int()> add_remote_commands(CLI::App& app) {
   results->add_option("--max-points", st->max_points, "Decimate to at most this many points")->check(CLI::Range(2, 1000000));
   results->add_flag("--csv", st->csv, "Series as CSV (time and one column per series)");
   add_common(results, st->common);
+
+  auto* import = app.add_subcommand("import", "Import a bench log folder (log.json + data.csv) into the server");
+  import->add_option("logdir", st->log_dir, "Bench-log folder (../shared/bench-log-format.md)")->required();
+  import->add_flag("--by-path", st->by_path, "Send the folder's path (the server reads it below its --import-root)");
+  add_common(import, st->common);
+
+  auto* measurements = app.add_subcommand("measurements", "List imported bench logs");
+  measurements->add_option("--limit", st->limit, "At most this many")->check(CLI::Range(1, 500));
+  measurements->add_option("--after", st->after, "Measurements after this id (paging)");
+  add_common(measurements, st->common);
 
   return [=]() -> int {
     try {
@@ -225,6 +258,47 @@ std::function<int()> add_remote_commands(CLI::App& app) {
           print_job(j);
         return kOk;
       }
+      if (*import) {
+        json hello;
+        auto c = connect(st->common, &hello);
+        json p;
+        if (st->by_path) {
+          p["path"] = std::filesystem::absolute(st->log_dir).string();
+        } else {
+          p["log_json"] = slurp((std::filesystem::path(st->log_dir) / "log.json").string());
+          p["data_csv"] = slurp((std::filesystem::path(st->log_dir) / "data.csv").string());
+          const std::size_t limit = hello["limits"]["max_message_bytes"].get<std::size_t>();
+          const std::size_t size = p["log_json"].get<std::string>().size() + p["data_csv"].get<std::string>().size();
+          if (size + 4096 > limit)
+            throw std::invalid_argument(fmt::format("the log is {} bytes, more than the server takes in one message ({}); "
+                                                    "use --by-path with a server started with --import-root", size, limit));
+        }
+        const json m = c->call("measurement.import", p);
+        if (st->common.as_json)
+          std::cout << m.dump(2) << "\n";
+        else {
+          print_measurement(m);
+          if (m["existing"].get<bool>()) fmt::print("  (already imported: the same files)\n");
+        }
+        return kOk;
+      }
+      if (*measurements) {
+        auto c = connect(st->common);
+        const json r = c->call("measurement.list", {{"limit", st->limit}, {"after", st->after}});
+        if (st->common.as_json) {
+          std::cout << r.dump(2) << "\n";
+        } else {
+          fmt::print("{:>5}  {:<36} {:>9} {:>10}  {}\n", "ID", "NAME", "SAMPLES", "SECONDS", "CHANNELS");
+          for (const json& m : r["measurements"]) {
+            std::string ch;
+            for (const json& c2 : m["channels"]) ch += (ch.empty() ? "" : " ") + c2["name"].get<std::string>();
+            fmt::print("{:>5}  {:<36} {:>9} {:>10.4g}  {}\n", m["measurement_id"].get<std::int64_t>(),
+                       m["name"].get<std::string>().substr(0, 36), m["samples"].get<std::int64_t>(),
+                       m["duration_s"].get<double>(), ch);
+          }
+        }
+        return kOk;
+      }
       if (*results) {
         auto c = connect(st->common);
         json p{{"job_id", st->id}, {"max_points", st->max_points}, {"series", st->series}};
@@ -264,7 +338,10 @@ std::function<int()> add_remote_commands(CLI::App& app) {
       std::cerr << "bedtwin: server refused: " << e.what();
       if (!d["field"].get<std::string>().empty()) std::cerr << " [field " << d["field"].get<std::string>() << "]";
       std::cerr << " (code " << e.code() << ")\n";
-      return e.code() == protocol::code::kInvalidProgram || e.code() == protocol::code::kInvalidParams ? kUsage : kRejected;
+      const int c = e.code();
+      return c == protocol::code::kInvalidProgram || c == protocol::code::kInvalidLog || c == protocol::code::kInvalidParams
+                 ? kUsage
+                 : kRejected;
     } catch (const protocol::TransportError& e) {
       std::cerr << "bedtwin: " << e.what() << "\n";
       return kUnreachable;

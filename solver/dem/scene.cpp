@@ -484,6 +484,19 @@ SceneInfo validate_scene(const json& doc, const std::string& base_dir) {
   return validate(parse_doc(doc, base_dir, "scene"));
 }
 
+json summary_figures(const SceneSummary& s) {
+  return json{{"bodies", s.bodies},
+              {"spheres", s.spheres},
+              {"steps", s.steps},
+              {"dt_s", s.dt},
+              {"rayleigh_dt_s", s.rayleigh_dt},
+              {"sim_time_s", s.sim_time},
+              {"kinetic_energy_J", s.energy.kinetic_translational + s.energy.kinetic_rotational},
+              {"dissipated_J", s.energy.dissipated},
+              {"contacts_per_sphere", s.contacts.mean_contacts_per_sphere},
+              {"max_overlap_fraction", s.contacts.max_overlap_fraction}};
+}
+
 SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts) {
   return run(parse(path), opts);
 }

@@ -52,6 +52,10 @@ struct SceneSummary {
   std::string checkpoint;
 };
 
+// The summary's physical figures as JSON (units in the key names); no wall time, no paths, so
+// equal runs give equal JSON.
+nlohmann::json summary_figures(const SceneSummary& s);
+
 SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts);
 // A scene given as JSON; relative file names (meshes, templates) resolve against base_dir.
 SceneSummary run_scene(const nlohmann::json& doc, const std::string& base_dir, const SceneRunOptions& opts);

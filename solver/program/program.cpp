@@ -202,20 +202,11 @@ int run_worker(const json& program, const WorkerOptions& o) {
       if (o.emit) o.emit(json{{"event", "checkpointed"}, {"step", s.steps}, {"sim_time", s.sim_time}, {"checkpoint", s.checkpoint}});
       return kExitCheckpointed;
     }
-    json summary{{"name", info.name},
-                 {"type", info.type},
-                 {"bodies", s.bodies},
-                 {"spheres", s.spheres},
-                 {"steps", s.steps},
-                 {"dt_s", s.dt},
-                 {"rayleigh_dt_s", s.rayleigh_dt},
-                 {"sim_time_s", s.sim_time},
-                 {"kinetic_energy_J", s.energy.kinetic_translational + s.energy.kinetic_rotational},
-                 {"dissipated_J", s.energy.dissipated},
-                 {"contacts_per_sphere", s.contacts.mean_contacts_per_sphere},
-                 {"max_overlap_fraction", s.contacts.max_overlap_fraction},
-                 {"resumed", resume},
-                 {"code_version", kVersion}};
+    json summary = dem::summary_figures(s);
+    summary["name"] = info.name;
+    summary["type"] = info.type;
+    summary["resumed"] = resume;
+    summary["code_version"] = kVersion;
     db::RunFileContents rc;
     rc.program_json = text;
     rc.code_version = kVersion;
