@@ -12,7 +12,7 @@ JOBS="${BEDTWIN_JOBS:-$(nproc)}"
 # run files open in h5py; clang: the libFuzzer target; chromium: the dashboard test).
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
-  libeigen3-dev libboost-dev libboost-system-dev nlohmann-json3-dev
+  libeigen3-dev libspectra-dev libboost-dev libboost-system-dev nlohmann-json3-dev
   libsqlite3-dev libhdf5-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev
   clang libclang-rt-14-dev

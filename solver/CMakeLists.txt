@@ -1,3 +1,5 @@
 add_subdirectory(common)
 add_subdirectory(dem)
+add_subdirectory(mfbd)
+add_subdirectory(verify)
 add_subdirectory(program)

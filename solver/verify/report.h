@@ -2,6 +2,7 @@
 // Verification report: each case compares a computed value with a reference (analytic
 // solution, published benchmark or measured value) under a stated tolerance. The same cases
 // run in the test suite and in `bedtwin verify`.
+#include <cmath>
 #include <functional>
 #include <string>
 #include <vector>
@@ -20,18 +21,26 @@ struct Result {
 };
 
 // Relative comparison |value − ref| <= tol·|ref|.
-Result relative(std::string name, std::string reference, double ref, double value, double tol,
-                std::string unit = "");
+inline Result relative(std::string name, std::string reference, double ref, double value, double tol,
+                       std::string unit = "") {
+  Result r{std::move(name), std::move(reference), ref, value, tol, false, std::move(unit), false};
+  r.pass = std::isfinite(value) && std::abs(value - ref) <= tol * std::abs(ref);
+  return r;
+}
 // Absolute comparison |value − ref| <= tol.
-Result absolute(std::string name, std::string reference, double ref, double value, double tol,
-                std::string unit = "");
+inline Result absolute(std::string name, std::string reference, double ref, double value, double tol,
+                       std::string unit = "") {
+  Result r{std::move(name), std::move(reference), ref, value, tol, true, std::move(unit), false};
+  r.pass = std::isfinite(value) && std::abs(value - ref) <= tol;
+  return r;
+}
 
 struct Case {
   std::string name;
   std::function<std::vector<Result>()> run;
 };
 
-// All registered cases (DEM now; other modules add theirs here).
+// All registered cases: DEM and MFBD (bedtwin_verify).
 const std::vector<Case>& all_cases();
 std::vector<Result> run(const std::string& filter = "");
 

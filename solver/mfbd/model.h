@@ -1,0 +1,93 @@
+#pragma once
+// A linear finite-element body: assembled sparse stiffness and consistent mass of a hex8 mesh,
+// springs to ground, constraints, Rayleigh damping, modal analysis and implicit time
+// integration (generalized-α, which contains Newmark's average acceleration and HHT-α).
+#include <Eigen/Sparse>
+#include <vector>
+
+#include "solver/mfbd/mesh.h"
+
+namespace bedtwin::mfbd {
+
+using SpMat = Eigen::SparseMatrix<double>;
+using Vec = Eigen::VectorXd;
+
+struct Assembled {
+  SpMat K, M;  // 3 DOFs per node: (ux, uy, uz) of node n at 3n, 3n+1, 3n+2
+};
+
+Assembled assemble(const HexMesh& mesh, const std::vector<Elastic>& materials,
+                   Hex8Formulation f = Hex8Formulation::kIncompatible);
+
+// Adds k to the diagonal entry of a DOF (a spring to ground).
+void add_ground_spring(SpMat& K, int dof, double k);
+
+// Tributary areas of the nodes on the face z = z0 (projected on the x–y plane, each bottom
+// quad's area split equally to its four nodes). Keys: node index.
+std::vector<std::pair<int, double>> bottom_tributary_areas(const HexMesh& mesh, double z0, double tol = 1e-9);
+
+struct Modes {
+  Vec omega2;         // eigenvalues ω² ascending (rad²/s²)
+  Eigen::MatrixXd shapes;  // mass-normalised columns
+  Vec frequency_hz() const;
+};
+
+// The `count` eigenpairs of K φ = ω² M φ nearest above `shift` (ω², use a small negative value
+// for free bodies), by shift-and-invert Lanczos (Spectra).
+Modes lowest_modes(const SpMat& K, const SpMat& M, int count, double shift);
+
+// Parameters of the generalized-α method (Chung & Hulbert 1993):
+//   M a_{n+1−αm} + C v_{n+1−αf} + K u_{n+1−αf} = F_{n+1−αf}, with Newmark updates (β, γ).
+struct AlphaParameters {
+  double alpha_m = 0.0, alpha_f = 0.0, beta = 0.25, gamma = 0.5;
+  static AlphaParameters newmark_average_acceleration() { return {}; }
+  // HHT-α with α in [−1/3, 0] (Hilber, Hughes & Taylor 1977): αf = −α, αm = 0.
+  static AlphaParameters hht(double alpha);
+  // Generalized-α with spectral radius ρ∞ at infinite frequency, in [0, 1].
+  static AlphaParameters from_rho_inf(double rho_inf);
+};
+
+// M ü + C u̇ + K u = F(t) for a linear system with some DOFs held at zero. The effective
+// matrix is factorised once (sparse LDLᵀ); each step is one back-substitution.
+class LinearDynamics {
+ public:
+  LinearDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std::vector<char> fixed, double dt,
+                 AlphaParameters p = AlphaParameters::newmark_average_acceleration());
+
+  // Initial state; the initial acceleration follows from the equation of motion with F0.
+  void set_state(const Vec& u0, const Vec& v0, const Vec& F0);
+  // The full state as saved (restart): displacement, velocity, acceleration and the last load.
+  void set_raw_state(const Vec& u, const Vec& v, const Vec& a, const Vec& F, double t);
+  // Advances one step to t + dt under the load F at t + dt (linear in time over the step).
+  void step(const Vec& F_next);
+
+  const Vec& u() const { return u_; }
+  const Vec& v() const { return v_; }
+  const Vec& a() const { return a_; }
+  double time() const { return t_; }
+  double dt() const { return dt_; }
+  double kinetic_energy() const;
+  double strain_energy() const;
+
+ private:
+  Vec restrict(const Vec& full) const;
+  Vec expand(const Vec& free) const;
+  SpMat M_, C_, K_;  // free DOFs only
+  std::vector<int> free_;
+  int n_full_;
+  double dt_, t_ = 0.0;
+  AlphaParameters p_;
+  Eigen::SimplicialLDLT<SpMat> solver_;
+  Vec u_, v_, a_, F_;  // full-size state; F_ is the last load
+  Vec uf_, vf_, af_, Ff_;  // free DOFs
+};
+
+// Static solution of K u = F with the DOFs marked in `fixed` held at `prescribed` (zero when
+// `prescribed` is empty). Returns the full displacement vector.
+Vec solve_static(const SpMat& K, const Vec& F, const std::vector<char>& fixed, const Vec& prescribed = Vec());
+
+// Rayleigh damping C = α M + β K, and the (α, β) that give damping ratio ζ at two frequencies.
+SpMat rayleigh(const SpMat& M, const SpMat& K, double alpha, double beta);
+std::pair<double, double> rayleigh_coefficients(double zeta, double f1_hz, double f2_hz);
+
+}  // namespace bedtwin::mfbd

@@ -1,0 +1,44 @@
+#pragma once
+// Under-sleeper pads (USP): an 11 mm layer with a total vertical stiffness of 80 kN/mm by
+// default [paper], modelled either as hex8 elements bonded under the sleeper or as a bed of
+// vertical springs at the sleeper's bottom nodes.
+//
+// Modulus of the hex8 pad. A thin layer bonded between the sleeper and the ballast is loaded
+// in near-uniaxial strain, so its stiffness is k ≈ E_oed A / t with the constrained (oedometric)
+// modulus E_oed = E (1 − ν) / ((1 + ν)(1 − 2ν)). That gives the first estimate of E; the free
+// edges of the layer bulge, which makes the element model a little softer, so the estimate is
+// then scaled by k_target / k_FE, where k_FE is the stiffness of the pad's own element model
+// (bottom held, top pressed by a rigid plate). The FE stiffness is linear in E at fixed ν, so one
+// scaling makes it exact.
+#include "solver/mfbd/mesh.h"
+#include "solver/mfbd/model.h"
+
+namespace bedtwin::mfbd {
+
+struct PadSpec {
+  double stiffness = 80e6;      // N/m (80 kN/mm) [paper]
+  double thickness = 0.011;     // m [paper]
+  double poisson_ratio = 0.3;   // [literature] PU pads 0.3–0.45
+  double density = 1100.0;      // kg/m³ [literature]
+};
+
+double pad_modulus_estimate(const PadSpec& p, double area);
+
+// Vertical stiffness of the pad elements (material 1) of a mesh: bottom face held, top face
+// (z = 0) moved down rigidly.
+double pad_element_stiffness(const HexMesh& mesh, const Elastic& pad);
+
+struct PadCalibration {
+  Elastic material;              // the modulus that makes the element model match the stiffness
+  double estimate_E = 0.0;       // the uniaxial-strain estimate
+  double estimate_stiffness = 0.0;  // FE stiffness with the estimate
+  double stiffness = 0.0;        // FE stiffness with the calibrated modulus
+  double area = 0.0;             // bottom area of the sleeper, m²
+};
+PadCalibration calibrate_pad(const SleeperGeometry& g, const PadSpec& p);
+
+// A bed of vertical springs at the nodes of the face z = z0, each k_total × (its tributary
+// area / the face area); returns the face area.
+double add_spring_bed(SpMat& K, const HexMesh& mesh, double z0, double k_total);
+
+}  // namespace bedtwin::mfbd

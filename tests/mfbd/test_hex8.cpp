@@ -1,0 +1,102 @@
+// Element-level properties of the hex8 and the assembled body.
+#include <gtest/gtest.h>
+
+#include "solver/mfbd/model.h"
+#include "solver/mfbd/pad.h"
+
+namespace bedtwin::mfbd {
+namespace {
+
+const Elastic kC60{36e9, 0.2, 2500.0};
+
+ElementNodes distorted() {
+  ElementNodes x;
+  for (int i = 0; i < 8; ++i) x[i] = 0.05 * (kHex8Natural[i] + Vec3(1, 1, 1));
+  x[6] += Vec3(0.01, 0.004, 0.007);
+  x[3] += Vec3(-0.003, 0.002, 0.0);
+  return x;
+}
+
+TEST(Hex8, RigidBodyMotionsStoreNoEnergy) {
+  const ElementNodes x = distorted();
+  for (auto f : {Hex8Formulation::kStandard, Hex8Formulation::kIncompatible}) {
+    const Mat24 K = hex8_stiffness(x, kC60, f);
+    EXPECT_LT((K - K.transpose()).norm(), 1e-6 * K.norm());
+    const Eigen::SelfAdjointEigenSolver<Mat24> es(K);
+    // Six zero eigenvalues (3 translations, 3 rotations), the rest positive.
+    for (int k = 0; k < 6; ++k) EXPECT_LT(std::abs(es.eigenvalues()(k)), 1e-6 * es.eigenvalues()(23));
+    EXPECT_GT(es.eigenvalues()(6), 1e-4 * es.eigenvalues()(23));
+  }
+}
+
+TEST(Hex8, ConsistentMassCarriesTheElementMass) {
+  const ElementNodes x = distorted();
+  const Mat24 M = hex8_mass(x, 2500.0);
+  Eigen::Matrix<double, 24, 1> ux = Eigen::Matrix<double, 24, 1>::Zero();
+  for (int i = 0; i < 8; ++i) ux(3 * i) = 1.0;
+  EXPECT_NEAR(ux.dot(M * ux), 2500.0 * hex8_volume(x), 1e-9);
+}
+
+TEST(Hex8, StandardElementLocksInBendingTheIncompatibleOneDoesNot) {
+  // One element through the depth of a slender cantilever: the standard hex8 is far too stiff.
+  const double L = 2.0, b = 0.2, h = 0.2, P = 1e3;
+  const HexMesh m = box_mesh(L, b, h, 10, 1, 1);
+  const double I = b * h * h * h / 12, ref = P * L * L * L / (3 * kC60.youngs_modulus * I);
+  double w[2];
+  int k = 0;
+  for (auto f : {Hex8Formulation::kStandard, Hex8Formulation::kIncompatible}) {
+    const Assembled a = assemble(m, {kC60}, f);
+    const int n = static_cast<int>(a.K.rows());
+    std::vector<char> fixed(n, 0);
+    Vec F = Vec::Zero(n);
+    for (int i : m.nodes_where([](const Vec3& p) { return p.x() < 1e-9; }))
+      for (int c = 0; c < 3; ++c) fixed[3 * i + c] = 1;
+    const auto tip = m.nodes_where([&](const Vec3& p) { return p.x() > L - 1e-9; });
+    for (int i : tip) F(3 * i + 2) = -P / tip.size();
+    const Vec u = solve_static(a.K, F, fixed);
+    w[k] = 0;
+    for (int i : tip) w[k] -= u(3 * i + 2) / tip.size();
+    ++k;
+  }
+  EXPECT_LT(w[0], 0.8 * ref);             // locked (about 30 % too stiff)
+  EXPECT_NEAR(w[1] / ref, 1.0, 0.05);     // near beam theory (shear adds ~1 %)
+}
+
+TEST(Hex8, InverseMapOutsideTheElement) {
+  const ElementNodes x = distorted();
+  Vec3 xi;
+  ASSERT_TRUE(hex8_natural_coordinates(x, Vec3(0.2, 0.05, 0.05), xi));
+  EXPECT_GT(xi.cwiseAbs().maxCoeff(), 1.0);  // found, and reported as outside
+}
+
+TEST(Sleeper, SectionFollowsTheReferenceDimensions) {
+  const SleeperGeometry g;
+  const Section seat = sleeper_section(g, g.rail_seat_x), centre = sleeper_section(g, 0.0), end = sleeper_section(g, 1.3);
+  EXPECT_DOUBLE_EQ(seat.height, 0.230);
+  EXPECT_DOUBLE_EQ(centre.height, 0.185);
+  EXPECT_DOUBLE_EQ(end.bottom_width, 0.320);
+  EXPECT_DOUBLE_EQ(centre.bottom_width, 0.280);
+  const HexMesh m = sleeper_mesh(g);
+  double zmax = 0;
+  for (const Vec3& p : m.nodes) zmax = std::max(zmax, p.z());
+  EXPECT_DOUBLE_EQ(zmax, 0.230);
+}
+
+TEST(Pad, ElementsAreBondedUnderTheSleeper) {
+  SleeperGeometry g;
+  g.pad_thickness = 0.011;
+  const HexMesh m = sleeper_mesh(g);
+  int pad = 0;
+  for (int mat : m.element_material) pad += mat == 1;
+
+  EXPECT_EQ(pad, g.nx * g.ny * g.pad_layers);
+  EXPECT_EQ(m.nodes.size(), static_cast<std::size_t>((g.nx + 1) * (g.ny + 1) * (g.nz + g.pad_layers + 1)));
+  const PadCalibration c = calibrate_pad(SleeperGeometry{}, PadSpec{});
+  // The bulging free edges make the element layer softer than the uniaxial-strain estimate.
+  EXPECT_LT(c.estimate_stiffness, 80e6);
+  EXPECT_GT(c.material.youngs_modulus, c.estimate_E);
+  EXPECT_NEAR(c.area, 0.78, 0.03);  // the study's ≈ 0.78 m² sleeper base [derived]
+}
+
+}  // namespace
+}  // namespace bedtwin::mfbd
