@@ -1,5 +1,6 @@
 add_subdirectory(common)
 add_subdirectory(dem)
 add_subdirectory(mfbd)
+add_subdirectory(coupling)
 add_subdirectory(verify)
 add_subdirectory(program)

@@ -825,4 +825,12 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
   return out;
 }
 
+std::vector<DemSystem::MeshLoad> DemSystem::mesh_loads(int m) const {
+  std::vector<MeshLoad> out;
+  for (const auto& list : mesh_contacts_)
+    for (const MeshContact& mc : list)
+      if (mc.mesh == m) out.push_back({mc.tri, mc.point, -mc.force, mc.bary});
+  return out;
+}
+
 }  // namespace bedtwin::dem

@@ -106,6 +106,15 @@ class DemSystem {
   // the vertices with the barycentric weights of each contact point (sums to the total).
   Vec3 mesh_force(int m) const;
   const std::vector<Vec3>& mesh_vertex_forces(int m) const { return mesh_vertex_forces_.at(m); }
+  // Every contact on mesh m from the last force evaluation, in sphere order: the triangle, the
+  // contact point and the force on the mesh (for a consistent transfer to a finite-element body).
+  struct MeshLoad {
+    int tri;
+    Vec3 point;
+    Vec3 force;
+    Vec3 bary = Vec3::Zero();  // barycentric weights of the point on the triangle
+  };
+  std::vector<MeshLoad> mesh_loads(int m) const;
 
   // --- running -----------------------------------------------------------------------------
   void step();

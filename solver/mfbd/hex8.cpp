@@ -130,8 +130,8 @@ Mat24 hex8_mass(const ElementNodes& x, double density) {
   return M;
 }
 
-bool hex8_natural_coordinates(const ElementNodes& x, const Vec3& p, Vec3& xi) {
-  xi.setZero();
+bool hex8_natural_coordinates(const ElementNodes& x, const Vec3& p, Vec3& xi, bool use_guess) {
+  if (!use_guess) xi.setZero();
   double size = 0;
   for (int i = 1; i < 8; ++i) size = std::max(size, (x[i] - x[0]).norm());
   for (int it = 0; it < 50; ++it) {

@@ -44,8 +44,9 @@ Mat24 hex8_stiffness(const ElementNodes& x, const Elastic& m, Hex8Formulation f 
 Mat24 hex8_mass(const ElementNodes& x, double density);
 double hex8_volume(const ElementNodes& x);
 
-// Natural coordinates of a physical point (Newton on the isoparametric map). Returns false when
-// it does not converge; the point is inside the element when every |ξ_j| <= 1.
-bool hex8_natural_coordinates(const ElementNodes& x, const Vec3& point, Vec3& xi);
+// Natural coordinates of a physical point (Newton on the isoparametric map, from `xi` as the
+// first guess when `use_guess`). Returns false when it does not converge; the point is inside
+// the element when every |ξ_j| <= 1.
+bool hex8_natural_coordinates(const ElementNodes& x, const Vec3& point, Vec3& xi, bool use_guess = false);
 
 }  // namespace bedtwin::mfbd

@@ -1,0 +1,99 @@
+#include "solver/coupling/coupled.h"
+
+#include <chrono>
+#include <stdexcept>
+
+namespace bedtwin::coupling {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+}  // namespace
+
+CoupledBody::CoupledBody(dem::DemSystem& dem, HexMesh mesh, const std::vector<mfbd::Elastic>& materials,
+                         std::vector<char> fixed, const std::function<bool(const mfbd::Vec3&, const mfbd::Vec3&)>& keep,
+                         CouplingOptions o)
+    : dem_(dem), mesh_(std::move(mesh)), asm_(mfbd::assemble(mesh_, materials)), fixed_(std::move(fixed)), o_(o),
+      surface_(extract_surface(mesh_, keep)) {
+  if (o_.substeps < 1) throw std::invalid_argument("coupling needs at least one DEM step per MFBD step");
+  const int n = static_cast<int>(asm_.K.rows());
+  if (fixed_.empty()) fixed_.assign(n, 0);
+  Vec g = Vec::Zero(n);
+  for (int i = 0; i < n; i += 3) g.segment<3>(i) = o_.gravity;
+  f_gravity_ = asm_.M * g;  // consistent nodal gravity loads
+  f_dem_ = Vec::Zero(n);
+  mesh_id_ = dem_.add_mesh(surface_.mesh, o_.dem_material);
+}
+
+void CoupledBody::start() {
+  const int n = static_cast<int>(asm_.K.rows());
+  const mfbd::SpMat C = mfbd::rayleigh(asm_.M, asm_.K, o_.rayleigh_alpha, o_.rayleigh_beta);
+  fe_ = std::make_unique<mfbd::LinearDynamics>(asm_.M, C, asm_.K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);
+  const Vec F0 = f_gravity_ + (load_ ? load_(0.0) : Vec::Zero(n));
+  fe_->set_state(Vec::Zero(n), Vec::Zero(n), F0);
+}
+
+const Vec& CoupledBody::u() const {
+  static const Vec empty;
+  return fe_ ? fe_->u() : empty;
+}
+const Vec& CoupledBody::v() const {
+  static const Vec empty;
+  return fe_ ? fe_->v() : empty;
+}
+const Vec& CoupledBody::a() const {
+  static const Vec empty;
+  return fe_ ? fe_->a() : empty;
+}
+
+double CoupledBody::mass() const {
+  Vec ones = Vec::Zero(asm_.M.rows());
+  for (int i = 2; i < ones.size(); i += 3) ones(i) = 1.0;
+  return ones.dot(asm_.M * ones);
+}
+
+dem::Vec3 CoupledBody::dem_resultant() const {
+  dem::Vec3 r = dem::Vec3::Zero();
+  for (int i = 0; i < f_dem_.size(); i += 3) r += f_dem_.segment<3>(i);
+  return r;
+}
+
+void CoupledBody::step() {
+  if (!fe_) start();
+  const int n = static_cast<int>(asm_.K.rows());
+  // 1. MFBD first, under its loads and the DEM forces of the last sub-cycle.
+  auto t0 = Clock::now();
+  const Vec u0 = fe_->u();
+  const double t1 = fe_->time() + fe_->dt();
+  const Vec F = f_gravity_ + f_dem_ + (load_ ? load_(t1) : Vec::Zero(n));
+  fe_->step(F);
+  const Vec du = fe_->u() - u0;
+  w_fe_ += f_dem_.dot(du);
+  wall_fe_ += since(t0);
+  // 2. The DEM sub-cycles with the mesh moving linearly from u0 to u1.
+  const Vec vel = du / fe_->dt();
+  Vec sum = Vec::Zero(n);
+  std::vector<dem::Vec3> x, xv;
+  for (int k = 1; k <= o_.substeps; ++k) {
+    t0 = Clock::now();
+    const double s = static_cast<double>(k) / o_.substeps;
+    const Vec uk = u0 + s * du;
+    surface_state(mesh_, surface_, uk, vel, x, xv);
+    dem_.set_mesh_vertices(mesh_id_, x, xv);
+    wall_transfer_ += since(t0);
+    t0 = Clock::now();
+    dem_.step();
+    wall_dem_ += since(t0);
+    t0 = Clock::now();
+    const auto loads = dem_.mesh_loads(mesh_id_);
+    const Vec fk = nodal_forces(mesh_, surface_, uk, loads);
+    // DEM-side work: contact forces times the velocity of the material point under them
+    // (Σ F·Σ N_i v_i = Σ (N_i F)·v_i, so the nodal forces give it exactly).
+    w_dem_ += fk.dot(vel) * dem_.settings().dt;
+    sum += fk;
+    wall_transfer_ += since(t0);
+  }
+  f_dem_ = sum / o_.substeps;
+}
+
+}  // namespace bedtwin::coupling

@@ -1,0 +1,71 @@
+#pragma once
+// One flexible body two-way coupled with a DEM system, the study's staggered scheme: per
+// coupling step the MFBD advances first under its external loads and the DEM forces averaged
+// over the previous sub-cycle; its displacements move the DEM mesh (linearly over the step);
+// the DEM then runs `substeps` steps and its contact forces, carried to the nodes by Eq. 9, are
+// averaged for the next MFBD step.
+//
+// The interface energy is audited: the work of the contact forces on the DEM side,
+// Σ_DEM steps Σ_contacts F·v_point Δt_DEM, against the work of the nodal forces on the MFBD side,
+// Σ_coupling steps F̄ᵀ Δu. They differ by the scheme's one-step lag; the ratio is reported.
+#include <functional>
+#include <memory>
+
+#include "solver/coupling/interface.h"
+
+namespace bedtwin::coupling {
+
+struct CouplingOptions {
+  int substeps = 10;                 // DEM steps per MFBD step (the ratio of time steps)
+  mfbd::AlphaParameters integrator = mfbd::AlphaParameters::newmark_average_acceleration();
+  double rayleigh_alpha = 0.0;       // C = α M + β K
+  double rayleigh_beta = 0.0;
+  dem::Vec3 gravity = dem::Vec3(0, 0, -9.81);
+  int dem_material = 0;
+};
+
+class CoupledBody {
+ public:
+  // `fixed`: DOFs held at zero (3 per node). `keep` picks the surface faces the DEM sees.
+  CoupledBody(dem::DemSystem& dem, HexMesh mesh, const std::vector<mfbd::Elastic>& materials, std::vector<char> fixed,
+              const std::function<bool(const mfbd::Vec3&, const mfbd::Vec3&)>& keep, CouplingOptions o);
+
+  // External nodal loads (besides gravity and the DEM) as a function of time.
+  void set_load(std::function<Vec(double t)> f) { load_ = std::move(f); }
+  // Extra stiffness (springs) added before the factorisation: call before the first step.
+  mfbd::SpMat& stiffness() { return asm_.K; }
+
+  void step();  // one coupling step (the DEM advances `substeps` steps)
+
+  double time() const { return fe_ ? fe_->time() : 0.0; }
+  const HexMesh& mesh() const { return mesh_; }
+  const Surface& surface() const { return surface_; }
+  int dem_mesh() const { return mesh_id_; }
+  const Vec& u() const;
+  const Vec& v() const;
+  const Vec& a() const;
+  const Vec& dem_forces() const { return f_dem_; }  // averaged over the last sub-cycle
+  dem::Vec3 dem_resultant() const;                   // of dem_forces()
+  double mass() const;
+  double work_dem() const { return w_dem_; }
+  double work_fe() const { return w_fe_; }
+  double wall_fe_s() const { return wall_fe_; }
+  double wall_dem_s() const { return wall_dem_; }
+  double wall_transfer_s() const { return wall_transfer_; }
+
+ private:
+  void start();
+  dem::DemSystem& dem_;
+  HexMesh mesh_;
+  mfbd::Assembled asm_;
+  std::vector<char> fixed_;
+  CouplingOptions o_;
+  Surface surface_;
+  int mesh_id_ = -1;
+  std::unique_ptr<mfbd::LinearDynamics> fe_;
+  std::function<Vec(double)> load_;
+  Vec f_gravity_, f_dem_;
+  double w_dem_ = 0, w_fe_ = 0, wall_fe_ = 0, wall_dem_ = 0, wall_transfer_ = 0;
+};
+
+}  // namespace bedtwin::coupling
