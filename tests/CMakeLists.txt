@@ -46,6 +46,17 @@ add_test(NAME worker_exit_codes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/wor
          ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/test-out/worker-codes)
 set_tests_properties(worker_exit_codes PROPERTIES PASS_REGULAR_EXPRESSION "worker exit codes ok")
 
+# A coupled run: a flexible sleeper with a hex8 pad on a sphere bed (docs/coupled-scene.md).
+add_test(NAME cli_couple_tiny COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2 $<TARGET_FILE:bedtwin> couple
+         ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json --out ${CMAKE_BINARY_DIR}/test-out/coupled --quiet --json)
+set_tests_properties(cli_couple_tiny PROPERTIES FIXTURES_SETUP coupled_run PASS_REGULAR_EXPRESSION "\"coupling_steps\": 2000")
+add_test(NAME paraview_reads_coupled COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_coupled.py
+         ${CMAKE_BINARY_DIR}/test-out/coupled 312 1056)
+set_tests_properties(paraview_reads_coupled PROPERTIES FIXTURES_REQUIRED coupled_run PASS_REGULAR_EXPRESSION "paraview read the coupled run: 312")
+add_test(NAME cli_couple_refuses_unstable COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/coupled_refuses_unstable.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/coupled-unstable)
+set_tests_properties(cli_couple_refuses_unstable PROPERTIES PASS_REGULAR_EXPRESSION "refused as expected")
+
 # SIGTERM makes `bedtwin dem` write its checkpoint and exit with status 3; --restart finishes it.
 add_test(NAME cli_dem_sigterm_checkpoints COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/sigterm_restart.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json ${CMAKE_BINARY_DIR}/test-out/sigterm)

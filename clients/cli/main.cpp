@@ -2,6 +2,7 @@
 // submit, jobs, status, cancel, results, import, measurements.
 #include <CLI/CLI.hpp>
 #include <csignal>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +14,7 @@
 #include "bedtwin/version.h"
 #include "clients/cli/remote.h"
 #include "solver/program/program.h"
+#include "solver/coupling/scene.h"
 #include "solver/dem/bench_cases.h"
 #include "solver/dem/scene.h"
 #include "solver/verify/report.h"
@@ -97,6 +99,50 @@ int cmd_run(const std::string& file, bedtwin::program::WorkerOptions o, bool eve
       std::cout << (tty ? "\n" : "") << ev["summary"].dump(2) << "\n";
   };
   return bedtwin::program::run_worker(program, o);
+}
+
+int cmd_couple(const std::string& file, const std::string& out, int threads, bool quiet, bool as_json) {
+  std::ifstream in(file);
+  if (!in) throw std::invalid_argument("cannot open scene file '" + file + "'");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw std::invalid_argument("scene file '" + file + "' is not JSON: " + e.what());
+  }
+  bedtwin::coupling::CoupledRunOptions o;
+  o.out_dir = out;
+  o.threads = threads;
+  const bool tty = isatty(STDERR_FILENO) != 0;
+  auto last = std::chrono::steady_clock::now();
+  if (!quiet)
+    o.on_progress = [&](std::int64_t k, std::int64_t total, double t, const char* phase) {
+      const auto now = std::chrono::steady_clock::now();
+      if (k < total && now - last < std::chrono::milliseconds(tty ? 200 : 5000)) return;
+      last = now;
+      fmt::print(stderr, "{}{} {}/{} ({:.1f} %), t = {:.4g} s{}", tty ? "\r" : "", phase, k, total, 100.0 * k / total, t,
+                 tty ? "\033[K" : "\n");
+      if (tty && k == total) fmt::print(stderr, "\n");
+    };
+  const auto s = bedtwin::coupling::run_coupled_scene(doc, ".", o);
+  if (as_json) {
+    std::cout << s.to_json().dump(2) << "\n";
+    return 0;
+  }
+  const json j = s.to_json();
+  fmt::print("coupled scene    {}\n", s.name);
+  fmt::print("bed              {} spheres in {} bodies, settled {} steps\n", s.spheres, s.bodies, s.settle_steps);
+  fmt::print("sleeper          {} nodes, {} hex8 elements, {:.1f} kg\n", s.fe_nodes, s.fe_elements, s.sleeper_mass);
+  fmt::print("coupling         {} MFBD steps of {:.3g} s, {} DEM steps each ({:.3g} s)\n", s.coupling_steps, s.fe_dt, s.substeps, s.dem_dt);
+  fmt::print("settlement       {:.4g} mm at t = {:.4g} s; peak sleeper acceleration {:.4g} m/s^2\n", 1e3 * s.final_settlement,
+             s.sim_time, s.peak_acceleration);
+  fmt::print("bed reaction     mean {:.4g} N for a mean load of {:.4g} N (plus the sleeper's weight {:.4g} N)\n", s.mean_reaction,
+             s.mean_load, 9.81 * s.sleeper_mass);
+  fmt::print("interface work   DEM side {:.4g} J, MFBD side {:.4g} J\n", s.work_dem, s.work_fe);
+  fmt::print("wall time        DEM {:.2f} s, MFBD {:.2f} s, coupling {:.2f} s ({:.1f} % MFBD + coupling)\n", s.wall_dem, s.wall_fe,
+             s.wall_transfer, 100.0 * j["wall_split"]["mfbd_and_coupling_fraction"].get<double>());
+  fmt::print("output           {} (open sleeper.pvd and particles.pvd in ParaView)\n", out);
+  return 0;
 }
 
 int cmd_verify(const std::string& filter, bool as_json) {
@@ -213,11 +259,22 @@ int main(int argc, char** argv) {
   run->add_flag("--fresh", run_opts.fresh, "Start over instead of resuming");
   run->add_flag("--events", run_events, "JSON lines on stdout (started, progress, checkpointed, error, done)");
 
+  auto* couple = app.add_subcommand("couple", "Run a coupled scene: a flexible sleeper on a DEM bed (docs/coupled-scene.md)");
+  std::string couple_scene, couple_out = "out/coupled";
+  int couple_threads = 0;
+  bool couple_quiet = false, couple_json = false;
+  couple->add_option("scene", couple_scene, "Coupled scene file (JSON)")->required()->check(CLI::ExistingFile);
+  couple->add_option("--out", couple_out, "Output folder")->capture_default_str();
+  couple->add_option("--threads", couple_threads, "DEM threads (default: the bed scene's)")->check(CLI::Range(1, 1024));
+  couple->add_flag("--quiet", couple_quiet, "No progress on the terminal");
+  couple->add_flag("--json", couple_json, "Print the summary as JSON");
+
   auto remote = bedtwin::cli::add_remote_commands(app);
 
   CLI11_PARSE(app, argc, argv);
   try {
     if (*run) return cmd_run(run_program, run_opts, run_events);
+    if (*couple) return cmd_couple(couple_scene, couple_out, couple_threads, couple_quiet, couple_json);
     if (const int rc = remote(); rc >= 0) return rc;
     if (*dem) return cmd_dem(scene, dem_opts, dem_json);
     if (*verify) return cmd_verify(filter, verify_json);

@@ -22,6 +22,7 @@ CoupledBody::CoupledBody(dem::DemSystem& dem, HexMesh mesh, const std::vector<mf
   for (int i = 0; i < n; i += 3) g.segment<3>(i) = o_.gravity;
   f_gravity_ = asm_.M * g;  // consistent nodal gravity loads
   f_dem_ = Vec::Zero(n);
+  zero_ = Vec::Zero(n);
   mesh_id_ = dem_.add_mesh(surface_.mesh, o_.dem_material);
 }
 
@@ -33,18 +34,9 @@ void CoupledBody::start() {
   fe_->set_state(Vec::Zero(n), Vec::Zero(n), F0);
 }
 
-const Vec& CoupledBody::u() const {
-  static const Vec empty;
-  return fe_ ? fe_->u() : empty;
-}
-const Vec& CoupledBody::v() const {
-  static const Vec empty;
-  return fe_ ? fe_->v() : empty;
-}
-const Vec& CoupledBody::a() const {
-  static const Vec empty;
-  return fe_ ? fe_->a() : empty;
-}
+const Vec& CoupledBody::u() const { return fe_ ? fe_->u() : zero_; }
+const Vec& CoupledBody::v() const { return fe_ ? fe_->v() : zero_; }
+const Vec& CoupledBody::a() const { return fe_ ? fe_->a() : zero_; }
 
 double CoupledBody::mass() const {
   Vec ones = Vec::Zero(asm_.M.rows());

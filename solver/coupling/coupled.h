@@ -64,7 +64,7 @@ class CoupledBody {
   int mesh_id_ = -1;
   std::unique_ptr<mfbd::LinearDynamics> fe_;
   std::function<Vec(double)> load_;
-  Vec f_gravity_, f_dem_;
+  Vec f_gravity_, f_dem_, zero_;  // zero_: the state before the first step
   double w_dem_ = 0, w_fe_ = 0, wall_fe_ = 0, wall_dem_ = 0, wall_transfer_ = 0;
 };
 

@@ -497,6 +497,16 @@ json summary_figures(const SceneSummary& s) {
               {"max_overlap_fraction", s.contacts.max_overlap_fraction}};
 }
 
+BuiltScene build_scene(const json& doc, const std::string& base_dir) {
+  const Scene s = parse_doc(doc, base_dir, "scene");
+  BuiltScene b;
+  b.system = std::make_unique<DemSystem>(s.materials, s.settings);
+  Rng rng(s.seed);
+  populate(s, *b.system, rng);
+  b.info = {s.name, s.steps, b.system->body_count(), b.system->sphere_count(), s.settings.dt, b.system->rayleigh_time_step()};
+  return b;
+}
+
 SceneSummary run_scene_file(const std::string& path, const SceneRunOptions& opts) {
   return run(parse(path), opts);
 }

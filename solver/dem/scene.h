@@ -3,6 +3,7 @@
 // clump templates, particles and generators, plane walls, run settings and outputs.
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <nlohmann/json_fwd.hpp>
 #include <stdexcept>
 #include <string>
@@ -68,6 +69,14 @@ struct SceneInfo {
 };
 SceneInfo validate_scene_file(const std::string& path);
 SceneInfo validate_scene(const nlohmann::json& doc, const std::string& base_dir);
+
+// The scene's particles, walls and meshes as a system ready to step: nothing run, nothing
+// written (for solvers that drive the DEM themselves, such as the coupled sleeper).
+struct BuiltScene {
+  std::unique_ptr<DemSystem> system;
+  SceneInfo info;
+};
+BuiltScene build_scene(const nlohmann::json& doc, const std::string& base_dir);
 
 // The time series written at each output sample (energy.csv: name_unit columns), and one row.
 struct SeriesColumn {

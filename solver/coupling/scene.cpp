@@ -1,0 +1,392 @@
+#include "solver/coupling/scene.h"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "solver/common/atomic_file.h"
+#include "solver/coupling/coupled.h"
+#include "solver/dem/scene.h"
+#include "solver/dem/vtk_writer.h"
+#include "solver/mfbd/pad.h"
+#include "solver/mfbd/vtk.h"
+
+namespace bedtwin::coupling {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+[[noreturn]] void fail(const std::string& key, const std::string& what) { throw CoupledSceneError(key + ": " + what); }
+
+void allow(const json& j, const std::string& where, std::initializer_list<const char*> keys) {
+  if (!j.is_object()) fail(where, "expected an object");
+  for (const auto& [k, v] : j.items()) {
+    bool ok = false;
+    for (const char* a : keys) ok = ok || k == a;
+    if (!ok) fail(where.empty() ? k : where + "." + k, "unknown key");
+  }
+}
+
+double num(const json& j, const std::string& where, const char* key, double def, double lo, double hi, bool required = false) {
+  const std::string k = where.empty() ? key : where + "." + key;
+  if (!j.contains(key)) {
+    if (required) fail(k, "missing");
+    return def;
+  }
+  if (!j[key].is_number()) fail(k, "expected a number");
+  const double v = j[key].get<double>();
+  if (!std::isfinite(v) || v < lo || v > hi) fail(k, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  return v;
+}
+
+std::string fmt17(double v) {
+  std::ostringstream os;
+  os.precision(17);
+  os << v;
+  return os.str();
+}
+
+}  // namespace
+
+json CoupledSummary::to_json() const {
+  const double wall = wall_dem + wall_fe + wall_transfer;
+  return json{{"name", name},
+              {"spheres", spheres},
+              {"bodies", bodies},
+              {"fe_nodes", fe_nodes},
+              {"fe_elements", fe_elements},
+              {"settle_steps", settle_steps},
+              {"coupling_steps", coupling_steps},
+              {"substeps", substeps},
+              {"dem_dt_s", dem_dt},
+              {"fe_dt_s", fe_dt},
+              {"sim_time_s", sim_time},
+              {"sleeper_mass_kg", sleeper_mass},
+              {"final_settlement_m", final_settlement},
+              {"peak_acceleration_m_s2", peak_acceleration},
+              {"mean_bed_reaction_N", mean_reaction},
+              {"mean_load_N", mean_load},
+              {"interface_work_dem_J", work_dem},
+              {"interface_work_fe_J", work_fe},
+              {"wall_settle_s", wall_settle},
+              {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
+              {"critical_mfbd_dt_s", critical_fe_dt},
+              {"max_stable_substeps", max_stable_substeps},
+              {"sleeper_bottom_start_z_m", placed_at},
+              {"wall_split", {{"dem_s", wall_dem}, {"mfbd_s", wall_fe}, {"coupling_s", wall_transfer},
+                              {"mfbd_and_coupling_fraction", wall > 0 ? (wall_fe + wall_transfer) / wall : 0.0}}},
+              {"files", files}};
+}
+
+std::vector<std::pair<std::string, std::string>> coupled_series_columns() {
+  return {{"time", "s"},           {"sleeper_settlement", "m"}, {"sleeper_acceleration", "m/s^2"},
+          {"actuator_load", "N"},  {"bed_reaction", "N"},       {"sleeper_contacts", "1"},
+          {"interface_work_dem", "J"}, {"interface_work_fe", "J"}};
+}
+
+CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, const CoupledRunOptions& o) {
+  using Clock = std::chrono::steady_clock;
+  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "coupling", "output"});
+  if (!doc.contains("bed")) fail("bed", "missing (a DEM scene, docs/scene-format.md)");
+  if (!doc.contains("sleeper")) fail("sleeper", "missing");
+  if (!doc.contains("load")) fail("load", "missing");
+  if (!doc.contains("coupling")) fail("coupling", "missing");
+  CoupledSummary sum;
+  sum.name = doc.value("name", std::string("coupled"));
+
+  // The sleeper.
+  const json& sj = doc["sleeper"];
+  allow(sj, "sleeper", {"geometry", "mesh", "centre", "gap", "material", "dem_material", "pad", "damping", "guided"});
+  mfbd::SleeperGeometry g;
+  if (sj.contains("geometry")) {
+    const json& gj = sj["geometry"];
+    allow(gj, "sleeper.geometry", {"length", "rail_seat_x", "height_rail_seat", "height_centre", "bottom_width_rail_seat",
+                                   "bottom_width_centre", "top_width_rail_seat", "top_width_centre"});
+    for (auto [k, dst] : {std::pair{"length", &g.length}, {"rail_seat_x", &g.rail_seat_x}, {"height_rail_seat", &g.height_rail_seat},
+                          {"height_centre", &g.height_centre}, {"bottom_width_rail_seat", &g.bottom_width_rail_seat},
+                          {"bottom_width_centre", &g.bottom_width_centre}, {"top_width_rail_seat", &g.top_width_rail_seat},
+                          {"top_width_centre", &g.top_width_centre}})
+      *dst = num(gj, "sleeper.geometry", k, *dst, 1e-3, 10.0);
+  }
+  if (sj.contains("mesh")) {
+    const json& m = sj["mesh"];
+    if (!m.is_array() || m.size() != 3) fail("sleeper.mesh", "expected [nx, ny, nz]");
+    int* dst[3] = {&g.nx, &g.ny, &g.nz};
+    for (int k = 0; k < 3; ++k) {
+      if (!m[k].is_number_integer() || m[k].get<int>() < 1 || m[k].get<int>() > 400)
+        fail("sleeper.mesh[" + std::to_string(k) + "]", "expected an integer from 1 to 400");
+      *dst[k] = m[k].get<int>();
+    }
+    if (g.nx < 2) fail("sleeper.mesh[0]", "at least 2 elements along the sleeper");
+  }
+  double cx = 0, cy = 0;
+  if (sj.contains("centre")) {
+    const json& c = sj["centre"];
+    if (!c.is_array() || c.size() != 2 || !c[0].is_number() || !c[1].is_number()) fail("sleeper.centre", "expected [x, y]");
+    cx = c[0].get<double>();
+    cy = c[1].get<double>();
+  }
+  const double gap = num(sj, "sleeper", "gap", 0.002, 0.0, 0.5);
+  mfbd::Elastic concrete;
+  if (sj.contains("material")) {
+    const json& mj = sj["material"];
+    allow(mj, "sleeper.material", {"youngs_modulus", "poisson_ratio", "density"});
+    concrete.youngs_modulus = num(mj, "sleeper.material", "youngs_modulus", concrete.youngs_modulus, 1e6, 1e13);
+    concrete.poisson_ratio = num(mj, "sleeper.material", "poisson_ratio", concrete.poisson_ratio, 0.0, 0.49);
+    concrete.density = num(mj, "sleeper.material", "density", concrete.density, 1.0, 2e4);
+  }
+  if (!sj.contains("dem_material") || !sj["dem_material"].is_string()) fail("sleeper.dem_material", "expected the name of a bed material");
+  std::string pad_model = "none";
+  mfbd::PadSpec pad;
+  if (sj.contains("pad")) {
+    const json& pj = sj["pad"];
+    allow(pj, "sleeper.pad", {"model", "stiffness", "thickness", "poisson_ratio", "density"});
+    if (pj.contains("model")) {
+      if (!pj["model"].is_string()) fail("sleeper.pad.model", "expected \"none\" or \"hex8\"");
+      pad_model = pj["model"].get<std::string>();
+      if (pad_model != "none" && pad_model != "hex8")
+        fail("sleeper.pad.model", "'" + pad_model + "' is not a pad model (accepted: none, hex8; springs: not yet)");
+    }
+    pad.stiffness = num(pj, "sleeper.pad", "stiffness", pad.stiffness, 1e5, 1e11);
+    pad.thickness = num(pj, "sleeper.pad", "thickness", pad.thickness, 1e-3, 0.1);
+    pad.poisson_ratio = num(pj, "sleeper.pad", "poisson_ratio", pad.poisson_ratio, 0.0, 0.49);
+    pad.density = num(pj, "sleeper.pad", "density", pad.density, 1.0, 2e4);
+  }
+  CouplingOptions co;
+  if (sj.contains("damping")) {
+    const json& dj = sj["damping"];
+    allow(dj, "sleeper.damping", {"rayleigh_alpha", "rayleigh_beta"});
+    co.rayleigh_alpha = num(dj, "sleeper.damping", "rayleigh_alpha", 0.0, 0.0, 1e6);
+    co.rayleigh_beta = num(dj, "sleeper.damping", "rayleigh_beta", 0.0, 0.0, 1.0);
+  }
+  bool guided = true;
+  if (sj.contains("guided")) {
+    if (!sj["guided"].is_boolean()) fail("sleeper.guided", "expected true or false");
+    guided = sj["guided"].get<bool>();
+  }
+
+  // The load: F(t) = ½ A0 [sin(2π f t + φ) + 1] (Eq. 11), on the two rail seats.
+  const json& lj = doc["load"];
+  allow(lj, "load", {"A0", "frequency", "phase", "ramp", "plate_half_length"});
+  const double A0 = num(lj, "load", "A0", 0, 0.0, 1e7, true);
+  const double freq = num(lj, "load", "frequency", 0, 1e-3, 1e3, true);
+  const double phase = num(lj, "load", "phase", 0.0, -10.0, 10.0);
+  const double ramp = num(lj, "load", "ramp", 0.0, 0.0, 100.0);
+  const double plate = num(lj, "load", "plate_half_length", 0.1, 0.01, 0.5);
+
+  const json& cj = doc["coupling"];
+  allow(cj, "coupling", {"substeps", "steps", "integrator", "alpha", "rho_inf"});
+  co.substeps = static_cast<int>(num(cj, "coupling", "substeps", 10, 1, 1000));
+  const auto steps = static_cast<std::int64_t>(num(cj, "coupling", "steps", 0, 1, 1e9, true));
+  const std::string integ = cj.value("integrator", std::string("newmark"));
+  if (integ == "newmark")
+    co.integrator = mfbd::AlphaParameters::newmark_average_acceleration();
+  else if (integ == "hht")
+    co.integrator = mfbd::AlphaParameters::hht(num(cj, "coupling", "alpha", -0.05, -1.0 / 3, 0.0));
+  else if (integ == "generalized-alpha")
+    co.integrator = mfbd::AlphaParameters::from_rho_inf(num(cj, "coupling", "rho_inf", 0.9, 0.0, 1.0));
+  else
+    fail("coupling.integrator", "'" + integ + "' (accepted: newmark, hht, generalized-alpha)");
+  std::int64_t every = std::max<std::int64_t>(1, steps / 20);
+  bool vtu = true;
+  if (doc.contains("output")) {
+    const json& oj = doc["output"];
+    allow(oj, "output", {"every", "vtu"});
+    every = static_cast<std::int64_t>(num(oj, "output", "every", static_cast<double>(every), 1, 1e9));
+    if (oj.contains("vtu")) vtu = oj["vtu"].get<bool>();
+  }
+
+  // The bed, settled.
+  dem::BuiltScene bed;
+  try {
+    bed = dem::build_scene(doc["bed"], base_dir);
+  } catch (const dem::SceneError& e) {
+    throw CoupledSceneError(std::string("bed.") + e.what());
+  }
+  dem::DemSystem& sys = *bed.system;
+  const int dem_material = sys.materials().find(sj["dem_material"].get<std::string>());
+  if (dem_material < 0) fail("sleeper.dem_material", "no bed material '" + sj["dem_material"].get<std::string>() + "'");
+  co.dem_material = dem_material;
+  co.gravity = sys.settings().gravity;
+  const fs::path out = o.out_dir.empty() ? fs::path("out") : fs::path(o.out_dir);
+  fs::create_directories(out);
+  auto t0 = Clock::now();
+  if (o.threads > 0) sys.set_threads(o.threads);
+  for (std::int64_t k = 0; k < bed.info.steps; ++k) {
+    try {
+      sys.step();
+    } catch (const std::invalid_argument& e) {  // the first step checks the time step
+      throw CoupledSceneError(std::string("bed.dt: ") + e.what());
+    }
+    if (o.on_progress) o.on_progress(k + 1, bed.info.steps, sys.time(), "settle");
+  }
+  sum.wall_settle = std::chrono::duration<double>(Clock::now() - t0).count();
+  sum.settle_steps = bed.info.steps;
+
+  // The sleeper on top of the bed, `gap` above the highest stone under its footprint (so it
+  // starts clear of every stone; on a bed not quite at rest it may drop a little first).
+  double top = -1e300, fastest = 0.0;
+  for (int s = 0; s < sys.sphere_count(); ++s) {
+    const dem::Vec3& x = sys.sphere_position(s);
+    if (std::abs(x.x() - cx) > 0.5 * g.length) continue;
+    // Under the sleeper's bottom outline at this x (its width varies along the length).
+    const double w = 0.5 * mfbd::sleeper_section(g, x.x() - cx).bottom_width + sys.sphere_radius(s);
+    if (std::abs(x.y() - cy) > w) continue;
+    top = std::max(top, x.z() + sys.sphere_radius(s));
+    fastest = std::max(fastest, sys.sphere_velocity(s).norm());
+  }
+  if (top < -1e299) fail("sleeper.centre", "no particles under the sleeper's footprint");
+  sum.bed_fastest_speed = fastest;  // reported: a bed not at rest makes the start a drop
+  sum.placed_at = top + gap;
+  if (pad_model == "hex8") g.pad_thickness = pad.thickness;
+  mfbd::HexMesh mesh = mfbd::sleeper_mesh(g);
+  std::vector<int> bottom_nodes, top_centre;
+  for (int i = 0; i < static_cast<int>(mesh.nodes.size()); ++i)
+    if (std::abs(mesh.nodes[i].z()) < 1e-12) bottom_nodes.push_back(i);
+  int acc_node = 0;
+  double best = 1e300;
+  for (int i = 0; i < static_cast<int>(mesh.nodes.size()); ++i) {
+    const double d = (mesh.nodes[i] - mfbd::Vec3(0, 0, g.height_centre)).norm();
+    if (d < best) {
+      best = d;
+      acc_node = i;
+    }
+  }
+  std::vector<mfbd::Elastic> mats = {concrete};
+  if (pad_model == "hex8") mats.push_back(mfbd::calibrate_pad(g, pad).material);
+  const double z_shift = top + gap + (pad_model == "hex8" ? pad.thickness : 0.0);
+  for (auto& x : mesh.nodes) x += mfbd::Vec3(cx, cy, z_shift);
+  const int n = 3 * static_cast<int>(mesh.nodes.size());
+  std::vector<char> fixed(n, 0);
+  if (guided)
+    for (int i = 0; i < n; i += 3) fixed[i] = fixed[i + 1] = 1;  // the study: sleepers move vertically only
+  CoupledBody body(sys, mesh, mats, fixed, [](const mfbd::Vec3&, const mfbd::Vec3& nrm) { return nrm.z() < 0.5; }, co);
+  // Loading plates: the top nodes within plate_half_length of each rail seat share the load.
+  std::vector<int> plate_nodes[2];
+  for (int i = 0; i < static_cast<int>(mesh.nodes.size()); ++i) {
+    const mfbd::Vec3 x = mesh.nodes[i] - mfbd::Vec3(cx, cy, z_shift);
+    const double h = mfbd::sleeper_section(g, x.x()).height;
+    if (std::abs(x.z() - h) > 1e-9) continue;
+    for (int s = 0; s < 2; ++s)
+      if (std::abs(x.x() - (s == 0 ? -g.rail_seat_x : g.rail_seat_x)) <= plate) plate_nodes[s].push_back(i);
+  }
+  if (plate_nodes[0].empty() || plate_nodes[1].empty()) fail("load.plate_half_length", "no top nodes under the loading plates; refine the mesh");
+  auto load_at = [&](double t) {
+    const double r = ramp > 0 ? std::min(1.0, t / ramp) : 1.0;
+    return r * 0.5 * A0 * (std::sin(2 * M_PI * freq * t + phase) + 1.0);
+  };
+  body.set_load([&](double t) {
+    Vec F = Vec::Zero(n);
+    const double total = load_at(t);
+    for (const auto& pn : plate_nodes)
+      for (int i : pn) F(3 * i + 2) -= 0.5 * total / static_cast<double>(pn.size());
+    return F;
+  });
+
+  // Stability of the staggered exchange. The DEM forces reach the body one MFBD step late, so
+  // a light surface node on stiff contacts is an explicit oscillator: stable only while
+  // Δt_MFBD < 2/ω_c, ω_c = √(k_c / m_node). k_c: the tangent Hertz stiffness 2E*√(Rδ) at an
+  // overlap of 1 % of the smallest radius, for the bed material against the sleeper's, taken
+  // four times (contacts per node); m_node: the lightest surface node (row sum of M). Runs
+  // are refused beyond half that step: with a hex8 pad (light nodes) the measured limit was
+  // below the estimate (2 DEM steps per MFBD step blew up where the estimate allowed 3).
+  {
+    double rmin = 1e300;
+    int bed_material = 0;
+    for (int s = 0; s < sys.sphere_count(); ++s)
+      if (sys.sphere_radius(s) < rmin) {
+        rmin = sys.sphere_radius(s);
+        bed_material = sys.sphere_material(s);
+      }
+    const double estar = sys.materials().law(bed_material, dem_material).e_star;
+    const double kc = 4.0 * 2.0 * estar * std::sqrt(rmin * 0.01 * rmin);
+    const mfbd::Assembled am = mfbd::assemble(mesh, mats);
+    double mmin = 1e300;
+    for (int node : body.surface().nodes) {
+      double row = 0;
+      for (mfbd::SpMat::InnerIterator it(am.M, 3 * node + 2); it; ++it) row += it.value();
+      mmin = std::min(mmin, row);
+    }
+    sum.critical_fe_dt = 2.0 / std::sqrt(kc / mmin);
+    sum.max_stable_substeps = std::max(0, static_cast<int>(std::floor(0.5 * sum.critical_fe_dt / sys.settings().dt)));
+    if (co.substeps > sum.max_stable_substeps)
+      fail("coupling.substeps", std::to_string(co.substeps) + " DEM steps per MFBD step is beyond the stable range for this bed "
+                                "and sleeper (at most " + std::to_string(sum.max_stable_substeps) +
+                                ": the lightest surface node, " + std::to_string(mmin) + " kg, on contacts of ~" +
+                                std::to_string(kc) + " N/m)");
+  }
+  sum.spheres = sys.sphere_count();
+  sum.bodies = sys.body_count();
+  sum.fe_nodes = static_cast<int>(mesh.nodes.size());
+  sum.fe_elements = static_cast<int>(mesh.elements.size());
+  sum.coupling_steps = steps;
+  sum.substeps = co.substeps;
+  sum.dem_dt = sys.settings().dt;
+  sum.fe_dt = sys.settings().dt * co.substeps;
+  sum.sleeper_mass = body.mass();
+
+  // Rows go out as they are sampled, so a run stopped early keeps what it computed.
+  std::ofstream csv(out / "series.csv");
+  {
+    std::string h;
+    for (const auto& [name, unit] : coupled_series_columns()) h += (h.empty() ? "" : ",") + name + (unit == "1" ? "" : "_" + unit);
+    csv << h << "\n";
+  }
+  dem::PvdCollection pvd_p((out / "particles.pvd").string()), pvd_s((out / "sleeper.pvd").string());
+  int frame = 0;
+  double reaction_sum = 0, load_sum = 0;
+  std::int64_t samples = 0;
+  auto sample = [&](double t) {
+    double settle = 0;
+    for (int i : bottom_nodes) settle -= body.u()(3 * i + 2) / static_cast<double>(bottom_nodes.size());
+    const double acc = body.a().size() ? body.a()(3 * acc_node + 2) : 0.0;
+    const double contacts = static_cast<double>(sys.mesh_loads(body.dem_mesh()).size());
+    const double load = load_at(t), reaction = body.dem_resultant().z();
+    csv << fmt17(t) << "," << fmt17(settle) << "," << fmt17(acc) << "," << fmt17(load) << "," << fmt17(reaction) << ","
+        << contacts << "," << fmt17(body.work_dem()) << "," << fmt17(body.work_fe()) << "\n" << std::flush;
+    sum.final_settlement = settle;
+    sum.peak_acceleration = std::max(sum.peak_acceleration, std::abs(acc));
+    reaction_sum += reaction;
+    load_sum += load;
+    ++samples;
+    if (vtu) {
+      char name[64];
+      std::snprintf(name, sizeof name, "particles_%05d.vtu", frame);
+      dem::write_particles_vtu(sys, (out / name).string());
+      pvd_p.add(t, name);
+      std::snprintf(name, sizeof name, "sleeper_%05d.vtu", frame);
+      mfbd::write_hex_vtu(body.mesh(), body.u(), body.v(), body.a(), (out / name).string());
+      pvd_s.add(t, name);
+      ++frame;
+    }
+  };
+  sample(0.0);
+  for (std::int64_t k = 1; k <= steps; ++k) {
+    body.step();
+    if (k % every == 0 || k == steps) sample(body.time());
+    if (o.on_progress) o.on_progress(k, steps, body.time(), "coupled");
+  }
+  csv.close();
+  sum.sim_time = body.time();
+  sum.mean_reaction = samples ? reaction_sum / samples : 0.0;
+  sum.mean_load = samples ? load_sum / samples : 0.0;
+  sum.work_dem = body.work_dem();
+  sum.work_fe = body.work_fe();
+  sum.wall_dem = body.wall_dem_s();
+  sum.wall_fe = body.wall_fe_s();
+  sum.wall_transfer = body.wall_transfer_s();
+  sum.files = {(out / "series.csv").string()};
+  if (vtu) {
+    sum.files.push_back((out / "particles.pvd").string());
+    sum.files.push_back((out / "sleeper.pvd").string());
+  }
+  write_file_atomic((out / "summary.json").string(), sum.to_json().dump(2) + "\n");
+  sum.files.push_back((out / "summary.json").string());
+  return sum;
+}
+
+}  // namespace bedtwin::coupling

@@ -1,0 +1,45 @@
+#pragma once
+// A coupled scene (docs/coupled-scene.md): a DEM bed (a plain scene, settled first), one
+// flexible type III sleeper (optionally with its under-sleeper pad) placed on it, an actuator
+// load on the rail seats, and the coupled run. `bedtwin couple SCENE.json --out DIR`.
+#include <cstdint>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace bedtwin::coupling {
+
+class CoupledSceneError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct CoupledRunOptions {
+  std::string out_dir;
+  int threads = 0;
+  std::function<void(std::int64_t step, std::int64_t total, double t, const char* phase)> on_progress;
+};
+
+struct CoupledSummary {
+  std::string name;
+  int spheres = 0, bodies = 0, fe_nodes = 0, fe_elements = 0;
+  std::int64_t settle_steps = 0, coupling_steps = 0;
+  int substeps = 0;
+  double dem_dt = 0, fe_dt = 0, sim_time = 0, sleeper_mass = 0;
+  double final_settlement = 0, peak_acceleration = 0, mean_reaction = 0, mean_load = 0;
+  double work_dem = 0, work_fe = 0;
+  double wall_settle = 0, wall_dem = 0, wall_fe = 0, wall_transfer = 0;
+  double bed_fastest_speed = 0, placed_at = 0, critical_fe_dt = 0;
+  int max_stable_substeps = 0;
+  std::vector<std::string> files;
+  nlohmann::json to_json() const;
+};
+
+CoupledSummary run_coupled_scene(const nlohmann::json& doc, const std::string& base_dir, const CoupledRunOptions& o);
+
+// The columns of series.csv (name, unit).
+std::vector<std::pair<std::string, std::string>> coupled_series_columns();
+
+}  // namespace bedtwin::coupling
