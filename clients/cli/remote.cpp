@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "protocol/client.h"
+#include "solver/common/atomic_file.h"
 
 namespace bedtwin::cli {
 
@@ -44,12 +45,13 @@ std::unique_ptr<Client> connect(const Common& o, json* hello = nullptr) {
   return c;
 }
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::invalid_argument("cannot read '" + path + "'");
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
+// A bench-log file; a missing one is a usage error naming it.
+std::string read_log_file(const std::string& path) {
+  try {
+    return read_file(path);
+  } catch (const std::runtime_error&) {
+    throw std::invalid_argument("cannot read '" + path + "' (a bench log is a folder with log.json and data.csv)");
+  }
 }
 
 void print_measurement(const json& m) {
@@ -265,8 +267,8 @@ std::function<int()> add_remote_commands(CLI::App& app) {
         if (st->by_path) {
           p["path"] = std::filesystem::absolute(st->log_dir).string();
         } else {
-          p["log_json"] = slurp((std::filesystem::path(st->log_dir) / "log.json").string());
-          p["data_csv"] = slurp((std::filesystem::path(st->log_dir) / "data.csv").string());
+          p["log_json"] = read_log_file((std::filesystem::path(st->log_dir) / "log.json").string());
+          p["data_csv"] = read_log_file((std::filesystem::path(st->log_dir) / "data.csv").string());
           const std::size_t limit = hello["limits"]["max_message_bytes"].get<std::size_t>();
           const std::size_t size = p["log_json"].get<std::string>().size() + p["data_csv"].get<std::string>().size();
           if (size + 4096 > limit)
