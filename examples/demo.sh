@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# The demo: the largest real piece that exists, end to end through the service. The DEM
+# The demo: the largest real pieces that exist, end to end through the service. The DEM
 # engine's verification report, then bedtwin-server on its embedded defaults (loopback, a free
-# port), the demo program submitted over JSON-RPC with live progress, its results read back
-# through the protocol, and the server stopped cleanly.
+# port), a DEM program (400 clumps settling) and a coupled program (a flexible sleeper with its
+# pad on a bed) submitted over JSON-RPC with live progress, their results read back through the
+# protocol, a dashboard screenshot, and the server stopped cleanly.
 set -euo pipefail
 BIN="${1:-build/bin}"
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -11,8 +12,9 @@ BIN="$(cd "$BIN" && pwd)"
 DATA="$ROOT/runs/demo-server"
 echo "== BedTwin $("$BIN/bedtwin" --version | awk '{print $2}') demo =="
 echo
-echo "-- DEM verification (analytic and published references) --"
+echo "-- verification (analytic and published references): DEM, then flexible bodies --"
 "$BIN/bedtwin" verify --filter dem/ | tail -n 1
+"$BIN/bedtwin" verify --filter mfbd/ | tail -n 1
 echo
 echo "-- bedtwin-server (data in $DATA) --"
 mkdir -p "$DATA"
@@ -45,14 +47,24 @@ echo
 echo "-- results of job $JOB over the protocol (kinetic energy, decimated to 8 points) --"
 "$BIN/bedtwin" results "$JOB" --series kinetic_translational --max-points 8 | sed -n '/^kinetic_translational/,$p'
 echo
+echo
+echo "-- submit examples/programs/sleeper-on-spheres.json (flexible sleeper + pad on a bed, coupled DEM-MFBD) --"
+CJOB_OUT="$("$BIN/bedtwin" submit examples/programs/sleeper-on-spheres.json --watch)"
+echo "$CJOB_OUT" | grep -E "^job |state|progress|final_settlement|mean_bed_reaction|mean_load|sleeper_mass|peak_acc"
+CJOB="$(echo "$CJOB_OUT" | awk '/^job /{print $2; exit}')"
+echo
+echo "-- sleeper settlement of job $CJOB over the protocol (positive down, decimated to 8 points) --"
+"$BIN/bedtwin" results "$CJOB" --series sleeper_settlement --max-points 8 | sed -n '/^sleeper_settlement/,$p'
+echo
 "$BIN/bedtwin" jobs | tail -n 5
 RUN_DIR="$DATA/runs/$JOB"
 if command -v chromium >/dev/null; then
   chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,900 \
-    --virtual-time-budget=6000 --screenshot="$DATA/dashboard.png" "http://127.0.0.1:$HTTP_PORT/?job=$JOB" \
-    >/dev/null 2>&1 && echo "Dashboard screenshot: $DATA/dashboard.png"
+    --virtual-time-budget=6000 --screenshot="$DATA/dashboard.png" "http://127.0.0.1:$HTTP_PORT/?job=$CJOB" \
+    >/dev/null 2>&1 && echo "Dashboard screenshot (job $CJOB): $DATA/dashboard.png"
 fi
 echo
 echo "Open in ParaView: $RUN_DIR/output/particles.pvd (particles), $RUN_DIR/output/contacts.pvd"
 echo "(force network), $RUN_DIR/results.xmf (final state from results.h5). Arrays: $RUN_DIR/results.h5."
+echo "Coupled run: $DATA/runs/$CJOB/output/sleeper.pvd (deformed sleeper and pad) with particles.pvd."
 echo "The server stays reachable while it runs at $BEDTWIN_SERVER; stopping it now (SIGTERM)."

@@ -233,6 +233,8 @@ void JobManager::finished(std::int64_t id, int code, int sig) {
       store_.set_state(id, "cancelled", "cancelled while running at step " + std::to_string(j->step));
     } else if (code == 3 || (sig == SIGTERM && stopping_)) {
       store_.set_state(id, "interrupted", "stopped with a checkpoint; resumes when the server starts");
+    } else if (code == 4) {
+      store_.set_state(id, "interrupted", "stopped; this program type has no checkpoint yet and runs again from the start");
     } else if (sig == SIGKILL && stopping_) {
       store_.set_state(id, "interrupted", "killed at shutdown; resumes from its last periodic checkpoint");
     } else {

@@ -208,10 +208,16 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     throw CoupledSceneError(std::string("bed.") + e.what());
   }
   dem::DemSystem& sys = *bed.system;
+  sum.spheres = sys.sphere_count();
+  sum.bodies = sys.body_count();
+  sum.settle_steps = bed.info.steps;
+  sum.coupling_steps = steps;
+  sum.substeps = co.substeps;
   const int dem_material = sys.materials().find(sj["dem_material"].get<std::string>());
   if (dem_material < 0) fail("sleeper.dem_material", "no bed material '" + sj["dem_material"].get<std::string>() + "'");
   co.dem_material = dem_material;
   co.gravity = sys.settings().gravity;
+  if (o.dry_run) return sum;
   const fs::path out = o.out_dir.empty() ? fs::path("out") : fs::path(o.out_dir);
   fs::create_directories(out);
   auto t0 = Clock::now();
@@ -223,6 +229,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       throw CoupledSceneError(std::string("bed.dt: ") + e.what());
     }
     if (o.on_progress) o.on_progress(k + 1, bed.info.steps, sys.time(), "settle");
+    if (o.should_stop && o.should_stop()) throw CoupledRunStopped("stopped while settling the bed");
   }
   sum.wall_settle = std::chrono::duration<double>(Clock::now() - t0).count();
   sum.settle_steps = bed.info.steps;
@@ -353,6 +360,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     reaction_sum += reaction;
     load_sum += load;
     ++samples;
+    if (o.on_sample) o.on_sample(sys);
     if (vtu) {
       char name[64];
       std::snprintf(name, sizeof name, "particles_%05d.vtu", frame);
@@ -369,6 +377,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     body.step();
     if (k % every == 0 || k == steps) sample(body.time());
     if (o.on_progress) o.on_progress(k, steps, body.time(), "coupled");
+    if (o.should_stop && o.should_stop() && k < steps) throw CoupledRunStopped("stopped at coupling step " + std::to_string(k));
   }
   csv.close();
   sum.sim_time = body.time();

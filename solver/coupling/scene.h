@@ -9,7 +9,12 @@
 #include <string>
 #include <vector>
 
-namespace bedtwin::coupling {
+namespace bedtwin {
+namespace dem {
+class DemSystem;
+}
+
+namespace coupling {
 
 class CoupledSceneError : public std::runtime_error {
  public:
@@ -19,7 +24,16 @@ class CoupledSceneError : public std::runtime_error {
 struct CoupledRunOptions {
   std::string out_dir;
   int threads = 0;
+  bool dry_run = false;  // check the scene and build the bed, then return (nothing written)
   std::function<void(std::int64_t step, std::int64_t total, double t, const char* phase)> on_progress;
+  std::function<void(const dem::DemSystem&)> on_sample;  // at every output sample
+  std::function<bool()> should_stop;                     // polled every step; true stops the run
+};
+
+// The run was stopped through should_stop (coupled runs have no checkpoint yet).
+class CoupledRunStopped : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
 };
 
 struct CoupledSummary {
@@ -42,4 +56,5 @@ CoupledSummary run_coupled_scene(const nlohmann::json& doc, const std::string& b
 // The columns of series.csv (name, unit).
 std::vector<std::pair<std::string, std::string>> coupled_series_columns();
 
-}  // namespace bedtwin::coupling
+}  // namespace coupling
+}  // namespace bedtwin

@@ -13,6 +13,7 @@
 #include "bedtwin/version.h"
 #include "db/run_file.h"
 #include "solver/common/atomic_file.h"
+#include "solver/coupling/scene.h"
 #include "solver/dem/scene.h"
 
 namespace bedtwin::program {
@@ -45,13 +46,35 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
   }
   if (!p.contains("type") || !p["type"].is_string()) throw ProgramError("type", "'type' must be a string (\"dem\")");
   const std::string type = p["type"].get<std::string>();
-  if (type != "dem") throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem)");
+  if (type != "dem" && type != "coupled")
+    throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem, coupled)");
   if (p.contains("name") && (!p["name"].is_string() || p["name"].get<std::string>().size() > 200))
     throw ProgramError("name", "'name' must be a string of at most 200 characters");
   if (p.contains("description") && !p["description"].is_string())
     throw ProgramError("description", "'description' must be a string");
   if (!p.contains("scene") || !p["scene"].is_object())
     throw ProgramError("scene", "'scene' must be an object (docs/scene-format.md)");
+  if (type == "coupled") {
+    coupling::CoupledRunOptions o;
+    o.dry_run = true;
+    coupling::CoupledSummary cs;
+    try {
+      cs = coupling::run_coupled_scene(p["scene"], base_dir, o);
+    } catch (const coupling::CoupledSceneError& e) {
+      throw from_scene_error(e.what());
+    } catch (const dem::SceneError& e) {
+      throw from_scene_error(e.what());
+    } catch (const std::invalid_argument& e) {
+      throw ProgramError("scene", std::string("scene: ") + e.what());
+    }
+    ProgramInfo info;
+    info.type = type;
+    info.name = p.contains("name") ? p["name"].get<std::string>() : cs.name;
+    info.total_steps = cs.settle_steps + cs.coupling_steps;
+    info.spheres = cs.spheres;
+    info.bodies = cs.bodies;
+    return info;
+  }
   dem::SceneInfo si;
   try {
     si = dem::validate_scene(p["scene"], base_dir);
@@ -96,13 +119,19 @@ class FolderLock {
   int fd_ = -1;
 };
 
-std::vector<db::Series> read_energy_csv(const fs::path& file) {
+int fail(const WorkerOptions& o, int code, const std::string& msg, const std::string& field = {}) {
+  if (o.emit) o.emit(json{{"event", "error"}, {"exit_code", code}, {"message", msg}, {"field", field}});
+  return code;
+}
+
+// Reads a CSV of time series written by the solvers (header, then numbers) into run-file series.
+std::vector<db::Series> read_series_csv(const fs::path& file, const std::vector<std::pair<std::string, std::string>>& columns) {
   std::vector<db::Series> series;
-  for (const dem::SeriesColumn& c : dem::sample_columns()) series.push_back({c.name, c.unit, {}});
+  for (const auto& [name, unit] : columns) series.push_back({name, unit, {}, {}});
   std::ifstream in(file);
   if (!in) throw std::runtime_error("cannot read '" + file.string() + "'");
   std::string line;
-  std::getline(in, line);  // header
+  std::getline(in, line);
   while (std::getline(in, line)) {
     std::istringstream is(line);
     std::string cell;
@@ -113,9 +142,91 @@ std::vector<db::Series> read_energy_csv(const fs::path& file) {
   return series;
 }
 
-int fail(const WorkerOptions& o, int code, const std::string& msg, const std::string& field = {}) {
-  if (o.emit) o.emit(json{{"event", "error"}, {"exit_code", code}, {"message", msg}, {"field", field}});
-  return code;
+db::Snapshot snapshot_of(const dem::DemSystem& sys) {
+  db::Snapshot snap;
+  const auto n = static_cast<std::size_t>(sys.sphere_count());
+  snap.time = sys.time();
+  snap.positions.resize(3 * n);
+  snap.velocities.resize(3 * n);
+  snap.radius.resize(n);
+  snap.body.resize(n);
+  for (std::size_t s = 0; s < n; ++s) {
+    const int i = static_cast<int>(s);
+    for (int a = 0; a < 3; ++a) {
+      snap.positions[3 * s + a] = sys.sphere_position(i)[a];
+      snap.velocities[3 * s + a] = sys.sphere_velocity(i)[a];
+    }
+    snap.radius[s] = sys.sphere_radius(i);
+    snap.body[s] = sys.sphere_body(i);
+  }
+  return snap;
+}
+
+// A coupled program: the coupled scene into DIR/output, then the run file and summary. Coupled
+// runs have no checkpoint yet: a stop exits with kExitStopped and a rerun starts over.
+int run_coupled(const json& program, const WorkerOptions& o, const ProgramInfo& info, const std::string& text,
+                const fs::path& dir) {
+  const fs::path output = dir / "output";
+  fs::remove(dir / "summary.json");
+  fs::remove(dir / "results.h5");
+  fs::remove_all(output);
+  write_file_atomic((dir / "program.json").string(), text);
+  coupling::CoupledRunOptions co;
+  co.out_dir = output.string();
+  co.threads = o.threads;
+  db::Snapshot snap;
+  co.on_sample = [&](const dem::DemSystem& sys) { snap = snapshot_of(sys); };
+  co.should_stop = [] { return dem::stop_requested(); };
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last = t0;
+  std::int64_t first = -1;
+  co.on_progress = [&](std::int64_t k, std::int64_t total, double t, const char* phase) {
+    const bool coupled = std::string(phase) == "coupled";
+    const std::int64_t step = coupled ? info.total_steps - total + k : k;
+    const auto now = std::chrono::steady_clock::now();
+    if (first < 0) first = step;
+    if (step < info.total_steps && now - last < std::chrono::duration<double>(o.progress_interval_s)) return;
+    last = now;
+    const double wall = std::chrono::duration<double>(now - t0).count();
+    const double rate = wall > 0 ? static_cast<double>(step - first + 1) / wall : 0.0;
+    json ev{{"event", "progress"}, {"step", step}, {"total", info.total_steps}, {"sim_time", t}, {"phase", phase},
+            {"percent", 100.0 * static_cast<double>(step) / static_cast<double>(std::max<std::int64_t>(1, info.total_steps))},
+            {"steps_per_s", rate}};
+    ev["eta_s"] = rate > 0 ? json(static_cast<double>(info.total_steps - step) / rate) : json(nullptr);
+    if (o.emit) o.emit(ev);
+  };
+  if (o.emit)
+    o.emit(json{{"event", "started"}, {"name", info.name}, {"type", info.type}, {"total", info.total_steps},
+                {"spheres", info.spheres}, {"bodies", info.bodies}, {"dt", info.dt}, {"rayleigh_dt", info.rayleigh_dt},
+                {"resumed", false}, {"code_version", kVersion}});
+  coupling::CoupledSummary cs;
+  try {
+    cs = coupling::run_coupled_scene(program["scene"], o.base_dir, co);
+  } catch (const coupling::CoupledRunStopped& e) {
+    if (o.emit) o.emit(json{{"event", "stopped"}, {"message", std::string(e.what()) + "; coupled runs restart from the beginning"}});
+    return kExitStopped;
+  }
+  json summary = cs.to_json();
+  summary["type"] = info.type;
+  summary["name"] = info.name;
+  summary["steps"] = info.total_steps;
+  summary["sim_time_s"] = cs.sim_time;
+  summary["code_version"] = kVersion;
+  summary["resumed"] = false;
+  db::RunFileContents rc;
+  rc.program_json = text;
+  rc.code_version = kVersion;
+  rc.summary_json = summary.dump();
+  rc.series = read_series_csv(output / "series.csv", coupling::coupled_series_columns());
+  rc.snapshot = std::move(snap);
+  const fs::path h5 = dir / "results.h5";
+  db::write_run_file(h5.string(), rc);
+  db::write_xdmf_sidecar(h5.string(), (dir / "results.xmf").string(), rc.snapshot.radius.size());
+  summary["files"] = {{"results", "results.h5"}, {"xdmf", "results.xmf"}, {"particles", "output/particles.pvd"},
+                      {"sleeper", "output/sleeper.pvd"}, {"series", "output/series.csv"}};
+  write_file_atomic((dir / "summary.json").string(), summary.dump(2) + "\n");
+  if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
+  return kExitOk;
 }
 
 }  // namespace
@@ -148,6 +259,7 @@ int run_worker(const json& program, const WorkerOptions& o) {
       write_file_atomic(program_file.string(), text);
     }
 
+    if (info.type == "coupled") return run_coupled(program, o, info, text, dir);
     dem::SceneRunOptions so;
     so.out_dir = output.string();
     so.quiet = true;
@@ -160,23 +272,7 @@ int run_worker(const json& program, const WorkerOptions& o) {
     scene["output"]["energy"] = true;  // the run file's series come from it
 
     db::Snapshot snap;
-    so.on_sample = [&snap](const dem::DemSystem& sys) {
-      const auto n = static_cast<std::size_t>(sys.sphere_count());
-      snap.time = sys.time();
-      snap.positions.resize(3 * n);
-      snap.velocities.resize(3 * n);
-      snap.radius.resize(n);
-      snap.body.resize(n);
-      for (std::size_t s = 0; s < n; ++s) {
-        const int i = static_cast<int>(s);
-        for (int a = 0; a < 3; ++a) {
-          snap.positions[3 * s + a] = sys.sphere_position(i)[a];
-          snap.velocities[3 * s + a] = sys.sphere_velocity(i)[a];
-        }
-        snap.radius[s] = sys.sphere_radius(i);
-        snap.body[s] = sys.sphere_body(i);
-      }
-    };
+    so.on_sample = [&snap](const dem::DemSystem& sys) { snap = snapshot_of(sys); };
     const auto t0 = std::chrono::steady_clock::now();
     auto last = t0;  // the first event after one interval: the first step includes the setup
     std::int64_t first_step = -1;
@@ -211,7 +307,9 @@ int run_worker(const json& program, const WorkerOptions& o) {
     rc.program_json = text;
     rc.code_version = kVersion;
     rc.summary_json = summary.dump();
-    rc.series = read_energy_csv(output / "energy.csv");
+    std::vector<std::pair<std::string, std::string>> columns;
+    for (const dem::SeriesColumn& c : dem::sample_columns()) columns.emplace_back(c.name, c.unit);
+    rc.series = read_series_csv(output / "energy.csv", columns);
     rc.snapshot = std::move(snap);
     const fs::path h5 = dir / "results.h5";
     db::write_run_file(h5.string(), rc);

@@ -1,7 +1,8 @@
 #pragma once
 // Programs and the worker that runs them (docs/programs.md).
 //
-// A program is the JSON a client submits: {"type": "dem", "name": ..., "scene": {...}}. The
+// A program is the JSON a client submits: {"type": "dem" | "coupled", "name": ..., "scene":
+// {...}} (a DEM scene, docs/scene-format.md, or a coupled scene, docs/coupled-scene.md). The
 // worker (`bedtwin run PROGRAM.json --out DIR`) runs one program into one run folder. It is the
 // same code whether the server's local executor starts it or a cluster scheduler does:
 //   - it resumes by itself from DIR's checkpoint when DIR holds an unfinished run of the same
@@ -24,6 +25,7 @@ inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailed = 1;        // the run failed (diagnostic in the error event)
 inline constexpr int kExitInvalid = 2;       // the program is invalid or the folder is unusable
 inline constexpr int kExitCheckpointed = 3;  // stopped by a signal after writing its checkpoint
+inline constexpr int kExitStopped = 4;       // stopped by a signal, no checkpoint: rerun starts over
 
 // A program that cannot run; `field` is the JSON path of the offending key.
 class ProgramError : public std::runtime_error {

@@ -99,6 +99,31 @@ class ServiceTest(unittest.TestCase):
         self.assertEqual(data[:8], b"\x89PNG\r\n\x1a\n")
         self.assertGreater(len(data), 10000)
 
+    def test_coupled_program(self):
+        prog = json.loads((SOURCE / "examples" / "programs" / "sleeper-on-spheres.json").read_text())
+        prog["scene"]["coupling"]["steps"] = 2000  # the landing only: the suite stays short
+        prog["scene"]["output"]["every"] = 500
+        with self.server.client() as c:
+            ok = c.validate(prog)
+            self.assertEqual(ok["type"], "coupled")
+            self.assertEqual(ok["spheres"], 1056)
+            bad = json.loads(json.dumps(prog))
+            bad["scene"]["coupling"]["substeps"] = 0
+            with self.assertRaises(RpcError) as e:
+                c.validate(bad)
+            self.assertEqual(e.exception.field, "program.scene.coupling.substeps")
+            job = c.submit(prog)
+            done = c.wait(job["job_id"], timeout=600)
+            self.assertEqual(done["state"], "succeeded", done["error"])
+            res = c.results(job["job_id"], series=["sleeper_settlement", "sleeper_acceleration", "bed_reaction"])
+            s = res["series"]["sleeper_settlement"]
+            self.assertEqual(s["unit"], "m")
+            self.assertGreater(s["values"][-1], 0.0)  # the sleeper sank into the bed
+            self.assertEqual(res["series"]["sleeper_acceleration"]["unit"], "m/s^2")
+            self.assertGreater(max(res["series"]["bed_reaction"]["values"]), 0.0)
+            self.assertIn("output/sleeper.pvd", [a["path"] for a in res["artifacts"]])
+            self.assertLessEqual(res["summary"]["wall_split"]["mfbd_and_coupling_fraction"], 1.0)
+
     def test_idempotency(self):
         prog = load_program("tiny.json")
         with self.server.client() as c:
