@@ -42,9 +42,9 @@ class DashboardTest(unittest.TestCase):
                 states = dict(re.findall(r'data-job="(\d+)" data-state="([a-z]+)"', dom))
                 self.assertEqual(states.get(str(done)), "succeeded", dom[:3000])
                 self.assertIn(states.get(str(running)), ("running", "succeeded"))
-                points = re.search(r'<svg id="plot"[^>]*data-points="(\d+)"', dom)
-                self.assertIsNotNone(points, "no plot drawn")
-                self.assertGreater(int(points.group(1)), 10)
+                points = [int(p) for p in re.findall(r'<svg class="plot"[^>]*data-points="(\d+)"', dom)]
+                self.assertGreaterEqual(len(points), 2, "no plots drawn")
+                self.assertTrue(all(p > 10 for p in points), points)
                 self.assertIn('class="series"', dom)
                 self.assertIn("kinetic translational", dom)
                 OUT.mkdir(parents=True, exist_ok=True)
