@@ -8,7 +8,9 @@ import subprocess
 import unittest
 from pathlib import Path
 
-from harness import Server, load_program
+import json
+
+from harness import SOURCE, Server, load_program
 
 OUT = Path(os.environ.get("BEDTWIN_TEST_OUT", "/tmp")) / "dashboard"
 
@@ -58,6 +60,34 @@ class DashboardTest(unittest.TestCase):
                 self.assertGreater(len(data), 20000)
                 print(f"\ndashboard screenshot: {shot} ({len(data)} bytes)")
                 c.cancel(running)
+        finally:
+            srv.stop()
+
+
+class DashboardOverlayTest(unittest.TestCase):
+    def test_bench_log_overlays_the_sleeper_series(self):
+        srv = Server().start()
+        try:
+            with srv.client() as c:
+                prog = json.loads((SOURCE / "examples" / "programs" / "sleeper-on-spheres.json").read_text())
+                prog["scene"]["coupling"]["steps"] = 800  # 8 ms, the span of the small bench log
+                prog["scene"]["output"] = {"every": 100, "vtu": False}
+                job = c.submit(prog)["job_id"]
+                self.assertEqual(c.wait(job, timeout=600)["state"], "succeeded")
+                log = SOURCE / "tests" / "data" / "bench-logs" / "minimal"
+                m = c.call("measurement.import", log_json=(log / "log.json").read_text(), data_csv=(log / "data.csv").read_text())
+            url = f"http://127.0.0.1:{srv.http_port}/?job={job}&measurement={m['measurement_id']}"
+            r = chromium("--dump-dom", url)
+            self.assertEqual(r.returncode, 0, r.stderr[-2000:])
+            channels = re.findall(r'<path class="bench" data-channel="([a-z0-9_]+)"', r.stdout)
+            self.assertIn("set_s4", channels, r.stdout[:3000])  # settlement of the middle sleeper
+            self.assertIn("acc_s4", channels)
+            OUT.mkdir(parents=True, exist_ok=True)
+            shot = OUT / "dashboard-overlay.png"
+            r = chromium(f"--screenshot={shot}", url)
+            self.assertEqual(r.returncode, 0)
+            self.assertGreater(shot.stat().st_size, 20000)
+            print(f"\ndashboard with bench overlay: {shot}")
         finally:
             srv.stop()
 
