@@ -28,10 +28,25 @@ CoupledBody::CoupledBody(dem::DemSystem& dem, HexMesh mesh, const std::vector<mf
 
 void CoupledBody::start() {
   const int n = static_cast<int>(asm_.K.rows());
-  const mfbd::SpMat C = mfbd::rayleigh(asm_.M, asm_.K, o_.rayleigh_alpha, o_.rayleigh_beta);
-  fe_ = std::make_unique<mfbd::LinearDynamics>(asm_.M, C, asm_.K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);
+  C_ = mfbd::rayleigh(asm_.M, asm_.K, o_.rayleigh_alpha, o_.rayleigh_beta);
+  kc_used_ = Vec::Zero(n);
+  kc_sum_ = Vec::Zero(n);
+  fe_ = std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, asm_.K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);
   const Vec F0 = f_gravity_ + (load_ ? load_(0.0) : Vec::Zero(n));
   fe_->set_state(Vec::Zero(n), Vec::Zero(n), F0);
+}
+
+void CoupledBody::factorise(const Vec& kc) {
+  // The same state, a new effective matrix with the interface stiffness on its diagonal.
+  mfbd::SpMat K = asm_.K;
+  for (int i = 0; i < kc.size(); ++i)
+    if (kc(i) != 0.0) K.coeffRef(i, i) += kc(i);
+  auto next = std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, K, fixed_, fe_->dt(), o_.integrator);
+  // The stored load of the last step carries K_c u_n of the old K_c: rebase it on the new one.
+  next->set_raw_state(fe_->u(), fe_->v(), fe_->a(), fe_->last_load() + (kc - kc_used_).cwiseProduct(fe_->u()), fe_->time());
+  fe_ = std::move(next);
+  kc_used_ = kc;
+  ++refactorisations_;
 }
 
 const Vec& CoupledBody::u() const { return fe_ ? fe_->u() : zero_; }
@@ -53,18 +68,25 @@ dem::Vec3 CoupledBody::dem_resultant() const {
 void CoupledBody::step() {
   if (!fe_) start();
   const int n = static_cast<int>(asm_.K.rows());
-  // 1. MFBD first, under its loads and the DEM forces of the last sub-cycle.
   auto t0 = Clock::now();
+  if (o_.implicit_interface) {
+    const Vec kc = kc_sum_ / o_.substeps;
+    const double ref = std::max(kc.norm(), kc_used_.norm());
+    if (ref > 0 && (kc - kc_used_).norm() > o_.refactor_tolerance * ref) factorise(kc);
+  }
+  // 1. MFBD first, under its loads and the DEM forces of the last sub-cycle (predicted over the
+  //    step with the interface stiffness: F̄ − K_c (u − u_n); K_c u is in the matrix).
   const Vec u0 = fe_->u();
   const double t1 = fe_->time() + fe_->dt();
-  const Vec F = f_gravity_ + f_dem_ + (load_ ? load_(t1) : Vec::Zero(n));
+  const Vec F = f_gravity_ + f_dem_ + kc_used_.cwiseProduct(u0) + (load_ ? load_(t1) : Vec::Zero(n));
   fe_->step(F);
   const Vec du = fe_->u() - u0;
-  w_fe_ += f_dem_.dot(du);
+  w_fe_ += (f_dem_ - kc_used_.cwiseProduct(du)).dot(du);  // the interface force the MFBD side felt
   wall_fe_ += since(t0);
   // 2. The DEM sub-cycles with the mesh moving linearly from u0 to u1.
   const Vec vel = du / fe_->dt();
   Vec sum = Vec::Zero(n);
+  kc_sum_.setZero(n);
   std::vector<dem::Vec3> x, xv;
   for (int k = 1; k <= o_.substeps; ++k) {
     t0 = Clock::now();
@@ -78,7 +100,8 @@ void CoupledBody::step() {
     wall_dem_ += since(t0);
     t0 = Clock::now();
     const auto loads = dem_.mesh_loads(mesh_id_);
-    const Vec fk = nodal_forces(mesh_, surface_, uk, loads);
+    Vec fk = Vec::Zero(n), none;
+    transfer(mesh_, surface_, uk, loads, fk, o_.implicit_interface ? kc_sum_ : none);
     // DEM-side work: contact forces times the velocity of the material point under them
     // (Σ F·Σ N_i v_i = Σ (N_i F)·v_i, so the nodal forces give it exactly).
     w_dem_ += fk.dot(vel) * dem_.settings().dt;

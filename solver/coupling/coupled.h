@@ -22,6 +22,12 @@ struct CouplingOptions {
   double rayleigh_beta = 0.0;
   dem::Vec3 gravity = dem::Vec3(0, 0, -9.81);
   int dem_material = 0;
+  // Implicit interface: the bed's contact stiffness (measured over the last sub-cycle) is added
+  // to the MFBD matrix and the DEM force is predicted as F̄ − K_c (u − u_n) over the step, which
+  // keeps the exchange stable with light surface nodes (a pad). The matrix is refactorised when
+  // K_c has changed by more than `refactor_tolerance` (relative) since the last factorisation.
+  bool implicit_interface = true;
+  double refactor_tolerance = 0.1;
 };
 
 class CoupledBody {
@@ -52,9 +58,11 @@ class CoupledBody {
   double wall_fe_s() const { return wall_fe_; }
   double wall_dem_s() const { return wall_dem_; }
   double wall_transfer_s() const { return wall_transfer_; }
+  int refactorisations() const { return refactorisations_; }
 
  private:
   void start();
+  void factorise(const Vec& kc);
   dem::DemSystem& dem_;
   HexMesh mesh_;
   mfbd::Assembled asm_;
@@ -65,6 +73,9 @@ class CoupledBody {
   std::unique_ptr<mfbd::LinearDynamics> fe_;
   std::function<Vec(double)> load_;
   Vec f_gravity_, f_dem_, zero_;  // zero_: the state before the first step
+  Vec kc_sum_, kc_used_;          // interface stiffness: sum over the sub-cycle, and the one factorised
+  mfbd::SpMat C_;
+  int refactorisations_ = 0;
   double w_dem_ = 0, w_fe_ = 0, wall_fe_ = 0, wall_dem_ = 0, wall_transfer_ = 0;
 };
 

@@ -70,36 +70,64 @@ void surface_state(const HexMesh& mesh, const Surface& s, const Vec& u, const Ve
   }
 }
 
-Vec nodal_forces(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads) {
-  Vec F = Vec::Zero(3 * static_cast<int>(mesh.nodes.size()));
-  for (const auto& l : loads) {
-    const int e = s.tri_element.at(l.tri), f = s.tri_face.at(l.tri);
-    const auto& el = mesh.elements[e];
-    mfbd::ElementNodes x;
-    for (int i = 0; i < 8; ++i) x[i] = mesh.nodes[el[i]] + u.segment<3>(3 * el[i]);
-    // First guess: the triangle's barycentric weights on its corners' natural coordinates
-    // (triangles (a, b, c) and (a, c, d) of the face quad a b c d).
-    const auto& q = kFaces[f];
-    const bool first = l.tri % 2 == 0;
-    const int corner[3] = {q[0], first ? q[1] : q[2], first ? q[2] : q[3]};
-    mfbd::Vec3 xi = mfbd::Vec3::Zero();
-    for (int k = 0; k < 3; ++k) xi += l.bary(k) * mfbd::kHex8Natural[corner[k]];
-    if (!mfbd::hex8_natural_coordinates(x, l.point, xi, l.bary.sum() > 0.5)) {
-      // A point the element map cannot reach (it should not happen on a face): the triangle's
-      // own vertices take the load in equal shares, keeping the resultant.
-      xi = mfbd::Vec3::Zero();
-    }
-    // A point of a triangle lies on the element's bilinear face up to the face's warp; the
-    // shape functions at its own ξ reproduce it exactly (so the moment is kept), and only a
-    // point clearly outside the element is pulled back onto the face.
-    if (xi.cwiseAbs().maxCoeff() > 1.05) {
-      xi(kFaceCoordinate[f].first) = kFaceCoordinate[f].second;
-      for (int j = 0; j < 3; ++j) xi(j) = std::clamp(xi(j), -1.0, 1.0);
-    }
-    const auto N = mfbd::hex8_shape(xi);
-    for (int i = 0; i < 8; ++i) F.segment<3>(3 * el[i]) += N[i] * l.force;
+namespace {
+
+// Shape-function weights of a contact point in its element (Eq. 9).
+std::array<double, 8> contact_weights(const HexMesh& mesh, const Surface& s, const Vec& u, const dem::DemSystem::MeshLoad& l,
+                                      int& element) {
+  const int e = s.tri_element.at(l.tri), f = s.tri_face.at(l.tri);
+  element = e;
+  const auto& el = mesh.elements[e];
+  mfbd::ElementNodes x;
+  for (int i = 0; i < 8; ++i) x[i] = mesh.nodes[el[i]] + u.segment<3>(3 * el[i]);
+  // First guess: the triangle's barycentric weights on its corners' natural coordinates
+  // (triangles (a, b, c) and (a, c, d) of the face quad a b c d).
+  const auto& q = kFaces[f];
+  const bool first = l.tri % 2 == 0;
+  const int corner[3] = {q[0], first ? q[1] : q[2], first ? q[2] : q[3]};
+  mfbd::Vec3 xi = mfbd::Vec3::Zero();
+  for (int k = 0; k < 3; ++k) xi += l.bary(k) * mfbd::kHex8Natural[corner[k]];
+  if (!mfbd::hex8_natural_coordinates(x, l.point, xi, l.bary.sum() > 0.5)) {
+    // A point the element map cannot reach (it should not happen on a face): the face centre.
+    xi = mfbd::Vec3::Zero();
+    xi(kFaceCoordinate[f].first) = kFaceCoordinate[f].second;
   }
+  // A point of a triangle lies on the element's bilinear face up to the face's warp; the
+  // shape functions at its own ξ reproduce it exactly (so the moment is kept), and only a
+  // point clearly outside the element is pulled back onto the face.
+  if (xi.cwiseAbs().maxCoeff() > 1.05) {
+    xi(kFaceCoordinate[f].first) = kFaceCoordinate[f].second;
+    for (int j = 0; j < 3; ++j) xi(j) = std::clamp(xi(j), -1.0, 1.0);
+  }
+  return mfbd::hex8_shape(xi);
+}
+
+}  // namespace
+
+void transfer(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads, Vec& F,
+              Vec& k) {
+  for (const auto& l : loads) {
+    int e = 0;
+    const auto N = contact_weights(mesh, s, u, l, e);
+    const dem::Vec3 nn = l.normal.cwiseProduct(l.normal) * std::max(0.0, l.stiffness);
+    for (int i = 0; i < 8; ++i) {
+      const int node = mesh.elements[e][i];
+      if (F.size()) F.segment<3>(3 * node) += N[i] * l.force;
+      if (k.size()) k.segment<3>(3 * node) += N[i] * nn;
+    }
+  }
+}
+
+Vec nodal_forces(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads) {
+  Vec F = Vec::Zero(3 * static_cast<int>(mesh.nodes.size())), none;
+  transfer(mesh, s, u, loads, F, none);
   return F;
+}
+
+Vec interface_stiffness(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads) {
+  Vec k = Vec::Zero(3 * static_cast<int>(mesh.nodes.size())), none;
+  transfer(mesh, s, u, loads, none, k);
+  return k;
 }
 
 }  // namespace bedtwin::coupling

@@ -179,7 +179,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   const double plate = num(lj, "load", "plate_half_length", 0.1, 0.01, 0.5);
 
   const json& cj = doc["coupling"];
-  allow(cj, "coupling", {"substeps", "steps", "integrator", "alpha", "rho_inf"});
+  allow(cj, "coupling", {"substeps", "steps", "integrator", "alpha", "rho_inf", "implicit_interface", "stability_check"});
+  for (const char* k : {"implicit_interface", "stability_check"})
+    if (cj.contains(k) && !cj[k].is_boolean()) fail(std::string("coupling.") + k, "expected true or false");
+  co.implicit_interface = cj.value("implicit_interface", true);
+  const bool stability_check = cj.value("stability_check", true);
   co.substeps = static_cast<int>(num(cj, "coupling", "substeps", 10, 1, 1000));
   const auto steps = static_cast<std::int64_t>(num(cj, "coupling", "steps", 0, 1, 1e9, true));
   const std::string integ = cj.value("integrator", std::string("newmark"));
@@ -320,7 +324,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     }
     sum.critical_fe_dt = 2.0 / std::sqrt(kc / mmin);
     sum.max_stable_substeps = std::max(0, static_cast<int>(std::floor(0.5 * sum.critical_fe_dt / sys.settings().dt)));
-    if (co.substeps > sum.max_stable_substeps)
+    if (stability_check && co.substeps > sum.max_stable_substeps)
       fail("coupling.substeps", std::to_string(co.substeps) + " DEM steps per MFBD step is beyond the stable range for this bed "
                                 "and sleeper (at most " + std::to_string(sum.max_stable_substeps) +
                                 ": the lightest surface node, " + std::to_string(mmin) + " kg, on contacts of ~" +

@@ -220,6 +220,8 @@ void DemSystem::mesh_contacts_of(int i, double& diss, double& mwork, Vec3& fsum,
     Vec3 ti, tunused;
     contact_kernel<false>(n, overlap, c, arm, 0.0, vrel, i, i, s_inertia_[i], 0.0,
                           materials_.law(s_mat_[i], mesh.material), mc.h, diss, mwork, mc.force, ti, tunused);
+    mc.normal = n;
+    mc.stiffness = c.kn * std::sqrt(overlap);  // S_n = 2E*√(R*δ): the tangent normal stiffness
     fsum += mc.force;
     tsum += ti;
   }

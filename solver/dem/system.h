@@ -113,6 +113,8 @@ class DemSystem {
     Vec3 point;
     Vec3 force;
     Vec3 bary = Vec3::Zero();  // barycentric weights of the point on the triangle
+    Vec3 normal = Vec3::Zero();  // contact normal, from the mesh towards the particle
+    double stiffness = 0.0;      // tangent normal stiffness S_n = dF_n/dδ (N/m)
   };
   std::vector<MeshLoad> mesh_loads(int m) const;
 
@@ -208,6 +210,8 @@ class DemSystem {
     Vec3 bary;  // barycentric weights of the point on `tri`
     Vec3 force;  // on the sphere
     PairHistory h;
+    Vec3 normal = Vec3::Zero();  // from the mesh to the sphere
+    double stiffness = 0.0;      // tangent normal stiffness S_n at the current overlap
   };
   struct MeshCandidate {
     int mesh;

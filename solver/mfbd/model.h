@@ -64,6 +64,7 @@ class LinearDynamics {
   const Vec& u() const { return u_; }
   const Vec& v() const { return v_; }
   const Vec& a() const { return a_; }
+  const Vec& last_load() const { return F_; }
   double time() const { return t_; }
   double dt() const { return dt_; }
   double kinetic_energy() const;
