@@ -214,7 +214,9 @@ std::optional<std::string> Dispatcher::handle_line(std::string_view line, CallCo
     if (log) log({"", code::kTooLarge, 0.0});
     return error_line(code::kTooLarge, "JSON nested deeper than " + std::to_string(max_depth) + " levels",
                       reason("too_deep"));
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // parse_error, and out_of_range for a number literal beyond double ("1e999"): both are lines
+    // we cannot read.
     if (log) log({"", code::kParseError, 0.0});
     return error_line(code::kParseError, std::string("parse error: ") + e.what(), reason("parse_error", "", e.what()));
   }

@@ -169,8 +169,15 @@ void Session::do_read() {
     self->arm_idle();
     std::string line(asio::buffers_begin(self->buf_.data()), asio::buffers_begin(self->buf_.data()) + static_cast<std::ptrdiff_t>(n - 1));
     self->buf_.consume(n);
-    auto reply = self->srv_.dispatcher().handle_line(
-        line, self->ctx, [&](const protocol::CallRecord& r) { self->srv_.log_call(self->ctx, r); });
+    std::optional<std::string> reply;
+    try {
+      reply = self->srv_.dispatcher().handle_line(
+          line, self->ctx, [&](const protocol::CallRecord& r) { self->srv_.log_call(self->ctx, r); });
+    } catch (const std::exception& e) {  // the dispatcher answers everything; this is the last net
+      spdlog::error("connection {}: unexpected failure handling a message: {}", self->ctx.peer, e.what());
+      reply = protocol::Dispatcher::error_line(code::kInternalError, "internal error",
+                                               json{{"reason", "internal"}, {"field", ""}, {"detail", ""}});
+    }
     if (reply) self->send(std::move(*reply), false);
     if (self->out_.size() >= self->srv_.cfg().max_inflight) self->paused_ = true;
     self->do_read();
@@ -906,8 +913,15 @@ int run(const Config& cfg) {
   asio::io_context io(1);
   Server srv(io, cfg);
   srv.start();
-  io.run();
-  return 0;
+  // A handler that throws must not take the service down with its stored runs: log and go on.
+  for (;;) {
+    try {
+      io.run();
+      return 0;
+    } catch (const std::exception& e) {
+      spdlog::error("unexpected failure in an event handler (the server keeps running): {}", e.what());
+    }
+  }
 }
 
 }  // namespace bedtwin::server

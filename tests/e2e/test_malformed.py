@@ -54,7 +54,8 @@ def corpus():
     for k in range(1, len(text)):  # every truncation of a valid request
         cases.append((f"truncated at {k}", text[:k].encode(), -32700))
     for bad in [b"{", b"}", b"[", b"nul", b'"abc', b"{'a': 1}", b"{\"a\":}", b"\x00\x01", b"\xff\xfe{}",
-                b"{\"jsonrpc\":\"2.0\",\"method\":\"job.get\",\"id\":1,}", b"NaN", b"[1,2", b"{\"a\" 1}"]:
+                b"{\"jsonrpc\":\"2.0\",\"method\":\"job.get\",\"id\":1,}", b"NaN", b"[1,2", b"{\"a\" 1}",
+                b"5555e2555.0000", b"1e999", b"{\"jsonrpc\":\"2.0\",\"method\":\"job.get\",\"params\":{\"job_id\":1e400},\"id\":1}"]:
         cases.append((f"not JSON {bad[:12]!r}", bad, -32700))
     req = lambda **kw: json.dumps({**GOOD, **kw}).encode()
     cases += [

@@ -97,6 +97,13 @@ TEST_F(DispatcherTest, Limits) {
   EXPECT_FALSE(d.handle_line("   ", ctx).has_value());
 }
 
+TEST_F(DispatcherTest, NumbersBeyondDoubleAreParseErrors) {
+  // Found by the fuzzer: nlohmann reports these as out_of_range, not parse_error.
+  hello();
+  EXPECT_EQ(call("5555e2555.0000")["error"]["code"], -32700);
+  EXPECT_EQ(call(R"({"jsonrpc":"2.0","method":"sum","params":{"a":1e400},"id":1})")["error"]["code"], -32700);
+}
+
 TEST_F(DispatcherTest, InvalidUtf8NeverBreaksTheAnswer) {
   hello();
   const std::string bad = "{\"jsonrpc\":\"2.0\",\"method\":\"echo\",\"params\":{\"s\":\"\xff\"},\"id\":1}";
