@@ -324,9 +324,32 @@ void populate(const Scene& s, DemSystem& sys, Rng& rng) {
     for (std::size_t k = 0; k < d["generators"].size(); ++k) {
       const std::string w = "generators[" + std::to_string(k) + "]";
       const json& j = d["generators"][k];
-      allow_keys(j, w, {"type", "count", "templates", "radius", "material", "box", "velocity", "max_attempts"});
       const std::string type = text(j, w, "type", "random_box");
-      if (type != "random_box") fail(at(w, "type"), "unknown generator '" + type + "' (expected random_box)");
+      if (type == "lattice") {
+        // Spheres of one radius on a simple cubic lattice touching each other: counts [nx, ny,
+        // nz] from `origin` (the first sphere's centre), spacing 2 r unless `spacing` is given.
+        allow_keys(j, w, {"type", "radius", "material", "origin", "counts", "spacing", "velocity"});
+        const double r = number(j, w, "radius", 0, 1e-9, 1e3, true);
+        const double h = number(j, w, "spacing", 2 * r, 2 * r * (1 - 1e-12), 1e3);
+        const int m = material_index(s, j, w);
+        const Vec3 o = vec3(j, w, "origin", Vec3::Zero(), true);
+        const Vec3 v = vec3(j, w, "velocity", Vec3::Zero());
+        if (!j.contains("counts") || !j["counts"].is_array() || j["counts"].size() != 3) fail(at(w, "counts"), "expected [nx, ny, nz]");
+        int n[3];
+        for (int a = 0; a < 3; ++a) {
+          const json& c = j["counts"][a];
+          if (!c.is_number_integer() || c.get<long long>() < 1 || c.get<long long>() > 100000)
+            fail(at(w, "counts[" + std::to_string(a) + "]"), "expected an integer from 1 to 100000");
+          n[a] = c.get<int>();
+        }
+        if (static_cast<double>(n[0]) * n[1] * n[2] > 1e8) fail(at(w, "counts"), "more than 1e8 spheres");
+        for (int k = 0; k < n[2]; ++k)
+          for (int i = 0; i < n[0]; ++i)
+            for (int jj = 0; jj < n[1]; ++jj) sys.add_sphere(o + h * Vec3(i, jj, k), r, m, v);
+        continue;
+      }
+      allow_keys(j, w, {"type", "count", "templates", "radius", "material", "box", "velocity", "max_attempts"});
+      if (type != "random_box") fail(at(w, "type"), "unknown generator '" + type + "' (expected random_box or lattice)");
       const int count = static_cast<int>(number(j, w, "count", 0, 1, 1e8, true));
       const int m = material_index(s, j, w);
       if (!j.contains("box") || !j["box"].is_array() || j["box"].size() != 2) fail(at(w, "box"), "expected [[x0,y0,z0],[x1,y1,z1]]");

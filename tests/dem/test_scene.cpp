@@ -186,3 +186,21 @@ TEST(Scene, PeriodicSettingsAreChecked) {
   j["periodic"] = json::array({{{"axis", "x"}, {"lo", 0}, {"hi", 0.02}}});
   EXPECT_NE(error_of(j).find("periodic: periodic length"), std::string::npos) << error_of(j);
 }
+
+TEST(Scene, LatticeGeneratorPlacesTouchingSpheres) {
+  json j = base_scene();
+  j["generators"] = json::parse(R"([{"type": "lattice", "radius": 0.01, "material": "granite",
+                                      "origin": [0, 0, 0.01], "counts": [4, 3, 2]}])");
+  const BuiltScene b = build_scene(j, ".");
+  ASSERT_EQ(b.system->sphere_count(), 24);
+  // y varies fastest, then x, then z: the last sphere sits at the far corner of the top layer.
+  const auto& last = b.system->sphere_position(23);
+  EXPECT_NEAR(last.x(), 0.06, 1e-15);
+  EXPECT_NEAR(last.y(), 0.04, 1e-15);
+  EXPECT_NEAR(last.z(), 0.03, 1e-15);
+  j["generators"][0]["counts"] = json::array({4, 0, 2});
+  EXPECT_NE(error_of(j).find("generators[0].counts[1]"), std::string::npos) << error_of(j);
+  j["generators"][0]["counts"] = json::array({4, 3, 2});
+  j["generators"][0]["spacing"] = 0.015;  // closer than touching: refused
+  EXPECT_NE(error_of(j).find("generators[0].spacing"), std::string::npos) << error_of(j);
+}
