@@ -54,12 +54,10 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
     throw ProgramError("description", "'description' must be a string");
   if (!p.contains("scene") || !p["scene"].is_object())
     throw ProgramError("scene", "'scene' must be an object (docs/scene-format.md)");
-  if (type == "coupled") {
-    coupling::CoupledRunOptions o;
-    o.dry_run = true;
-    coupling::CoupledSummary cs;
+  // Scene errors name their key; they become errors of the program's `scene.<key>`.
+  auto checked = [](auto&& f) {
     try {
-      cs = coupling::run_coupled_scene(p["scene"], base_dir, o);
+      return f();
     } catch (const coupling::CoupledSceneError& e) {
       throw from_scene_error(e.what());
     } catch (const dem::SceneError& e) {
@@ -67,21 +65,15 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
     } catch (const std::invalid_argument& e) {
       throw ProgramError("scene", std::string("scene: ") + e.what());
     }
-    ProgramInfo info;
-    info.type = type;
-    info.name = p.contains("name") ? p["name"].get<std::string>() : cs.name;
-    info.total_steps = cs.settle_steps + cs.coupling_steps;
-    info.spheres = cs.spheres;
-    info.bodies = cs.bodies;
-    return info;
-  }
+  };
   dem::SceneInfo si;
-  try {
-    si = dem::validate_scene(p["scene"], base_dir);
-  } catch (const dem::SceneError& e) {
-    throw from_scene_error(e.what());
-  } catch (const std::invalid_argument& e) {
-    throw ProgramError("scene", std::string("scene: ") + e.what());
+  if (type == "coupled") {
+    coupling::CoupledRunOptions o;
+    o.dry_run = true;
+    const coupling::CoupledSummary cs = checked([&] { return coupling::run_coupled_scene(p["scene"], base_dir, o); });
+    si = {cs.name, cs.settle_steps + cs.coupling_steps, cs.bodies, cs.spheres, 0.0, 0.0};
+  } else {
+    si = checked([&] { return dem::validate_scene(p["scene"], base_dir); });
   }
   ProgramInfo info;
   info.type = type;
@@ -122,6 +114,39 @@ class FolderLock {
 int fail(const WorkerOptions& o, int code, const std::string& msg, const std::string& field = {}) {
   if (o.emit) o.emit(json{{"event", "error"}, {"exit_code", code}, {"message", msg}, {"field", field}});
   return code;
+}
+
+// Progress events at most every `interval` seconds (and at the end), with rate and ETA.
+class ProgressEvents {
+ public:
+  ProgressEvents(const WorkerOptions& o) : o_(o), t0_(std::chrono::steady_clock::now()), last_(t0_) {}
+  void operator()(std::int64_t step, std::int64_t total, double t, const char* phase = nullptr) {
+    const auto now = std::chrono::steady_clock::now();
+    if (first_ < 0) first_ = step;
+    // The first event only after one interval: the first step includes the setup.
+    if (step < total && now - last_ < std::chrono::duration<double>(o_.progress_interval_s)) return;
+    last_ = now;
+    const double wall = std::chrono::duration<double>(now - t0_).count();
+    const double rate = wall > 0 ? static_cast<double>(step - first_ + 1) / wall : 0.0;
+    json ev{{"event", "progress"}, {"step", step}, {"total", total}, {"sim_time", t},
+            {"percent", total > 0 ? 100.0 * static_cast<double>(step) / static_cast<double>(total) : 100.0},
+            {"steps_per_s", rate}};
+    if (phase) ev["phase"] = phase;
+    ev["eta_s"] = rate > 0 ? json(static_cast<double>(total - step) / rate) : json(nullptr);
+    if (o_.emit) o_.emit(ev);
+  }
+
+ private:
+  const WorkerOptions& o_;
+  std::chrono::steady_clock::time_point t0_, last_;
+  std::int64_t first_ = -1;
+};
+
+void emit_started(const WorkerOptions& o, const ProgramInfo& info, bool resumed) {
+  if (o.emit)
+    o.emit(json{{"event", "started"}, {"name", info.name}, {"type", info.type}, {"total", info.total_steps},
+                {"spheres", info.spheres}, {"bodies", info.bodies}, {"dt", info.dt}, {"rayleigh_dt", info.rayleigh_dt},
+                {"resumed", resumed}, {"code_version", kVersion}});
 }
 
 // Reads a CSV of time series written by the solvers (header, then numbers) into run-file series.
@@ -177,28 +202,13 @@ int run_coupled(const json& program, const WorkerOptions& o, const ProgramInfo& 
   db::Snapshot snap;
   co.on_sample = [&](const dem::DemSystem& sys) { snap = snapshot_of(sys); };
   co.should_stop = [] { return dem::stop_requested(); };
-  const auto t0 = std::chrono::steady_clock::now();
-  auto last = t0;
-  std::int64_t first = -1;
+  ProgressEvents progress(o);
   co.on_progress = [&](std::int64_t k, std::int64_t total, double t, const char* phase) {
-    const bool coupled = std::string(phase) == "coupled";
-    const std::int64_t step = coupled ? info.total_steps - total + k : k;
-    const auto now = std::chrono::steady_clock::now();
-    if (first < 0) first = step;
-    if (step < info.total_steps && now - last < std::chrono::duration<double>(o.progress_interval_s)) return;
-    last = now;
-    const double wall = std::chrono::duration<double>(now - t0).count();
-    const double rate = wall > 0 ? static_cast<double>(step - first + 1) / wall : 0.0;
-    json ev{{"event", "progress"}, {"step", step}, {"total", info.total_steps}, {"sim_time", t}, {"phase", phase},
-            {"percent", 100.0 * static_cast<double>(step) / static_cast<double>(std::max<std::int64_t>(1, info.total_steps))},
-            {"steps_per_s", rate}};
-    ev["eta_s"] = rate > 0 ? json(static_cast<double>(info.total_steps - step) / rate) : json(nullptr);
-    if (o.emit) o.emit(ev);
+    // One count over both phases: settling first, then the coupled steps.
+    const std::int64_t step = std::string(phase) == "coupled" ? info.total_steps - total + k : k;
+    progress(step, info.total_steps, t, phase);
   };
-  if (o.emit)
-    o.emit(json{{"event", "started"}, {"name", info.name}, {"type", info.type}, {"total", info.total_steps},
-                {"spheres", info.spheres}, {"bodies", info.bodies}, {"dt", info.dt}, {"rayleigh_dt", info.rayleigh_dt},
-                {"resumed", false}, {"code_version", kVersion}});
+  emit_started(o, info, false);
   coupling::CoupledSummary cs;
   try {
     cs = coupling::run_coupled_scene(program["scene"], o.base_dir, co);
@@ -273,26 +283,9 @@ int run_worker(const json& program, const WorkerOptions& o) {
 
     db::Snapshot snap;
     so.on_sample = [&snap](const dem::DemSystem& sys) { snap = snapshot_of(sys); };
-    const auto t0 = std::chrono::steady_clock::now();
-    auto last = t0;  // the first event after one interval: the first step includes the setup
-    std::int64_t first_step = -1;
-    so.on_progress = [&](std::int64_t step, std::int64_t total, double t) {
-      const auto now = std::chrono::steady_clock::now();
-      if (first_step < 0) first_step = step;
-      if (step < total && now - last < std::chrono::duration<double>(o.progress_interval_s)) return;
-      last = now;
-      const double wall = std::chrono::duration<double>(now - t0).count();
-      const double rate = wall > 0 ? static_cast<double>(step - first_step + 1) / wall : 0.0;
-      json ev{{"event", "progress"}, {"step", step}, {"total", total}, {"sim_time", t},
-              {"percent", total > 0 ? 100.0 * static_cast<double>(step) / static_cast<double>(total) : 100.0},
-              {"steps_per_s", rate}};
-      ev["eta_s"] = rate > 0 ? json(static_cast<double>(total - step) / rate) : json(nullptr);
-      if (o.emit) o.emit(ev);
-    };
-    if (o.emit)
-      o.emit(json{{"event", "started"}, {"name", info.name}, {"type", info.type}, {"total", info.total_steps},
-                  {"spheres", info.spheres}, {"bodies", info.bodies}, {"dt", info.dt},
-                  {"rayleigh_dt", info.rayleigh_dt}, {"resumed", resume}, {"code_version", kVersion}});
+    ProgressEvents progress(o);
+    so.on_progress = [&](std::int64_t step, std::int64_t total, double t) { progress(step, total, t); };
+    emit_started(o, info, resume);
     const dem::SceneSummary s = dem::run_scene(scene, o.base_dir, so);
     if (s.checkpointed) {
       if (o.emit) o.emit(json{{"event", "checkpointed"}, {"step", s.steps}, {"sim_time", s.sim_time}, {"checkpoint", s.checkpoint}});
