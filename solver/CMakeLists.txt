@@ -1,4 +1,5 @@
 add_subdirectory(common)
+add_subdirectory(loading)
 add_subdirectory(dem)
 add_subdirectory(mfbd)
 add_subdirectory(coupling)

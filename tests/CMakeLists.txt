@@ -8,6 +8,8 @@ add_executable(bedtwin_tests
   protocol/test_jsonrpc.cpp
   db/test_store.cpp
   analysis/test_benchlog.cpp
+  analysis/test_loading.cpp
+  analysis/test_track_model.cpp
   mfbd/test_hex8.cpp
   coupling/test_coupling.cpp
 )

@@ -1,4 +1,5 @@
-// bedtwin: the command-line tool. Local: dem, run, verify, bench. Client of bedtwin-server:
+// bedtwin: the command-line tool. Local: dem, run, couple, verify, bench, synth-bench, compare,
+// diagnose. Client of bedtwin-server:
 // submit, jobs, status, cancel, results, import, measurements.
 #include <CLI/CLI.hpp>
 #include <csignal>
@@ -12,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bedtwin/version.h"
+#include "clients/cli/analysis_cmds.h"
 #include "clients/cli/remote.h"
 #include "solver/program/program.h"
 #include "solver/coupling/scene.h"
@@ -270,12 +272,14 @@ int main(int argc, char** argv) {
   couple->add_flag("--json", couple_json, "Print the summary as JSON");
 
   auto remote = bedtwin::cli::add_remote_commands(app);
+  auto analysis = bedtwin::cli::add_analysis_commands(app);
 
   CLI11_PARSE(app, argc, argv);
   try {
     if (*run) return cmd_run(run_program, run_opts, run_events);
     if (*couple) return cmd_couple(couple_scene, couple_out, couple_threads, couple_quiet, couple_json);
     if (const int rc = remote(); rc >= 0) return rc;
+    if (const int rc = analysis(); rc >= 0) return rc;
     if (*dem) return cmd_dem(scene, dem_opts, dem_json);
     if (*verify) return cmd_verify(filter, verify_json);
     if (*bench_dem) return cmd_bench(bo, bench_json);

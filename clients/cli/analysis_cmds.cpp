@@ -1,0 +1,186 @@
+#include "clients/cli/analysis_cmds.h"
+
+#include <fmt/core.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "analysis/benchlog.h"
+#include "analysis/diagnose.h"
+#include "analysis/report.h"
+#include "analysis/synth.h"
+#include "clients/cli/remote.h"
+#include "solver/loading/loading.h"
+
+namespace bedtwin::cli {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+json read_json_file(const std::string& path, const char* what) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument(std::string("cannot open ") + what + " '" + path + "'");
+  try {
+    return json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw std::invalid_argument(std::string(what) + " '" + path + "' is not JSON: " + e.what());
+  }
+}
+
+analysis::ModelParameters model_from(const std::string& path) {
+  if (path.empty()) return {};
+  return analysis::ModelParameters::from_json(read_json_file(path, "model file"), "model");
+}
+
+struct Options {
+  // synth-bench
+  std::string effect = "none", out, truth, program, config, name;
+  std::uint64_t seed = 1;
+  double pressure = 20.0, cycles = 30.0;
+  bool no_usp = false;
+  // compare / diagnose
+  std::string log, model, report;
+  bool json_out = false, quiet = false;
+};
+
+int run_synth(const Options& o) {
+  analysis::SynthSpec s;
+  s.effect = analysis::parse_effect(o.effect);
+  s.seed = o.seed;
+  s.program = o.program.empty() ? analysis::default_bench_program(o.pressure, o.cycles) : read_json_file(o.program, "program file");
+  if (!o.config.empty()) s.configuration = read_json_file(o.config, "configuration file");
+  else if (o.no_usp) s.configuration = {{"usp", false}, {"sleeper_spacing_mm", 600}};
+  s.name = o.name;
+  const auto r = analysis::synthesize(s);
+  analysis::write_bench_log(o.out, r.log, 9);
+  if (!o.truth.empty()) {
+    std::ofstream t(o.truth);
+    t << r.truth.dump(2) << "\n";
+  }
+  if (o.json_out) std::cout << json{{"log", o.out}, {"rows", r.log.time.size()}, {"channels", r.log.channels.size()}}.dump() << "\n";
+  else fmt::print("wrote {} ({} rows, {} channels, {:.1f} s)\n", o.out, r.log.time.size(), r.log.channels.size(), r.log.time.back());
+  return kOk;
+}
+
+json program_of(const Options& o) { return o.program.empty() ? json() : read_json_file(o.program, "program file"); }
+
+int run_compare(const Options& o) {
+  const analysis::BenchLog log = analysis::read_bench_log(o.log);
+  const json c = analysis::compare_log(log, program_of(o), model_from(o.model));
+  std::string report;
+  if (!o.report.empty()) report = analysis::write_comparison_report(o.report, log, program_of(o), model_from(o.model));
+  if (o.json_out) {
+    json j = c;
+    if (!report.empty()) j["report"] = report;
+    std::cout << j.dump(2) << "\n";
+    return kOk;
+  }
+  fmt::print("log {}: aligned on {} (program time = log time {:+.4f} s)\n", log.name, c["aligned_on"].get<std::string>(),
+             c["shift_s"].get<double>());
+  fmt::print("{:<9} {:>8} {:>8} {:>8} {:>9} {:>9}\n", "channel", "NRMSE", "noise", "RMS sim/meas", "1st harm.", "phase deg");
+  for (const auto& [name, m] : c["channels"].items()) {
+    const double noise = c["noise_floor"].contains(name) ? c["noise_floor"][name].get<double>() : std::nan("");
+    double h1 = std::nan(""), ph = std::nan("");
+    if (m.contains("harmonics")) h1 = m["harmonics"][0]["amplitude_ratio"], ph = m["harmonics"][0]["phase_difference_deg"];
+    fmt::print("{:<9} {:>8.3f} {:>8.3f} {:>12.3f} {:>9.3f} {:>9.2f}\n", name, m["nrmse"].get<double>(), noise,
+               m.value("rms_ratio", std::nan("")), h1, ph);
+  }
+  fmt::print("overall NRMSE {:.3f}\n", c["overall_nrmse"].get<double>());
+  if (!report.empty()) fmt::print("report: {}\n", report);
+  return kOk;
+}
+
+int run_diagnose(const Options& o) {
+  const analysis::BenchLog log = analysis::read_bench_log(o.log);
+  analysis::DiagnoseOptions d;
+  d.model = model_from(o.model);
+  if (!o.quiet && !o.json_out) d.progress = [](const std::string& s) { std::cerr << "  " << s << "\n"; };
+  else if (!o.quiet) d.progress = [](const std::string& s) { std::cerr << s << "\n"; };
+  const json program = program_of(o);
+  const analysis::Diagnosis r = analysis::diagnose(log, program, d);
+  const std::string report_dir = o.report.empty() ? (fs::path(o.log) / "diagnosis").string() : o.report;
+  const std::string report = analysis::write_diagnosis_report(report_dir, log, program, d, r);
+  json j = r.to_json();
+  j["report"] = report;
+  if (o.json_out) {
+    std::cout << j.dump(2) << "\n";
+    return kOk;
+  }
+  fmt::print("\n{}\n\n", r.summary);
+  fmt::print("verdict   {}\n", r.verdict);
+  for (const auto& c : j["causes"]) {
+    fmt::print("cause     {} — {}\n", c["name"].get<std::string>(), c["title"].get<std::string>());
+    for (const auto& [k, v] : c["parameters"].items()) {
+      const auto& u = c["uncertainty"].contains(k) ? c["uncertainty"][k] : json();
+      fmt::print("          {} = {}{}\n", k, v.dump(), u.is_number() ? fmt::format(" ± {:.3g}", u.get<double>()) : "");
+    }
+    fmt::print("          signature: {}\n", c["evidence"]["signature"].get<std::string>());
+  }
+  fmt::print("gain      held-out NRMSE {:.3f} → {:.3f} ({:.1f} % lower)\n", j["gain"]["heldout_nrmse_before"].get<double>(),
+             j["gain"]["heldout_nrmse_after"].get<double>(), 100.0 * j["gain"]["reduction"].get<double>());
+  for (const auto& [ch, g] : j["gain"]["channels"].items())
+    fmt::print("          {:<8} {:.3f} → {:.3f}\n", ch, g["heldout_nrmse_before"].get<double>(), g["heldout_nrmse_after"].get<double>());
+  fmt::print("candidates (best first, ΔAIC against the base model):\n");
+  for (const auto& c : j["candidates"])
+    fmt::print("          {:<20} ΔAIC {:>9.1f}  held-out cost {:.4f}\n", c["name"].get<std::string>(), c["delta_aic"].get<double>(),
+               c["heldout_cost"].get<double>());
+  fmt::print("report    {}\nwall      {:.1f} s\n", report, r.wall_s);
+  return kOk;
+}
+
+}  // namespace
+
+std::function<int()> add_analysis_commands(CLI::App& app) {
+  auto o = std::make_shared<Options>();
+  auto* synth = app.add_subcommand("synth-bench", "Write a synthetic bench log from the model with a chosen effect (docs/diagnosis.md)");
+  synth->add_option("--effect", o->effect, "none, or a cause NAME[=param:value,...] (parameters missing: drawn at random)")->capture_default_str();
+  synth->add_option("--seed", o->seed, "Random seed (magnitude, sensor noise, offset)")->capture_default_str();
+  synth->add_option("--out", o->out, "Log folder to write (log.json + data.csv)")->required();
+  synth->add_option("--program", o->program, "Bench program file (default: 20 MPa, 2 Hz, --cycles cycles)");
+  synth->add_option("--pressure", o->pressure, "Oil pressure of the default program, MPa")->check(CLI::Range(15.0, 25.0))->capture_default_str();
+  synth->add_option("--cycles", o->cycles, "Cycles of the default program")->check(CLI::Range(4.0, 100000.0))->capture_default_str();
+  synth->add_option("--configuration", o->config, "Bench configuration file (usp, usp_stiffness_kN_per_mm, ...)");
+  synth->add_flag("--no-usp", o->no_usp, "The bench without under-sleeper pads");
+  synth->add_option("--name", o->name, "The log's name");
+  synth->add_option("--truth", o->truth, "Also write the hidden truth (effect, parameters) to this file, outside the log");
+  synth->add_flag("--json", o->json_out, "Print one JSON object");
+
+  auto* compare = app.add_subcommand("compare", "Compare the model with a bench log: alignment, NRMSE, spectra, settlement law");
+  compare->add_option("log", o->log, "Bench log folder")->required();
+  compare->add_option("--program", o->program, "Bench program (default: the one in log.json)");
+  compare->add_option("--model", o->model, "Reduced-model parameters (JSON; default: the built-in ones)");
+  compare->add_option("--report", o->report, "Write a report (Markdown + PNG plots) into this folder");
+  compare->add_flag("--json", o->json_out, "Print one JSON object");
+
+  auto* diag = app.add_subcommand("diagnose", "Find what the model gets wrong, name the cause, fit it and measure the gain");
+  diag->add_option("log", o->log, "Bench log folder")->required();
+  diag->add_option("--program", o->program, "Bench program (default: the one in log.json)");
+  diag->add_option("--model", o->model, "Reduced-model parameters (JSON; default: the built-in ones)");
+  diag->add_option("--report", o->report, "Report folder (default: LOG/diagnosis)");
+  diag->add_flag("--json", o->json_out, "Print one JSON object (verdict, causes, gain, report)");
+  diag->add_flag("--quiet", o->quiet, "No progress lines");
+
+  return [=]() -> int {
+    try {
+      if (*synth) return run_synth(*o);
+      if (*compare) return run_compare(*o);
+      if (*diag) return run_diagnose(*o);
+    } catch (const analysis::BenchLogError& e) {
+      std::cerr << "bedtwin: invalid bench log: " << e.what() << "\n";
+      return kUsage;
+    } catch (const loading::LoadingError& e) {
+      std::cerr << "bedtwin: invalid loading program: " << e.what() << "\n";
+      return kUsage;
+    } catch (const std::invalid_argument& e) {
+      std::cerr << "bedtwin: " << e.what() << "\n";
+      return kUsage;
+    }
+    return -1;
+  };
+}
+
+}  // namespace bedtwin::cli
