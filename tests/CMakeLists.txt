@@ -10,6 +10,7 @@ add_executable(bedtwin_tests
   analysis/test_benchlog.cpp
   analysis/test_loading.cpp
   analysis/test_track_model.cpp
+  analysis/test_diagnosis_blind.cpp
   mfbd/test_hex8.cpp
   coupling/test_coupling.cpp
 )

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "analysis/benchlog.h"
+#include "analysis/blind.h"
 #include "analysis/diagnose.h"
 #include "analysis/report.h"
 #include "analysis/synth.h"
@@ -42,6 +43,9 @@ struct Options {
   std::uint64_t seed = 1;
   double pressure = 20.0, cycles = 30.0;
   bool no_usp = false;
+  // bench diagnosis
+  int cases = 45;
+  std::string work = "out/blind";
   // compare / diagnose
   std::string log, model, report;
   bool json_out = false, quiet = false;
@@ -132,6 +136,43 @@ int run_diagnose(const Options& o) {
   return kOk;
 }
 
+int run_blind(const Options& o) {
+  const json r = analysis::blind_benchmark(o.cases, o.seed, o.work, [&](const analysis::BlindCase& c, int i) {
+    if (!o.quiet)
+      std::cerr << fmt::format("[{}/{}] {:<20} → {:<20} {} (parameter error {:.1f} %, gain {:.0f} %, {:.0f} s)\n", i + 1, o.cases, c.effect,
+                               c.named, c.pass() ? "pass" : "FAIL", 100 * c.parameter_error, 100 * c.reduction, c.diagnosis.wall_s);
+  });
+  if (o.json_out) {
+    std::cout << r.dump(2) << "\n";
+    return kOk;
+  }
+  const auto& classes = r["classes"];
+  fmt::print("confusion matrix (rows: hidden effect, columns: named cause or verdict)\n{:<20}", "");
+  std::vector<std::string> cols;
+  for (const auto& c : classes) cols.push_back(c);
+  for (const char* extra : {"ambiguous", "unexplained"}) cols.push_back(extra);
+  for (std::size_t k = 0; k < cols.size(); ++k) fmt::print(" {:>4}", "c" + std::to_string(k));
+  fmt::print("\n");
+  for (const auto& row : classes) {
+    fmt::print("{:<20}", row.get<std::string>());
+    for (const auto& col : cols) {
+      const auto& m = r["per_class"][row.get<std::string>()]["confusion"];
+      fmt::print(" {:>4}", m.contains(col) ? m[col].get<int>() : 0);
+    }
+    fmt::print("\n");
+  }
+  for (std::size_t k = 0; k < cols.size(); ++k) fmt::print("c{} = {}\n", k, cols[k]);
+  fmt::print("\n{:<20} {:>12} {:>12} {:>12}\n", "effect", "mean error", "max error", "mean gain");
+  for (const auto& row : classes) {
+    const auto& p = r["per_class"][row.get<std::string>()];
+    auto pct = [](const json& v) { return v.is_number() ? fmt::format("{:.1f} %", 100 * v.get<double>()) : std::string("–"); };
+    fmt::print("{:<20} {:>12} {:>12} {:>12}\n", row.get<std::string>(), pct(p["mean_parameter_error"]), pct(p["max_parameter_error"]),
+               pct(p["mean_reduction"]));
+  }
+  fmt::print("\n{} of {} cases pass; {:.1f} s per diagnosis\n", r["passed"].get<int>(), r["cases"].get<int>(), r["mean_wall_s"].get<double>());
+  return r["passed"].get<int>() == r["cases"].get<int>() ? kOk : 1;
+}
+
 }  // namespace
 
 std::function<int()> add_analysis_commands(CLI::App& app) {
@@ -164,8 +205,18 @@ std::function<int()> add_analysis_commands(CLI::App& app) {
   diag->add_flag("--json", o->json_out, "Print one JSON object (verdict, causes, gain, report)");
   diag->add_flag("--quiet", o->quiet, "No progress lines");
 
+  CLI::App* bench_diag = nullptr;
+  if (auto* bench = app.get_subcommand("bench")) {
+    bench_diag = bench->add_subcommand("diagnosis", "Blind diagnosis cases: confusion matrix, parameter errors, gains");
+    bench_diag->add_option("--cases", o->cases, "Number of cases (cycling through none and every cause)")->check(CLI::Range(1, 10000))->capture_default_str();
+    bench_diag->add_option("--seed", o->seed, "Seed of the first case")->capture_default_str();
+    bench_diag->add_option("--work", o->work, "Folder for the synthetic logs")->capture_default_str();
+    bench_diag->add_flag("--json", o->json_out, "Print one JSON object");
+    bench_diag->add_flag("--quiet", o->quiet, "No line per case");
+  }
   return [=]() -> int {
     try {
+      if (bench_diag && *bench_diag) return run_blind(*o);
       if (*synth) return run_synth(*o);
       if (*compare) return run_compare(*o);
       if (*diag) return run_diagnose(*o);
