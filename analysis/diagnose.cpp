@@ -197,6 +197,14 @@ json CauseFit::parameters_json() const {
   return {{"parameters", p}, {"uncertainty", u}};
 }
 
+int max_fits(const ModelParameters& p, const DiagnoseOptions& o) {
+  int n = 0;
+  for (const auto& c : cause_library()) n += c.applicable(p) ? 1 : 0;
+  int total = 0;
+  for (int r = 0; r < std::max(1, o.max_causes); ++r) total += std::max(0, n - r);
+  return total;
+}
+
 json resolve_program(const BenchLog& log, const json& program) {
   json p = program;
   if (p.is_null() || p.empty()) {
@@ -317,6 +325,8 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
   const double aic_base = ctx.aic(base.J_held, 0);
   say("base model: held-out NRMSE " + fmt_num(overall(base.J_held)));
 
+  int fits_done = 0;
+  const int fits_total = max_fits(ctx.p, o);
   auto screen = [&](const Extensions& on_top, std::size_t base_params, const std::vector<std::string>& skip, double aic_ref) {
     std::vector<const Cause*> todo;
     for (const auto& c : cause_library())
@@ -327,6 +337,11 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
     for (int i = 0; i < static_cast<int>(todo.size()); ++i) {
       fits[static_cast<std::size_t>(i)] = fit_cause(ctx, *todo[static_cast<std::size_t>(i)], on_top, dyn, base_params, o);
       say("  " + todo[static_cast<std::size_t>(i)]->name + ": held-out NRMSE " + fmt_num(overall(fits[static_cast<std::size_t>(i)].J_held)));
+#pragma omp critical(bedtwin_diagnose_progress)
+      {
+        ++fits_done;
+        if (o.on_fit) o.on_fit(fits_done, fits_total);
+      }
     }
     for (auto& f : fits) f.delta_aic = aic_ref - f.aic;
     std::sort(fits.begin(), fits.end(), [](const CauseFit& a, const CauseFit& b) { return a.aic < b.aic; });

@@ -35,6 +35,7 @@ struct DiagnoseOptions {
   int max_causes = 2;
   std::uint64_t ripple_seed = 7;  // the model's own servo-ripple realisation
   std::function<void(const std::string&)> progress;  // one line per stage
+  std::function<void(int done, int total)> on_fit;   // after each candidate fit (total: an upper bound)
 };
 
 struct CauseFit {
@@ -65,6 +66,9 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
 
 // The held-out comparison only (bedtwin compare): metrics of the base model against the log.
 json compare_log(const BenchLog& log, const json& program, const ModelParameters& model, const CompareOptions& o = {});
+
+// The number of candidate fits a diagnosis makes at most (for progress).
+int max_fits(const ModelParameters& model_with_configuration, const DiagnoseOptions& o);
 
 // The program a log was recorded with (its "program" key) unless one is given; throws naming
 // what is missing.

@@ -761,8 +761,26 @@ void Server::register_methods() {
                 {"schema_version", store_.schema_version()}};
   }});
 
-  auto validate = [this](const json& p) {
-    const json& prog = protocol::require(p, "program");
+  // Comparison and diagnosis programs name a stored bench log by measurement_id; the server
+  // gives the worker its folder. Clients never name files for them.
+  auto resolve = [this](const json& prog) {
+    if (!prog.is_object() || !prog.contains("type") || !prog["type"].is_string()) return prog;
+    const std::string type = prog["type"].get<std::string>();
+    if (type != "comparison" && type != "diagnosis") return prog;
+    if (prog.contains("log"))
+      throw RpcError(code::kInvalidProgram, "invalid_program", "program.log: set by the server; name the log by measurement_id",
+                     "program.log");
+    if (!prog.contains("measurement_id") || !prog["measurement_id"].is_number_integer())
+      throw RpcError(code::kInvalidProgram, "invalid_program", "program.measurement_id: an imported bench log's id is required",
+                     "program.measurement_id");
+    const auto id = prog["measurement_id"].get<std::int64_t>();
+    const auto m = store_.measurement(id);
+    if (!m) throw RpcError(code::kNotFound, "not_found", "no measurement " + std::to_string(id), "program.measurement_id");
+    json out = prog;
+    out["log"] = fs::absolute(fs::path(m->h5_path).parent_path()).string();
+    return out;
+  };
+  auto validate = [this](const json& prog) {
     try {
       return program::validate_program(prog, fs::absolute(cfg_.files_root).string());
     } catch (const program::ProgramError& e) {
@@ -776,13 +794,12 @@ void Server::register_methods() {
 
   disp_.add("program.validate", Method{Scope::kRead, [=](const json& p, protocol::CallContext&) {
     protocol::allow_only(p, {"program"});
-    json out = info_json(validate(p));
+    json out = info_json(validate(resolve(protocol::require(p, "program"))));
     out["valid"] = true;
     return out;
   }});
 
-  disp_.add("job.submit", Method{Scope::kSubmit, [=, this](const json& p, protocol::CallContext& ctx) {
-    protocol::allow_only(p, {"program", "idempotency_key", "name"});
+  auto submit = [=, this](const json& program, const json& p, protocol::CallContext& ctx) {
     std::optional<std::string> key;
     if (p.contains("idempotency_key")) {
       key = protocol::get_string(p, "idempotency_key");
@@ -792,10 +809,11 @@ void Server::register_methods() {
     if (!submit_limiter_.allow(ctx.identity, cfg_.submits_per_minute))
       throw RpcError(code::kRateLimited, "rate_limited",
                      "more than " + std::to_string(cfg_.submits_per_minute) + " submits per minute", "", "wait and retry");
-    const program::ProgramInfo info = validate(p);
+    const json resolved = resolve(program);
+    const program::ProgramInfo info = validate(resolved);
     const std::string name = protocol::get_string(p, "name", info.name);
     try {
-      auto r = store_.submit(program::canonical_text(p.at("program")), name, info.type, info.total_steps, key, ctx.identity);
+      auto r = store_.submit(program::canonical_text(resolved), name, info.type, info.total_steps, key, ctx.identity);
       if (!r.existing) jobs_.kick();
       json out = jobs_.job_json(r.job);
       out["existing"] = r.existing;
@@ -803,7 +821,25 @@ void Server::register_methods() {
     } catch (const db::ConflictError& e) {
       throw RpcError(code::kConflict, "idempotency_conflict", e.what(), "idempotency_key");
     }
+  };
+
+  disp_.add("job.submit", Method{Scope::kSubmit, [=](const json& p, protocol::CallContext& ctx) {
+    protocol::allow_only(p, {"program", "idempotency_key", "name"});
+    return submit(protocol::require(p, "program"), p, ctx);
   }});
+
+  // compare.run and diagnose.run: a comparison or diagnosis job of an imported bench log (the
+  // work runs in a worker, with progress; the answer is the job, its result comes by run.results).
+  for (const char* kind : {"comparison", "diagnosis"}) {
+    const std::string method = std::string(kind) == "comparison" ? "compare.run" : "diagnose.run";
+    disp_.add(method, Method{Scope::kSubmit, [=](const json& p, protocol::CallContext& ctx) {
+      protocol::allow_only(p, {"measurement_id", "program", "model", "name", "idempotency_key"});
+      json prog{{"type", kind}, {"measurement_id", protocol::get_int(p, "measurement_id", std::nullopt, 1)}};
+      if (p.contains("program")) prog["program"] = p["program"];
+      if (p.contains("model")) prog["model"] = p["model"];
+      return submit(prog, p, ctx);
+    }});
+  }
 
   disp_.add("job.get", Method{Scope::kRead, [this](const json& p, protocol::CallContext&) {
     protocol::allow_only(p, {"job_id"});

@@ -183,6 +183,28 @@ class Client:
         self.call("job.unsubscribe", job_id=job_id)
         return self.job(job_id)
 
+    def import_log(self, folder: str) -> dict:
+        """Sends a bench-log folder (log.json + data.csv) inline; returns the measurement."""
+        from pathlib import Path
+        d = Path(folder)
+        return self.call("measurement.import", log_json=(d / "log.json").read_text(), data_csv=(d / "data.csv").read_text())
+
+    def compare(self, measurement_id: int, program: dict | None = None, model: dict | None = None) -> dict:
+        """Starts a comparison job of an imported log against the model; returns the job."""
+        return self._analysis("compare.run", measurement_id, program, model)
+
+    def diagnose(self, measurement_id: int, program: dict | None = None, model: dict | None = None) -> dict:
+        """Starts a diagnosis job of an imported log; returns the job (wait, then results()["summary"])."""
+        return self._analysis("diagnose.run", measurement_id, program, model)
+
+    def _analysis(self, method: str, measurement_id: int, program: dict | None, model: dict | None) -> dict:
+        params: dict = {"measurement_id": measurement_id}
+        if program is not None:
+            params["program"] = program
+        if model is not None:
+            params["model"] = model
+        return self.call(method, **params)
+
     def results(self, job_id: int, series: Iterable[str] | str | None = None, t_from: float | None = None,
                 t_to: float | None = None, max_points: int = 2000, summary: bool = True) -> dict:
         params: dict = {"job_id": job_id, "max_points": max_points, "summary": summary}

@@ -15,6 +15,7 @@
 #include "solver/common/atomic_file.h"
 #include "solver/coupling/scene.h"
 #include "solver/dem/scene.h"
+#include "solver/program/worker_internal.h"
 
 namespace bedtwin::program {
 
@@ -38,6 +39,8 @@ std::string canonical_text(const json& program) { return program.dump(-1, ' ', f
 
 ProgramInfo validate_program(const json& p, const std::string& base_dir) {
   if (!p.is_object()) throw ProgramError("", "a program must be a JSON object");
+  if (p.contains("type") && p["type"].is_string() && detail::is_analysis_type(p["type"].get<std::string>()))
+    return detail::validate_analysis_program(p, base_dir);
   for (const auto& [k, v] : p.items()) {
     bool known = false;
     for (const char* a : kProgramKeys) known = known || k == a;
@@ -47,7 +50,7 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
   if (!p.contains("type") || !p["type"].is_string()) throw ProgramError("type", "'type' must be a string (\"dem\")");
   const std::string type = p["type"].get<std::string>();
   if (type != "dem" && type != "coupled")
-    throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem, coupled)");
+    throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem, coupled, bench, comparison, diagnosis)");
   if (p.contains("name") && (!p["name"].is_string() || p["name"].get<std::string>().size() > 200))
     throw ProgramError("name", "'name' must be a string of at most 200 characters");
   if (p.contains("description") && !p["description"].is_string())
@@ -111,43 +114,9 @@ class FolderLock {
   int fd_ = -1;
 };
 
-int fail(const WorkerOptions& o, int code, const std::string& msg, const std::string& field = {}) {
-  if (o.emit) o.emit(json{{"event", "error"}, {"exit_code", code}, {"message", msg}, {"field", field}});
-  return code;
-}
-
-// Progress events at most every `interval` seconds (and at the end), with rate and ETA.
-class ProgressEvents {
- public:
-  ProgressEvents(const WorkerOptions& o) : o_(o), t0_(std::chrono::steady_clock::now()), last_(t0_) {}
-  void operator()(std::int64_t step, std::int64_t total, double t, const char* phase = nullptr) {
-    const auto now = std::chrono::steady_clock::now();
-    if (first_ < 0) first_ = step;
-    // The first event only after one interval: the first step includes the setup.
-    if (step < total && now - last_ < std::chrono::duration<double>(o_.progress_interval_s)) return;
-    last_ = now;
-    const double wall = std::chrono::duration<double>(now - t0_).count();
-    const double rate = wall > 0 ? static_cast<double>(step - first_ + 1) / wall : 0.0;
-    json ev{{"event", "progress"}, {"step", step}, {"total", total}, {"sim_time", t},
-            {"percent", total > 0 ? 100.0 * static_cast<double>(step) / static_cast<double>(total) : 100.0},
-            {"steps_per_s", rate}};
-    if (phase) ev["phase"] = phase;
-    ev["eta_s"] = rate > 0 ? json(static_cast<double>(total - step) / rate) : json(nullptr);
-    if (o_.emit) o_.emit(ev);
-  }
-
- private:
-  const WorkerOptions& o_;
-  std::chrono::steady_clock::time_point t0_, last_;
-  std::int64_t first_ = -1;
-};
-
-void emit_started(const WorkerOptions& o, const ProgramInfo& info, bool resumed) {
-  if (o.emit)
-    o.emit(json{{"event", "started"}, {"name", info.name}, {"type", info.type}, {"total", info.total_steps},
-                {"spheres", info.spheres}, {"bodies", info.bodies}, {"dt", info.dt}, {"rayleigh_dt", info.rayleigh_dt},
-                {"resumed", resumed}, {"code_version", kVersion}});
-}
+using detail::emit_started;
+using detail::fail;
+using detail::ProgressEvents;
 
 // Reads a CSV of time series written by the solvers (header, then numbers) into run-file series.
 std::vector<db::Series> read_series_csv(const fs::path& file, const std::vector<std::pair<std::string, std::string>>& columns) {
@@ -270,6 +239,7 @@ int run_worker(const json& program, const WorkerOptions& o) {
     }
 
     if (info.type == "coupled") return run_coupled(program, o, info, text, dir);
+    if (detail::is_analysis_type(info.type)) return detail::run_analysis_program(program, o, info, text, dir);
     dem::SceneRunOptions so;
     so.out_dir = output.string();
     so.quiet = true;

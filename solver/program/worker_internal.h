@@ -1,0 +1,56 @@
+#pragma once
+// Pieces the worker's program kinds share (program.cpp, analysis_jobs.cpp).
+#include <chrono>
+#include <filesystem>
+
+#include "bedtwin/version.h"
+#include "solver/program/program.h"
+
+namespace bedtwin::program::detail {
+
+// Progress events at most every `interval` seconds (and at the end), with rate and ETA.
+class ProgressEvents {
+ public:
+  ProgressEvents(const WorkerOptions& o) : o_(o), t0_(std::chrono::steady_clock::now()), last_(t0_) {}
+  void operator()(std::int64_t step, std::int64_t total, double t, const char* phase = nullptr) {
+    const auto now = std::chrono::steady_clock::now();
+    if (first_ < 0) first_ = step;
+    // The first event only after one interval: the first step includes the setup.
+    if (step < total && now - last_ < std::chrono::duration<double>(o_.progress_interval_s)) return;
+    last_ = now;
+    const double wall = std::chrono::duration<double>(now - t0_).count();
+    const double rate = wall > 0 ? static_cast<double>(step - first_ + 1) / wall : 0.0;
+    json ev{{"event", "progress"}, {"step", step}, {"total", total}, {"sim_time", t},
+            {"percent", total > 0 ? 100.0 * static_cast<double>(step) / static_cast<double>(total) : 100.0},
+            {"steps_per_s", rate}};
+    if (phase) ev["phase"] = phase;
+    ev["eta_s"] = rate > 0 ? json(static_cast<double>(total - step) / rate) : json(nullptr);
+    if (o_.emit) o_.emit(ev);
+  }
+
+ private:
+  const WorkerOptions& o_;
+  std::chrono::steady_clock::time_point t0_, last_;
+  std::int64_t first_ = -1;
+};
+
+inline void emit_started(const WorkerOptions& o, const ProgramInfo& info, bool resumed) {
+  if (o.emit)
+    o.emit(json{{"event", "started"}, {"name", info.name}, {"type", info.type}, {"total", info.total_steps},
+                {"spheres", info.spheres}, {"bodies", info.bodies}, {"dt", info.dt}, {"rayleigh_dt", info.rayleigh_dt},
+                {"resumed", resumed}, {"code_version", kVersion}});
+}
+
+
+inline int fail(const WorkerOptions& o, int code, const std::string& msg, const std::string& field = {}) {
+  if (o.emit) o.emit(json{{"event", "error"}, {"exit_code", code}, {"message", msg}, {"field", field}});
+  return code;
+}
+
+// Bench, comparison and diagnosis programs (docs/programs.md).
+bool is_analysis_type(const std::string& type);
+ProgramInfo validate_analysis_program(const json& program, const std::string& base_dir);
+int run_analysis_program(const json& program, const WorkerOptions& o, const ProgramInfo& info, const std::string& text,
+                         const std::filesystem::path& dir);
+
+}  // namespace bedtwin::program::detail

@@ -1,0 +1,86 @@
+"""Comparison and diagnosis through the service: a synthetic bench log with a hidden compliant
+subgrade is imported, diagnose.run and compare.run run as jobs with progress, the result names
+the cause and its gain, the report and the overlay series come back; bad requests are refused
+naming the field."""
+
+import subprocess
+import tempfile
+import unittest
+from pathlib import Path
+
+from harness import BIN, RpcError, Server
+
+
+class DiagnosisServiceTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = Path(tempfile.mkdtemp(prefix="bedtwin-diag-"))
+        cls.log = cls.tmp / "log"
+        subprocess.run([str(BIN / "bedtwin"), "synth-bench", "--effect", "subgrade=stiffness:120,damping:60", "--seed", "5",
+                        "--cycles", "20", "--out", str(cls.log)], check=True, capture_output=True)
+        cls.srv = Server(None).start()
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.srv.stop()
+
+    def test_diagnose_and_compare_jobs(self):
+        with self.srv.client() as c:
+            m = c.import_log(str(self.log))
+            job = c.diagnose(m["measurement_id"])
+            self.assertEqual(job["type"], "diagnosis")
+            seen = []
+            done = c.wait(job["job_id"], on_progress=seen.append, timeout=600)
+            self.assertEqual(done["state"], "succeeded", done)
+            self.assertTrue(seen, "no progress notification")
+            r = c.results(job["job_id"], series=["set_s4_measured", "set_s4_base", "set_s4_extended"], max_points=400)
+            s = r["summary"]
+            self.assertEqual(s["verdict"], "cause")
+            self.assertEqual(s["causes"][0]["name"], "subgrade")
+            k = s["causes"][0]["parameters"]["stiffness_MN/m"]
+            self.assertLess(abs(k - 120) / 120, 0.25)
+            self.assertGreaterEqual(s["gain"]["reduction"], 0.3)
+            self.assertTrue((self.srv.data / "runs" / str(job["job_id"]) / s["report"]).is_file())
+            # The extended model is closer to the measurement than the base model.
+            meas = r["series"]["set_s4_measured"]["values"]
+            base = r["series"]["set_s4_base"]["values"]
+            ext = r["series"]["set_s4_extended"]["values"]
+            err = lambda a: sum((x - y) ** 2 for x, y in zip(a, meas))
+            self.assertLess(err(ext), 0.5 * err(base))
+
+            cj = c.compare(m["measurement_id"])
+            self.assertEqual(c.wait(cj["job_id"], timeout=300)["state"], "succeeded")
+            cs = c.results(cj["job_id"])["summary"]
+            self.assertEqual(cs["aligned_on"], "F4")
+            self.assertIn("set_s4", cs["channels"])
+
+    def test_refusals(self):
+        with self.srv.client() as c:
+            with self.assertRaises(RpcError) as e:
+                c.diagnose(999999)
+            self.assertEqual(e.exception.data["field"], "program.measurement_id")
+            with self.assertRaises(RpcError) as e:  # clients do not name files
+                c.submit({"type": "diagnosis", "measurement_id": 1, "log": "/etc"})
+            self.assertEqual(e.exception.data["field"], "program.log")
+            with self.assertRaises(RpcError) as e:
+                c.submit({"type": "bench", "loading": {"stages": [{"type": "cyclic", "oil_pressure_MPa": 40,
+                                                                     "frequency_Hz": 2, "cycles": 4}]}})
+            self.assertEqual(e.exception.data["field"], "program.loading.stages[0].oil_pressure_MPa")
+
+    def test_bench_program_job(self):
+        prog = {"type": "bench", "name": "USP 20 MPa", "configuration": {"usp": True},
+                "loading": {"stages": [{"type": "cyclic", "oil_pressure_MPa": 20, "frequency_Hz": 2, "cycles": 10,
+                                        "ramp_s": 0.5}]}}
+        with self.srv.client() as c:
+            job = c.submit(prog)
+            self.assertEqual(c.wait(job["job_id"], timeout=300)["state"], "succeeded")
+            r = c.results(job["job_id"], series=["F4", "set_s4"], max_points=200)
+            # The study's sleeper 4 settles 4.55–5.05 mm after 10 cycles at 20 MPa; the reduced
+            # model's densification law is set to that range (docs/diagnosis.md).
+            self.assertGreater(r["summary"]["final_set_s4_m"], 4.0e-3)
+            self.assertLess(r["summary"]["final_set_s4_m"], 5.5e-3)
+            self.assertAlmostEqual(max(r["series"]["F4"]["values"]) / 245.17e3, 1.0, delta=0.03)
+
+
+if __name__ == "__main__":
+    unittest.main(verbosity=2)
