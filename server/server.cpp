@@ -586,6 +586,33 @@ HttpResponse Server::route(const HttpRequest& r) {
         return http_error(404, e.what(), route);
       }
     }
+    if (parts.size() == 5 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "runs" && parts[4] == "summary") {
+      const auto id = to_id(parts[3]);
+      auto run = id ? store_.run_of_job(*id) : std::nullopt;
+      if (!run || !run->complete) return http_error(404, "no complete run for job " + parts[3], "/api/v1/runs/{id}/summary");
+      return json_response(200, json::parse(run->summary_json), "/api/v1/runs/{id}/summary");
+    }
+    // The report of a comparison or diagnosis run: report.md and its plots, nothing else.
+    if (parts.size() >= 6 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "runs" && parts[4] == "report") {
+      const char* route = "/api/v1/runs/{id}/report/{file}";
+      const auto id = to_id(parts[3]);
+      auto run = id ? store_.run_of_job(*id) : std::nullopt;
+      if (!run || !run->complete) return http_error(404, "no complete run for job " + parts[3], route);
+      fs::path rel;
+      for (std::size_t k = 5; k < parts.size(); ++k) {
+        const std::string& c = parts[k];
+        const bool ok = !c.empty() && c != "." && c != ".." &&
+                        std::all_of(c.begin(), c.end(), [](char ch) { return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' || ch == '.'; });
+        if (!ok) return http_error(400, "bad file name in the report path", route);
+        rel /= c;
+      }
+      const std::string ext = rel.extension().string();
+      if (ext != ".md" && ext != ".png" && ext != ".json") return http_error(404, "reports hold .md, .png and .json files", route);
+      const fs::path file = fs::path(run->h5_path).parent_path() / "report" / rel;
+      if (!fs::is_regular_file(file)) return http_error(404, "no report file '" + rel.string() + "'", route);
+      return {200, ext == ".png" ? "image/png" : ext == ".md" ? "text/markdown; charset=utf-8" : "application/json",
+              read_file(file.string()), route};
+    }
     if (parts.size() >= 5 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "runs" && parts[4] == "series") {
       const char* route = parts.size() == 5 ? "/api/v1/runs/{id}/series" : "/api/v1/runs/{id}/series/{name}";
       const auto id = to_id(parts[3]);
@@ -614,7 +641,8 @@ HttpResponse Server::route(const HttpRequest& r) {
     return http_error(500, e.what(), "run_file");
   }
   return http_error(404, "no such resource; try /healthz, /metrics, /api/v1/jobs, /api/v1/jobs/{id}, "
-                    "/api/v1/runs/{id}/series, /api/v1/runs/{id}/series/{name}?from=&to=&max_points=", "not_found");
+                    "/api/v1/runs/{id}/series, /api/v1/runs/{id}/series/{name}?from=&to=&max_points=, /api/v1/runs/{id}/summary, "
+                    "/api/v1/runs/{id}/report/{file}", "not_found");
 }
 
 // True when `p` lies inside `root` (both canonical).

@@ -3,12 +3,17 @@ subgrade is imported, diagnose.run and compare.run run as jobs with progress, th
 the cause and its gain, the report and the overlay series come back; bad requests are refused
 naming the field."""
 
+import json
+import re
 import subprocess
 import tempfile
 import unittest
+import urllib.error
+import urllib.request
 from pathlib import Path
 
 from harness import BIN, RpcError, Server
+from test_dashboard import OUT, chromium
 
 
 class DiagnosisServiceTest(unittest.TestCase):
@@ -48,11 +53,41 @@ class DiagnosisServiceTest(unittest.TestCase):
             err = lambda a: sum((x - y) ** 2 for x, y in zip(a, meas))
             self.assertLess(err(ext), 0.5 * err(base))
 
+            self.check_http_and_dashboard(job["job_id"])
+
             cj = c.compare(m["measurement_id"])
             self.assertEqual(c.wait(cj["job_id"], timeout=300)["state"], "succeeded")
             cs = c.results(cj["job_id"])["summary"]
             self.assertEqual(cs["aligned_on"], "F4")
             self.assertIn("set_s4", cs["channels"])
+
+    def check_http_and_dashboard(self, job_id: int):
+        base = f"http://127.0.0.1:{self.srv.http_port}/api/v1/runs/{job_id}"
+        summary = json.load(urllib.request.urlopen(base + "/summary"))
+        self.assertEqual(summary["verdict"], "cause")
+        png = urllib.request.urlopen(base + "/report/plots/set_s4.png").read()
+        self.assertEqual(png[:8], b"\x89PNG\r\n\x1a\n")
+        md = urllib.request.urlopen(base + "/report/report.md").read().decode()
+        self.assertIn("subgrade", md)
+        for bad in ("/report/..%2Fsummary.json", "/report/../results.h5", "/report/plots/x.sh"):
+            with self.assertRaises(urllib.error.HTTPError) as e:
+                urllib.request.urlopen(base + bad)
+            self.assertIn(e.exception.code, (400, 404))
+        # The dashboard shows the verdict, the cause and the three-line overlays.
+        url = f"http://127.0.0.1:{self.srv.http_port}/?job={job_id}"
+        r = chromium("--dump-dom", url)
+        self.assertEqual(r.returncode, 0, r.stderr[-2000:])
+        dom = r.stdout
+        self.assertIn('data-verdict="cause"', dom)
+        self.assertIn('data-cause="subgrade"', dom)
+        lines = re.findall(r'class="overlay" data-line="([a-z ]+)"', dom)
+        self.assertGreaterEqual(lines.count("extended model"), 2, dom[:3000])
+        self.assertIn("measured", lines)
+        OUT.mkdir(parents=True, exist_ok=True)
+        shot = OUT / "diagnosis.png"
+        r = chromium(f"--screenshot={shot}", url)
+        self.assertEqual(r.returncode, 0, r.stderr[-2000:])
+        print(f"\ndiagnosis dashboard screenshot: {shot}")
 
     def test_refusals(self):
         with self.srv.client() as c:
