@@ -35,7 +35,9 @@ const std::vector<Cause>& cause_library() {
     v.push_back({"actuator_dynamics", "hydraulic actuator lag",
                  "measured forces lag the program and their cyclic part is attenuated while their mean is not; every "
                  "response lags with them",
-                 {{"lag", "ms", 0.2, 200.0, 4.0, 40.0, true}}, {}, false,
+                 // Servo-hydraulic actuators at full load: bandwidth 3–15 Hz, τ = 1/(2π f_c) ≈ 10–50 ms.
+                 // Shorter lags at 2 Hz differ from a clock offset by less than the noise.
+                 {{"lag", "ms", 0.2, 200.0, 10.0, 50.0, true}}, {}, false,
                  [](Extensions& e, const std::vector<double>& x, const std::string&) { e.actuator = true, e.actuator_tau = x[0] * 1e-3; }});
     v.push_back({"accelerometer_mount", "accelerometer mounting resonance",
                  "a resonance peak in the acceleration spectrum that no other channel shows; displacements and forces "

@@ -1,6 +1,9 @@
 #include "analysis/synth.h"
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <random>
 #include <stdexcept>
 
@@ -135,7 +138,15 @@ SynthResult synthesize(const SynthSpec& spec) {
   so.ripple_seed = rng();
   const SimResult sim = simulate(p, ext, prog, so);
 
-  const SensorModel& s = spec.sensors;
+  SynthResult out;
+  out.log = read_through_sensors(sim, spec.sensors, t_prog0, t_prog1, spec.name.empty() ? "bench run " + std::to_string(spec.seed) : spec.name,
+                                 configuration, program, rng);
+  out.truth = std::move(truth);
+  return out;
+}
+
+BenchLog read_through_sensors(const SimResult& sim, const SensorModel& s, double t_prog0, double t_prog1, const std::string& name,
+                              const json& configuration, const json& program, std::mt19937_64& rng) {
   const double row_rate = std::max({s.acc_rate, s.force_rate, s.disp_rate});
   auto every = [&](double r) {
     const double k = row_rate / r;
@@ -143,7 +154,7 @@ SynthResult synthesize(const SynthSpec& spec) {
     return static_cast<std::size_t>(std::round(k));
   };
   BenchLog log;
-  log.name = spec.name.empty() ? "bench run " + std::to_string(spec.seed) : spec.name;
+  log.name = name;
   log.recorded_at = "2026-03-02T10:15:00Z";
   log.time_column = "time_s";
   const auto rows = static_cast<std::size_t>(std::floor((t_prog1 - t_prog0) * row_rate)) + 1;
@@ -170,13 +181,95 @@ SynthResult synthesize(const SynthSpec& spec) {
       {"disp_b4", "ballast_displacement", "mm", 1e-3, 4, s.disp_rate, s.disp_noise, s.disp_step, {{"depth_below_sleeper_mm", 15}}},
   };
   for (const auto& sp : specs) {
+    if (!sim.channels.count(sp.name)) continue;  // a model without this sensor
     Channel c;
     c.name = sp.name, c.quantity = sp.quantity, c.unit = sp.unit, c.scale = sp.scale, c.sleeper = sp.sleeper;
     c.extra = sp.extra;
     c.values = read_sensor(sim, sp.name, t_prog0, log.time, every(sp.rate), sp.rate, sp.noise, sp.step, rng);
     log.channels.push_back(std::move(c));
   }
-  return {std::move(log), std::move(truth)};
+  return log;
+}
+
+}  // namespace bedtwin::analysis
+
+namespace bedtwin::analysis {
+
+SimResult coupled_run_channels(const std::string& series_csv, const loading::LoadingProgram& prog) {
+  std::ifstream in(series_csv);
+  if (!in) throw std::invalid_argument("cannot read the coupled run's series '" + series_csv + "'");
+  std::string header;
+  std::getline(in, header);
+  std::vector<std::string> cols;
+  {
+    std::stringstream hs(header);
+    std::string c;
+    while (std::getline(hs, c, ',')) cols.push_back(c);
+  }
+  auto col = [&](const std::string& name) {
+    for (std::size_t i = 0; i < cols.size(); ++i)
+      if (cols[i] == name) return i;
+    throw std::invalid_argument(series_csv + ": no column '" + name + "' (a coupled run's series.csv is expected)");
+  };
+  const std::size_t ct = col("time_s"), cs = col("sleeper_settlement_m"), ca = col("sleeper_acceleration_m/s^2"), cf = col("actuator_load_N");
+  SimResult r;
+  r.quantity = {{"F4", "force"}, {"P4", "oil_pressure"}, {"acc_s4", "acceleration"}, {"set_s4", "settlement"}};
+  std::string line;
+  double s0 = std::nan("");
+  const auto* main = prog.main_stage();
+  const double pa_per_N = main ? prog.pressure_for_force(main->amplitude_N) * 1e6 / main->amplitude_N : 0.0;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    std::vector<double> v;
+    std::stringstream ls(line);
+    std::string c;
+    while (std::getline(ls, c, ',')) v.push_back(std::stod(c));
+    if (v.size() != cols.size()) throw std::invalid_argument(series_csv + ": a row with " + std::to_string(v.size()) + " cells");
+    if (std::isnan(s0)) s0 = v[cs];
+    r.time.push_back(v[ct]);
+    r.channels["F4"].push_back(v[cf]);
+    r.channels["P4"].push_back(pa_per_N * prog.force(v[ct])[1]);
+    r.channels["acc_s4"].push_back(v[ca]);
+    r.channels["set_s4"].push_back(v[cs] - s0);  // the transducer is zeroed at the start
+  }
+  if (r.time.size() < 16) throw std::invalid_argument(series_csv + ": fewer than 16 rows");
+  r.dt = (r.time.back() - r.time.front()) / static_cast<double>(r.time.size() - 1);
+  for (std::size_t k = 1; k < r.time.size(); ++k)
+    if (std::abs(r.time[k] - r.time[k - 1] - r.dt) > 1e-3 * r.dt)
+      throw std::invalid_argument(series_csv + ": rows are not evenly spaced in time");
+  return r;
+}
+
+SynthResult synthesize_from_coupled(const std::string& run_dir, const json& program, const json& configuration,
+                                    const EffectChoice& effect, std::uint64_t seed, const SensorModel& sensors,
+                                    const std::string& name) {
+  const loading::LoadingProgram prog = loading::parse_loading(program.at("loading"), "program.loading");
+  SimResult sim = coupled_run_channels((std::filesystem::path(run_dir) / "series.csv").string(), prog);
+  std::mt19937_64 rng(seed * 0x9E3779B97F4A7C15ULL + 0xC0DE);
+  json truth{{"effect", effect.name}, {"seed", seed}, {"source", "coupled DEM-MFBD run " + run_dir}};
+  if (effect.name != "none") {
+    const Cause* c = find_cause(effect.name);
+    if (!c || !c->sensor_only)
+      throw std::invalid_argument("a coupled run takes sensor-side effects here (accelerometer_mount, transducer_drift); put '" +
+                                  effect.name + "' into the coupled scene itself");
+    std::vector<double> x;
+    for (const auto& cp : c->parameters) {
+      const auto it = effect.parameters.find(cp.name);
+      if (it == effect.parameters.end()) throw std::invalid_argument("effect " + c->name + ": give " + cp.name + " for a coupled run");
+      x.push_back(it->second);
+      truth["parameters"][cp.name] = it->second;
+    }
+    std::string variant = effect.variant.empty() && !c->variants.empty() ? "set_s4" : effect.variant;
+    Extensions e;
+    c->apply(e, x, variant);
+    e.drift_t0 = sim.time.front();
+    apply_sensor_effects(sim, e);
+    if (!variant.empty()) truth["variant"] = variant;
+  }
+  SynthResult out;
+  out.log = read_through_sensors(sim, sensors, sim.time.front(), sim.time.back() - 2 * sim.dt, name, configuration, program, rng);
+  out.truth = std::move(truth);
+  return out;
 }
 
 }  // namespace bedtwin::analysis

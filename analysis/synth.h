@@ -5,6 +5,7 @@
 // The log carries no trace of the effect: not in its name, metadata or layout.
 #include <cstdint>
 #include <map>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -47,5 +48,23 @@ struct SynthResult {
 
 json default_bench_program(double pressure_MPa = 20.0, double cycles = 30.0);
 SynthResult synthesize(const SynthSpec& spec);
+
+// A model's channels (F3–F5, P4, acc_s4, set_s3–5, disp_b4, whichever it has) read through the
+// sensors into a bench log from program time t_prog0 (log time 0) to t_prog1.
+BenchLog read_through_sensors(const SimResult& sim, const SensorModel& s, double t_prog0, double t_prog1, const std::string& name,
+                              const json& configuration, const json& program, std::mt19937_64& rng);
+
+// A coupled DEM–MFBD run (`bedtwin couple`, its series.csv) as a model result with the bench's
+// channels of the middle sleeper: F4 (actuator load), P4 (the program's command through the
+// calibration: the oil pressure the operator set), acc_s4, set_s4. Sensor-side effects
+// (accelerometer_mount, transducer_drift) may be applied to it.
+SimResult coupled_run_channels(const std::string& series_csv, const loading::LoadingProgram& program);
+
+// The bench log of a coupled run: its channels through the sensors, recording from t = 0 of the
+// coupled run (the program's start) to its end. `effect` may name a sensor-side cause only (the
+// physical ones belong in the coupled scene).
+SynthResult synthesize_from_coupled(const std::string& run_dir, const json& program, const json& configuration,
+                                    const EffectChoice& effect, std::uint64_t seed, const SensorModel& sensors,
+                                    const std::string& name);
 
 }  // namespace bedtwin::analysis

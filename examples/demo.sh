@@ -56,12 +56,34 @@ echo
 echo "-- sleeper settlement of job $CJOB over the protocol (positive down, decimated to 8 points) --"
 "$BIN/bedtwin" results "$CJOB" --series sleeper_settlement --max-points 8 | sed -n '/^sleeper_settlement/,$p'
 echo
+LOG="${BEDTWIN_DEMO_LOG:-examples/bench-logs/usp-20mpa-run3}"
+echo "-- a bench log, $LOG: imported, then diagnosed by the server --"
+MEAS="$("$BIN/bedtwin" import "$LOG" --json | /usr/bin/python3 -c 'import json,sys; print(json.load(sys.stdin)["measurement_id"])')"
+echo "  measurement $MEAS"
+echo "{\"type\": \"diagnosis\", \"measurement_id\": $MEAS}" > "$DATA/diagnose-$MEAS.json"
+DJOB_OUT="$("$BIN/bedtwin" submit "$DATA/diagnose-$MEAS.json" --watch)"
+DJOB="$(echo "$DJOB_OUT" | awk '/^job /{print $2; exit}')"
+"$BIN/bedtwin" results "$DJOB" --json | /usr/bin/python3 -c '
+import json, sys
+s = json.load(sys.stdin)["summary"]
+print("  verdict:", s["verdict"])
+print("  " + s["summary"])
+for c in s["causes"]:
+    print("  cause %s (%s): %s" % (c["name"], c["title"], ", ".join("%s = %.4g" % (k, v) for k, v in c["parameters"].items() if isinstance(v, (int, float)))))
+g = s["gain"]
+print("  held-out NRMSE %.3f -> %.3f (%.0f %% lower)" % (g["heldout_nrmse_before"], g["heldout_nrmse_after"], 100 * g["reduction"]))
+print("  report:", s["report"])'
+echo "  report folder: $DATA/runs/$DJOB/report (report.md, plots/*.png); dashboard: http://127.0.0.1:$HTTP_PORT/?job=$DJOB"
+echo
 "$BIN/bedtwin" jobs | tail -n 5
 RUN_DIR="$DATA/runs/$JOB"
 if command -v chromium >/dev/null; then
   chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,900 \
     --virtual-time-budget=6000 --screenshot="$DATA/dashboard.png" "http://127.0.0.1:$HTTP_PORT/?job=$CJOB" \
     >/dev/null 2>&1 && echo "Dashboard screenshot (job $CJOB): $DATA/dashboard.png"
+  chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,900 \
+    --virtual-time-budget=6000 --screenshot="$DATA/diagnosis.png" "http://127.0.0.1:$HTTP_PORT/?job=$DJOB" \
+    >/dev/null 2>&1 && echo "Dashboard screenshot (diagnosis, job $DJOB): $DATA/diagnosis.png"
 fi
 echo
 echo "Open in ParaView: $RUN_DIR/output/particles.pvd (particles), $RUN_DIR/output/contacts.pvd"

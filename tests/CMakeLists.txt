@@ -79,3 +79,15 @@ endforeach()
 find_program(CLANGXX clang++ REQUIRED)
 add_test(NAME fuzz_dispatcher COMMAND bash ${PROJECT_SOURCE_DIR}/tests/fuzz/run.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(fuzz_dispatcher PROPERTIES TIMEOUT 300 PASS_REGULAR_EXPRESSION "fuzzing finished without a crash")
+
+# The shipped example bench log: diagnose names its hidden cause and writes the report.
+add_test(NAME cli_diagnose_example COMMAND $<TARGET_FILE:bedtwin> diagnose ${PROJECT_SOURCE_DIR}/examples/bench-logs/usp-20mpa-run3
+         --report ${CMAKE_BINARY_DIR}/test-out/diagnose-example --quiet)
+set_tests_properties(cli_diagnose_example PROPERTIES PASS_REGULAR_EXPRESSION "cause: compliant subgrade under the ballast")
+# Bad input to the analysis commands: a clear error naming the problem, exit status 2.
+add_test(NAME cli_diagnose_rejects_broken_log COMMAND bash -c
+         "$<TARGET_FILE:bedtwin> diagnose ${PROJECT_SOURCE_DIR}/tests/data/bench-logs/minimal --quiet; echo status=$?")
+set_tests_properties(cli_diagnose_rejects_broken_log PROPERTIES PASS_REGULAR_EXPRESSION "status=2")
+add_test(NAME cli_synth_rejects_unknown_effect COMMAND bash -c
+         "$<TARGET_FILE:bedtwin> synth-bench --effect crushing --out ${CMAKE_BINARY_DIR}/test-out/x 2>&1; echo status=$?")
+set_tests_properties(cli_synth_rejects_unknown_effect PROPERTIES PASS_REGULAR_EXPRESSION "unknown effect 'crushing'.*status=2")

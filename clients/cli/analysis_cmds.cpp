@@ -11,6 +11,7 @@
 #include "analysis/benchlog.h"
 #include "analysis/blind.h"
 #include "analysis/diagnose.h"
+#include "analysis/reduce.h"
 #include "analysis/report.h"
 #include "analysis/synth.h"
 #include "clients/cli/remote.h"
@@ -34,12 +35,12 @@ json read_json_file(const std::string& path, const char* what) {
 
 analysis::ModelParameters model_from(const std::string& path) {
   if (path.empty()) return {};
-  return analysis::ModelParameters::from_json(read_json_file(path, "model file"), "model");
+  return analysis::read_model_file(read_json_file(path, "model file"));
 }
 
 struct Options {
   // synth-bench
-  std::string effect = "none", out, truth, program, config, name;
+  std::string effect = "none", out, truth, program, config, name, from_coupled;
   std::uint64_t seed = 1;
   double pressure = 20.0, cycles = 30.0;
   bool no_usp = false;
@@ -52,6 +53,18 @@ struct Options {
 };
 
 int run_synth(const Options& o) {
+  if (!o.from_coupled.empty()) {
+    if (o.program.empty()) throw std::invalid_argument("--from-coupled needs --program: the bench program the coupled run's load follows");
+    const json cfg = o.config.empty() ? json{{"usp", true}, {"usp_stiffness_kN_per_mm", 80}, {"usp_thickness_mm", 11}} : read_json_file(o.config, "configuration file");
+    const auto r = analysis::synthesize_from_coupled(o.from_coupled, read_json_file(o.program, "program file"), cfg,
+                                                     analysis::parse_effect(o.effect), o.seed, {},
+                                                     o.name.empty() ? "coupled run " + fs::path(o.from_coupled).filename().string() : o.name);
+    analysis::write_bench_log(o.out, r.log, 9);
+    if (!o.truth.empty()) std::ofstream(o.truth) << r.truth.dump(2) << "\n";
+    fmt::print("wrote {} ({} rows, {} channels, {:.2f} s) from the coupled run {}\n", o.out, r.log.time.size(), r.log.channels.size(),
+               r.log.time.back(), o.from_coupled);
+    return kOk;
+  }
   analysis::SynthSpec s;
   s.effect = analysis::parse_effect(o.effect);
   s.seed = o.seed;
@@ -95,6 +108,25 @@ int run_compare(const Options& o) {
   }
   fmt::print("overall NRMSE {:.3f}\n", c["overall_nrmse"].get<double>());
   if (!report.empty()) fmt::print("report: {}\n", report);
+  return kOk;
+}
+
+int run_reduce(const Options& o) {
+  const analysis::BenchLog log = analysis::read_bench_log(o.log);
+  analysis::ReduceOptions ro;
+  if (!o.quiet) ro.progress = [](const std::string& s) { std::cerr << "  " << s << "\n"; };
+  const auto r = analysis::identify_reduced_model(log, program_of(o), model_from(o.model), ro);
+  const json j = r.to_json();
+  if (!o.out.empty()) std::ofstream(o.out) << j.dump(2) << "\n";
+  if (o.json_out) {
+    std::cout << j.dump(2) << "\n";
+    return kOk;
+  }
+  fmt::print("reduced model of {} ({}): cost {:.4g} → {:.4g} in {} evaluations\n", log.name,
+             r.single_sleeper ? "single sleeper" : "seven sleepers", r.J_before, r.J_after, r.evaluations);
+  for (const auto& [ch, v] : r.nrmse_after) fmt::print("  {:<8} held-out NRMSE {:.3f} → {:.3f}\n", ch, r.nrmse_before.at(ch), v);
+  for (const auto& k : j["fit"]["fitted"]) fmt::print("  {:<22} {:.4g}\n", k.get<std::string>(), j["model"][k.get<std::string>()].get<double>());
+  if (!o.out.empty()) fmt::print("written to {} (use it with --model)\n", o.out);
   return kOk;
 }
 
@@ -187,6 +219,7 @@ std::function<int()> add_analysis_commands(CLI::App& app) {
   synth->add_option("--configuration", o->config, "Bench configuration file (usp, usp_stiffness_kN_per_mm, ...)");
   synth->add_flag("--no-usp", o->no_usp, "The bench without under-sleeper pads");
   synth->add_option("--name", o->name, "The log's name");
+  synth->add_option("--from-coupled", o->from_coupled, "Read a coupled run folder (bedtwin couple --out DIR) instead of the reduced model");
   synth->add_option("--truth", o->truth, "Also write the hidden truth (effect, parameters) to this file, outside the log");
   synth->add_flag("--json", o->json_out, "Print one JSON object");
 
@@ -205,6 +238,14 @@ std::function<int()> add_analysis_commands(CLI::App& app) {
   diag->add_flag("--json", o->json_out, "Print one JSON object (verdict, causes, gain, report)");
   diag->add_flag("--quiet", o->quiet, "No progress lines");
 
+  auto* reduce = app.add_subcommand("reduce", "Identify the reduced bench model from a log without discrepancy (a clean coupled run)");
+  reduce->add_option("log", o->log, "Bench log folder")->required();
+  reduce->add_option("--program", o->program, "Bench program (default: the one in log.json)");
+  reduce->add_option("--model", o->model, "Starting parameters (JSON; default: the built-in ones)");
+  reduce->add_option("--out", o->out, "Write the identified model here (JSON, for --model)");
+  reduce->add_flag("--json", o->json_out, "Print one JSON object");
+  reduce->add_flag("--quiet", o->quiet, "No progress lines");
+
   CLI::App* bench_diag = nullptr;
   if (auto* bench = app.get_subcommand("bench")) {
     bench_diag = bench->add_subcommand("diagnosis", "Blind diagnosis cases: confusion matrix, parameter errors, gains");
@@ -220,6 +261,7 @@ std::function<int()> add_analysis_commands(CLI::App& app) {
       if (*synth) return run_synth(*o);
       if (*compare) return run_compare(*o);
       if (*diag) return run_diagnose(*o);
+      if (*reduce) return run_reduce(*o);
     } catch (const analysis::BenchLogError& e) {
       std::cerr << "bedtwin: invalid bench log: " << e.what() << "\n";
       return kUsage;

@@ -7,6 +7,7 @@
 
 #include "analysis/benchlog.h"
 #include "analysis/diagnose.h"
+#include "analysis/reduce.h"
 #include "analysis/report.h"
 #include "analysis/signal.h"
 #include "analysis/track_model.h"
@@ -36,7 +37,7 @@ void only(const json& p, const std::set<std::string>& keys) {
 analysis::ModelParameters model_of(const json& p) {
   if (!p.contains("model")) return {};
   try {
-    return analysis::ModelParameters::from_json(p["model"], "model");
+    return analysis::read_model_file(p["model"]);
   } catch (const std::invalid_argument& e) {
     const std::string w = e.what();
     throw ProgramError(w.substr(0, w.find(':')), w);
