@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <mutex>
+#include <set>
 #include <sstream>
 
 #include "analysis/causes.h"
@@ -355,12 +356,17 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
     e.drift_t0 = cmp.log_start();
     return e;
   };
-  // A discrepancy exists only where some channel's residual stands above its noise.
+  // A discrepancy exists only where some channel's residual stands above its noise: for a
+  // deterministic channel 3× its sensor-noise NRMSE + 0.02, for a spectral one (whose floor is
+  // itself the spread between two realisations of the excitation) 2× that floor + 0.05.
+  std::set<std::string> spectral;
+  for (const auto& m : cmp.channels())
+    if (m.spectral) spectral.insert(m.name);
   auto above_noise = [&](const std::map<std::string, double>& held) {
     std::vector<std::string> above;
     for (const auto& [ch, v] : held) {
       const double floor = d.noise_floor.count(ch) ? d.noise_floor.at(ch) : 0.0;
-      if (v > 3.0 * floor + 0.05) above.push_back(ch);
+      if (v > (spectral.count(ch) ? 2.0 * floor + 0.05 : 3.0 * floor + 0.02)) above.push_back(ch);
     }
     return above;
   };
