@@ -15,6 +15,7 @@
 #include "analysis/report.h"
 #include "analysis/synth.h"
 #include "clients/cli/remote.h"
+#include "solver/common/atomic_file.h"
 #include "solver/loading/loading.h"
 
 namespace bedtwin::cli {
@@ -60,7 +61,7 @@ int run_synth(const Options& o) {
                                                      analysis::parse_effect(o.effect), o.seed, {},
                                                      o.name.empty() ? "coupled run " + fs::path(o.from_coupled).filename().string() : o.name);
     analysis::write_bench_log(o.out, r.log, 9);
-    if (!o.truth.empty()) std::ofstream(o.truth) << r.truth.dump(2) << "\n";
+    if (!o.truth.empty()) write_file_atomic(o.truth, r.truth.dump(2) + "\n");
     fmt::print("wrote {} ({} rows, {} channels, {:.2f} s) from the coupled run {}\n", o.out, r.log.time.size(), r.log.channels.size(),
                r.log.time.back(), o.from_coupled);
     return kOk;
@@ -74,10 +75,7 @@ int run_synth(const Options& o) {
   s.name = o.name;
   const auto r = analysis::synthesize(s);
   analysis::write_bench_log(o.out, r.log, 9);
-  if (!o.truth.empty()) {
-    std::ofstream t(o.truth);
-    t << r.truth.dump(2) << "\n";
-  }
+  if (!o.truth.empty()) write_file_atomic(o.truth, r.truth.dump(2) + "\n");
   if (o.json_out) std::cout << json{{"log", o.out}, {"rows", r.log.time.size()}, {"channels", r.log.channels.size()}}.dump() << "\n";
   else fmt::print("wrote {} ({} rows, {} channels, {:.1f} s)\n", o.out, r.log.time.size(), r.log.channels.size(), r.log.time.back());
   return kOk;
@@ -117,7 +115,10 @@ int run_reduce(const Options& o) {
   if (!o.quiet) ro.progress = [](const std::string& s) { std::cerr << "  " << s << "\n"; };
   const auto r = analysis::identify_reduced_model(log, program_of(o), model_from(o.model), ro);
   const json j = r.to_json();
-  if (!o.out.empty()) std::ofstream(o.out) << j.dump(2) << "\n";
+  if (!o.out.empty()) {
+    if (fs::path(o.out).has_parent_path()) fs::create_directories(fs::path(o.out).parent_path());
+    write_file_atomic(o.out, j.dump(2) + "\n");
+  }
   if (o.json_out) {
     std::cout << j.dump(2) << "\n";
     return kOk;

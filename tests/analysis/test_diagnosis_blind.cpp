@@ -5,10 +5,15 @@
 // held-out NRMSE reduction of at least 30 %.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <numbers>
 
 #include "analysis/blind.h"
 #include "analysis/causes.h"
+#include "analysis/reduce.h"
+#include "analysis/synth.h"
+#include "solver/common/atomic_file.h"
 
 using namespace bedtwin::analysis;
 
@@ -47,4 +52,57 @@ TEST(BlindDiagnosis, LibraryHasEveryRequiredCause) {
     EXPECT_FALSE(c->signature.empty()) << name;
     EXPECT_NE(blind_tolerance(name), nullptr) << name;
   }
+}
+
+// The model that made the data and the model that screens differ, as with a real bench: the
+// log comes from the coupled DEM–MFBD run (900 clumps under a flexible sleeper with its pad,
+// eight load cycles of 40 kN at 2 Hz; examples/coupled/sleeper-on-clumps-8-cycles.json) read
+// through the sensors, and the screening model is the reduced model identified from it
+// (bedtwin reduce; examples/models/reduced-from-coupled.json).
+
+// Identification: the fitted reduced model reproduces the coupled run better than the literature
+// parameters in every channel, the settlement by more than half.
+TEST(ReducedModel, IdentifiedFromTheCleanCoupledRun) {
+  const std::string src = BEDTWIN_SOURCE_DIR;
+  const BenchLog log = read_bench_log(src + "/examples/bench-logs/coupled-clean");
+  ReduceOptions ro;
+  ro.max_evaluations = 300;
+  const ReduceResult r = identify_reduced_model(log, json(), {}, ro);
+  EXPECT_TRUE(r.single_sleeper);
+  EXPECT_LT(r.J_after, 0.5 * r.J_before);
+  EXPECT_LT(r.nrmse_after.at("set_s4"), 0.5 * r.nrmse_before.at("set_s4"));
+  for (const auto& [ch, v] : r.nrmse_after) EXPECT_LE(v, r.nrmse_before.at(ch) * 1.02) << ch;
+}
+
+// What the linear reduced model cannot represent of the coupled bed (its load-dependent
+// stiffness and the ringing when the sleeper re-engages the bed each cycle) is reported as
+// unexplained, in the channels where it lies, and no cause of the library is named for it.
+TEST(BlindDiagnosisCoupled, ReportsWhatTheReducedModelCannotRepresent) {
+  const std::string src = BEDTWIN_SOURCE_DIR;
+  DiagnoseOptions o;
+  o.model = read_model_file(json::parse(bedtwin::read_file(src + "/examples/models/reduced-from-coupled.json")));
+  const Diagnosis d = diagnose(read_bench_log(src + "/examples/bench-logs/coupled-clean"), json(), o);
+  EXPECT_EQ(d.verdict, "unexplained") << d.summary;
+  EXPECT_TRUE(d.chosen.empty());
+  EXPECT_NE(d.summary.find("acc_s4"), std::string::npos) << d.summary;
+  EXPECT_NE(d.summary.find("set_s4"), std::string::npos) << d.summary;
+  EXPECT_EQ(d.summary.find("F4 ("), std::string::npos) << d.summary;  // the force is reproduced
+}
+
+// A discrepancy no cause of the library makes — a 7.3 Hz disturbance of 60 µm on one settlement
+// transducer — is reported as unexplained, naming the channel and the residual's frequency.
+TEST(BlindDiagnosis, NamesAnUnexplainedResidual) {
+  SynthSpec spec;
+  spec.seed = 6;
+  SynthResult s = synthesize(spec);
+  for (auto& c : s.log.channels)
+    if (c.name == "set_s4")
+      for (std::size_t i = 0; i < c.values.size(); ++i)
+        if (std::isfinite(c.values[i])) c.values[i] += 60e-6 * std::sin(2 * std::numbers::pi * 7.3 * s.log.time[i]);
+  const Diagnosis d = diagnose(s.log, json(), {});
+  EXPECT_EQ(d.verdict, "unexplained") << d.summary;
+  EXPECT_NE(d.summary.find("set_s4"), std::string::npos) << d.summary;
+  const auto at = d.summary.find("residual peak at ");
+  ASSERT_NE(at, std::string::npos) << d.summary;
+  EXPECT_NEAR(std::stod(d.summary.substr(at + 17)), 7.3, 0.6);  // Welch bins of 0.5 Hz
 }
