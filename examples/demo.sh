@@ -19,7 +19,7 @@ echo
 echo "-- bedtwin-server (data in $DATA) --"
 mkdir -p "$DATA"
 rm -f "$DATA/server.json"
-"$BIN/bedtwin-server" --data "$DATA" --listen 127.0.0.1:0 --http 127.0.0.1:0 --files-root "$ROOT" >"$DATA/server.log" 2>&1 &
+"$BIN/bedtwin-server" --data "$DATA" --listen 127.0.0.1:0 --http 127.0.0.1:0 --files-root "$ROOT" --import-root "$ROOT/examples/bench-logs" >"$DATA/server.log" 2>&1 &
 SERVER_PID=$!
 stop_server() {
   if kill -0 "$SERVER_PID" 2>/dev/null; then
@@ -58,7 +58,7 @@ echo "-- sleeper settlement of job $CJOB over the protocol (positive down, decim
 echo
 LOG="${BEDTWIN_DEMO_LOG:-examples/bench-logs/usp-20mpa-run3}"
 echo "-- a bench log, $LOG: imported, then diagnosed by the server --"
-MEAS="$("$BIN/bedtwin" import "$LOG" --json | /usr/bin/python3 -c 'import json,sys; print(json.load(sys.stdin)["measurement_id"])')"
+MEAS="$("$BIN/bedtwin" import "$ROOT/$LOG" --by-path --json | /usr/bin/python3 -c 'import json,sys; print(json.load(sys.stdin)["measurement_id"])')"
 echo "  measurement $MEAS"
 echo "{\"type\": \"diagnosis\", \"measurement_id\": $MEAS}" > "$DATA/diagnose-$MEAS.json"
 DJOB_OUT="$("$BIN/bedtwin" submit "$DATA/diagnose-$MEAS.json" --watch)"
