@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <numbers>
+#include <omp.h>
 
 #include "analysis/blind.h"
 #include "analysis/causes.h"
@@ -105,4 +106,23 @@ TEST(BlindDiagnosis, NamesAnUnexplainedResidual) {
   const auto at = d.summary.find("residual peak at ");
   ASSERT_NE(at, std::string::npos) << d.summary;
   EXPECT_NEAR(std::stod(d.summary.substr(at + 17)), 7.3, 0.6);  // Welch bins of 0.5 Hz
+}
+
+// Deterministic whatever the thread count: the candidates are fitted in parallel, the result is
+// the same to the last bit with one thread and with two.
+TEST(BlindDiagnosis, SameResultOnOneAndTwoThreads) {
+  SynthSpec spec;
+  spec.seed = 31;
+  spec.effect.name = "hanging_sleeper";
+  spec.program = default_bench_program(20.0, 12.0);
+  const SynthResult s = synthesize(spec);
+  auto run = [&](int threads) {
+    omp_set_num_threads(threads);
+    json j = diagnose(s.log, json(), {}).to_json();
+    j.erase("wall_s");
+    return j.dump();
+  };
+  const std::string one = run(1), two = run(2);
+  omp_set_num_threads(omp_get_num_procs());
+  EXPECT_EQ(one, two);
 }

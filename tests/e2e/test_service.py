@@ -169,8 +169,11 @@ class ServiceTest(unittest.TestCase):
             self.assertEqual(e.exception.code, 1001)
             self.assertEqual(e.exception.field, "program.scene.walls[0].normal")
             with self.assertRaises(RpcError) as e:
-                c.validate({"type": "bench", "scene": {}})
+                c.validate({"type": "spin", "scene": {}})
             self.assertEqual(e.exception.field, "program.type")
+            with self.assertRaises(RpcError) as e:  # a bench program has a loading, no scene
+                c.validate({"type": "bench", "scene": {}})
+            self.assertEqual(e.exception.field, "program.scene")
             with self.assertRaises(RpcError) as e:
                 c.validate({"type": "dem", "scene": load_program("tiny.json")["scene"], "stages": []})
             self.assertEqual(e.exception.field, "program.stages")
