@@ -218,11 +218,15 @@ json resolve_program(const BenchLog& log, const json& program) {
   return p;
 }
 
-json compare_log(const BenchLog& log, const json& program, const ModelParameters& model, const CompareOptions& co) {
+LogSetup setup_for_log(const BenchLog& log, const json& program, const ModelParameters& model) {
   const json pj = resolve_program(log, program);
-  const loading::LoadingProgram prog = loading::parse_loading(pj["loading"], "program.loading");
-  ModelParameters p = model;
-  if (log.metadata.contains("configuration")) apply_configuration(p, log.metadata["configuration"]);
+  LogSetup s{loading::parse_loading(pj["loading"], "program.loading"), model};
+  if (log.metadata.contains("configuration")) apply_configuration(s.model, log.metadata["configuration"]);
+  return s;
+}
+
+json compare_log(const BenchLog& log, const json& program, const ModelParameters& model, const CompareOptions& co) {
+  const auto [prog, p] = setup_for_log(log, program, model);
   const Comparator cmp(log, prog, co);
   const SimResult sim = simulate(p, {}, prog, {cmp.sim_start(), cmp.sim_end(), 7});
   const auto sc = cmp.score(sim);
@@ -287,11 +291,10 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
     std::lock_guard lock(m);
     if (o.progress) o.progress(s);
   };
-  const json pj = resolve_program(log, program);
-  const loading::LoadingProgram prog = loading::parse_loading(pj["loading"], "program.loading");
+  const LogSetup setup = setup_for_log(log, program, o.model);
+  const loading::LoadingProgram& prog = setup.program;
   Context ctx;
-  ctx.p = o.model;
-  if (log.metadata.contains("configuration")) apply_configuration(ctx.p, log.metadata["configuration"]);
+  ctx.p = setup.model;
   const Comparator cmp(log, prog, o.compare);
   ctx.cmp = &cmp, ctx.prog = &prog;
   ctx.so = {cmp.sim_start(), cmp.sim_end(), o.ripple_seed};

@@ -21,6 +21,7 @@
 #include "analysis/benchlog.h"
 #include "analysis/compare.h"
 #include "analysis/track_model.h"
+#include "solver/loading/loading.h"
 
 namespace bedtwin::analysis {
 
@@ -73,5 +74,13 @@ int max_fits(const ModelParameters& model_with_configuration, const DiagnoseOpti
 // The program a log was recorded with (its "program" key) unless one is given; throws naming
 // what is missing.
 json resolve_program(const BenchLog& log, const json& program);
+
+// What every analysis of a log starts from: its loading program (given, or the log's own) and
+// the reduced model with the log's configuration applied.
+struct LogSetup {
+  loading::LoadingProgram program;
+  ModelParameters model;
+};
+LogSetup setup_for_log(const BenchLog& log, const json& program, const ModelParameters& model);
 
 }  // namespace bedtwin::analysis

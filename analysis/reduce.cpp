@@ -55,10 +55,9 @@ json ReduceResult::to_json() const {
 }
 
 ReduceResult identify_reduced_model(const BenchLog& log, const json& program, const ModelParameters& start, const ReduceOptions& o) {
-  const json pj = resolve_program(log, program);
-  const loading::LoadingProgram prog = loading::parse_loading(pj["loading"], "program.loading");
-  ModelParameters p = start;
-  if (log.metadata.contains("configuration")) apply_configuration(p, log.metadata["configuration"]);
+  const LogSetup setup = setup_for_log(log, program, start);
+  const loading::LoadingProgram& prog = setup.program;
+  ModelParameters p = setup.model;
   ReduceResult res;
   res.single_sleeper = !log.channel("F3") && !log.channel("F5") && !log.channel("set_s3") && !log.channel("set_s5");
   if (res.single_sleeper) {

@@ -126,10 +126,7 @@ std::string program_line(const loading::LoadingProgram& prog) {
 }  // namespace
 
 std::string write_comparison_report(const std::string& dir, const BenchLog& log, const json& program, const ModelParameters& model) {
-  const json pj = resolve_program(log, program);
-  const loading::LoadingProgram prog = loading::parse_loading(pj["loading"], "program.loading");
-  ModelParameters p = model;
-  if (log.metadata.contains("configuration")) apply_configuration(p, log.metadata["configuration"]);
+  const auto [prog, p] = setup_for_log(log, program, model);
   const Comparator cmp(log, prog);
   SimResult sim = simulate(p, {}, prog, {cmp.sim_start(), cmp.sim_end(), 7});
   const double shift = cmp.refine_shift(sim);
@@ -153,10 +150,7 @@ std::string write_comparison_report(const std::string& dir, const BenchLog& log,
 
 std::string write_diagnosis_report(const std::string& dir, const BenchLog& log, const json& program, const DiagnoseOptions& o,
                                    const Diagnosis& d) {
-  const json pj = resolve_program(log, program);
-  const loading::LoadingProgram prog = loading::parse_loading(pj["loading"], "program.loading");
-  ModelParameters p = o.model;
-  if (log.metadata.contains("configuration")) apply_configuration(p, log.metadata["configuration"]);
+  const auto [prog, p] = setup_for_log(log, program, o.model);
   const Comparator cmp(log, prog, o.compare);
   const SimOptions so{cmp.sim_start(), cmp.sim_end(), o.ripple_seed};
   std::vector<Model> models;

@@ -141,10 +141,7 @@ int run_bench(const json& p, const WorkerOptions& o, const ProgramInfo& info, co
 // time (the dashboard overlays them); acceleration is compared by its spectrum and left out.
 std::vector<db::Series> diagnosis_series(const analysis::BenchLog& log, const json& program, const analysis::DiagnoseOptions& o,
                                          const analysis::Diagnosis& d) {
-  const json pj = analysis::resolve_program(log, program);
-  const loading::LoadingProgram prog = loading::parse_loading(pj["loading"], "program.loading");
-  analysis::ModelParameters mp = o.model;
-  if (log.metadata.contains("configuration")) analysis::apply_configuration(mp, log.metadata["configuration"]);
+  const auto [prog, mp] = analysis::setup_for_log(log, program, o.model);
   const analysis::Comparator cmp(log, prog, o.compare);
   const analysis::SimOptions so{cmp.sim_start(), cmp.sim_end(), o.ripple_seed};
   const analysis::SimResult base = analysis::simulate(mp, {}, prog, so);
