@@ -14,7 +14,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
   libeigen3-dev libspectra-dev libboost-dev libboost-system-dev nlohmann-json3-dev
   libsqlite3-dev libhdf5-dev libgtest-dev libgmock-dev libbenchmark-dev
-  libcli11-dev libspdlog-dev libfmt-dev libfftw3-dev libnlopt-cxx-dev libcairo2-dev
+  libcli11-dev libspdlog-dev libfmt-dev libfftw3-dev libnlopt-cxx-dev libcairo2-dev libqhull-dev
   clang libclang-rt-14-dev
   libssl-dev python3 python3-h5py python3-matplotlib
   paraview python3-paraview prometheus chromium fonts-dejavu-core

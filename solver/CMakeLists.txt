@@ -1,6 +1,7 @@
 add_subdirectory(common)
 add_subdirectory(loading)
 add_subdirectory(dem)
+add_subdirectory(bed)
 add_subdirectory(mfbd)
 add_subdirectory(coupling)
 add_subdirectory(verify)

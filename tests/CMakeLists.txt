@@ -13,8 +13,9 @@ add_executable(bedtwin_tests
   analysis/test_diagnosis_blind.cpp
   mfbd/test_hex8.cpp
   coupling/test_coupling.cpp
+  bed/test_stones.cpp
 )
-target_link_libraries(bedtwin_tests PRIVATE bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+target_link_libraries(bedtwin_tests PRIVATE bedtwin_bed bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 target_compile_definitions(bedtwin_tests PRIVATE BEDTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(bedtwin_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 

@@ -14,6 +14,7 @@
 
 #include "bedtwin/version.h"
 #include "clients/cli/analysis_cmds.h"
+#include "clients/cli/bed_cmds.h"
 #include "clients/cli/remote.h"
 #include "solver/program/program.h"
 #include "solver/coupling/scene.h"
@@ -273,6 +274,7 @@ int main(int argc, char** argv) {
 
   auto remote = bedtwin::cli::add_remote_commands(app);
   auto analysis = bedtwin::cli::add_analysis_commands(app);
+  auto bed = bedtwin::cli::add_bed_commands(app);
 
   CLI11_PARSE(app, argc, argv);
   try {
@@ -280,6 +282,7 @@ int main(int argc, char** argv) {
     if (*couple) return cmd_couple(couple_scene, couple_out, couple_threads, couple_quiet, couple_json);
     if (const int rc = remote(); rc >= 0) return rc;
     if (const int rc = analysis(); rc >= 0) return rc;
+    if (const int rc = bed(); rc >= 0) return rc;
     if (*dem) return cmd_dem(scene, dem_opts, dem_json);
     if (*verify) return cmd_verify(filter, verify_json);
     if (*bench_dem) return cmd_bench(bo, bench_json);

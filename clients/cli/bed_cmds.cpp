@@ -1,0 +1,154 @@
+#include "clients/cli/bed_cmds.h"
+
+#include <filesystem>
+#include <fmt/core.h>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "solver/bed/gradation.h"
+#include "solver/bed/sphere_fill.h"
+#include "solver/bed/stone.h"
+
+namespace bedtwin::cli {
+
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+struct Options {
+  std::string out;
+  std::vector<std::string> meshes;
+  int spheres = 30;
+  int resolution = 48;
+  bool json_out = false;
+  double volume = 0.3;
+  std::uint64_t seed = 1;
+  std::string curve;
+};
+
+json report_json(const bed::FillReport& r, const bed::StoneMeasures& s) {
+  return {{"name", r.name},
+          {"spheres", r.spheres},
+          {"sieve_size_mm", 1e3 * r.sieve_size},
+          {"length_mm", 1e3 * s.length},
+          {"width_mm", 1e3 * s.width},
+          {"thickness_mm", 1e3 * s.thickness},
+          {"elongation", s.elongation},
+          {"flatness", s.flatness},
+          {"acicular", s.acicular},
+          {"laminated", s.laminated},
+          {"mesh_volume_m3", r.mesh_volume},
+          {"sphere_union_volume_m3", r.union_volume},
+          {"volume_error", r.volume_error},
+          {"hausdorff_mm", 1e3 * r.hausdorff},
+          {"hausdorff_per_sieve_size", r.hausdorff / r.sieve_size},
+          {"mean_surface_distance_mm", 1e3 * r.mean_surface_distance},
+          {"sphere_radius_mm", {1e3 * r.min_radius, 1e3 * r.max_radius}}};
+}
+
+int run_stones(const Options& o) {
+  std::vector<bed::TriangleMesh> meshes;
+  if (o.meshes.empty()) {
+    // The four synthetic templates at the middle of the gradation (40 mm sieve size).
+    for (auto p : bed::default_stone_params()) {
+      p.sieve_size = 0.040;
+      meshes.push_back(bed::synthetic_stone(p));
+    }
+  } else {
+    for (const auto& f : o.meshes) {
+      auto m = bed::read_stone_mesh(f);
+      m.name = fs::path(f).stem().string();
+      meshes.push_back(std::move(m));
+    }
+  }
+  if (!o.out.empty()) fs::create_directories(o.out);
+  bed::FillOptions fo;
+  fo.spheres = o.spheres;
+  fo.resolution = o.resolution;
+  json all = json::array();
+  if (!o.json_out)
+    fmt::print("{:<10} {:>7} {:>9} {:>6} {:>6} {:>11} {:>11} {:>10}\n", "stone", "spheres", "sieve mm", "L/I", "S/I",
+               "vol. error", "Hausdorff", "mean dist");
+  for (const auto& m : meshes) {
+    const auto f = bed::fill_spheres(m, fo);
+    const auto s = bed::measure_stone(m);
+    json j = report_json(f.report, s);
+    if (!o.out.empty()) {
+      const fs::path base = fs::path(o.out) / m.name;
+      if (o.meshes.empty()) bed::write_obj(m, base.string() + ".obj");
+      bed::write_clump_file(f, base.string() + ".clump");
+      j["files"] = {base.string() + (o.meshes.empty() ? ".obj" : ""), base.string() + ".clump"};
+      if (!o.meshes.empty()) j["files"] = {base.string() + ".clump"};
+    }
+    if (!o.json_out)
+      fmt::print("{:<10} {:>7} {:>9.1f} {:>6.2f} {:>6.2f} {:>10.1f}% {:>8.1f} mm {:>7.2f} mm\n", m.name, f.report.spheres,
+                 1e3 * f.report.sieve_size, s.elongation, s.flatness, 100 * f.report.volume_error, 1e3 * f.report.hausdorff,
+                 1e3 * f.report.mean_surface_distance);
+    all.push_back(j);
+  }
+  if (o.json_out) std::cout << json{{"stones", all}}.dump(2) << "\n";
+  return 0;
+}
+
+int run_gradation(const Options& o) {
+  bed::SieveCurve curve = bed::tbt2140_special();
+  if (!o.curve.empty()) {
+    std::ifstream f(o.curve);
+    if (!f) throw std::invalid_argument("cannot read " + o.curve);
+    json j;
+    try {
+      j = json::parse(f);
+    } catch (const json::parse_error& e) {
+      throw std::invalid_argument(o.curve + ": not JSON: " + e.what());
+    }
+    curve = bed::parse_sieve_curve(j, o.curve);
+  }
+  std::vector<bed::TemplateSize> t;
+  for (const auto& p : bed::default_stone_params()) {
+    const auto m = bed::synthetic_stone(p);
+    t.push_back({bed::mesh_mass_properties(m).volume, bed::measure_stone(m).sieve_size});
+  }
+  dem::Rng rng(o.seed);
+  const auto s = bed::sample_gradation(curve, t, o.volume, rng);
+  const json j = bed::to_json(curve, s);
+  if (o.json_out) {
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  fmt::print("{}\n{} stones, {:.4f} m³ of stone\n\n{:>9} {:>9} {:>10} {:>12}\n", curve.name, s.stones.size(), s.total_volume,
+             "sieve mm", "target %", "achieved %", "band %");
+  for (const auto& r : j["sieves"])
+    fmt::print("{:>9.1f} {:>9.1f} {:>10.1f} {:>12}\n", r["sieve_mm"].get<double>(), r["target_percent"].get<double>(),
+               r["achieved_percent"].get<double>(),
+               r.contains("band_percent") ? fmt::format("{:.0f}–{:.0f}", r["band_percent"][0].get<double>(), r["band_percent"][1].get<double>()) : "");
+  fmt::print("\nlargest deviation {:.2f} percentage points; {}\n", 100 * s.max_deviation,
+             s.within_band ? "inside the standard's band" : "OUTSIDE the standard's band");
+  return 0;
+}
+
+}  // namespace
+
+std::function<int()> add_bed_commands(CLI::App& app) {
+  auto o = std::make_shared<Options>();
+  auto* stones = app.add_subcommand("stones", "Ballast templates: stone meshes filled with spheres, with volume and surface errors (docs/bed.md)");
+  stones->add_option("--mesh", o->meshes, "Stone meshes (STL, OBJ, PLY) to fill instead of the four synthetic templates");
+  stones->add_option("--spheres", o->spheres, "Spheres per stone")->check(CLI::Range(1, 1000))->capture_default_str();
+  stones->add_option("--resolution", o->resolution, "Voxels along the longest extent")->check(CLI::Range(8, 256))->capture_default_str();
+  stones->add_option("--out", o->out, "Write NAME.obj (synthetic ones) and NAME.clump (x y z r) here");
+  stones->add_flag("--json", o->json_out, "Print one JSON object");
+  auto* grad = app.add_subcommand("gradation", "Draw stone sizes for a sieve curve and compare the achieved curve with the target");
+  grad->add_option("--volume", o->volume, "Solid volume of stone to draw, m³")->check(CLI::Range(1e-6, 1e3))->capture_default_str();
+  grad->add_option("--seed", o->seed, "Random seed")->capture_default_str();
+  grad->add_option("--curve", o->curve, "Sieve curve JSON {sieves_mm, passing_percent} (default: TB/T 2140-2008 special grade)");
+  grad->add_flag("--json", o->json_out, "Print one JSON object");
+  return [=]() -> int {
+    if (*stones) return run_stones(*o);
+    if (*grad) return run_gradation(*o);
+    return -1;
+  };
+}
+
+}  // namespace bedtwin::cli

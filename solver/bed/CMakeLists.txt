@@ -1,0 +1,8 @@
+find_package(Qhull REQUIRED CONFIG)
+add_library(bedtwin_bed
+  stone.cpp
+  sphere_fill.cpp
+  gradation.cpp
+)
+target_include_directories(bedtwin_bed PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(bedtwin_bed PUBLIC bedtwin_dem Eigen3::Eigen nlohmann_json::nlohmann_json PRIVATE Qhull::qhull_r)

@@ -1,0 +1,189 @@
+#include "solver/bed/sphere_fill.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <queue>
+#include <stdexcept>
+
+#include "solver/dem/generate.h"
+
+namespace bedtwin::bed {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+}
+
+FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o) {
+  if (o.spheres < 1 || o.spheres > 1000) throw std::invalid_argument("sphere filling: spheres must be 1–1000");
+  if (o.resolution < 8 || o.resolution > 256) throw std::invalid_argument("sphere filling: resolution must be 8–256");
+  check_closed_mesh(mesh, "stone '" + mesh.name + "'");
+  const auto mp = mesh_mass_properties(mesh);
+  const auto ms = measure_stone(mesh);
+  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  for (const auto& v : mesh.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+  const double h = (hi - lo).maxCoeff() / o.resolution;
+  Eigen::Vector3i n;
+  for (int a = 0; a < 3; ++a) n[a] = std::max(1, static_cast<int>(std::ceil((hi[a] - lo[a]) / h)));
+  auto centre = [&](int i, int j, int k) { return Vec3(lo.x() + (i + 0.5) * h, lo.y() + (j + 0.5) * h, lo.z() + (k + 0.5) * h); };
+  auto id = [&](int i, int j, int k) { return (static_cast<std::size_t>(k) * n.y() + j) * n.x() + i; };
+  const std::size_t nv = static_cast<std::size_t>(n.x()) * n.y() * n.z();
+  std::vector<std::uint8_t> inside(nv, 0), covered(nv, 0);
+  std::vector<double> dist(nv, 0.0);
+  for (int k = 0; k < n.z(); ++k)
+    for (int j = 0; j < n.y(); ++j)
+      for (int i = 0; i < n.x(); ++i) {
+        const Vec3 p = centre(i, j, k);
+        if (winding_number(mesh, p) > 0.5) {
+          inside[id(i, j, k)] = 1;
+          dist[id(i, j, k)] = surface_distance(mesh, p);
+        }
+      }
+  const double rmin = o.min_radius * ms.sieve_size;
+  auto gain = [&](std::size_t c) {
+    const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
+              ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
+    const double r = dist[c];
+    const int m = static_cast<int>(std::floor(r / h));
+    long g = 0;
+    for (int k = std::max(0, ck - m); k <= std::min(n.z() - 1, ck + m); ++k)
+      for (int j = std::max(0, cj - m); j <= std::min(n.y() - 1, cj + m); ++j)
+        for (int i = std::max(0, ci - m); i <= std::min(n.x() - 1, ci + m); ++i) {
+          const std::size_t q = id(i, j, k);
+          if (!inside[q] || covered[q]) continue;
+          const double d2 = h * h * ((i - ci) * (i - ci) + (j - cj) * (j - cj) + (k - ck) * (k - ck));
+          if (d2 <= r * r) ++g;
+        }
+    return g;
+  };
+  auto cover = [&](std::size_t c) {
+    const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
+              ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
+    const double r = dist[c];
+    const int m = static_cast<int>(std::floor(r / h));
+    for (int k = std::max(0, ck - m); k <= std::min(n.z() - 1, ck + m); ++k)
+      for (int j = std::max(0, cj - m); j <= std::min(n.y() - 1, cj + m); ++j)
+        for (int i = std::max(0, ci - m); i <= std::min(n.x() - 1, ci + m); ++i) {
+          const double d2 = h * h * ((i - ci) * (i - ci) + (j - cj) * (j - cj) + (k - ck) * (k - ck));
+          if (d2 <= r * r) covered[id(i, j, k)] = 1;
+        }
+  };
+  // Max-heap of (gain, −index): ties go to the lower index, so the result is deterministic.
+  std::priority_queue<std::pair<long, long>> heap;
+  for (std::size_t c = 0; c < nv; ++c)
+    if (inside[c] && dist[c] >= rmin) heap.emplace(gain(c), -static_cast<long>(c));
+  if (heap.empty()) throw std::runtime_error("stone '" + mesh.name + "': no interior point for a sphere of the minimum radius (mesh too thin or resolution too low)");
+  std::vector<Vec3> centres;
+  std::vector<double> radii;
+  while (static_cast<int>(centres.size()) < o.spheres && !heap.empty()) {
+    auto [g, negc] = heap.top();
+    heap.pop();
+    const std::size_t c = static_cast<std::size_t>(-negc);
+    const long fresh = gain(c);
+    if (fresh <= 0) continue;
+    if (!heap.empty() && fresh < heap.top().first) {
+      heap.emplace(fresh, negc);
+      continue;
+    }
+    cover(c);
+    const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
+              ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
+    centres.push_back(centre(ci, cj, ck));
+    radii.push_back(dist[c]);
+  }
+
+  FilledStone out;
+  auto& sh = out.shape;
+  sh.name = mesh.name;
+  sh.volume = mp.volume;
+  sh.principal_inertia = mp.principal_moments;
+  sh.input_centroid = mp.centroid;
+  sh.to_input = mp.principal_axes;
+  sh.min_radius = 1e300;
+  for (std::size_t q = 0; q < centres.size(); ++q) {
+    sh.centres.push_back(mp.principal_axes.transpose() * (centres[q] - mp.centroid));
+    sh.radii.push_back(radii[q]);
+    sh.bounding_radius = std::max(sh.bounding_radius, sh.centres.back().norm() + radii[q]);
+    sh.min_radius = std::min(sh.min_radius, radii[q]);
+  }
+
+  auto& rep = out.report;
+  rep.name = mesh.name;
+  rep.spheres = static_cast<int>(centres.size());
+  rep.mesh_volume = mp.volume;
+  rep.union_volume = dem::union_mass_properties(centres, radii, 400).volume;
+  rep.volume_error = (rep.union_volume - rep.mesh_volume) / rep.mesh_volume;
+  rep.sieve_size = ms.sieve_size;
+  rep.equivalent_diameter = ms.equivalent_diameter;
+  rep.min_radius = sh.min_radius;
+  rep.max_radius = *std::max_element(radii.begin(), radii.end());
+  auto clump_gap = [&](const Vec3& p) {  // distance from p (outside or on the spheres) to the clump
+    double d = 1e300;
+    for (std::size_t q = 0; q < centres.size(); ++q) d = std::min(d, (p - centres[q]).norm() - radii[q]);
+    return std::max(0.0, d);
+  };
+  // Mesh → clump: vertices and area-weighted random surface points.
+  double area = 0.0;
+  std::vector<double> cum;
+  for (const auto& t : mesh.triangles) {
+    area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+    cum.push_back(area);
+  }
+  dem::Rng rng(12345);
+  double worst = 0.0, sum = 0.0;
+  int count = 0;
+  for (const auto& v : mesh.vertices) worst = std::max(worst, clump_gap(v));
+  for (int s = 0; s < o.surface_samples; ++s) {
+    const double u = rng.uniform() * area;
+    const auto t = mesh.triangles[std::min<std::size_t>(std::lower_bound(cum.begin(), cum.end(), u) - cum.begin(), cum.size() - 1)];
+    double a = rng.uniform(), b = rng.uniform();
+    if (a + b > 1) a = 1 - a, b = 1 - b;
+    const Vec3 p = mesh.vertices[t[0]] + a * (mesh.vertices[t[1]] - mesh.vertices[t[0]]) + b * (mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+    const double d = clump_gap(p);
+    worst = std::max(worst, d);
+    sum += d;
+    ++count;
+  }
+  rep.mean_surface_distance = sum / count;
+  // Clump → mesh: exposed points of each sphere (Fibonacci lattice, 300 per sphere).
+  const int per = 300;
+  for (std::size_t q = 0; q < centres.size(); ++q)
+    for (int s = 0; s < per; ++s) {
+      const double z = 1.0 - (2.0 * s + 1.0) / per, rho = std::sqrt(1.0 - z * z), phi = s * kPi * (3.0 - std::sqrt(5.0));
+      const Vec3 p = centres[q] + radii[q] * Vec3(rho * std::cos(phi), rho * std::sin(phi), z);
+      bool exposed = true;
+      for (std::size_t w = 0; w < centres.size() && exposed; ++w)
+        if (w != q && (p - centres[w]).norm() < radii[w] * (1.0 - 1e-9)) exposed = false;
+      if (exposed) worst = std::max(worst, surface_distance(mesh, p));
+    }
+  rep.hausdorff = worst;
+  return out;
+}
+
+void write_clump_file(const FilledStone& s, const std::string& path) {
+  std::ofstream f(path);
+  if (!f) throw std::runtime_error("cannot write " + path);
+  const auto& r = s.report;
+  f.precision(9);
+  f << "# " << r.name << ": " << r.spheres << " spheres (x y z r, m) in the stone's principal frame\n"
+    << "# mesh volume " << r.mesh_volume << " m^3, principal inertia per unit density " << s.shape.principal_inertia.transpose()
+    << " m^5\n# sieve size " << r.sieve_size << " m, volume error " << r.volume_error << ", Hausdorff " << r.hausdorff << " m\n";
+  for (std::size_t q = 0; q < s.shape.centres.size(); ++q)
+    f << s.shape.centres[q].x() << " " << s.shape.centres[q].y() << " " << s.shape.centres[q].z() << " " << s.shape.radii[q] << "\n";
+  if (!f) throw std::runtime_error("write failed: " + path);
+}
+
+dem::ClumpShape scaled(const dem::ClumpShape& shape, double s, std::string name) {
+  dem::ClumpShape c = shape;
+  if (!name.empty()) c.name = std::move(name);
+  for (auto& x : c.centres) x *= s;
+  for (auto& r : c.radii) r *= s;
+  c.volume *= s * s * s;
+  c.principal_inertia *= std::pow(s, 5);
+  c.input_centroid *= s;
+  c.bounding_radius *= s;
+  c.min_radius *= s;
+  return c;
+}
+
+}  // namespace bedtwin::bed
