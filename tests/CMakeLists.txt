@@ -14,6 +14,7 @@ add_executable(bedtwin_tests
   mfbd/test_hex8.cpp
   coupling/test_coupling.cpp
   bed/test_stones.cpp
+  bed/test_calibrate.cpp
 )
 target_link_libraries(bedtwin_tests PRIVATE bedtwin_bed bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 target_compile_definitions(bedtwin_tests PRIVATE BEDTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -92,3 +93,10 @@ set_tests_properties(cli_diagnose_rejects_broken_log PROPERTIES PASS_REGULAR_EXP
 add_test(NAME cli_synth_rejects_unknown_effect COMMAND bash -c
          "$<TARGET_FILE:bedtwin> synth-bench --effect crushing --out ${CMAKE_BINARY_DIR}/test-out/x 2>&1; echo status=$?")
 set_tests_properties(cli_synth_rejects_unknown_effect PROPERTIES PASS_REGULAR_EXPRESSION "unknown effect 'crushing'.*status=2")
+
+# Bench-scenario building blocks (docs/bed.md): template stones, calibration tests.
+add_test(NAME cli_stones_rejects_open_mesh COMMAND bedtwin stones --mesh ${PROJECT_SOURCE_DIR}/tests/data/stones/open-box.obj)
+set_tests_properties(cli_stones_rejects_open_mesh PROPERTIES PASS_REGULAR_EXPRESSION "open-box.obj: the mesh is not closed")
+# The JSON a lab engineer scripts against (whether it meets the target is the verify cases' job).
+add_test(NAME cli_calibrate_drop_json COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2 $<TARGET_FILE:bedtwin> calibrate drop --e 0.9 --json)
+set_tests_properties(cli_calibrate_drop_json PROPERTIES PASS_REGULAR_EXPRESSION "\"pass\": (true|false).*\"target\": 0.6.*\"test\": \"drop\".*\"unit\": \"-\".*\"value\": 0\\.[0-9]")

@@ -7,6 +7,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "solver/bed/calibrate.h"
 #include "solver/bed/gradation.h"
 #include "solver/bed/sphere_fill.h"
 #include "solver/bed/stone.h"
@@ -27,6 +28,11 @@ struct Options {
   double volume = 0.3;
   std::uint64_t seed = 1;
   std::string curve;
+  std::string test;
+  bed::CalibrationParams cal;
+  int cal_spheres = 30;
+  int drops = 40;
+  int repose_stones = 400;
 };
 
 json report_json(const bed::FillReport& r, const bed::StoneMeasures& s) {
@@ -129,6 +135,52 @@ int run_gradation(const Options& o) {
   return 0;
 }
 
+void print_result(const bed::CalibrationResult& r) {
+  fmt::print("{:<7} {:<58} {:>9.4g} (±{:.2g}) {:<3} target {:>7.4g} ± {:<6.3g} {:>4}  ({} trials, {:.1f} s)\n", r.test, r.quantity,
+             r.value, r.std_error, r.unit, r.target, r.tolerance, r.pass ? "pass" : "FAIL", r.trials.size(), r.wall_s);
+}
+
+int run_calibrate(const Options& o) {
+  const auto stones = bed::calibration_stones(o.cal_spheres);
+  std::vector<bed::CalibrationResult> results;
+  auto want = [&](const char* t) { return o.test == t || o.test == "all"; };
+  if (o.test == "search") {
+    const auto fit = bed::calibrate(o.cal, bed::CalibrationTargets{}, stones, true);
+    if (o.json_out) {
+      std::cout << fit.to_json().dump(2) << "\n";
+    } else {
+      fmt::print("calibrated: mu_s = {:.4f}, e = {:.4f}, mu_r = {:.4f} ({})\n", fit.params.sliding_friction,
+                 fit.params.restitution, fit.params.rolling_friction, fit.converged ? "converged" : "NOT converged");
+      for (const auto& r : fit.results) print_result(r);
+    }
+    bool ok = fit.converged;
+    for (const auto& r : fit.results) ok = ok && r.pass;
+    return ok ? 0 : 1;
+  }
+  if (want("tilt")) results.push_back(bed::tilt_test(o.cal, stones));
+  if (want("drop")) results.push_back(bed::drop_test(o.cal, stones, o.drops));
+  if (want("roll")) results.push_back(bed::roll_test(o.cal, stones, 6));
+  if (want("repose")) {
+    bed::ReposeOptions ro;
+    ro.stones = o.repose_stones;
+    results.push_back(bed::repose_test(o.cal, ro));
+  }
+  bool ok = true;
+  for (const auto& r : results) ok = ok && r.pass;
+  if (o.json_out) {
+    if (results.size() == 1) {
+      std::cout << results[0].to_json().dump(2) << "\n";
+    } else {
+      json a = json::array();
+      for (const auto& r : results) a.push_back(r.to_json());
+      std::cout << a.dump(2) << "\n";
+    }
+  } else {
+    for (const auto& r : results) print_result(r);
+  }
+  return ok ? 0 : 1;
+}
+
 }  // namespace
 
 std::function<int()> add_bed_commands(CLI::App& app) {
@@ -144,7 +196,19 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   grad->add_option("--seed", o->seed, "Random seed")->capture_default_str();
   grad->add_option("--curve", o->curve, "Sieve curve JSON {sieves_mm, passing_percent} (default: TB/T 2140-2008 special grade)");
   grad->add_flag("--json", o->json_out, "Print one JSON object");
+  auto* cal = app.add_subcommand("calibrate", "Calibration virtual tests on the template stones (tilt, drop, roll, repose), or the search that meets their targets");
+  cal->add_option("test", o->test, "tilt, drop, roll, repose, all, or search")->required()->check(CLI::IsMember({"tilt", "drop", "roll", "repose", "all", "search"}));
+  cal->add_option("--mu-s", o->cal.sliding_friction, "Sliding friction μ_s")->check(CLI::Range(0.0, 10.0))->capture_default_str();
+  cal->add_option("--e", o->cal.restitution, "Restitution e")->check(CLI::Range(0.01, 1.0))->capture_default_str();
+  cal->add_option("--mu-r", o->cal.rolling_friction, "Rolling friction μ_r")->check(CLI::Range(0.0, 10.0))->capture_default_str();
+  cal->add_option("--modulus", o->cal.youngs_modulus, "Young's modulus of the stones, Pa")->check(CLI::Range(1e6, 1e12))->capture_default_str();
+  cal->add_option("--spheres", o->cal_spheres, "Spheres per template stone")->check(CLI::Range(1, 200))->capture_default_str();
+  cal->add_option("--drops", o->drops, "Drops in the drop test")->check(CLI::Range(1, 1000))->capture_default_str();
+  cal->add_option("--repose-stones", o->repose_stones, "Stones in the repose cylinder")->check(CLI::Range(20, 5000))->capture_default_str();
+  cal->add_option("--threads", o->cal.threads, "Threads (trials run in parallel; results do not depend on it)")->check(CLI::Range(0, 1024));
+  cal->add_flag("--json", o->json_out, "Print JSON: {test, value, unit, target, pass, ...}");
   return [=]() -> int {
+    if (*cal) return run_calibrate(*o);
     if (*stones) return run_stones(*o);
     if (*grad) return run_gradation(*o);
     return -1;

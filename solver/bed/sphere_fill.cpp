@@ -40,19 +40,55 @@ FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o) {
         }
       }
   const double rmin = o.min_radius * ms.sieve_size;
+  // Surface points (area-weighted) a sphere "touches" when they lie within one voxel of it:
+  // part of the gain, so that spheres spread over the faces and out to their corners and the
+  // clump keeps the stone's outline and flat resting faces, not only its bulk.
+  std::vector<Vec3> surf;
+  {
+    double area = 0.0;
+    std::vector<double> cum;
+    for (const auto& t : mesh.triangles) {
+      area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+      cum.push_back(area);
+    }
+    dem::Rng rng(777);
+    for (int k = 0; k < o.surface_points; ++k) {
+      const double u = rng.uniform() * area;
+      const auto t = mesh.triangles[std::min<std::size_t>(std::lower_bound(cum.begin(), cum.end(), u) - cum.begin(), cum.size() - 1)];
+      double a = rng.uniform(), b = rng.uniform();
+      if (a + b > 1) a = 1 - a, b = 1 - b;
+      surf.push_back(mesh.vertices[t[0]] + a * (mesh.vertices[t[1]] - mesh.vertices[t[0]]) + b * (mesh.vertices[t[2]] - mesh.vertices[t[0]]));
+    }
+  }
+  std::vector<std::uint8_t> touched(surf.size(), 0);
+  long interior = 0;
+  for (std::size_t q = 0; q < nv; ++q) interior += inside[q];
+  // Weights: a voxel counts 1; all surface points together count surface_share of all voxels.
+  const double w_surf = surf.empty() ? 0.0 : o.surface_share / (1.0 - o.surface_share) * interior / surf.size();
+  auto surface_gain = [&](const Vec3& x, double r, bool mark) {
+    long g = 0;
+    for (std::size_t k = 0; k < surf.size(); ++k) {
+      if (touched[k]) continue;
+      if ((surf[k] - x).norm() - r < h) {
+        ++g;
+        if (mark) touched[k] = 1;
+      }
+    }
+    return g;
+  };
   auto gain = [&](std::size_t c) {
     const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
               ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
     const double r = dist[c];
     const int m = static_cast<int>(std::floor(r / h));
-    long g = 0;
+    double g = w_surf * surface_gain(centre(ci, cj, ck), r, false);
     for (int k = std::max(0, ck - m); k <= std::min(n.z() - 1, ck + m); ++k)
       for (int j = std::max(0, cj - m); j <= std::min(n.y() - 1, cj + m); ++j)
         for (int i = std::max(0, ci - m); i <= std::min(n.x() - 1, ci + m); ++i) {
           const std::size_t q = id(i, j, k);
           if (!inside[q] || covered[q]) continue;
           const double d2 = h * h * ((i - ci) * (i - ci) + (j - cj) * (j - cj) + (k - ck) * (k - ck));
-          if (d2 <= r * r) ++g;
+          if (d2 <= r * r) g += 1.0;
         }
     return g;
   };
@@ -69,7 +105,7 @@ FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o) {
         }
   };
   // Max-heap of (gain, −index): ties go to the lower index, so the result is deterministic.
-  std::priority_queue<std::pair<long, long>> heap;
+  std::priority_queue<std::pair<double, long>> heap;
   for (std::size_t c = 0; c < nv; ++c)
     if (inside[c] && dist[c] >= rmin) heap.emplace(gain(c), -static_cast<long>(c));
   if (heap.empty()) throw std::runtime_error("stone '" + mesh.name + "': no interior point for a sphere of the minimum radius (mesh too thin or resolution too low)");
@@ -79,13 +115,18 @@ FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o) {
     auto [g, negc] = heap.top();
     heap.pop();
     const std::size_t c = static_cast<std::size_t>(-negc);
-    const long fresh = gain(c);
+    const double fresh = gain(c);
     if (fresh <= 0) continue;
     if (!heap.empty() && fresh < heap.top().first) {
       heap.emplace(fresh, negc);
       continue;
     }
     cover(c);
+    {
+      const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
+                ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
+      surface_gain(centre(ci, cj, ck), dist[c], true);
+    }
     const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
               ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
     centres.push_back(centre(ci, cj, ck));

@@ -13,6 +13,10 @@ struct FillOptions {
   int resolution = 48;     // voxels along the stone's longest extent
   double min_radius = 0.06;  // smallest sphere, as a fraction of the stone's sieve size
   int surface_samples = 4000;
+  // Share of the greedy gain given to touching the surface (points within one voxel of a
+  // sphere) rather than filling the volume: 0 fills the bulk only; more keeps faces flat.
+  double surface_share = 0.5;
+  int surface_points = 2000;
 };
 
 struct FillReport {
@@ -36,8 +40,9 @@ struct FilledStone {
 };
 
 // Greedy coverage: candidate centres are the interior voxel centres, each with the radius of
-// its largest inscribed sphere (distance to the surface); each step takes the candidate that
-// covers the most still-uncovered interior voxels (lazy re-evaluation: gains only fall).
+// its largest inscribed sphere (distance to the surface); each step takes the candidate with
+// the largest gain: still-uncovered interior voxels plus, weighted, still-untouched surface
+// points (lazy re-evaluation: gains only fall).
 FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o = {});
 
 // "x y z r" lines (principal frame), with the mesh volume and principal inertia in comments.

@@ -134,8 +134,6 @@ double surface_distance(const TriangleMesh& m, const Vec3& p) {
   return std::sqrt(d2);
 }
 
-namespace {
-// Convex hull of points with Qhull (triangulated output), oriented outward.
 TriangleMesh convex_hull(const std::vector<Vec3>& pts, const std::string& name) {
   std::vector<coordT> coords;
   coords.reserve(3 * pts.size());
@@ -181,23 +179,40 @@ TriangleMesh convex_hull(const std::vector<Vec3>& pts, const std::string& name) 
   if (code != 0) throw std::runtime_error("convex hull of stone '" + name + "' failed (Qhull code " + std::to_string(code) + ")");
   return mesh;
 }
-}  // namespace
 
 TriangleMesh synthetic_stone(const SyntheticStoneParams& p) {
-  if (!(p.elongation >= 1.0) || !(p.flatness > 0.0 && p.flatness <= 1.0) || p.points < 8 ||
-      !(p.roughness >= 0.0 && p.roughness < 0.5) || !(p.sieve_size > 0.0))
+  if (!(p.elongation >= 1.0) || !(p.flatness > 0.0 && p.flatness <= 1.0) || p.cuts < 0 || p.cuts > 200 ||
+      !(p.cut_depth >= 0.0 && p.cut_depth < 0.6) || !(p.sieve_size > 0.0))
     throw std::invalid_argument("synthetic stone '" + p.name +
-                                "': need elongation ≥ 1, 0 < flatness ≤ 1, 0 ≤ roughness < 0.5, points ≥ 8, sieve_size > 0");
+                                "': need elongation ≥ 1, 0 < flatness ≤ 1, 0 ≤ cuts ≤ 200, 0 ≤ cut_depth < 0.6, sieve_size > 0");
   dem::Rng rng(p.seed * 0x9e3779b97f4a7c15ULL + 17);
-  std::vector<Vec3> pts;
-  pts.reserve(p.points);
-  for (int i = 0; i < p.points; ++i) {
+  // Half-spaces n·x ≤ d: the block, then the fracture planes, each cutting off a random
+  // corner or edge to a depth of up to cut_depth of the block's extent in that direction.
+  const Vec3 half(0.5 * p.elongation, 0.5, 0.5 * p.flatness);
+  std::vector<std::pair<Vec3, double>> planes;
+  for (int a = 0; a < 3; ++a) {
+    planes.emplace_back(Vec3::Unit(a), half[a]);
+    planes.emplace_back(-Vec3::Unit(a), half[a]);
+  }
+  for (int k = 0; k < p.cuts; ++k) {
     const double z = rng.uniform(-1.0, 1.0), phi = rng.uniform(0.0, 2.0 * kPi);
     const double rho = std::sqrt(std::max(0.0, 1.0 - z * z));
-    const double r = 1.0 + p.roughness * rng.uniform(-1.0, 1.0);
-    pts.emplace_back(0.5 * r * p.elongation * rho * std::cos(phi), 0.5 * r * rho * std::sin(phi), 0.5 * r * p.flatness * z);
+    const Vec3 u(rho * std::cos(phi), rho * std::sin(phi), z);
+    const double reach = half.cwiseProduct(u.cwiseAbs()).sum();  // support of the block along u
+    planes.emplace_back(u, reach * (1.0 - p.cut_depth * rng.uniform(0.3, 1.0)));
   }
-  TriangleMesh m = convex_hull(pts, p.name);
+  // Polar duality: the polytope's vertices are the facets of the hull of the points n/d.
+  std::vector<Vec3> dual;
+  for (const auto& [n, d] : planes) dual.push_back(n / d);
+  const TriangleMesh dh = convex_hull(dual, p.name);
+  std::vector<Vec3> corners;
+  for (const auto& t : dh.triangles) {
+    const Vec3& a = dh.vertices[t[0]];
+    const Vec3 m = (dh.vertices[t[1]] - a).cross(dh.vertices[t[2]] - a);
+    const double off = m.dot(a);
+    if (off > 1e-12 * m.norm()) corners.push_back(m / off);
+  }
+  TriangleMesh m = convex_hull(corners, p.name);
   // Into the principal frame, centroid at the origin, long axis along x, then to sieve size.
   const auto mp = mesh_mass_properties(m);
   for (auto& v : m.vertices) v = mp.principal_axes.transpose() * (v - mp.centroid);
@@ -209,12 +224,13 @@ TriangleMesh synthetic_stone(const SyntheticStoneParams& p) {
 
 std::vector<SyntheticStoneParams> default_stone_params() {
   // Four shapes spanning what crushed granite ballast looks like: near-cubic, elongated,
-  // flattish and an in-between one; all pass the needle and flake tests.
+  // flattish and an in-between one, each a block with 7–10 fracture planes; all pass the
+  // needle and flake tests.
   std::vector<SyntheticStoneParams> v(4);
-  v[0] = {"stone_A", 1.20, 0.80, 0.15, 24, 1.0, 11};
-  v[1] = {"stone_B", 1.45, 0.75, 0.12, 30, 1.0, 23};
-  v[2] = {"stone_C", 1.30, 0.62, 0.15, 26, 1.0, 37};
-  v[3] = {"stone_D", 1.40, 0.85, 0.18, 32, 1.0, 41};
+  v[0] = {"stone_A", 1.45, 0.80, 8, 0.35, 1.0, 11};
+  v[1] = {"stone_B", 1.75, 0.75, 10, 0.30, 1.0, 23};
+  v[2] = {"stone_C", 1.50, 0.65, 7, 0.35, 1.0, 37};
+  v[3] = {"stone_D", 1.35, 0.85, 9, 0.40, 1.0, 41};
   return v;
 }
 

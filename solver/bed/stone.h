@@ -52,16 +52,20 @@ double winding_number(const TriangleMesh& m, const Vec3& p);
 // Distance from p to the mesh surface.
 double surface_distance(const TriangleMesh& m, const Vec3& p);
 
-// Angular synthetic stone: the convex hull (Qhull) of `points` points scattered on an
-// ellipsoid with axes elongation : 1 : flatness and a radial roughness, then scaled so its
-// sieve size is `sieve_size`. Deterministic for a seed.
+// Convex hull of points (Qhull, triangulated), outward-oriented.
+TriangleMesh convex_hull(const std::vector<Vec3>& points, const std::string& name);
+
+// Angular synthetic stone, as crushing makes it: a block elongation : 1 : flatness cut by
+// `cuts` random fracture planes (each removes a corner or an edge), built by polar duality with
+// Qhull; flat polygonal faces, sharp edges. Then scaled so its sieve size is `sieve_size`.
+// Deterministic for a seed.
 struct SyntheticStoneParams {
   std::string name = "stone";
-  double elongation = 1.3;   // L / I of the ellipsoid the points lie on
-  double flatness = 0.7;     // S / I
-  double roughness = 0.15;   // radial jitter, fraction of the radius
-  int points = 28;
-  double sieve_size = 1.0;   // m; templates are made at unit size and scaled when placed
+  double elongation = 1.3;  // L / I of the block before cutting
+  double flatness = 0.7;    // S / I
+  int cuts = 8;             // fracture planes
+  double cut_depth = 0.35;  // deepest cut, as a fraction of the block's reach in its direction
+  double sieve_size = 1.0;  // m; templates are made at unit size and scaled when placed
   std::uint64_t seed = 1;
 };
 TriangleMesh synthetic_stone(const SyntheticStoneParams& p);

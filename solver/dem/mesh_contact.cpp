@@ -12,6 +12,8 @@
 
 #include "solver/dem/system.h"
 
+#include "solver/dem/parallel.h"
+
 namespace bedtwin::dem {
 
 #include "solver/dem/contact_kernel.inl"
@@ -92,8 +94,7 @@ void DemSystem::find_mesh_candidates() {
         for (auto j = cell(lo.y()); j <= cell(hi.y()); ++j)
           for (auto k = cell(lo.z()); k <= cell(hi.z()); ++k) grid[key(i, j, k)].push_back(t);
     }
-#pragma omp parallel for schedule(static) num_threads(settings_.threads)
-    for (int s = 0; s < n; ++s) {
+    parallel_for(n, settings_.threads, [&](int s) {
       const Vec3 x = s_x_[s];
       const double reach = s_r_[s] + skin_;
       std::vector<int> tris;
@@ -110,7 +111,7 @@ void DemSystem::find_mesh_candidates() {
         const ClosestPoint cp = closest_point_on_triangle(x, mesh.vertices[tr[0]], mesh.vertices[tr[1]], mesh.vertices[tr[2]]);
         if ((x - cp.point).squaredNorm() < reach * reach) per[s].push_back({m, t});
       }
-    }
+    });
   }
   for (int s = 0; s < n; ++s) {
     mesh_cand_.insert(mesh_cand_.end(), per[s].begin(), per[s].end());

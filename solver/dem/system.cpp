@@ -1,6 +1,10 @@
 #include "solver/dem/system.h"
 
+#include "solver/dem/parallel.h"
+
 #include <omp.h>
+
+#include <atomic>
 
 #include <algorithm>
 #include <cmath>
@@ -265,11 +269,12 @@ void DemSystem::prepare() {
 bool DemSystem::needs_rebuild() const {
   const double lim2 = 0.25 * skin_ * skin_;
   const int n = sphere_count();
-  int flag = 0;
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : flag)
-  for (int s = 0; s < n; ++s)
-    if ((s_x_[s] - s_xref_[s]).squaredNorm() > lim2) flag = 1;
-  if (flag != 0 || plane_drift() > 0.5 * skin_) return true;
+  // Flags set by any thread (relaxed stores; no OpenMP reduction outside parallel_for).
+  std::atomic<int> flag{0};
+  parallel_for(n, settings_.threads, [&](int s) {
+    if ((s_x_[s] - s_xref_[s]).squaredNorm() > lim2) flag.store(1, std::memory_order_relaxed);
+  });
+  if (flag.load() != 0 || plane_drift() > 0.5 * skin_) return true;
   for (int m = 0; m < mesh_count(); ++m)
     for (std::size_t v = 0; v < meshes_[m].vertices.size(); ++v)
       if ((meshes_[m].vertices[v] - mesh_ref_[m][v]).squaredNorm() > lim2) return true;
@@ -381,16 +386,14 @@ void DemSystem::rebuild_neighbours() {
             }
           }
     };
-#pragma omp parallel for schedule(static) num_threads(nt)
-    for (int i = 0; i < n; ++i) {
+    parallel_for(n, nt, [&](int i) {
       int cnt = 0;
       visit(i, [&](int) { ++cnt; });
       new_first[i + 1] = cnt;
-    }
+    });
     for (int i = 0; i < n; ++i) new_first[i + 1] += new_first[i];
     new_pairs.resize(new_first[n]);
-#pragma omp parallel for schedule(static) num_threads(nt)
-    for (int i = 0; i < n; ++i) {
+    parallel_for(n, nt, [&](int i) {
       int at = new_first[i];
       visit(i, [&](int j) { new_pairs[at++] = PairHistory{j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0}; });
       std::sort(new_pairs.begin() + new_first[i], new_pairs.begin() + new_first[i + 1],
@@ -404,7 +407,7 @@ void DemSystem::rebuild_neighbours() {
           if (o < oe && pairs_[o].j == new_pairs[p].j) new_pairs[p] = pairs_[o];
         }
       }
-    }
+    });
   }
   // Wall candidates.
   std::vector<int> new_wfirst(n + 1, 0);
@@ -484,9 +487,8 @@ void DemSystem::compute_forces() {
   const int n = sphere_count();
   const int nt = settings_.threads;
   const double lim = settings_.max_overlap_fraction;
-  int too_deep = 0;
-#pragma omp parallel for schedule(static) num_threads(nt) reduction(max : too_deep)
-  for (int i = 0; i < n; ++i) {
+  std::atomic<int> too_deep{0};
+  parallel_for(n, nt, [&](int i) {
     const Vec3 xi = s_x_[i];
     const double ri = s_r_[i];
     const int mi = s_mat_[i];
@@ -510,7 +512,7 @@ void DemSystem::compute_forces() {
       const double dist = std::sqrt(d2);
       const Vec3 nrm = d * (1.0 / dist);
       const double overlap = rs - dist;
-      if (overlap > lim * std::min(ri, rj)) too_deep = 1;
+      if (overlap > lim * std::min(ri, rj)) too_deep.store(1, std::memory_order_relaxed);
       const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
       const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
       Vec3 f, ti, tj;
@@ -534,7 +536,7 @@ void DemSystem::compute_forces() {
         continue;
       }
       wall_active_[p] = 1;
-      if (overlap > lim * ri) too_deep = 1;
+      if (overlap > lim * ri) too_deep.store(1, std::memory_order_relaxed);
       const double arm_i = ri - 0.5 * overlap;
       const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
       PairOut& out = wall_out_[p];
@@ -548,14 +550,14 @@ void DemSystem::compute_forces() {
     if (!meshes_.empty() && (mesh_cand_first_[i] != mesh_cand_first_[i + 1] || !mesh_contacts_[i].empty())) {
       bool deep = false;
       mesh_contacts_of(i, diss, mwork, fi, ti_sum, deep);
-      if (deep) too_deep = 1;
+      if (deep) too_deep.store(1, std::memory_order_relaxed);
     }
     s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
     s_t_[i] = ti_sum;
     s_diss_[i] += diss;
     s_model_[i] += mwork;
-  }
-  if (too_deep) report_deep_overlap();
+  });
+  if (too_deep.load()) report_deep_overlap();
   if (!meshes_.empty()) {
     // Loads on the meshes, split on vertices by the barycentric weights, in sphere order.
     for (auto& vf : mesh_vertex_forces_) std::fill(vf.begin(), vf.end(), Vec3::Zero());
@@ -568,8 +570,7 @@ void DemSystem::compute_forces() {
   // Gather per sphere in a fixed order, then per body.
   const int nb = body_count();
   const Vec3 g = settings_.gravity;
-#pragma omp parallel for schedule(static) num_threads(nt)
-  for (int b = 0; b < nb; ++b) {
+  parallel_for(nb, nt, [&](int b) {
     const int first = b_first_[b], last = first + b_nsph_[b];
     Vec3 fb = b_mass_[b] * g + b_fext_[b];
     Vec3 tb = b_text_[b];
@@ -586,7 +587,7 @@ void DemSystem::compute_forces() {
     }
     b_f_[b] = fb;
     b_t_[b] = tb;
-  }
+  });
 }
 
 void DemSystem::report_deep_overlap() const {
@@ -636,9 +637,8 @@ void DemSystem::report_deep_overlap() const {
 void DemSystem::kick(double h) {
   const int nb = body_count();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
-  int bad = 0;
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : bad)
-  for (int b = 0; b < nb; ++b) {
+  std::atomic<int> bad{0};
+  parallel_for(nb, settings_.threads, [&](int b) {
     b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
     b_l_[b] += h * b_t_[b];
     if (!b_clump_[b]) {
@@ -651,9 +651,9 @@ void DemSystem::kick(double h) {
       update_spheres_of(b);
     }
     const double v2 = b_v_[b].squaredNorm();
-    if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad = 1;
-  }
-  if (bad) check_state();
+    if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad.store(1, std::memory_order_relaxed);
+  });
+  if (bad.load()) check_state();
 }
 
 void DemSystem::check_state() {
@@ -674,13 +674,12 @@ void DemSystem::check_state() {
 
 void DemSystem::drift(double h) {
   const int nb = body_count();
-#pragma omp parallel for schedule(static) num_threads(settings_.threads)
-  for (int b = 0; b < nb; ++b) {
+  parallel_for(nb, settings_.threads, [&](int b) {
     b_x_[b] += h * b_v_[b];
     if (!b_clump_[b]) {
       s_x_[b_first_[b]] = b_x_[b];
       update_unit_omega(b_first_[b]);
-      continue;
+      return;
     }
     // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
     const Vec3 w0 = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
@@ -689,7 +688,7 @@ void DemSystem::drift(double h) {
     b_q_[b] = (rotation_quat(w_half, h) * b_q_[b]).normalized();
     b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
     update_spheres_of(b);
-  }
+  });
 }
 
 void DemSystem::step() {

@@ -125,6 +125,9 @@ class DemSystem {
   // Rayleigh time step of the smallest sphere: π R √(ρ/G) / (0.1631 ν + 0.8766).
   double rayleigh_time_step() const;
   void set_threads(int n);
+  // Changes gravity from the next step (a slowly tilted plate is a rotated gravity); the
+  // gravitational energy is then measured in the new field.
+  void set_gravity(const Vec3& g) { settings_.gravity = g; }
 
   // --- state -------------------------------------------------------------------------------
   int body_count() const { return static_cast<int>(b_mass_.size()); }

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "solver/bed/verification.h"
 #include "solver/dem/verification.h"
 #include "solver/mfbd/verification.h"
 
@@ -12,6 +13,7 @@ const std::vector<Case>& all_cases() {
     std::vector<Case> c;
     for (auto& k : dem::verification_cases()) c.push_back(k);
     for (auto& k : mfbd::verification_cases()) c.push_back(k);
+    for (auto& k : bed::verification_cases()) c.push_back(k);
     return c;
   }();
   return cases;
