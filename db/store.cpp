@@ -3,6 +3,8 @@
 #include <openssl/evp.h>
 
 #include <array>
+#include <map>
+#include <set>
 
 namespace bedtwin::db {
 
@@ -136,6 +138,43 @@ Store::Store(const std::string& path) : c_(path) {
   c_.exec("PRAGMA synchronous=NORMAL");
   c_.exec("PRAGMA foreign_keys=ON");
   migrate();
+  check_shape(path);
+}
+
+namespace {
+// Table → column names of a connection's schema (PRAGMA table_info of every table).
+std::map<std::string, std::set<std::string>> table_columns(Connection& c) {
+  std::map<std::string, std::set<std::string>> out;
+  Statement t(c, "SELECT name FROM sqlite_master WHERE type = 'table' AND name NOT LIKE 'sqlite_%'");
+  while (t.step()) out[t.text(0)];
+  for (auto& [table, cols] : out) {
+    Statement q(c, "SELECT name FROM pragma_table_info(?1)");
+    q.bind(1, table);
+    while (q.step()) cols.insert(q.text(0));
+  }
+  return out;
+}
+}  // namespace
+
+void Store::check_shape(const std::string& path) {
+  // The schema this build expects, made by the same migrations in memory, against the file's:
+  // a file whose user_version matches but whose tables do not (written by a development build
+  // between two migrations) is refused here, naming what is missing, instead of failing later
+  // with "no such column" in the middle of a request. Nothing is changed in the file.
+  Connection mem(":memory:");
+  for (const char* m : kMigrations) mem.exec(m);
+  const auto want = table_columns(mem);
+  const auto have = table_columns(c_);
+  for (const auto& [table, cols] : want) {
+    const auto it = have.find(table);
+    if (it == have.end())
+      throw DbError("the database " + path + " (schema version " + std::to_string(schema_version()) + ") has no table '" + table +
+                    "' that this build's schema has: it was written by another build; move it aside or use a fresh --data folder");
+    for (const auto& col : cols)
+      if (!it->second.count(col))
+        throw DbError("the database " + path + " (schema version " + std::to_string(schema_version()) + "): table '" + table +
+                      "' has no column '" + col + "' that this build's schema has: it was written by another build; move it aside or use a fresh --data folder");
+  }
 }
 
 int Store::schema_version() {

@@ -111,6 +111,7 @@ class Store {
 
  private:
   void migrate();
+  void check_shape(const std::string& path);
   Connection c_;
 };
 

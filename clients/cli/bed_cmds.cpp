@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "solver/bed/calibrate.h"
+#include "solver/bed/geometry.h"
 #include "solver/bed/gradation.h"
 #include "solver/bed/sphere_fill.h"
 #include "solver/bed/stone.h"
@@ -33,6 +34,7 @@ struct Options {
   int cal_spheres = 30;
   int drops = 40;
   int repose_stones = 400;
+  std::string preset = "slice";
 };
 
 json report_json(const bed::FillReport& r, const bed::StoneMeasures& s) {
@@ -181,6 +183,34 @@ int run_calibrate(const Options& o) {
   return ok ? 0 : 1;
 }
 
+int run_plan(const Options& o) {
+  std::vector<bed::TemplateSize> t;
+  for (const auto& p : bed::default_stone_params()) {
+    const auto m = bed::synthetic_stone(p);
+    t.push_back({bed::mesh_mass_properties(m).volume, bed::measure_stone(m).sieve_size});
+  }
+  bed::PlanOptions po;
+  po.spheres_per_stone = o.spheres;
+  po.seed = o.seed;
+  const bed::CrossSection xs;
+  std::vector<std::string> names = o.preset == "all" ? bed::bed_preset_names() : std::vector<std::string>{o.preset};
+  json all = json::array();
+  for (const auto& n : names) {
+    const auto plan = bed::plan_bed(bed::bed_preset(n), xs, bed::tbt2140_special(), t, po);
+    all.push_back(plan.to_json());
+    if (o.json_out) continue;
+    fmt::print("{:<7} {}\n  ballast {:.3f} m³ bulk, {:.3f} m³ of stone ({:.0f} kg) at void ratio {:.3f}\n"
+               "  {} stones × {} spheres = {:.3g} spheres; smallest sphere {:.1f} mm, step {:.3g} s\n"
+               "  {:.1f} s simulated (deposition, {} preload cycles, the program) = {:.3g} sphere-steps\n",
+               n, plan.preset.description, plan.bulk_volume, plan.solid_volume, plan.solid_mass, plan.void_ratio,
+               plan.stones.stones.size(), plan.spheres_per_stone, plan.spheres, 1e3 * plan.smallest_sphere, plan.time_step,
+               plan.simulated_time, po.preload_cycles, plan.sphere_steps);
+  }
+  if (o.json_out) std::cout << (all.size() == 1 ? all[0] : all).dump(2) << "\n";
+  else fmt::print("\nDivide the sphere-steps by the rate of `bedtwin bench dem --case clump-bed` for the wall time.\n");
+  return 0;
+}
+
 }  // namespace
 
 std::function<int()> add_bed_commands(CLI::App& app) {
@@ -207,7 +237,15 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   cal->add_option("--repose-stones", o->repose_stones, "Stones in the repose cylinder")->check(CLI::Range(20, 5000))->capture_default_str();
   cal->add_option("--threads", o->cal.threads, "Threads (trials run in parallel; results do not depend on it)")->check(CLI::Range(0, 1024));
   cal->add_flag("--json", o->json_out, "Print JSON: {test, value, unit, target, pass, ...}");
+  auto* bedcmd = app.add_subcommand("bed", "The ballast bed of a preset (full7, bench3, slice)");
+  bedcmd->require_subcommand(1);
+  auto* plan = bedcmd->add_subcommand("plan", "What a preset holds and costs: volumes, stones, spheres, time step, sphere-steps");
+  plan->add_option("--preset", o->preset, "full7, bench3, slice or all")->check(CLI::IsMember({"full7", "bench3", "slice", "all"}))->capture_default_str();
+  plan->add_option("--spheres", o->spheres, "Spheres per stone")->check(CLI::Range(1, 1000))->capture_default_str();
+  plan->add_option("--seed", o->seed, "Random seed of the gradation draw")->capture_default_str();
+  plan->add_flag("--json", o->json_out, "Print JSON");
   return [=]() -> int {
+    if (*plan) return run_plan(*o);
     if (*cal) return run_calibrate(*o);
     if (*stones) return run_stones(*o);
     if (*grad) return run_gradation(*o);

@@ -246,3 +246,49 @@ TEST(Gradation, BadCurvesAreRefusedNamingTheField) {
   EXPECT_NE(err(R"({"sieves_mm":[20,40],"passing_percent":[10,100]})").find("0 %"), std::string::npos);
   EXPECT_NE(err(R"({"sieves_mm":[20,40],"passing_percent":[0,100],"colour":1})").find("colour"), std::string::npos);
 }
+
+#include "solver/bed/geometry.h"
+
+TEST(BedGeometry, CrossSectionAreaIsTheIntegralOfTheSurface) {
+  // The piecewise closed form against a fine trapezoid rule of surface(y), and the section's
+  // own corners: crib at the sleeper top, shoulder 150 mm higher, slope 1:1.75 down to the base.
+  const bb::CrossSection xs;
+  const double half = xs.base_half_width();
+  EXPECT_NEAR(half, 1.8 + 1.75 * (0.35 + 0.2075 + 0.15), 1e-12);
+  EXPECT_NEAR(xs.surface(0.0), 0.5575, 1e-12);
+  EXPECT_NEAR(xs.surface(1.5), 0.7075, 1e-12);
+  EXPECT_NEAR(xs.surface(half), 0.0, 1e-12);
+  const int n = 200000;
+  double s = 0;
+  for (int i = 0; i < n; ++i) {
+    const double y0 = -half + 2 * half * i / n, y1 = -half + 2 * half * (i + 1) / n;
+    s += 0.5 * (xs.surface(y0) + xs.surface(y1)) * (y1 - y0);
+  }
+  EXPECT_NEAR(xs.area(half), s, 1e-5);
+  EXPECT_NEAR(xs.area(half), 3.0330, 1e-3);  // by hand: 2 × (0.7248 + 0.3538 + 0.4380)
+}
+
+TEST(BedGeometry, PlanHoldsTheBulkAtTheTargetVoidRatio) {
+  std::vector<bb::TemplateSize> t;
+  for (const auto& p : bb::default_stone_params()) {
+    const auto mesh = bb::synthetic_stone(p);
+    t.push_back({bb::mesh_mass_properties(mesh).volume, bb::measure_stone(mesh).sieve_size});
+  }
+  const bb::CrossSection xs;
+  const auto slice = bb::plan_bed(bb::bed_preset("slice"), xs, bb::tbt2140_special(), t);
+  const auto bench3 = bb::plan_bed(bb::bed_preset("bench3"), xs, bb::tbt2140_special(), t);
+  // bench3 is three bays at full width: six slices.
+  EXPECT_NEAR(bench3.bulk_volume, 6.0 * slice.bulk_volume, 1e-9);
+  EXPECT_NEAR(slice.solid_volume * (1.0 + 0.332), slice.bulk_volume, 1e-12);
+  EXPECT_NEAR(slice.stones.total_volume, slice.solid_volume, 0.01 * slice.solid_volume);
+  EXPECT_LT(slice.stones.max_deviation, 0.02);
+  EXPECT_THROW(bb::bed_preset("full9"), std::invalid_argument);
+  bb::CrossSection bad;
+  bad.side_slope = 0.1;
+  try {
+    bad.validate();
+    FAIL() << "a 1:0.1 slope was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bed.side_slope"), std::string::npos);
+  }
+}

@@ -43,6 +43,31 @@ TEST_F(StoreTest, MigratesAndRefusesNewerSchema) {
   }
 }
 
+TEST_F(StoreTest, RefusesATableShapeThatDoesNotMatchItsVersion) {
+  // A file at the current version but with a table from before a column existed (a
+  // development build's file): refused at open, naming table and column; the file unchanged.
+  {
+    Store s(path);
+    s.submit(R"({"p":1})", "kept", "dem", 10, std::nullopt, "local");
+    s.connection().exec("ALTER TABLE measurements DROP COLUMN imported_by");
+  }
+  const auto size = fs::file_size(path);
+  try {
+    Store s(path);
+    FAIL() << "a measurements table without imported_by was accepted";
+  } catch (const DbError& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("table 'measurements' has no column 'imported_by'"), std::string::npos) << w;
+    EXPECT_NE(w.find("fresh --data folder"), std::string::npos) << w;
+  }
+  EXPECT_EQ(fs::file_size(path), size);
+  // The stored job is still there for whoever reads the file with the build that wrote it.
+  Connection c(path);
+  Statement q(c, "SELECT name FROM jobs");
+  ASSERT_TRUE(q.step());
+  EXPECT_EQ(q.text(0), "kept");
+}
+
 TEST_F(StoreTest, IdempotentSubmit) {
   Store s(path);
   auto a = s.submit(R"({"p":1})", "a", "dem", 100, std::string("k1"), "local");
