@@ -100,3 +100,7 @@ set_tests_properties(cli_stones_rejects_open_mesh PROPERTIES PASS_REGULAR_EXPRES
 # The JSON a lab engineer scripts against (whether it meets the target is the verify cases' job).
 add_test(NAME cli_calibrate_drop_json COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2 $<TARGET_FILE:bedtwin> calibrate drop --e 0.9 --json)
 set_tests_properties(cli_calibrate_drop_json PROPERTIES PASS_REGULAR_EXPRESSION "\"pass\": (true|false).*\"target\": 0.6.*\"test\": \"drop\".*\"unit\": \"-\".*\"value\": 0\\.[0-9]")
+add_test(NAME cli_stones_write COMMAND bedtwin stones --out ${CMAKE_BINARY_DIR}/test-out/stones --json)
+set_tests_properties(cli_stones_write PROPERTIES FIXTURES_SETUP stones_out PASS_REGULAR_EXPRESSION "\"volume_error\": -0\\.[0-2]")
+add_test(NAME paraview_reads_stones COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_stones.py ${CMAKE_BINARY_DIR}/test-out/stones 30)
+set_tests_properties(paraview_reads_stones PROPERTIES FIXTURES_REQUIRED stones_out PASS_REGULAR_EXPRESSION "paraview read 4 stones, 120 spheres")

@@ -86,10 +86,15 @@ int run_stones(const Options& o) {
     json j = report_json(f.report, s);
     if (!o.out.empty()) {
       const fs::path base = fs::path(o.out) / m.name;
-      if (o.meshes.empty()) bed::write_obj(m, base.string() + ".obj");
+      j["files"] = json::array();
+      if (o.meshes.empty()) {
+        bed::write_obj(m, base.string() + ".obj");
+        j["files"].push_back(base.string() + ".obj");
+      }
       bed::write_clump_file(f, base.string() + ".clump");
-      j["files"] = {base.string() + (o.meshes.empty() ? ".obj" : ""), base.string() + ".clump"};
-      if (!o.meshes.empty()) j["files"] = {base.string() + ".clump"};
+      bed::write_clump_vtu(f, base.string() + "-spheres.vtu");
+      j["files"].push_back(base.string() + ".clump");
+      j["files"].push_back(base.string() + "-spheres.vtu");
     }
     if (!o.json_out)
       fmt::print("{:<10} {:>7} {:>9.1f} {:>6.2f} {:>6.2f} {:>10.1f}% {:>8.1f} mm {:>7.2f} mm\n", m.name, f.report.spheres,
@@ -219,7 +224,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   stones->add_option("--mesh", o->meshes, "Stone meshes (STL, OBJ, PLY) to fill instead of the four synthetic templates");
   stones->add_option("--spheres", o->spheres, "Spheres per stone")->check(CLI::Range(1, 1000))->capture_default_str();
   stones->add_option("--resolution", o->resolution, "Voxels along the longest extent")->check(CLI::Range(8, 256))->capture_default_str();
-  stones->add_option("--out", o->out, "Write NAME.obj (synthetic ones) and NAME.clump (x y z r) here");
+  stones->add_option("--out", o->out, "Write NAME.obj (synthetic ones), NAME.clump (x y z r) and NAME-spheres.vtu (ParaView) here");
   stones->add_flag("--json", o->json_out, "Print one JSON object");
   auto* grad = app.add_subcommand("gradation", "Draw stone sizes for a sieve curve and compare the achieved curve with the target");
   grad->add_option("--volume", o->volume, "Solid volume of stone to draw, m³")->check(CLI::Range(1e-6, 1e3))->capture_default_str();

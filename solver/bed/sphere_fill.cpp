@@ -6,6 +6,8 @@
 #include <queue>
 #include <stdexcept>
 
+#include "solver/common/atomic_file.h"
+#include "solver/common/vtu_builder.h"
 #include "solver/dem/generate.h"
 
 namespace bedtwin::bed {
@@ -212,6 +214,25 @@ void write_clump_file(const FilledStone& s, const std::string& path) {
   for (std::size_t q = 0; q < s.shape.centres.size(); ++q)
     f << s.shape.centres[q].x() << " " << s.shape.centres[q].y() << " " << s.shape.centres[q].z() << " " << s.shape.radii[q] << "\n";
   if (!f) throw std::runtime_error("write failed: " + path);
+}
+
+void write_clump_vtu(const FilledStone& s, const std::string& path) {
+  const auto& c = s.shape;
+  std::vector<double> pts, radius;
+  std::vector<std::int32_t> conn, offsets;
+  std::vector<std::uint8_t> types;
+  for (std::size_t q = 0; q < c.centres.size(); ++q) {
+    const Eigen::Vector3d x = c.to_input * c.centres[q] + c.input_centroid;
+    pts.insert(pts.end(), {x.x(), x.y(), x.z()});
+    radius.push_back(c.radii[q]);
+    conn.push_back(static_cast<std::int32_t>(q));
+    offsets.push_back(static_cast<std::int32_t>(q + 1));
+    types.push_back(1);  // VTK_VERTEX
+  }
+  VtuBuilder b;
+  b.array("PointData", "radius", "Float64", 1, radius);
+  b.geometry(pts, conn, offsets, types);
+  write_file_atomic(path, b.finish(c.centres.size(), c.centres.size()));
 }
 
 dem::ClumpShape scaled(const dem::ClumpShape& shape, double s, std::string name) {

@@ -48,6 +48,10 @@ FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o = {});
 // "x y z r" lines (principal frame), with the mesh volume and principal inertia in comments.
 void write_clump_file(const FilledStone& s, const std::string& path);
 
+// The spheres as a VTU point cloud with a `radius` array, in the mesh's own frame, so that in
+// ParaView it lies over NAME.obj (Glyph: sphere, scale by radius).
+void write_clump_vtu(const FilledStone& s, const std::string& path);
+
 // The clump scaled by s (lengths), volume by s³ and inertia per unit density by s⁵.
 dem::ClumpShape scaled(const dem::ClumpShape& shape, double s, std::string name = {});
 
