@@ -94,22 +94,24 @@ void DemSystem::find_mesh_candidates() {
         for (auto j = cell(lo.y()); j <= cell(hi.y()); ++j)
           for (auto k = cell(lo.z()); k <= cell(hi.z()); ++k) grid[key(i, j, k)].push_back(t);
     }
-    parallel_for(n, settings_.threads, [&](int s) {
-      const Vec3 x = s_x_[s];
-      const double reach = s_r_[s] + skin_;
-      std::vector<int> tris;
-      for (int di = -1; di <= 1; ++di)
-        for (int dj = -1; dj <= 1; ++dj)
-          for (int dk = -1; dk <= 1; ++dk) {
-            const auto it = grid.find(key(cell(x.x()) + di, cell(x.y()) + dj, cell(x.z()) + dk));
-            if (it != grid.end()) tris.insert(tris.end(), it->second.begin(), it->second.end());
-          }
-      std::sort(tris.begin(), tris.end());
-      tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
-      for (int t : tris) {
-        const auto& tr = mesh.triangles[t];
-        const ClosestPoint cp = closest_point_on_triangle(x, mesh.vertices[tr[0]], mesh.vertices[tr[1]], mesh.vertices[tr[2]]);
-        if ((x - cp.point).squaredNorm() < reach * reach) per[s].push_back({m, t});
+    parallel_range(n, settings_.threads, [&](int lo_, int hi_) {
+      for (int s = lo_; s < hi_; ++s) {
+        const Vec3 x = s_x_[s];
+        const double reach = s_r_[s] + skin_;
+        std::vector<int> tris;
+        for (int di = -1; di <= 1; ++di)
+          for (int dj = -1; dj <= 1; ++dj)
+            for (int dk = -1; dk <= 1; ++dk) {
+              const auto it = grid.find(key(cell(x.x()) + di, cell(x.y()) + dj, cell(x.z()) + dk));
+              if (it != grid.end()) tris.insert(tris.end(), it->second.begin(), it->second.end());
+            }
+        std::sort(tris.begin(), tris.end());
+        tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
+        for (int t : tris) {
+          const auto& tr = mesh.triangles[t];
+          const ClosestPoint cp = closest_point_on_triangle(x, mesh.vertices[tr[0]], mesh.vertices[tr[1]], mesh.vertices[tr[2]]);
+          if ((x - cp.point).squaredNorm() < reach * reach) per[s].push_back({m, t});
+        }
       }
     });
   }

@@ -269,10 +269,12 @@ void DemSystem::prepare() {
 bool DemSystem::needs_rebuild() const {
   const double lim2 = 0.25 * skin_ * skin_;
   const int n = sphere_count();
-  // Flags set by any thread (relaxed stores; no OpenMP reduction outside parallel_for).
+  // Flags set by any thread (relaxed stores; no OpenMP reduction outside parallel_range).
   std::atomic<int> flag{0};
-  parallel_for(n, settings_.threads, [&](int s) {
-    if ((s_x_[s] - s_xref_[s]).squaredNorm() > lim2) flag.store(1, std::memory_order_relaxed);
+  parallel_range(n, settings_.threads, [&, lim2](int lo_, int hi_) {
+    int moved = 0;  // a plain local per chunk: the loop vectorises
+    for (int s = lo_; s < hi_; ++s) moved |= (s_x_[s] - s_xref_[s]).squaredNorm() > lim2;
+    if (moved) flag.store(1, std::memory_order_relaxed);
   });
   if (flag.load() != 0 || plane_drift() > 0.5 * skin_) return true;
   for (int m = 0; m < mesh_count(); ++m)
@@ -386,25 +388,29 @@ void DemSystem::rebuild_neighbours() {
             }
           }
     };
-    parallel_for(n, nt, [&](int i) {
-      int cnt = 0;
-      visit(i, [&](int) { ++cnt; });
-      new_first[i + 1] = cnt;
+    parallel_range(n, nt, [&](int lo_, int hi_) {
+      for (int i = lo_; i < hi_; ++i) {
+        int cnt = 0;
+        visit(i, [&](int) { ++cnt; });
+        new_first[i + 1] = cnt;
+      }
     });
     for (int i = 0; i < n; ++i) new_first[i + 1] += new_first[i];
     new_pairs.resize(new_first[n]);
-    parallel_for(n, nt, [&](int i) {
-      int at = new_first[i];
-      visit(i, [&](int j) { new_pairs[at++] = PairHistory{j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0}; });
-      std::sort(new_pairs.begin() + new_first[i], new_pairs.begin() + new_first[i + 1],
-                [](const PairHistory& a, const PairHistory& b) { return a.j < b.j; });
-      // Carry contact history over from the previous list (both sorted by j).
-      if (!pair_first_.empty()) {
-        int o = pair_first_[i];
-        const int oe = pair_first_[i + 1];
-        for (int p = new_first[i]; p < new_first[i + 1] && o < oe; ++p) {
-          while (o < oe && pairs_[o].j < new_pairs[p].j) ++o;
-          if (o < oe && pairs_[o].j == new_pairs[p].j) new_pairs[p] = pairs_[o];
+    parallel_range(n, nt, [&](int lo_, int hi_) {
+      for (int i = lo_; i < hi_; ++i) {
+        int at = new_first[i];
+        visit(i, [&](int j) { new_pairs[at++] = PairHistory{j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0}; });
+        std::sort(new_pairs.begin() + new_first[i], new_pairs.begin() + new_first[i + 1],
+                  [](const PairHistory& a, const PairHistory& b) { return a.j < b.j; });
+        // Carry contact history over from the previous list (both sorted by j).
+        if (!pair_first_.empty()) {
+          int o = pair_first_[i];
+          const int oe = pair_first_[i + 1];
+          for (int p = new_first[i]; p < new_first[i + 1] && o < oe; ++p) {
+            while (o < oe && pairs_[o].j < new_pairs[p].j) ++o;
+            if (o < oe && pairs_[o].j == new_pairs[p].j) new_pairs[p] = pairs_[o];
+          }
         }
       }
     });
@@ -488,74 +494,78 @@ void DemSystem::compute_forces() {
   const int nt = settings_.threads;
   const double lim = settings_.max_overlap_fraction;
   std::atomic<int> too_deep{0};
-  parallel_for(n, nt, [&](int i) {
-    const Vec3 xi = s_x_[i];
-    const double ri = s_r_[i];
-    const int mi = s_mat_[i];
-    double diss = 0.0, mwork = 0.0;
-    Vec3 fi = Vec3::Zero(), ti_sum = Vec3::Zero();
-    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-      const int j = pair_j_[p];
-      const Vec3 d = any_periodic_ ? min_image(xi - s_x_[j]) : Vec3(xi - s_x_[j]);
-      const double rj = s_r_[j];
-      const double rs = ri + rj;
-      const double d2 = d.squaredNorm();
-      if (d2 >= rs * rs) {
-        if (pair_active_[p]) {
-          pair_active_[p] = 0;
-          release_history(pairs_[p], diss);
-          j_share_[pair_slot_[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
+  parallel_range(n, nt, [&, lim](int lo_, int hi_) {
+    int deep_here = 0;
+    for (int i = lo_; i < hi_; ++i) {
+      const Vec3 xi = s_x_[i];
+      const double ri = s_r_[i];
+      const int mi = s_mat_[i];
+      double diss = 0.0, mwork = 0.0;
+      Vec3 fi = Vec3::Zero(), ti_sum = Vec3::Zero();
+      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+        const int j = pair_j_[p];
+        const Vec3 d = any_periodic_ ? min_image(xi - s_x_[j]) : Vec3(xi - s_x_[j]);
+        const double rj = s_r_[j];
+        const double rs = ri + rj;
+        const double d2 = d.squaredNorm();
+        if (d2 >= rs * rs) {
+          if (pair_active_[p]) {
+            pair_active_[p] = 0;
+            release_history(pairs_[p], diss);
+            j_share_[pair_slot_[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
+          }
+          continue;
         }
-        continue;
+        pair_active_[p] = 1;
+        const double dist = std::sqrt(d2);
+        const Vec3 nrm = d * (1.0 / dist);
+        const double overlap = rs - dist;
+        if (overlap > lim * std::min(ri, rj)) deep_here = 1;
+        const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
+        const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
+        Vec3 f, ti, tj;
+        contact_kernel<true>(nrm, overlap, pair_const_[p], arm_i, arm_j, vrel, i, j,
+                             s_inertia_[i], s_inertia_[j], materials_.law(mi, s_mat_[j]),
+                             pairs_[p], diss, mwork, f, ti, tj);
+        fi += f;
+        ti_sum += ti;
+        j_share_[pair_slot_[p]] = PairOut{-f, tj};
       }
-      pair_active_[p] = 1;
-      const double dist = std::sqrt(d2);
-      const Vec3 nrm = d * (1.0 / dist);
-      const double overlap = rs - dist;
-      if (overlap > lim * std::min(ri, rj)) too_deep.store(1, std::memory_order_relaxed);
-      const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
-      const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
-      Vec3 f, ti, tj;
-      contact_kernel<true>(nrm, overlap, pair_const_[p], arm_i, arm_j, vrel, i, j,
-                           s_inertia_[i], s_inertia_[j], materials_.law(mi, s_mat_[j]),
-                           pairs_[p], diss, mwork, f, ti, tj);
-      fi += f;
-      ti_sum += ti;
-      j_share_[pair_slot_[p]] = PairOut{-f, tj};
-    }
-    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
-      PairHistory& h = walls_[p];
-      const Plane& pl = planes_[h.j];
-      const double dist = (xi - pl.point).dot(pl.normal);
-      const double overlap = ri - dist;
-      if (overlap <= 0.0) {
-        if (wall_active_[p]) {
-          wall_active_[p] = 0;
-          release_history(h, diss);
+      for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
+        PairHistory& h = walls_[p];
+        const Plane& pl = planes_[h.j];
+        const double dist = (xi - pl.point).dot(pl.normal);
+        const double overlap = ri - dist;
+        if (overlap <= 0.0) {
+          if (wall_active_[p]) {
+            wall_active_[p] = 0;
+            release_history(h, diss);
+          }
+          continue;
         }
-        continue;
+        wall_active_[p] = 1;
+        if (overlap > lim * ri) deep_here = 1;
+        const double arm_i = ri - 0.5 * overlap;
+        const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
+        PairOut& out = wall_out_[p];
+        Vec3 ti, tunused;
+        contact_kernel<false>(pl.normal, overlap, wall_const_[p], arm_i, 0.0, vrel, i, i,
+                              s_inertia_[i], 0.0, materials_.law(mi, pl.material), h, diss, mwork,
+                              out.f, ti, tunused);
+        fi += out.f;
+        ti_sum += ti;
       }
-      wall_active_[p] = 1;
-      if (overlap > lim * ri) too_deep.store(1, std::memory_order_relaxed);
-      const double arm_i = ri - 0.5 * overlap;
-      const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
-      PairOut& out = wall_out_[p];
-      Vec3 ti, tunused;
-      contact_kernel<false>(pl.normal, overlap, wall_const_[p], arm_i, 0.0, vrel, i, i,
-                            s_inertia_[i], 0.0, materials_.law(mi, pl.material), h, diss, mwork,
-                            out.f, ti, tunused);
-      fi += out.f;
-      ti_sum += ti;
+      if (!meshes_.empty() && (mesh_cand_first_[i] != mesh_cand_first_[i + 1] || !mesh_contacts_[i].empty())) {
+        bool deep = false;
+        mesh_contacts_of(i, diss, mwork, fi, ti_sum, deep);
+        if (deep) deep_here = 1;
+      }
+      s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
+      s_t_[i] = ti_sum;
+      s_diss_[i] += diss;
+      s_model_[i] += mwork;
     }
-    if (!meshes_.empty() && (mesh_cand_first_[i] != mesh_cand_first_[i + 1] || !mesh_contacts_[i].empty())) {
-      bool deep = false;
-      mesh_contacts_of(i, diss, mwork, fi, ti_sum, deep);
-      if (deep) too_deep.store(1, std::memory_order_relaxed);
-    }
-    s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
-    s_t_[i] = ti_sum;
-    s_diss_[i] += diss;
-    s_model_[i] += mwork;
+    if (deep_here) too_deep.store(1, std::memory_order_relaxed);
   });
   if (too_deep.load()) report_deep_overlap();
   if (!meshes_.empty()) {
@@ -570,23 +580,25 @@ void DemSystem::compute_forces() {
   // Gather per sphere in a fixed order, then per body.
   const int nb = body_count();
   const Vec3 g = settings_.gravity;
-  parallel_for(nb, nt, [&](int b) {
-    const int first = b_first_[b], last = first + b_nsph_[b];
-    Vec3 fb = b_mass_[b] * g + b_fext_[b];
-    Vec3 tb = b_text_[b];
-    for (int s = first; s < last; ++s) {
-      Vec3 f = s_f_[s], t = s_t_[s];
-      for (int k = second_first_[s]; k < second_first_[s + 1]; ++k) {
-        f += j_share_[k].f;
-        t += j_share_[k].t;
+  parallel_range(nb, nt, [&, g](int lo_, int hi_) {
+    for (int b = lo_; b < hi_; ++b) {
+      const int first = b_first_[b], last = first + b_nsph_[b];
+      Vec3 fb = b_mass_[b] * g + b_fext_[b];
+      Vec3 tb = b_text_[b];
+      for (int s = first; s < last; ++s) {
+        Vec3 f = s_f_[s], t = s_t_[s];
+        for (int k = second_first_[s]; k < second_first_[s + 1]; ++k) {
+          f += j_share_[k].f;
+          t += j_share_[k].t;
+        }
+        s_f_[s] = f;
+        s_t_[s] = t;
+        fb += f;
+        tb += b_clump_[b] ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
       }
-      s_f_[s] = f;
-      s_t_[s] = t;
-      fb += f;
-      tb += b_clump_[b] ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
+      b_f_[b] = fb;
+      b_t_[b] = tb;
     }
-    b_f_[b] = fb;
-    b_t_[b] = tb;
   });
 }
 
@@ -638,20 +650,24 @@ void DemSystem::kick(double h) {
   const int nb = body_count();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   std::atomic<int> bad{0};
-  parallel_for(nb, settings_.threads, [&](int b) {
-    b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
-    b_l_[b] += h * b_t_[b];
-    if (!b_clump_[b]) {
-      b_w_[b] = b_inv_inertia_[b].x() * b_l_[b];
-      const int s = b_first_[b];
-      s_v_[s] = b_v_[b];
-      s_w_[s] = b_w_[b];
-    } else {
-      b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-      update_spheres_of(b);
+  parallel_range(nb, settings_.threads, [&, h, vmax2](int lo_, int hi_) {
+    int bad_here = 0;
+    for (int b = lo_; b < hi_; ++b) {
+      b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
+      b_l_[b] += h * b_t_[b];
+      if (!b_clump_[b]) {
+        b_w_[b] = b_inv_inertia_[b].x() * b_l_[b];
+        const int s = b_first_[b];
+        s_v_[s] = b_v_[b];
+        s_w_[s] = b_w_[b];
+      } else {
+        b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+        update_spheres_of(b);
+      }
+      const double v2 = b_v_[b].squaredNorm();
+      if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad_here = 1;
     }
-    const double v2 = b_v_[b].squaredNorm();
-    if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad.store(1, std::memory_order_relaxed);
+    if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
   if (bad.load()) check_state();
 }
@@ -674,20 +690,22 @@ void DemSystem::check_state() {
 
 void DemSystem::drift(double h) {
   const int nb = body_count();
-  parallel_for(nb, settings_.threads, [&](int b) {
-    b_x_[b] += h * b_v_[b];
-    if (!b_clump_[b]) {
-      s_x_[b_first_[b]] = b_x_[b];
-      update_unit_omega(b_first_[b]);
-      return;
+  parallel_range(nb, settings_.threads, [&, h](int lo_, int hi_) {
+    for (int b = lo_; b < hi_; ++b) {
+      b_x_[b] += h * b_v_[b];
+      if (!b_clump_[b]) {
+        s_x_[b_first_[b]] = b_x_[b];
+        update_unit_omega(b_first_[b]);
+        continue;
+      }
+      // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
+      const Vec3 w0 = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+      const Quat q_half = (rotation_quat(w0, 0.5 * h) * b_q_[b]).normalized();
+      const Vec3 w_half = omega_from_momentum(q_half, b_inv_inertia_[b], b_l_[b]);
+      b_q_[b] = (rotation_quat(w_half, h) * b_q_[b]).normalized();
+      b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+      update_spheres_of(b);
     }
-    // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
-    const Vec3 w0 = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-    const Quat q_half = (rotation_quat(w0, 0.5 * h) * b_q_[b]).normalized();
-    const Vec3 w_half = omega_from_momentum(q_half, b_inv_inertia_[b], b_l_[b]);
-    b_q_[b] = (rotation_quat(w_half, h) * b_q_[b]).normalized();
-    b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-    update_spheres_of(b);
   });
 }
 
