@@ -96,12 +96,9 @@ double rotation_angle(const Quat& a, const Quat& b) { return a.angularDistance(b
 
 dem::Quat most_stable_rest(const dem::ClumpShape& c, double* tip_angle) {
   std::vector<Vec3> pts;
-  const int per = 200;
+  const auto dirs = fibonacci_sphere(200);
   for (std::size_t k = 0; k < c.centres.size(); ++k)
-    for (int s = 0; s < per; ++s) {
-      const double z = 1.0 - (2.0 * s + 1.0) / per, rho = std::sqrt(1.0 - z * z), phi = s * kPi * (3.0 - std::sqrt(5.0));
-      pts.push_back(c.centres[k] + c.radii[k] * Vec3(rho * std::cos(phi), rho * std::sin(phi), z));
-    }
+    for (const auto& u : dirs) pts.push_back(c.centres[k] + c.radii[k] * u);
   const auto hull = convex_hull(pts, c.name);
   // Each hull facet's normal is a candidate resting direction; what rests on the plate is every
   // hull vertex within a small tolerance of the support plane (a triangulated flat face, or

@@ -45,23 +45,7 @@ FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o) {
   // Surface points (area-weighted) a sphere "touches" when they lie within one voxel of it:
   // part of the gain, so that spheres spread over the faces and out to their corners and the
   // clump keeps the stone's outline and flat resting faces, not only its bulk.
-  std::vector<Vec3> surf;
-  {
-    double area = 0.0;
-    std::vector<double> cum;
-    for (const auto& t : mesh.triangles) {
-      area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
-      cum.push_back(area);
-    }
-    dem::Rng rng(777);
-    for (int k = 0; k < o.surface_points; ++k) {
-      const double u = rng.uniform() * area;
-      const auto t = mesh.triangles[std::min<std::size_t>(std::lower_bound(cum.begin(), cum.end(), u) - cum.begin(), cum.size() - 1)];
-      double a = rng.uniform(), b = rng.uniform();
-      if (a + b > 1) a = 1 - a, b = 1 - b;
-      surf.push_back(mesh.vertices[t[0]] + a * (mesh.vertices[t[1]] - mesh.vertices[t[0]]) + b * (mesh.vertices[t[2]] - mesh.vertices[t[0]]));
-    }
-  }
+  const std::vector<Vec3> surf = sample_surface(mesh, o.surface_points, 777);
   std::vector<std::uint8_t> touched(surf.size(), 0);
   long interior = 0;
   for (std::size_t q = 0; q < nv; ++q) interior += inside[q];
@@ -78,33 +62,32 @@ FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o) {
     }
     return g;
   };
-  auto gain = [&](std::size_t c) {
-    const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
-              ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
+  auto coords = [&](std::size_t c) {
+    return Eigen::Vector3i(static_cast<int>(c % n.x()), static_cast<int>((c / n.x()) % n.y()),
+                           static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y())));
+  };
+  // Calls f(voxel) for every voxel whose centre lies in candidate c's sphere.
+  auto each_voxel_in = [&](std::size_t c, auto&& f) {
+    const Eigen::Vector3i v = coords(c);
     const double r = dist[c];
     const int m = static_cast<int>(std::floor(r / h));
-    double g = w_surf * surface_gain(centre(ci, cj, ck), r, false);
-    for (int k = std::max(0, ck - m); k <= std::min(n.z() - 1, ck + m); ++k)
-      for (int j = std::max(0, cj - m); j <= std::min(n.y() - 1, cj + m); ++j)
-        for (int i = std::max(0, ci - m); i <= std::min(n.x() - 1, ci + m); ++i) {
-          const std::size_t q = id(i, j, k);
-          if (!inside[q] || covered[q]) continue;
-          const double d2 = h * h * ((i - ci) * (i - ci) + (j - cj) * (j - cj) + (k - ck) * (k - ck));
-          if (d2 <= r * r) g += 1.0;
+    for (int k = std::max(0, v.z() - m); k <= std::min(n.z() - 1, v.z() + m); ++k)
+      for (int j = std::max(0, v.y() - m); j <= std::min(n.y() - 1, v.y() + m); ++j)
+        for (int i = std::max(0, v.x() - m); i <= std::min(n.x() - 1, v.x() + m); ++i) {
+          const double d2 = h * h * ((i - v.x()) * (i - v.x()) + (j - v.y()) * (j - v.y()) + (k - v.z()) * (k - v.z()));
+          if (d2 <= r * r) f(id(i, j, k));
         }
+  };
+  auto gain = [&](std::size_t c) {
+    const Eigen::Vector3i v = coords(c);
+    double g = w_surf * surface_gain(centre(v.x(), v.y(), v.z()), dist[c], false);
+    each_voxel_in(c, [&](std::size_t q) {
+      if (inside[q] && !covered[q]) g += 1.0;
+    });
     return g;
   };
   auto cover = [&](std::size_t c) {
-    const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
-              ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
-    const double r = dist[c];
-    const int m = static_cast<int>(std::floor(r / h));
-    for (int k = std::max(0, ck - m); k <= std::min(n.z() - 1, ck + m); ++k)
-      for (int j = std::max(0, cj - m); j <= std::min(n.y() - 1, cj + m); ++j)
-        for (int i = std::max(0, ci - m); i <= std::min(n.x() - 1, ci + m); ++i) {
-          const double d2 = h * h * ((i - ci) * (i - ci) + (j - cj) * (j - cj) + (k - ck) * (k - ck));
-          if (d2 <= r * r) covered[id(i, j, k)] = 1;
-        }
+    each_voxel_in(c, [&](std::size_t q) { covered[q] = 1; });
   };
   // Max-heap of (gain, −index): ties go to the lower index, so the result is deterministic.
   std::priority_queue<std::pair<double, long>> heap;
@@ -124,14 +107,9 @@ FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o) {
       continue;
     }
     cover(c);
-    {
-      const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
-                ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
-      surface_gain(centre(ci, cj, ck), dist[c], true);
-    }
-    const int ci = static_cast<int>(c % n.x()), cj = static_cast<int>((c / n.x()) % n.y()),
-              ck = static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()));
-    centres.push_back(centre(ci, cj, ck));
+    const Eigen::Vector3i v = coords(c);
+    surface_gain(centre(v.x(), v.y(), v.z()), dist[c], true);
+    centres.push_back(centre(v.x(), v.y(), v.z()));
     radii.push_back(dist[c]);
   }
 
@@ -166,34 +144,21 @@ FilledStone fill_spheres(const TriangleMesh& mesh, const FillOptions& o) {
     return std::max(0.0, d);
   };
   // Mesh → clump: vertices and area-weighted random surface points.
-  double area = 0.0;
-  std::vector<double> cum;
-  for (const auto& t : mesh.triangles) {
-    area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
-    cum.push_back(area);
-  }
-  dem::Rng rng(12345);
   double worst = 0.0, sum = 0.0;
-  int count = 0;
   for (const auto& v : mesh.vertices) worst = std::max(worst, clump_gap(v));
-  for (int s = 0; s < o.surface_samples; ++s) {
-    const double u = rng.uniform() * area;
-    const auto t = mesh.triangles[std::min<std::size_t>(std::lower_bound(cum.begin(), cum.end(), u) - cum.begin(), cum.size() - 1)];
-    double a = rng.uniform(), b = rng.uniform();
-    if (a + b > 1) a = 1 - a, b = 1 - b;
-    const Vec3 p = mesh.vertices[t[0]] + a * (mesh.vertices[t[1]] - mesh.vertices[t[0]]) + b * (mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+  const auto samples = sample_surface(mesh, o.surface_samples, 12345);
+  for (const auto& p : samples) {
     const double d = clump_gap(p);
     worst = std::max(worst, d);
     sum += d;
-    ++count;
   }
+  const double count = static_cast<double>(samples.size());
   rep.mean_surface_distance = sum / count;
   // Clump → mesh: exposed points of each sphere (Fibonacci lattice, 300 per sphere).
-  const int per = 300;
+  const auto dirs = fibonacci_sphere(300);
   for (std::size_t q = 0; q < centres.size(); ++q)
-    for (int s = 0; s < per; ++s) {
-      const double z = 1.0 - (2.0 * s + 1.0) / per, rho = std::sqrt(1.0 - z * z), phi = s * kPi * (3.0 - std::sqrt(5.0));
-      const Vec3 p = centres[q] + radii[q] * Vec3(rho * std::cos(phi), rho * std::sin(phi), z);
+    for (const auto& u : dirs) {
+      const Vec3 p = centres[q] + radii[q] * u;
       bool exposed = true;
       for (std::size_t w = 0; w < centres.size() && exposed; ++w)
         if (w != q && (p - centres[w]).norm() < radii[w] * (1.0 - 1e-9)) exposed = false;

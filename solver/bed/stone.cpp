@@ -134,6 +134,36 @@ double surface_distance(const TriangleMesh& m, const Vec3& p) {
   return std::sqrt(d2);
 }
 
+std::vector<Vec3> sample_surface(const TriangleMesh& m, int n, std::uint64_t seed) {
+  double area = 0.0;
+  std::vector<double> cum;
+  for (const auto& t : m.triangles) {
+    area += 0.5 * (m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]).norm();
+    cum.push_back(area);
+  }
+  dem::Rng rng(seed);
+  std::vector<Vec3> out;
+  out.reserve(n);
+  for (int k = 0; k < n; ++k) {
+    const double u = rng.uniform() * area;
+    const auto t = m.triangles[std::min<std::size_t>(std::lower_bound(cum.begin(), cum.end(), u) - cum.begin(), cum.size() - 1)];
+    double a = rng.uniform(), b = rng.uniform();
+    if (a + b > 1) a = 1 - a, b = 1 - b;
+    out.push_back(m.vertices[t[0]] + a * (m.vertices[t[1]] - m.vertices[t[0]]) + b * (m.vertices[t[2]] - m.vertices[t[0]]));
+  }
+  return out;
+}
+
+std::vector<Vec3> fibonacci_sphere(int n) {
+  std::vector<Vec3> out;
+  out.reserve(n);
+  for (int s = 0; s < n; ++s) {
+    const double z = 1.0 - (2.0 * s + 1.0) / n, rho = std::sqrt(1.0 - z * z), phi = s * kPi * (3.0 - std::sqrt(5.0));
+    out.emplace_back(rho * std::cos(phi), rho * std::sin(phi), z);
+  }
+  return out;
+}
+
 TriangleMesh convex_hull(const std::vector<Vec3>& pts, const std::string& name) {
   std::vector<coordT> coords;
   coords.reserve(3 * pts.size());

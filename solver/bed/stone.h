@@ -52,6 +52,11 @@ double winding_number(const TriangleMesh& m, const Vec3& p);
 // Distance from p to the mesh surface.
 double surface_distance(const TriangleMesh& m, const Vec3& p);
 
+// n points on the surface, area-weighted, deterministic for a seed.
+std::vector<Vec3> sample_surface(const TriangleMesh& m, int n, std::uint64_t seed);
+// n nearly uniform unit vectors (Fibonacci lattice).
+std::vector<Vec3> fibonacci_sphere(int n);
+
 // Convex hull of points (Qhull, triangulated), outward-oriented.
 TriangleMesh convex_hull(const std::vector<Vec3>& points, const std::string& name);
 
