@@ -104,3 +104,9 @@ add_test(NAME cli_stones_write COMMAND bedtwin stones --out ${CMAKE_BINARY_DIR}/
 set_tests_properties(cli_stones_write PROPERTIES FIXTURES_SETUP stones_out PASS_REGULAR_EXPRESSION "\"volume_error\": -0\\.[0-2]")
 add_test(NAME paraview_reads_stones COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_stones.py ${CMAKE_BINARY_DIR}/test-out/stones 30)
 set_tests_properties(paraview_reads_stones PROPERTIES FIXTURES_REQUIRED stones_out PASS_REGULAR_EXPRESSION "paraview read 4 stones, 120 spheres")
+add_test(NAME cli_calibrate_rejects_unknown_key COMMAND bedtwin calibrate drop --params ${PROJECT_SOURCE_DIR}/tests/data/calibration/unknown-key.json)
+set_tests_properties(cli_calibrate_rejects_unknown_key PROPERTIES PASS_REGULAR_EXPRESSION "unknown-key.json.params.colour: unknown key")
+# The shipped calibrated parameters load and still meet the tilt target (the robust one: Coulomb).
+add_test(NAME cli_calibrate_tilt_shipped_params COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2 $<TARGET_FILE:bedtwin> calibrate tilt
+         --params ${PROJECT_SOURCE_DIR}/examples/materials/ballast-calibrated.json --json)
+set_tests_properties(cli_calibrate_tilt_shipped_params PROPERTIES PASS_REGULAR_EXPRESSION "\"pass\": true,.*\"test\": \"tilt\"")

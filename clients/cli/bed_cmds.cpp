@@ -34,8 +34,21 @@ struct Options {
   int cal_spheres = 30;
   int drops = 40;
   int repose_stones = 400;
+  int repose_spheres = 12;
   std::string preset = "slice";
+  std::string params_file, params_out;
+  CLI::App* cal_cmd = nullptr;
 };
+
+json read_json_file(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw std::invalid_argument("cannot read " + path);
+  try {
+    return json::parse(f);
+  } catch (const json::parse_error& e) {
+    throw std::invalid_argument(path + ": not JSON: " + e.what());
+  }
+}
 
 json report_json(const bed::FillReport& r, const bed::StoneMeasures& s) {
   return {{"name", r.name},
@@ -147,12 +160,30 @@ void print_result(const bed::CalibrationResult& r) {
              r.value, r.std_error, r.unit, r.target, r.tolerance, r.pass ? "pass" : "FAIL", r.trials.size(), r.wall_s);
 }
 
-int run_calibrate(const Options& o) {
+int run_calibrate(Options o) {
+  if (!o.params_file.empty()) {
+    // The file first, then whatever was given on the command line on top.
+    const auto cli = o.cal;
+    o.cal = bed::calibration_params_from_json(read_json_file(o.params_file), o.params_file);
+    if (o.cal_cmd->count("--mu-s")) o.cal.sliding_friction = cli.sliding_friction;
+    if (o.cal_cmd->count("--e")) o.cal.restitution = cli.restitution;
+    if (o.cal_cmd->count("--mu-r")) o.cal.rolling_friction = cli.rolling_friction;
+    if (o.cal_cmd->count("--modulus")) o.cal.youngs_modulus = cli.youngs_modulus;
+    o.cal.threads = cli.threads;
+  }
   const auto stones = bed::calibration_stones(o.cal_spheres);
   std::vector<bed::CalibrationResult> results;
   auto want = [&](const char* t) { return o.test == t || o.test == "all"; };
   if (o.test == "search") {
     const auto fit = bed::calibrate(o.cal, bed::CalibrationTargets{}, stones, true);
+    if (!o.params_out.empty()) {
+      json out = fit.to_json();
+      out.erase("iterations");
+      out["stones"] = {{"templates", "the four default template stones (docs/bed.md)"}, {"spheres_per_stone", o.cal_spheres}};
+      std::ofstream f(o.params_out);
+      f << out.dump(2) << "\n";
+      if (!f) throw std::runtime_error("cannot write " + o.params_out);
+    }
     if (o.json_out) {
       std::cout << fit.to_json().dump(2) << "\n";
     } else {
@@ -170,6 +201,7 @@ int run_calibrate(const Options& o) {
   if (want("repose")) {
     bed::ReposeOptions ro;
     ro.stones = o.repose_stones;
+    ro.spheres = o.repose_spheres;
     results.push_back(bed::repose_test(o.cal, ro));
   }
   bool ok = true;
@@ -240,8 +272,12 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   cal->add_option("--spheres", o->cal_spheres, "Spheres per template stone")->check(CLI::Range(1, 200))->capture_default_str();
   cal->add_option("--drops", o->drops, "Drops in the drop test")->check(CLI::Range(1, 1000))->capture_default_str();
   cal->add_option("--repose-stones", o->repose_stones, "Stones in the repose cylinder")->check(CLI::Range(20, 5000))->capture_default_str();
+  cal->add_option("--repose-spheres", o->repose_spheres, "Spheres per stone in the repose test")->check(CLI::Range(1, 200))->capture_default_str();
   cal->add_option("--threads", o->cal.threads, "Threads (trials run in parallel; results do not depend on it)")->check(CLI::Range(0, 1024));
+  cal->add_option("--params", o->params_file, "Parameters from a JSON file (e.g. one written by search --out); flags given override it")->check(CLI::ExistingFile);
+  cal->add_option("--out", o->params_out, "search: write the calibrated parameters and the tests' results here");
   cal->add_flag("--json", o->json_out, "Print JSON: {test, value, unit, target, pass, ...}");
+  o->cal_cmd = cal;
   auto* bedcmd = app.add_subcommand("bed", "The ballast bed of a preset (full7, bench3, slice)");
   bedcmd->require_subcommand(1);
   auto* plan = bedcmd->add_subcommand("plan", "What a preset holds and costs: volumes, stones, spheres, time step, sphere-steps");

@@ -208,12 +208,42 @@ CalibrationResult finish(std::string test, std::string quantity, std::string uni
   return r;
 }
 
-json params_json(const CalibrationParams& p) {
+}  // namespace
+
+json to_json(const CalibrationParams& p) {
   return {{"restitution", p.restitution}, {"sliding_friction", p.sliding_friction}, {"rolling_friction", p.rolling_friction},
           {"rolling_model", dem::to_string(p.rolling)}, {"youngs_modulus_Pa", p.youngs_modulus},
           {"poisson_ratio", p.poisson_ratio}, {"density_kg_per_m3", p.density}, {"dt_fraction", p.dt_fraction}};
 }
-}  // namespace
+
+CalibrationParams calibration_params_from_json(const json& j, const std::string& where) {
+  const json& o = j.contains("params") && j["params"].is_object() ? j["params"] : j;
+  const std::string w = j.contains("params") ? where + ".params" : where;
+  if (!o.is_object()) throw std::invalid_argument(w + ": expected an object of calibration parameters");
+  CalibrationParams p;
+  const std::vector<std::pair<const char*, double*>> numbers = {
+      {"restitution", &p.restitution},       {"sliding_friction", &p.sliding_friction},
+      {"rolling_friction", &p.rolling_friction}, {"youngs_modulus_Pa", &p.youngs_modulus},
+      {"poisson_ratio", &p.poisson_ratio},   {"density_kg_per_m3", &p.density},
+      {"dt_fraction", &p.dt_fraction}};
+  for (const auto& [k, v] : o.items()) {
+    if (k == "rolling_model") {
+      if (!v.is_string()) throw std::invalid_argument(w + ".rolling_model: expected \"cdt\" or \"epsd\"");
+      p.rolling = dem::rolling_model_from_string(v.get<std::string>());
+      continue;
+    }
+    const auto it = std::find_if(numbers.begin(), numbers.end(), [&](const auto& n) { return k == n.first; });
+    if (it == numbers.end()) throw std::invalid_argument(w + "." + k + ": unknown key");
+    if (!v.is_number() || !std::isfinite(v.get<double>())) throw std::invalid_argument(w + "." + k + ": expected a finite number");
+    *it->second = v.get<double>();
+  }
+  try {
+    check_params(p);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(w + ": " + e.what());
+  }
+  return p;
+}
 
 json CalibrationResult::to_json() const {
   return {{"test", test},   {"quantity", quantity}, {"value", value},   {"unit", unit},
@@ -297,7 +327,7 @@ CalibrationResult tilt_test(const CalibrationParams& p, const std::vector<dem::C
   }
   if (mu.empty()) mu.push_back(std::numeric_limits<double>::quiet_NaN());
   auto r = finish("tilt", "tan θ at first slip (stones that slid)", "-", 0.861, 0.03, mu, t0);
-  r.detail = {{"trials", per}, {"slid", static_cast<int>(mu.size())}, {"rocked", rocked}, {"params", params_json(p)},
+  r.detail = {{"trials", per}, {"slid", static_cast<int>(mu.size())}, {"rocked", rocked}, {"params", to_json(p)},
               {"method", "gravity turned at 20°/s to 20°, then 5°/s; slip = 2 mm of travel, angle = last at rest (0.5 mm/s); trials that rocked or toppled (> 3° rotation by then) excluded"}};
   return r;
 }
@@ -352,7 +382,7 @@ CalibrationResult drop_test(const CalibrationParams& p, const std::vector<dem::C
   CalibrationParams stiff = p;
   stiff.youngs_modulus *= 4.0;
   const double e_stiff = mean(drop_trials(stiff, stones, drops, nullptr));
-  r.detail = {{"trials", per}, {"params", params_json(p)}, {"drop_height_m", 0.2},
+  r.detail = {{"trials", per}, {"params", to_json(p)}, {"drop_height_m", 0.2},
               {"stiffness_check", {{"youngs_modulus_Pa", stiff.youngs_modulus}, {"value", e_stiff}, {"change", e_stiff - r.value}}}};
   r.wall_s = seconds_since(t0);
   return r;
@@ -396,7 +426,7 @@ CalibrationResult roll_test(const CalibrationParams& p, const std::vector<dem::C
                    {"distance_mm", x.back()}, {"time_to_rest_s", res[i].t}});
   }
   auto r = finish("roll", "horizontal distance, foot of the 60° plate to the centroid at rest", "mm", 34.532, 3.0, x, t0);
-  r.detail = {{"trials", per}, {"params", params_json(p)}, {"incline_deg", 60}, {"start_height_mm", 30}};
+  r.detail = {{"trials", per}, {"params", to_json(p)}, {"incline_deg", 60}, {"start_height_mm", 30}};
   return r;
 }
 namespace {
@@ -536,7 +566,7 @@ CalibrationResult repose_test(const CalibrationParams& p, const ReposeOptions& o
     alpha = slope < 0 ? std::atan2(h1, r_base) * 180 / kPi : 0;
   }
   auto r = finish("repose", "α = arctan(h1 / r), cylinder lift", "deg", 37.5, 3.0, {alpha}, t0);
-  r.detail = {{"params", params_json(p)}, {"stones", o.stones}, {"spheres_per_stone", o.spheres},
+  r.detail = {{"params", to_json(p)}, {"stones", o.stones}, {"spheres_per_stone", o.spheres},
               {"cylinder_radius_mm", 1e3 * R}, {"lift_speed_m_per_s", o.lift_speed}, {"heap_height_mm", 1e3 * h1},
               {"base_radius_mm", 1e3 * r_base}, {"profile_mm", profile}, {"fitted_rings", nfit},
               {"simulated_s", {{"fill", t_fill}, {"lift", lift_steps * dt}, {"rest", t_rest}}}, {"settled_fill_height_mm", 1e3 * top_z},
@@ -596,7 +626,7 @@ CalibrationFit calibrate(const CalibrationParams& start, const CalibrationTarget
 json CalibrationFit::to_json() const {
   json r = json::array();
   for (const auto& x : results) r.push_back(x.to_json());
-  return {{"params", params_json(params)}, {"converged", converged}, {"iterations", iterations}, {"results", r}};
+  return {{"params", bed::to_json(params)}, {"converged", converged}, {"iterations", iterations}, {"results", r}};
 }
 
 }  // namespace bedtwin::bed
