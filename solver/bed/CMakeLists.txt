@@ -6,6 +6,7 @@ add_library(bedtwin_bed
   calibrate.cpp
   verification.cpp
   geometry.cpp
+  deposit.cpp
 )
 target_include_directories(bedtwin_bed PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(bedtwin_bed PUBLIC bedtwin_dem Eigen3::Eigen nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX PRIVATE Qhull::qhull_r)

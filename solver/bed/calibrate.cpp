@@ -13,6 +13,7 @@
 #include <numeric>
 #include <stdexcept>
 
+#include "solver/bed/deposit.h"
 #include "solver/bed/gradation.h"
 #include "solver/bed/sphere_fill.h"
 #include "solver/bed/stone.h"
@@ -501,21 +502,19 @@ CalibrationResult repose_test(const CalibrationParams& p, const ReposeOptions& o
   DemSystem sys(std::move(mt), set);
   sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), kPlate);
   const double R = o.cylinder_radius;
-  // Loose random placement in the square inscribed in the cylinder, then settling.
+  // Rained in layers into the square inscribed in the cylinder (drops of one layer at most).
   const double side = R * std::sqrt(2.0) * 0.98;
-  // Random sequential placement of bounding spheres reaches about 30 % of the space.
-  const double fill_height = bounding / (side * side * 0.25);
-  const double cyl_height = 1.2 * fill_height + 0.05;
+  // Random sequential placement of bounding spheres reaches about 30 % of the space; the
+  // settled heap is far denser, so this bounds the tube's height.
+  const double cyl_height = bounding / (side * side * 0.25) + 0.05;
   const int cyl = sys.add_mesh(tube(R, 0.0, cyl_height, 64, std::max(4, static_cast<int>(cyl_height / 0.02))), kWall);
   std::vector<dem::PackItem> items;
   for (const auto& sh : shapes) items.push_back({&sh, 0.0, kBallast});
-  dem::PackRequest req;
-  req.lo = Vec3(-0.5 * side, -0.5 * side, 0.002);
-  req.hi = Vec3(0.5 * side, 0.5 * side, fill_height);
-  req.max_attempts = 2000;
-  const auto packed = dem::random_pack(sys, items, req, rng);
-  if (packed.failed > 0)
-    throw std::runtime_error("repose test: " + std::to_string(packed.failed) + " stones did not fit in the cylinder (radius too small for the stones)");
+  RainOptions rain;
+  rain.lo = Eigen::Vector2d(-0.5 * side, -0.5 * side);
+  rain.hi = Eigen::Vector2d(0.5 * side, 0.5 * side);
+  rain.floor = 0.002;
+  const auto rained = rain_in_layers(sys, items, rain, rng);
   const double dt = sys.settings().dt;
   const auto chunk = static_cast<std::int64_t>(0.02 / dt);
   auto settle = [&](double tmin, double tmax) {
@@ -569,7 +568,7 @@ CalibrationResult repose_test(const CalibrationParams& p, const ReposeOptions& o
   r.detail = {{"params", to_json(p)}, {"stones", o.stones}, {"spheres_per_stone", o.spheres},
               {"cylinder_radius_mm", 1e3 * R}, {"lift_speed_m_per_s", o.lift_speed}, {"heap_height_mm", 1e3 * h1},
               {"base_radius_mm", 1e3 * r_base}, {"profile_mm", profile}, {"fitted_rings", nfit},
-              {"simulated_s", {{"fill", t_fill}, {"lift", lift_steps * dt}, {"rest", t_rest}}}, {"settled_fill_height_mm", 1e3 * top_z},
+              {"rain_layers", rained.layers}, {"simulated_s", {{"rain", rained.simulated_s}, {"fill", t_fill}, {"lift", lift_steps * dt}, {"rest", t_rest}}}, {"settled_fill_height_mm", 1e3 * top_z},
               {"cylinder_friction", 0.3}, {"dt_s", dt}};
   return r;
 }

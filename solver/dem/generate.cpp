@@ -38,11 +38,13 @@ PackResult random_pack(DemSystem& sys, const std::vector<PackItem>& items, const
     return (static_cast<std::int64_t>(i) * 1000003 + j) * 1000033 + k;
   };
   auto cell = [&](double v, double lo) { return static_cast<int>(std::floor((v - lo) / h)); };
-  for (const PackItem& it : items) {
+  for (std::size_t idx = 0; idx < items.size(); ++idx) {
+    const PackItem& it = items[idx];
     const double r = it.shape ? it.shape->bounding_radius : it.radius;
     const Vec3 lo = req.lo + Vec3::Constant(r), hi = req.hi - Vec3::Constant(r);
     if ((hi - lo).minCoeff() < 0.0) {
       ++res.failed;
+      res.failed_items.push_back(static_cast<int>(idx));
       continue;
     }
     bool ok = false;
@@ -67,6 +69,7 @@ PackResult random_pack(DemSystem& sys, const std::vector<PackItem>& items, const
     }
     if (!ok) {
       ++res.failed;
+      res.failed_items.push_back(static_cast<int>(idx));
       continue;
     }
     grid[key(cell(x.x(), req.lo.x()), cell(x.y(), req.lo.y()), cell(x.z(), req.lo.z()))].push_back(

@@ -45,6 +45,7 @@ struct PackRequest {
 struct PackResult {
   int placed = 0;
   int failed = 0;
+  std::vector<int> failed_items;  // indices into the request's items, in order
 };
 
 // Places the items (in the order given; sort largest first for dense packs) at random

@@ -2,6 +2,7 @@
 // search against the study's targets.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "solver/bed/calibrate.h"
@@ -69,3 +70,44 @@ TEST(Calibration, MoreRollingFrictionStopsStonesSooner) {
 
 // The search against the study's targets and the tilt at the study's μ_s run as verification
 // cases (bed/calibration/*), in `bedtwin verify` and in the suite's Verification tests.
+
+#include "solver/bed/deposit.h"
+
+TEST(Deposition, RainInLayersPlacesEveryStoneWithShortDrops) {
+  // 60 stones of 20 mm on a 0.1 m square: several layers, each placed just above what settled,
+  // so every stone is placed and no stone falls further than a layer (overlaps stay small).
+  const auto shapes = bb::calibration_stones(8, 0.020);
+  bb::CalibrationParams p;
+  bedtwin::dem::MaterialTable mt;
+  mt.add({"ballast", p.youngs_modulus, p.poisson_ratio, p.density});
+  mt.add({"wall", p.youngs_modulus, p.poisson_ratio, 0.0});
+  bedtwin::dem::Settings s;
+  double rmin = 1e300;
+  for (const auto& sh : shapes) rmin = std::min(rmin, sh.min_radius);
+  s.dt = 0.2 * 3.14159265358979 * rmin * std::sqrt(p.density / (p.youngs_modulus / 2.5)) / (0.1631 * 0.25 + 0.8766);
+  s.threads = 2;
+  bedtwin::dem::DemSystem sys(mt, s);
+  sys.add_plane(Eigen::Vector3d::Zero(), Eigen::Vector3d(0, 0, 1), 1);
+  for (int a = 0; a < 2; ++a) {
+    sys.add_plane(Eigen::Vector3d::Zero(), Eigen::Vector3d::Unit(a), 1);
+    sys.add_plane(0.1 * Eigen::Vector3d::Unit(a), -Eigen::Vector3d::Unit(a), 1);
+  }
+  std::vector<bedtwin::dem::PackItem> items;
+  for (int k = 0; k < 60; ++k) items.push_back({&shapes[k % shapes.size()], 0.0, 0});
+  bb::RainOptions o;
+  o.lo = Eigen::Vector2d(0, 0);
+  o.hi = Eigen::Vector2d(0.1, 0.1);
+  o.layer_height = 0.04;
+  o.settle_s = 0.05;
+  bedtwin::dem::Rng rng(5);
+  const auto r = bb::rain_in_layers(sys, items, o, rng);
+  EXPECT_EQ(r.placed, 60);
+  EXPECT_EQ(sys.body_count(), 60);
+  EXPECT_GE(r.layers, 3);
+  EXPECT_LT(sys.contact_stats().max_overlap_fraction, 0.1);
+  // Everything came down inside the box.
+  for (int b = 0; b < sys.body_count(); ++b) {
+    EXPECT_GT(sys.body_position(b).z(), 0.0);
+    EXPECT_LT(sys.body_position(b).z(), bb::top_of_spheres(sys) + 1e-9);
+  }
+}
