@@ -15,6 +15,7 @@ add_executable(bedtwin_tests
   coupling/test_coupling.cpp
   bed/test_stones.cpp
   bed/test_calibrate.cpp
+  bed/test_builder.cpp
 )
 target_link_libraries(bedtwin_tests PRIVATE bedtwin_bed bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 target_compile_definitions(bedtwin_tests PRIVATE BEDTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -106,6 +107,16 @@ add_test(NAME paraview_reads_stones COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/te
 set_tests_properties(paraview_reads_stones PROPERTIES FIXTURES_REQUIRED stones_out PASS_REGULAR_EXPRESSION "paraview read 4 stones, 120 spheres")
 add_test(NAME cli_calibrate_rejects_unknown_key COMMAND bedtwin calibrate drop --params ${PROJECT_SOURCE_DIR}/tests/data/calibration/unknown-key.json)
 set_tests_properties(cli_calibrate_rejects_unknown_key PROPERTIES PASS_REGULAR_EXPRESSION "unknown-key.json.params.colour: unknown key")
+# A small bed built end to end by the CLI, reloaded from its checkpoint, opened in ParaView; a
+# bed option file with a misspelt key is refused naming it.
+add_test(NAME cli_bed_build_mini COMMAND bedtwin bed build --config ${PROJECT_SOURCE_DIR}/tests/data/bed/mini-bed.json --cycles 1 --threads 1 --quiet --out ${CMAKE_BINARY_DIR}/test-out/mini-bed)
+set_tests_properties(cli_bed_build_mini PROPERTIES FIXTURES_SETUP mini_bed PASS_REGULAR_EXPRESSION "bed slice: [0-9]+ stones.*void ratio in the control volume.*saved:")
+add_test(NAME cli_bed_info_mini COMMAND bedtwin bed info ${CMAKE_BINARY_DIR}/test-out/mini-bed)
+set_tests_properties(cli_bed_info_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "reloaded from the checkpoint: [0-9]+ stones")
+add_test(NAME paraview_reads_bed COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_bed.py ${CMAKE_BINARY_DIR}/test-out/mini-bed)
+set_tests_properties(paraview_reads_bed PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "paraview read the bed: [0-9]+ spheres")
+add_test(NAME cli_bed_rejects_unknown_key COMMAND bedtwin bed build --config ${PROJECT_SOURCE_DIR}/tests/data/bed/unknown-key.json --out ${CMAKE_BINARY_DIR}/test-out/never)
+set_tests_properties(cli_bed_rejects_unknown_key PROPERTIES PASS_REGULAR_EXPRESSION "unknown-key.json.compaction.cyles: unknown key")
 # The shipped calibrated parameters load and still meet the tilt target (the robust one: Coulomb).
 add_test(NAME cli_calibrate_tilt_shipped_params COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2 $<TARGET_FILE:bedtwin> calibrate tilt
          --params ${PROJECT_SOURCE_DIR}/examples/materials/ballast-calibrated.json --json)

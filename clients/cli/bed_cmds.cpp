@@ -7,6 +7,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "solver/bed/builder.h"
 #include "solver/bed/calibrate.h"
 #include "solver/bed/geometry.h"
 #include "solver/bed/gradation.h"
@@ -38,6 +39,12 @@ struct Options {
   std::string preset = "slice";
   std::string params_file, params_out;
   CLI::App* cal_cmd = nullptr;
+  // bed build / bed info
+  std::string config, bed_dir;
+  double cycles = -1;
+  int threads = 0;
+  bool quiet = false;
+  CLI::App* build_cmd = nullptr;
 };
 
 json read_json_file(const std::string& path) {
@@ -248,6 +255,93 @@ int run_plan(const Options& o) {
   return 0;
 }
 
+void print_bed(const json& r) {
+  const auto& a = r["after_compaction"];
+  const auto& b = r["before_compaction"];
+  fmt::print("bed {}: {} stones, {} spheres (rained {}, levelled out {}, trimmed {})\n", r["preset"].get<std::string>(),
+             r["stones"].get<int>(), r["spheres"].get<int>(), r["rained_stones"].get<double>(), r["levelled_out"].get<double>(),
+             r["trimmed_out"].get<double>());
+  fmt::print("  gradation of the bed: max deviation {:.2f} percentage points from the target\n", r["max_gradation_deviation_pp"].get<double>());
+  fmt::print("  void ratio in the control volume ({:.4f} m³ under the middle sleeper): stones {:.3f} → {:.3f} after compaction "
+             "(sphere model {:.3f} → {:.3f}; the study: 0.332)\n",
+             a["volume_m3"].get<double>(), b["void_ratio_stones"].get<double>(), a["void_ratio_stones"].get<double>(),
+             b["void_ratio_spheres"].get<double>(), a["void_ratio_spheres"].get<double>());
+  fmt::print("  sleeper settlement during the preload {:.2f} mm over {} cycles; {} ballast contacts on the sleeper\n",
+             r["sleeper_settlement_mm"].get<double>(), r["preload_cycles"].get<double>(), r["sleeper_contacts"].get<double>());
+  fmt::print("  {:.3g} s simulated at dt {:.3g} s, {:.3g} sphere-steps, {:.0f} s wall\n", r["simulated_s"].get<double>(),
+             r["time_step_s"].get<double>(), r["sphere_steps"].get<double>(), r["wall_s"].get<double>());
+}
+
+int run_bed_build(const Options& o) {
+  bed::BedBuildOptions bo;
+  if (!o.config.empty()) bo = bed::bed_build_options_from_json(read_json_file(o.config), o.config);
+  auto* b = o.build_cmd;
+  if (b->count("--preset")) bo.preset = o.preset;
+  if (b->count("--spheres")) bo.spheres_per_stone = o.spheres;
+  if (b->count("--seed")) bo.seed = o.seed;
+  if (o.cycles >= 0) bo.compaction.cycles = o.cycles;
+  if (!o.params_file.empty()) bo.ballast = bed::calibration_params_from_json(read_json_file(o.params_file), o.params_file);
+  bo.threads = o.threads;
+  if (!o.quiet)
+    bo.on_progress = [](const std::string& phase, double t, const std::string& detail) {
+      fmt::print(stderr, "[bed] t = {:.3f} s  {}: {}\n", t, phase, detail);
+    };
+  const auto bed = bed::build_bed(bo);
+  bed::save_bed(bed, o.out);
+  const json r = bed.report.to_json();
+  if (o.json_out) std::cout << r.dump(2) << "\n";
+  else {
+    print_bed(r);
+    fmt::print("  saved: {}/bed.json, bed.ckpt (restart), bed.vtu and sleeper*.vtu (ParaView)\n", o.out);
+  }
+  return 0;
+}
+
+int run_bed_compact(const Options& o) {
+  namespace fs = std::filesystem;
+  auto bed = bed::load_bed(o.bed_dir, o.threads);
+  bed::CompactionOptions c = bed.options.compaction;
+  c.cycles = o.cycles >= 0 ? o.cycles : c.cycles;
+  const auto progress = [&](const std::string& phase, double t, const std::string& detail) {
+    if (!o.quiet) fmt::print(stderr, "[bed] t = {:.3f} s  {}: {}\n", t, phase, detail);
+  };
+  bed::compact_bed(bed, c, progress);
+  // Written beside, then swapped in: an interrupted write leaves the old bed whole.
+  const std::string dir = o.out.empty() ? o.bed_dir : o.out;
+  const std::string partial = dir + ".partial", old = dir + ".old";
+  fs::remove_all(partial);
+  bed::save_bed(bed, partial);
+  fs::remove_all(old);
+  if (fs::exists(dir)) fs::rename(dir, old);
+  fs::rename(partial, dir);
+  fs::remove_all(old);
+  const json r = bed.report.to_json();
+  if (o.json_out) std::cout << r.dump(2) << "\n";
+  else {
+    print_bed(r);
+    fmt::print("  saved: {}\n", dir);
+  }
+  return 0;
+}
+
+int run_bed_info(const Options& o) {
+  const auto bed = bed::load_bed(o.bed_dir, o.threads);
+  // Measured again on the loaded state: the saved report and the checkpoint must agree.
+  const auto v = bed::void_ratio_in_box(*bed.sys, bed.control_volume, bed.report.after_compaction.cell > 0 ? bed.report.after_compaction.cell : 0.003,
+                                        bed.stone_factor);
+  const json saved = read_json_file(o.bed_dir + "/bed.json");
+  json out = saved["report"];
+  out["reloaded_void_ratio_stones"] = v.void_ratio_stones;
+  out["reloaded_stones"] = bed.sys->body_count();
+  if (o.json_out) {
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  print_bed(saved["report"]);
+  fmt::print("  reloaded from the checkpoint: {} stones, void ratio (stones) {:.3f}\n", bed.sys->body_count(), v.void_ratio_stones);
+  return 0;
+}
+
 }  // namespace
 
 std::function<int()> add_bed_commands(CLI::App& app) {
@@ -285,8 +379,34 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   plan->add_option("--spheres", o->spheres, "Spheres per stone")->check(CLI::Range(1, 1000))->capture_default_str();
   plan->add_option("--seed", o->seed, "Random seed of the gradation draw")->capture_default_str();
   plan->add_flag("--json", o->json_out, "Print JSON");
+  auto* build = bedcmd->add_subcommand("build", "Build a bed: rain, level, place the sleepers, fill cribs and shoulders, trim, compact; save it");
+  build->add_option("--config", o->config, "Bed options JSON (preset, section, curve, ballast, spheres_per_stone, compaction, ...)")->check(CLI::ExistingFile);
+  build->add_option("--preset", o->preset, "full7, bench3 or slice")->check(CLI::IsMember({"full7", "bench3", "slice"}));
+  build->add_option("--spheres", o->spheres, "Spheres per stone (default 8)")->check(CLI::Range(1, 100));
+  build->add_option("--cycles", o->cycles, "Compaction preload cycles (default 50, the study's)")->check(CLI::Range(0.0, 1000.0));
+  build->add_option("--seed", o->seed, "Random seed");
+  build->add_option("--params", o->params_file, "Ballast parameters (a `calibrate search --out` file)")->check(CLI::ExistingFile);
+  build->add_option("--threads", o->threads, "Threads (0: all cores; the bed does not depend on it)")->check(CLI::Range(0, 1024));
+  build->add_option("--out", o->out, "Folder for bed.json, bed.ckpt, bed.vtu")->required();
+  build->add_flag("--json", o->json_out, "Print the report as JSON");
+  build->add_flag("--quiet", o->quiet, "No progress lines");
+  o->build_cmd = build;
+  auto* compact = bedcmd->add_subcommand("compact", "Continue the compaction preload of a saved bed (cycles add up) and save it");
+  compact->add_option("dir", o->bed_dir, "Bed folder")->required()->check(CLI::ExistingDirectory);
+  compact->add_option("--cycles", o->cycles, "Preload cycles to add (default: the bed's own setting)")->check(CLI::Range(0.0, 1000.0));
+  compact->add_option("--out", o->out, "Save here instead of in place");
+  compact->add_option("--threads", o->threads, "Threads (0: all cores)")->check(CLI::Range(0, 1024));
+  compact->add_flag("--json", o->json_out, "Print the report as JSON");
+  compact->add_flag("--quiet", o->quiet, "No progress lines");
+  auto* info = bedcmd->add_subcommand("info", "Load a saved bed, check it against its report and print it");
+  info->add_option("dir", o->bed_dir, "Bed folder")->required()->check(CLI::ExistingDirectory);
+  info->add_option("--threads", o->threads, "Threads")->check(CLI::Range(0, 1024));
+  info->add_flag("--json", o->json_out, "Print JSON");
   return [=]() -> int {
     if (*plan) return run_plan(*o);
+    if (*build) return run_bed_build(*o);
+    if (*info) return run_bed_info(*o);
+    if (*compact) return run_bed_compact(*o);
     if (*cal) return run_calibrate(*o);
     if (*stones) return run_stones(*o);
     if (*grad) return run_gradation(*o);

@@ -47,12 +47,7 @@ dem::MaterialTable materials(const CalibrationParams& p) {
   dem::MaterialTable t;
   t.add({"ballast", p.youngs_modulus, p.poisson_ratio, p.density});
   t.add({"plate", p.youngs_modulus, p.poisson_ratio, 0.0});
-  dem::PairProperties pp;
-  pp.restitution = p.restitution;
-  pp.sliding_friction = p.sliding_friction;
-  pp.rolling_friction = p.rolling_friction;
-  pp.rolling = p.rolling;
-  t.set_default_pair(pp);
+  t.set_default_pair(ballast_pair(p));
   return t;
 }
 
@@ -210,6 +205,15 @@ CalibrationResult finish(std::string test, std::string quantity, std::string uni
 }
 
 }  // namespace
+
+dem::PairProperties ballast_pair(const CalibrationParams& p) {
+  dem::PairProperties pp;
+  pp.restitution = p.restitution;
+  pp.sliding_friction = p.sliding_friction;
+  pp.rolling_friction = p.rolling_friction;
+  pp.rolling = p.rolling;
+  return pp;
+}
 
 json to_json(const CalibrationParams& p) {
   return {{"restitution", p.restitution}, {"sliding_friction", p.sliding_friction}, {"rolling_friction", p.rolling_friction},

@@ -30,6 +30,9 @@ struct CalibrationParams {
   int threads = 0;                  // trials run in parallel (0: all cores); results do not depend on it
 };
 
+// The ballast–ballast contact of these parameters.
+dem::PairProperties ballast_pair(const CalibrationParams& p);
+
 // The parameters as JSON (restitution, sliding_friction, rolling_friction, rolling_model,
 // youngs_modulus_Pa, poisson_ratio, density_kg_per_m3, dt_fraction), and back; the reader also
 // takes a file written by `bedtwin calibrate search --out` (its "params"). Errors name the key.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <stdexcept>
 #include <string>
 
@@ -52,6 +53,166 @@ RainReport rain_in_layers(dem::DemSystem& sys, const std::vector<dem::PackItem>&
     ++rep.layers;
     sys.run(settle_steps);
     rep.simulated_s += settle_steps * dt;
+  }
+  return rep;
+}
+
+}  // namespace bedtwin::bed
+
+namespace bedtwin::bed {
+
+Heightmap::Heightmap(Eigen::Vector2d lo, Eigen::Vector2d hi, double cell, bool periodic_x, double floor)
+    : lo_(lo), hi_(hi), cell_(cell), periodic_x_(periodic_x), floor_(floor) {
+  if (!(cell > 0) || !((hi - lo).minCoeff() > cell)) throw std::invalid_argument("heightmap: need a cell > 0 smaller than the footprint");
+  nx_ = static_cast<int>(std::ceil((hi.x() - lo.x()) / cell));
+  ny_ = static_cast<int>(std::ceil((hi.y() - lo.y()) / cell));
+  h_.assign(static_cast<std::size_t>(nx_) * ny_, floor);
+}
+
+template <typename F>
+void Heightmap::cells_under(double x, double y, double r, F&& f) const {
+  const int i0 = static_cast<int>(std::floor((x - r - lo_.x()) / cell_)), i1 = static_cast<int>(std::floor((x + r - lo_.x()) / cell_));
+  const int j0 = std::max(0, static_cast<int>(std::floor((y - r - lo_.y()) / cell_)));
+  const int j1 = std::min(ny_ - 1, static_cast<int>(std::floor((y + r - lo_.y()) / cell_)));
+  for (int i = i0; i <= i1; ++i) {
+    int ii = i;
+    if (periodic_x_) {
+      ii = ((i % nx_) + nx_) % nx_;
+    } else if (i < 0 || i >= nx_) {
+      continue;
+    }
+    // Nearest point of the cell to the disc's centre (in the unwrapped frame of i).
+    const double cx = std::clamp(x, lo_.x() + i * cell_, lo_.x() + (i + 1) * cell_);
+    for (int j = j0; j <= j1; ++j) {
+      const double cy = std::clamp(y, lo_.y() + j * cell_, lo_.y() + (j + 1) * cell_);
+      if ((cx - x) * (cx - x) + (cy - y) * (cy - y) <= r * r) f(static_cast<std::size_t>(j) * nx_ + ii);
+    }
+  }
+}
+
+void Heightmap::add_sphere(const dem::Vec3& c, double r) {
+  const double top = c.z() + r;
+  cells_under(c.x(), c.y(), r, [&](std::size_t k) { h_[k] = std::max(h_[k], top); });
+}
+
+void Heightmap::add_system(const dem::DemSystem& sys) {
+  for (int s = 0; s < sys.sphere_count(); ++s) add_sphere(sys.sphere_position(s), sys.sphere_radius(s));
+}
+
+double Heightmap::highest_under(double x, double y, double r) const {
+  double z = floor_;
+  cells_under(x, y, r, [&](std::size_t k) { z = std::max(z, h_[k]); });
+  return z;
+}
+
+Eigen::Vector2d Heightmap::cell_centre(int i, int j) const {
+  return {lo_.x() + (i + 0.5) * cell_, lo_.y() + (j + 0.5) * cell_};
+}
+
+double Heightmap::quantile(double q, const std::function<bool(double, double)>& keep) const {
+  std::vector<double> v;
+  for (int j = 0; j < ny_; ++j)
+    for (int i = 0; i < nx_; ++i) {
+      const auto c = cell_centre(i, j);
+      if (keep(c.x(), c.y())) v.push_back(at(i, j));
+    }
+  if (v.empty()) return floor_;
+  const auto k = static_cast<std::size_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(v.size() - 1));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
+}
+
+HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o,
+                            dem::Rng& rng) {
+  if (!(o.layer_height > 0) || !(o.settle_s >= 0) || !(o.gap >= 0) || o.attempts < 1 || !((o.hi - o.lo).minCoeff() > 0))
+    throw std::invalid_argument("rain: need a footprint, layer_height > 0, settle_s ≥ 0, gap ≥ 0, attempts ≥ 1");
+  constexpr double kPi = 3.14159265358979323846;
+  // A layer holds bounding spheres of this share of its slab (random close placement of the
+  // bounding spheres fills about a third of the space).
+  constexpr double kLayerFill = 0.3;
+  const double dt = sys.settings().dt;
+  const auto settle_steps = static_cast<std::int64_t>(o.settle_s / dt);
+  auto radius = [](const dem::PackItem& it) { return it.shape ? it.shape->bounding_radius : it.radius; };
+  HeapRainReport rep;
+  // Items not placed yet, in order; one that fits nowhere in a layer waits for the next.
+  std::vector<std::size_t> pending(items.size());
+  std::iota(pending.begin(), pending.end(), std::size_t{0});
+  while (!pending.empty() && rep.layers < o.max_layers) {
+    Heightmap hm(o.lo, o.hi, o.cell, o.periodic_x, o.floor);
+    hm.add_system(sys);
+    // The layer's slab over the columns that admit a typical stone at their height.
+    const double r_typ = radius(items[pending.front()]);
+    double area = 0;
+    for (int j = 0; j < hm.ny(); ++j)
+      for (int i = 0; i < hm.nx(); ++i) {
+        const auto c = hm.cell_centre(i, j);
+        if (!o.admit || o.admit(dem::Vec3(c.x(), c.y(), hm.at(i, j) + o.gap + r_typ), r_typ)) area += o.cell * o.cell;
+      }
+    if (area <= 0) break;  // nowhere left to put a stone
+    double room = kLayerFill * area * o.layer_height;
+    struct Placed { dem::Vec3 x; double r; };
+    std::vector<Placed> layer;
+    std::vector<std::pair<std::size_t, Placed>> accepted;
+    std::vector<std::size_t> waiting;
+    int misses = 0;
+    std::size_t k = 0;
+    for (; k < pending.size() && room > 0 && misses < 50; ++k) {
+      const dem::PackItem& it = items[pending[k]];
+      const double r = radius(it);
+      // The lowest of `attempts` admitted positions: holes fill first and the layer stays level.
+      bool ok = false;
+      dem::Vec3 x;
+      for (int a = 0; a < o.attempts; ++a) {
+        const double px = rng.uniform(o.periodic_x ? o.lo.x() : o.lo.x() + r, o.periodic_x ? o.hi.x() : o.hi.x() - r);
+        const double py = rng.uniform(o.lo.y() + r, o.hi.y() - r);
+        const dem::Vec3 c(px, py, hm.highest_under(px, py, r) + o.gap + r);
+        if (ok && c.z() >= x.z()) continue;
+        if (o.admit && !o.admit(c, r)) continue;
+        // The heightmap is cell-wise; check this layer's stones exactly (periodic x too).
+        bool clear = true;
+        for (const Placed& p : layer) {
+          dem::Vec3 d = p.x - c;
+          if (o.periodic_x) d.x() -= (o.hi.x() - o.lo.x()) * std::nearbyint(d.x() / (o.hi.x() - o.lo.x()));
+          if (d.squaredNorm() < (p.r + r + o.gap) * (p.r + r + o.gap)) {
+            clear = false;
+            break;
+          }
+        }
+        if (!clear) continue;
+        ok = true;
+        x = c;
+      }
+      if (!ok) {
+        ++misses;
+        waiting.push_back(pending[k]);
+        continue;
+      }
+      misses = 0;
+      hm.add_sphere(x, r);
+      layer.push_back({x, r});
+      accepted.push_back({pending[k], {x, r}});
+      room -= 4.0 / 3.0 * kPi * r * r * r;
+    }
+    waiting.insert(waiting.end(), pending.begin() + static_cast<std::ptrdiff_t>(k), pending.end());
+    pending.swap(waiting);
+    if (accepted.empty()) break;
+    for (const auto& [idx, p] : accepted) {
+      const dem::PackItem& it = items[idx];
+      rep.placed_items.push_back(idx);
+      if (it.shape)
+        sys.add_clump(*it.shape, it.material, p.x, rng.orientation());
+      else
+        sys.add_sphere(p.x, it.radius, it.material);
+    }
+    rep.placed += static_cast<int>(accepted.size());
+    ++rep.layers;
+    sys.run(settle_steps);
+    rep.simulated_s += settle_steps * dt;
+    if (o.on_layer) o.on_layer(rep.layers, rep.placed);
+    if (o.done && o.done(sys)) {
+      rep.finished = true;
+      break;
+    }
   }
   return rep;
 }

@@ -2,6 +2,8 @@
 // Deposition: stones rained in layers, each layer placed just above what has settled, so that
 // no stone falls further than a layer (a single tall rain drops stones up to a metre onto each
 // other, which at a reduced modulus overlaps small spheres beyond the engine's guard).
+#include <functional>
+
 #include "solver/dem/generate.h"
 #include "solver/dem/system.h"
 
@@ -28,5 +30,71 @@ RainReport rain_in_layers(dem::DemSystem& sys, const std::vector<dem::PackItem>&
 
 // Highest point of any sphere (m).
 double top_of_spheres(const dem::DemSystem& sys);
+
+}  // namespace bedtwin::bed
+
+namespace bedtwin::bed {
+
+// Column heights over a footprint: each cell holds the highest top of any sphere whose
+// horizontal disc touches the cell (conservative: a stone set above a cell's height clears
+// every sphere under it). Optionally periodic along x.
+class Heightmap {
+ public:
+  Heightmap(Eigen::Vector2d lo, Eigen::Vector2d hi, double cell, bool periodic_x, double floor);
+  void add_sphere(const dem::Vec3& c, double r);      // raise the cells under it to its top
+  void add_system(const dem::DemSystem& sys);
+  double highest_under(double x, double y, double r) const;  // over the cells its disc touches
+  double at(int i, int j) const { return h_[static_cast<std::size_t>(j) * nx_ + i]; }
+  int nx() const { return nx_; }
+  int ny() const { return ny_; }
+  Eigen::Vector2d cell_centre(int i, int j) const;
+  // A quantile (0..1) of the heights of the cells whose centre passes `keep`.
+  double quantile(double q, const std::function<bool(double x, double y)>& keep) const;
+
+ private:
+  template <typename F>
+  void cells_under(double x, double y, double r, F&& f) const;
+  Eigen::Vector2d lo_, hi_;
+  double cell_;
+  bool periodic_x_;
+  double floor_;
+  int nx_, ny_;
+  std::vector<double> h_;
+};
+
+struct HeapRainOptions {
+  Eigen::Vector2d lo = Eigen::Vector2d::Zero(), hi = Eigen::Vector2d::Ones();  // footprint (x, y), m
+  bool periodic_x = false;       // the footprint wraps along x (positions are wrapped by the DEM)
+  double floor = 0.0;            // heap base where nothing has settled, m
+  double cell = 0.01;            // heightmap cell, m
+  double gap = 0.003;            // between a stone's bounding sphere and the heap below it, m
+  double layer_height = 0.12;    // the heap rises about this much per layer before it settles, m
+  double settle_s = 0.1;         // run after each layer, s
+  int attempts = 40;             // positions tried per stone
+  int max_layers = 200;
+  // May a bounding sphere (centre, radius) go there? (profile, sleepers, walls)
+  std::function<bool(const dem::Vec3&, double)> admit;
+  // Stop raining (checked after each settled layer).
+  std::function<bool(const dem::DemSystem&)> done;
+  std::function<void(int layer, int placed)> on_layer;
+};
+
+struct HeapRainReport {
+  int layers = 0;
+  int placed = 0;
+  std::vector<std::size_t> placed_items;  // indices of the placed items, in the order added
+  double simulated_s = 0;
+  bool finished = false;  // `done` said so (else the items ran out)
+};
+
+// Rains stones onto the heap: each stone, in the order given, is tried at `attempts` random
+// positions of the footprint, each just above the highest column under it, and set at the
+// lowest of them (so holes fill first, and it falls by the gap and its shape's slack, never
+// from a height); a stone that fits nowhere waits for the next layer.
+// After every
+// layer (the heap's admitted columns risen by layer_height on average) the system runs
+// settle_s; raining stops when `done` says so or the items run out.
+HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o,
+                            dem::Rng& rng);
 
 }  // namespace bedtwin::bed

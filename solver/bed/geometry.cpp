@@ -14,14 +14,14 @@ void CrossSection::validate() const {
   auto need = [](bool ok, const char* field, const char* what) {
     if (!ok) throw std::invalid_argument(std::string("bed.") + field + ": " + what);
   };
-  need(depth_below_sleeper > 0.05 && depth_below_sleeper < 2.0, "depth_below_sleeper_m", "must be 0.05–2 m");
-  need(sleeper_length > 0.5 && sleeper_length < 5.0, "sleeper_length_m", "must be 0.5–5 m");
+  need(depth_below_sleeper >= 0.02 && depth_below_sleeper < 2.0, "depth_below_sleeper_m", "must be 0.02–2 m");
+  need(sleeper_length >= 0.05 && sleeper_length < 5.0, "sleeper_length_m", "must be 0.05–5 m");
   need(top_width >= sleeper_length && top_width < 10.0, "top_width_m", "must be at least the sleeper length and below 10 m");
   need(side_slope >= 0.5 && side_slope <= 5.0, "side_slope", "must be 0.5–5 (horizontal per vertical)");
   need(shoulder_height >= 0.0 && shoulder_height < 1.0, "shoulder_height_m", "must be 0–1 m");
-  need(sleeper_width > 0.1 && sleeper_width < spacing, "sleeper_width_m", "must be 0.1 m up to the spacing");
-  need(sleeper_height > 0.05 && sleeper_height < 0.5, "sleeper_height_m", "must be 0.05–0.5 m");
-  need(spacing > 0.3 && spacing < 2.0, "spacing_m", "must be 0.3–2 m");
+  need(sleeper_width >= 0.02 && sleeper_width < spacing, "sleeper_width_m", "must be 0.02 m up to the spacing");
+  need(sleeper_height >= 0.01 && sleeper_height < 0.5, "sleeper_height_m", "must be 0.01–0.5 m");
+  need(spacing >= 0.05 && spacing < 2.0, "spacing_m", "must be 0.05–2 m");
 }
 
 double CrossSection::surface(double y) const {

@@ -403,8 +403,9 @@ void DemSystem::rebuild_neighbours() {
         visit(i, [&](int j) { new_pairs[at++] = PairHistory{j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0}; });
         std::sort(new_pairs.begin() + new_first[i], new_pairs.begin() + new_first[i + 1],
                   [](const PairHistory& a, const PairHistory& b) { return a.j < b.j; });
-        // Carry contact history over from the previous list (both sorted by j).
-        if (!pair_first_.empty()) {
+        // Carry contact history over from the previous list (both sorted by j); spheres added
+        // since have none.
+        if (static_cast<std::size_t>(i) + 1 < pair_first_.size()) {
           int o = pair_first_[i];
           const int oe = pair_first_[i + 1];
           for (int p = new_first[i]; p < new_first[i + 1] && o < oe; ++p) {
@@ -425,7 +426,7 @@ void DemSystem::rebuild_neighbours() {
       if (d < s_r_[i] + skin_) new_walls.push_back(PairHistory{w, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0});
     }
     new_wfirst[i + 1] = static_cast<int>(new_walls.size());
-    if (!wall_first_.empty()) {
+    if (static_cast<std::size_t>(i) + 1 < wall_first_.size()) {
       int o = wall_first_[i];
       const int oe = wall_first_[i + 1];
       for (int p = new_wfirst[i]; p < new_wfirst[i + 1] && o < oe; ++p) {

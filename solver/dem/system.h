@@ -90,6 +90,8 @@ class DemSystem {
   // sphere diameter plus the skin.
   void set_periodic(int axis, double lo, double hi);
   bool periodic(int axis) const { return periodic_[axis]; }
+  double period_lo(int axis) const { return period_lo_[axis]; }
+  double period_length(int axis) const { return period_len_[axis]; }
   // Position without the periodic wraps (for displacement and settlement).
   Vec3 body_unwrapped_position(int b) const;
   void set_plane_velocity(int wall, const Vec3& v) { planes_.at(wall).velocity = v; }

@@ -281,3 +281,38 @@ TEST(DemSystem, PeriodicLengthTooShortIsRefused) {
   sys.add_sphere(Vec3(0.01, 0, 0), 0.01, 0);
   EXPECT_THROW(sys.step(), std::invalid_argument);
 }
+
+TEST(DemSystem, ContactHistorySurvivesAddingBodiesMidRun) {
+  // A block held by static friction on a slope, with a second body added mid-run far away:
+  // the block's contact history is kept, so it moves exactly as when that body was there from
+  // the start (and does not slip when its tangential springs would restart from zero).
+  PairProperties p;
+  p.restitution = 0.3;
+  p.sliding_friction = 0.6;
+  MaterialTable t;
+  t.set_default_pair(p);
+  t.add({"granite", 1e8, 0.25, 2700});
+  Settings s;
+  s.dt = 2e-6;
+  const double th = 0.3;
+  s.gravity = Vec3(9.81 * std::sin(th), 0, -9.81 * std::cos(th));
+  const ClumpShape block = make_clump_shape(
+      "block", {Vec3(-0.01, -0.01, 0), Vec3(0.01, -0.01, 0), Vec3(-0.01, 0.01, 0), Vec3(0.01, 0.01, 0)},
+      {0.01, 0.01, 0.01, 0.01});
+  auto make = [&] {
+    DemSystem sys(t, s);
+    sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    sys.add_clump(block, 0, Vec3(0, 0, 0.01 - 1e-6));
+    return sys;
+  };
+  DemSystem late = make(), early = make();
+  early.add_sphere(Vec3(0, 0.5, 0.5), 0.01, 0, Vec3::Zero());
+  early.set_body_velocity(1, Vec3::Zero());
+  early.run(10000);
+  late.run(10000);
+  late.add_sphere(early.body_position(1), 0.01, 0, early.body_velocity(1));
+  early.run(10000);
+  late.run(10000);
+  EXPECT_NEAR(late.body_position(0).x(), early.body_position(0).x(), 1e-12);
+  EXPECT_NEAR(late.body_position(0).y(), early.body_position(0).y(), 1e-12);
+}

@@ -1,0 +1,141 @@
+#pragma once
+// The bed builder: a preset's ballast bed deposited, levelled under the sleepers, the cribs and
+// shoulders filled, trimmed to the profile, compacted by the preload on the sleepers, its void
+// ratio measured in a stated control volume, and saved for the runs that use it (docs/bed.md).
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "solver/bed/calibrate.h"
+#include "solver/bed/geometry.h"
+#include "solver/bed/gradation.h"
+#include "solver/dem/system.h"
+
+namespace bedtwin::bed {
+
+struct AxisBox {
+  dem::Vec3 lo = dem::Vec3::Zero(), hi = dem::Vec3::Zero();
+  double volume() const { return (hi - lo).prod(); }
+};
+
+// The compaction preload [paper]: the sleeper loaded by a cosine between min and max force
+// (per sleeper, full width), `cycles` cycles at `frequency`.
+struct CompactionOptions {
+  double cycles = 50;
+  double frequency = 2.0;    // Hz
+  double min_force = 5e3;    // N
+  double max_force = 10e3;   // N
+};
+
+struct BedBuildOptions {
+  std::string preset = "slice";
+  CrossSection section;
+  SieveCurve curve = tbt2140_special();
+  CalibrationParams ballast;        // stones' elastic constants and the ballast–ballast pair
+  int spheres_per_stone = 8;
+  double min_sphere_fraction = 0.15;  // smallest sphere / the stone's sieve size
+  // Ballast against the concrete sleeper and the base [our choice; the study found its values
+  // by trial and error]: μ_s 0.6, e 0.5, the ballast's μ_r.
+  double sleeper_friction = 0.6, sleeper_restitution = 0.5;
+  double base_friction = 0.6, base_restitution = 0.5;
+  double sleeper_mass = 353.0;      // kg, full type III sleeper (the mesher's mass)
+  double layer_height = 0.12;       // m per rained layer
+  double layer_settle_s = 0.08;     // s after each layer
+  double settle_s = 0.25;           // s after levelling, trimming and compaction
+  CompactionOptions compaction;
+  std::uint64_t seed = 1;
+  int threads = 0;                  // 0: all cores; the bed does not depend on it
+  std::function<void(const std::string& phase, double simulated_s, const std::string& detail)> on_progress;
+};
+
+// The bed's sleepers as rigid boxes that move vertically (mass and load per sleeper).
+struct SleeperBox {
+  int mesh = -1;
+  double x_centre = 0;
+  double mass = 0;     // kg (half for a half-width preset)
+  double z0 = 0;       // bottom height when placed
+  double velocity = 0;  // m/s, vertical
+};
+
+struct VoidRatio {
+  AxisBox box;
+  double cell = 0;              // sampling grid spacing, m
+  double solid_spheres = 0;     // volume of the sphere model inside the box, m³
+  double solid_stones = 0;      // the same scaled to the stones' own volume (each clump's
+                                // spheres stand for a stone that is larger than their union)
+  double void_ratio_spheres = 0, void_ratio_stones = 0;
+  nlohmann::json to_json() const;
+};
+
+// Void ratio in a box by sampling a regular grid of points (spacing `cell`): a point is solid
+// when inside any sphere; `stone_factor[body]` (stone volume / union volume of its spheres,
+// ≥ 1) scales each body's share to the stone it stands for (empty: 1). Periodic axes of the
+// system are honoured.
+VoidRatio void_ratio_in_box(const dem::DemSystem& sys, const AxisBox& box, double cell,
+                            const std::vector<double>& stone_factor = {});
+
+struct BedReport {
+  std::string preset;
+  int stones = 0, spheres = 0;
+  double rained_stones = 0, levelled_out = 0, trimmed_out = 0;
+  std::vector<double> achieved_passing;  // sieve analysis of the stones in the bed
+  double max_gradation_deviation = 0;    // fraction
+  double time_step = 0;
+  double simulated_s = 0, wall_s = 0;
+  double sphere_steps = 0;
+  VoidRatio before_compaction, after_compaction;
+  std::vector<double> cycle_settlement;  // sleeper settlement at the end of each preload cycle, m
+  double preload_cycles = 0;             // run so far (a saved bed can be compacted further)
+  double preload_start_bottom = 0;       // middle sleeper's bottom when the preload began, m
+  double sleeper_settlement = 0;         // during the preload, m
+  double sleeper_contacts = 0;           // ballast contacts on the middle sleeper at the end
+  nlohmann::json to_json() const;
+};
+
+// A built bed: the DEM system (planes, sleeper meshes, stones) and what describes it.
+struct Bed {
+  BedBuildOptions options;
+  BedPreset preset;
+  std::unique_ptr<dem::DemSystem> sys;
+  std::vector<SleeperBox> sleepers;
+  std::vector<int> stone_template;   // per body (creation order): template index
+  std::vector<double> stone_scale;   // per body: scale of the template
+  std::vector<double> stone_factor;  // per body slot order at build: stone / union volume
+  AxisBox control_volume;
+  BedReport report;
+};
+
+// The stated control volume: under the sleeper(s) (the middle one for several), the sleeper's
+// width along the track, out to 0.3 m short of the sleeper end across it, from one largest
+// stone above the base to one below the sleeper bottom.
+AxisBox control_volume(const BedPreset& preset, const CrossSection& xs, double largest_stone);
+
+Bed build_bed(const BedBuildOptions& o);
+
+// The compaction preload on a built (or loaded) bed: `c.cycles` more cycles with the sleepers
+// free, then unloaded rest; the report's settlement per cycle, void ratio after compaction,
+// contacts and cost are updated (cycles add up across calls).
+void compact_bed(Bed& bed, const CompactionOptions& c,
+                 const std::function<void(const std::string& phase, double simulated_s, const std::string& detail)>& on_progress = {});
+// Runs the bed `steps` steps with its sleepers free: each moves vertically under its weight,
+// the ballast's force and `load(t)` (N, downward, per sleeper of the model).
+void run_bed(Bed& bed, std::int64_t steps, const std::function<double(double)>& load = {});
+// Ballast contacts on the middle sleeper now.
+double sleeper_contacts(const Bed& bed);
+
+// The bed folder: bed.json (preset, options, report, templates, bodies), bed.ckpt (the DEM
+// state with contact history), bed.vtu (spheres for ParaView).
+void save_bed(const Bed& bed, const std::string& dir);
+// Rebuilds the system as it was saved (same walls, sleeper meshes, materials, settings) and
+// continues from the checkpoint. Throws naming the file when it is missing or does not match.
+Bed load_bed(const std::string& dir, int threads = 0);
+
+// Options from JSON ("preset", "spheres_per_stone", "seed", "compaction": {...}, "ballast":
+// calibration params, "section": {...}, "curve": {...}); unknown keys are errors naming them.
+BedBuildOptions bed_build_options_from_json(const nlohmann::json& j, const std::string& where);
+nlohmann::json to_json(const BedBuildOptions& o);
+
+}  // namespace bedtwin::bed

@@ -1,0 +1,183 @@
+// The bed builder (solver/bed/builder, deposit): void ratio against a lattice, the heightmap,
+// and a small bed built end to end (profile, sleeper, equilibrium, gradation, save and load).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "solver/bed/builder.h"
+#include "solver/bed/deposit.h"
+
+namespace bb = bedtwin::bed;
+namespace bd = bedtwin::dem;
+using bd::Vec3;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+bd::DemSystem plain_system() {
+  bd::MaterialTable mt;
+  mt.add({"granite", 5e8, 0.25, 2650});
+  bd::Settings s;
+  s.dt = 1e-6;
+  return bd::DemSystem(mt, s);
+}
+
+nlohmann::json mini_config() {
+  std::ifstream f(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/bed/mini-bed.json");
+  return nlohmann::json::parse(f);
+}
+}  // namespace
+
+TEST(VoidRatio, SimpleCubicLatticeGivesSixOverPiMinusOne) {
+  // Spheres of radius R on a cubic lattice of spacing 2R fill π/6 of space: e = 6/π − 1 =
+  // 0.9099. A box of whole lattice cells, sampled at R/12: within 1 %.
+  auto sys = plain_system();
+  const double R = 0.01;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 6; ++j)
+      for (int k = 0; k < 6; ++k) sys.add_sphere(Vec3(2 * R * i + R, 2 * R * j + R, 2 * R * k + R), R, 0);
+  bb::AxisBox box{Vec3(2 * R, 2 * R, 2 * R), Vec3(10 * R, 10 * R, 10 * R)};
+  const auto v = bb::void_ratio_in_box(sys, box, R / 12);
+  EXPECT_NEAR(v.void_ratio_spheres, 6.0 / kPi - 1.0, 0.01 * (6.0 / kPi - 1.0));
+  // Each sphere standing for a stone 10 % larger than itself scales the solid by 1.1.
+  const auto f = bb::void_ratio_in_box(sys, box, R / 12, std::vector<double>(216, 1.1));
+  EXPECT_NEAR(f.solid_stones, 1.1 * v.solid_spheres, 1e-12);
+}
+
+TEST(VoidRatio, CountsPeriodicImagesAcrossTheBoundary) {
+  // A sphere just inside x = 0 of a periodic x ∈ [0, 0.2) reaches into a box at the far end
+  // through its image: half of it lies beyond the boundary.
+  auto sys = plain_system();
+  sys.set_periodic(0, 0.0, 0.2);
+  const double R = 0.01;
+  sys.add_sphere(Vec3(0.0 + 1e-9, 0.05, 0.05), R, 0);
+  bb::AxisBox far{Vec3(0.18, 0.03, 0.03), Vec3(0.2, 0.07, 0.07)};
+  const auto v = bb::void_ratio_in_box(sys, far, R / 20);
+  EXPECT_NEAR(v.solid_spheres, 0.5 * 4.0 / 3.0 * kPi * R * R * R, 0.03 * 0.5 * 4.0 / 3.0 * kPi * R * R * R);
+}
+
+TEST(Heightmap, HoldsTheHighestTopOverEveryTouchedCell) {
+  bb::Heightmap hm(Eigen::Vector2d(0, 0), Eigen::Vector2d(0.1, 0.1), 0.01, false, 0.0);
+  hm.add_sphere(Vec3(0.05, 0.05, 0.02), 0.01);  // top at 0.03, disc touches cells 4..5 (and their corners)
+  EXPECT_DOUBLE_EQ(hm.at(4, 4), 0.03);
+  EXPECT_DOUBLE_EQ(hm.at(5, 5), 0.03);
+  EXPECT_DOUBLE_EQ(hm.at(8, 8), 0.0);
+  // A stone of radius 5 mm next to it sees the sphere's top in the cells it shares.
+  EXPECT_DOUBLE_EQ(hm.highest_under(0.064, 0.05, 0.005), 0.03);
+  EXPECT_DOUBLE_EQ(hm.highest_under(0.085, 0.05, 0.005), 0.0);
+  // Periodic along x: a disc over x = 0 marks the last column too.
+  bb::Heightmap per(Eigen::Vector2d(0, 0), Eigen::Vector2d(0.1, 0.1), 0.01, true, 0.0);
+  per.add_sphere(Vec3(0.001, 0.05, 0.02), 0.004);
+  EXPECT_DOUBLE_EQ(per.at(9, 5), 0.024);
+  EXPECT_DOUBLE_EQ(per.at(0, 5), 0.024);
+}
+
+TEST(BedBuilder, OptionErrorsNameTheField) {
+  auto expect_error = [](nlohmann::json j, const std::string& field) {
+    try {
+      bb::bed_build_options_from_json(j, "bed.json");
+      FAIL() << "accepted: " << j.dump();
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  };
+  auto j = mini_config();
+  j["spheres_per_sone"] = 8;
+  expect_error(j, "bed.json.spheres_per_sone: unknown key");
+  j = mini_config();
+  j["preset"] = "full9";
+  expect_error(j, "full9");
+  j = mini_config();
+  j["section"]["side_slope"] = 0.1;
+  expect_error(j, "bed.json.section.side_slope");
+  j = mini_config();
+  j["compaction"]["cycles"] = "fifty";
+  expect_error(j, "bed.json.compaction.cycles: expected a finite number");
+  j = mini_config();
+  j["spheres_per_stone"] = 2.5;
+  expect_error(j, "bed.json.spheres_per_stone");
+  // And the file as shipped reads back to what it says.
+  const auto o = bb::bed_build_options_from_json(mini_config(), "mini");
+  EXPECT_EQ(o.spheres_per_stone, 4);
+  EXPECT_DOUBLE_EQ(o.compaction.max_force, 40.0);
+  EXPECT_DOUBLE_EQ(o.section.depth_below_sleeper, 0.07);
+  const auto back = bb::bed_build_options_from_json(bb::to_json(o), "round trip");
+  EXPECT_EQ(bb::to_json(back), bb::to_json(o));
+}
+
+TEST(BedBuilder, SmallBedFillsItsProfileCarriesItsSleeperAndReloads) {
+  // tests/data/bed/mini-bed.json: a slice (periodic, half width) scaled to 10–20 mm stones.
+  auto o = bb::bed_build_options_from_json(mini_config(), "mini");
+  o.threads = 1;  // the suite runs tests side by side; the bed does not depend on it
+  auto bed = bb::build_bed(o);
+  const auto& sys = *bed.sys;
+  const auto& xs = o.section;
+  const auto& r = bed.report;
+  ASSERT_GT(r.stones, 300);
+  // Inside the profile: no sphere above the surface by more than the largest stone, none
+  // through the base, none inside the sleeper beyond the overlap guard.
+  const double dmax = 0.020;
+  ASSERT_EQ(bed.sleepers.size(), 1u);
+  const auto& sl = bed.sleepers[0];
+  double zb = 1e300;
+  for (const auto& v : sys.mesh(sl.mesh).vertices) zb = std::min(zb, v.z());
+  for (int s = 0; s < sys.sphere_count(); ++s) {
+    const Vec3 x = sys.sphere_position(s);
+    const double rad = sys.sphere_radius(s);
+    EXPECT_LE(x.z() + rad, xs.surface(x.y()) + dmax) << "sphere " << s;
+    EXPECT_GE(x.z(), 0.75 * rad) << "sphere " << s;
+    const bool over = std::abs(x.x() - sl.x_centre) < 0.5 * xs.sleeper_width && x.y() < 0.5 * xs.sleeper_length;
+    if (over && x.z() + 0.75 * rad > zb && x.z() - 0.75 * rad < zb + xs.sleeper_height)
+      ADD_FAILURE() << "sphere " << s << " at z " << x.z() << " is inside the sleeper (" << zb << " to " << zb + xs.sleeper_height << ")";
+  }
+  EXPECT_GT(r.sleeper_contacts, 5);
+  // The preload pushed it down, and it stayed down (settlement does not recover).
+  EXPECT_GT(r.sleeper_settlement, 0.0);
+  ASSERT_EQ(r.cycle_settlement.size(), 3u);
+  EXPECT_GE(r.cycle_settlement[2], r.cycle_settlement[0] - 1e-5);
+  // Gradation of the stones in the bed, against the target at every sieve.
+  EXPECT_LT(r.max_gradation_deviation, 0.05);
+  // The void ratio of the model's spheres is that of a loose random packing of few-sphere
+  // clumps: between 0.4 and 1.6.
+  EXPECT_GT(r.after_compaction.void_ratio_spheres, 0.4);
+  EXPECT_LT(r.after_compaction.void_ratio_spheres, 1.6);
+  EXPECT_LE(r.after_compaction.void_ratio_spheres, r.before_compaction.void_ratio_spheres + 0.01);
+
+  // The sleeper rests on the ballast: over 0.05 s with the sleeper free, the bed carries its
+  // weight (static equilibrium, 2 %).
+  {
+    const double weight = bed.sleepers[0].mass * 9.81;
+    double sum = 0;
+    const int n = static_cast<int>(0.05 / sys.settings().dt);
+    for (int k = 0; k < n; ++k) {
+      bb::run_bed(bed, 1);
+      sum += sys.mesh_force(sl.mesh).z();
+    }
+    EXPECT_NEAR(sum / n, weight, 0.02 * weight);
+  }
+  // Saved and reloaded, the bed continues bitwise as the one in memory.
+  const auto dir = std::filesystem::temp_directory_path() / "bedtwin-test-minibed";
+  std::filesystem::remove_all(dir);
+  bb::save_bed(bed, dir.string());
+  auto loaded = bb::load_bed(dir.string(), 1);
+  ASSERT_EQ(loaded.sys->body_count(), sys.body_count());
+  EXPECT_EQ(loaded.stone_template, bed.stone_template);
+  bb::run_bed(bed, 300);
+  bb::run_bed(loaded, 300);
+  EXPECT_EQ(loaded.sleepers[0].velocity, bed.sleepers[0].velocity);
+  for (int b = 0; b < sys.body_count(); ++b) ASSERT_EQ(loaded.sys->body_position(b), bed.sys->body_position(b)) << "body " << b;
+  // A damaged checkpoint is refused with its name.
+  {
+    std::ofstream(dir / "bed.ckpt", std::ios::binary | std::ios::trunc) << "BTDEMCK1 truncated";
+  }
+  try {
+    bb::load_bed(dir.string());
+    FAIL() << "a damaged checkpoint was accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("bed.ckpt"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
