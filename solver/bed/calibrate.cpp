@@ -148,11 +148,6 @@ dem::Quat most_stable_rest(const dem::ClumpShape& c, double* tip_angle) {
 
 namespace {
 
-double min_radius_of(const std::vector<dem::ClumpShape>& stones) {
-  double r = 1e300;
-  for (const auto& s : stones) r = std::min(r, s.min_radius);
-  return r;
-}
 
 int thread_count(const CalibrationParams& p) { return p.threads > 0 ? p.threads : omp_get_max_threads(); }
 
