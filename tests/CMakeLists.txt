@@ -17,7 +17,7 @@ add_executable(bedtwin_tests
   bed/test_calibrate.cpp
   bed/test_builder.cpp
 )
-target_link_libraries(bedtwin_tests PRIVATE bedtwin_bed bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+target_link_libraries(bedtwin_tests PRIVATE bedtwin_probes bedtwin_bed bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 target_compile_definitions(bedtwin_tests PRIVATE BEDTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(bedtwin_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
@@ -115,6 +115,10 @@ add_test(NAME cli_bed_info_mini COMMAND bedtwin bed info ${CMAKE_BINARY_DIR}/tes
 set_tests_properties(cli_bed_info_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "reloaded from the checkpoint: [0-9]+ stones")
 add_test(NAME paraview_reads_bed COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_bed.py ${CMAKE_BINARY_DIR}/test-out/mini-bed)
 set_tests_properties(paraview_reads_bed PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "paraview read the bed: [0-9]+ spheres")
+add_test(NAME cli_bed_run_mini COMMAND bedtwin bed run ${CMAKE_BINARY_DIR}/test-out/mini-bed --program ${PROJECT_SOURCE_DIR}/tests/data/bed/mini-f4.json --threads 1 --quiet --out ${CMAKE_BINARY_DIR}/test-out/mini-bed-run)
+set_tests_properties(cli_bed_run_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "sleeper 4: settlement .*point 2 .*point 4 .*series.csv")
+add_test(NAME cli_bed_run_refuses_missing_sleeper COMMAND bedtwin bed run ${CMAKE_BINARY_DIR}/test-out/mini-bed --program ${PROJECT_SOURCE_DIR}/tests/data/bed/three-actuators.json --quiet --out ${CMAKE_BINARY_DIR}/test-out/never)
+set_tests_properties(cli_bed_run_refuses_missing_sleeper PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "loading.stages\\[0\\].actuators: actuator F3 acts on sleeper 3, which the slice bed does not have")
 add_test(NAME cli_bed_rejects_unknown_key COMMAND bedtwin bed build --config ${PROJECT_SOURCE_DIR}/tests/data/bed/unknown-key.json --out ${CMAKE_BINARY_DIR}/test-out/never)
 set_tests_properties(cli_bed_rejects_unknown_key PROPERTIES PASS_REGULAR_EXPRESSION "unknown-key.json.compaction.cyles: unknown key")
 # The shipped calibrated parameters load and still meet the tilt target (the robust one: Coulomb).

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "solver/bed/builder.h"
+#include "solver/probes/probes.h"
 #include "solver/bed/calibrate.h"
 #include "solver/bed/geometry.h"
 #include "solver/bed/gradation.h"
@@ -40,7 +41,8 @@ struct Options {
   std::string params_file, params_out;
   CLI::App* cal_cmd = nullptr;
   // bed build / bed info
-  std::string config, bed_dir;
+  std::string config, bed_dir, program_file;
+  double sample_hz = 1000;
   double cycles = -1;
   int threads = 0;
   bool quiet = false;
@@ -324,6 +326,53 @@ int run_bed_compact(const Options& o) {
   return 0;
 }
 
+int run_bed_program(const Options& o) {
+  auto bed = bed::load_bed(o.bed_dir, o.threads);
+  const json doc = read_json_file(o.program_file);
+  if (doc.contains("type") && !doc.contains("loading"))
+    throw std::invalid_argument(o.program_file + ": not a bench program (no \"loading\" object with stages)");
+  loading::LoadingProgram program;
+  try {
+    program = loading::parse_loading(doc.contains("loading") ? doc["loading"] : doc, "loading");
+  } catch (const loading::LoadingError& e) {
+    throw std::invalid_argument(o.program_file + ": " + e.what());
+  }
+  probes::BedRunOptions ro;
+  ro.sample_hz = o.sample_hz;
+  double last = -1;
+  if (!o.quiet)
+    ro.on_progress = [&](double t, double d) {
+      if (t - last >= 0.05 || t >= d) {
+        fmt::print(stderr, "[run] {:.3f} of {:.3f} s\n", t, d);
+        last = t;
+      }
+    };
+  probes::BedRun run;
+  try {
+    run = probes::run_program_on_bed(bed, program, o.bed_dir, ro);
+  } catch (const loading::LoadingError& e) {
+    throw std::invalid_argument(o.program_file + ": " + e.field() + ": " + e.what());
+  }
+  probes::write_bed_run(run, o.out);
+  const auto& s = run.summary;
+  if (o.json_out) {
+    std::cout << s.dump(2) << "\n";
+    return 0;
+  }
+  fmt::print("program on bed {} ({} stones, {} preload cycles): {:.3f} s simulated in {:.0f} s\n", o.bed_dir,
+             s["bed"]["stones"].get<int>(), s["bed"]["preload_cycles"].get<double>(), s["simulated_s"].get<double>(), s["wall_s"].get<double>());
+  for (const auto& x : s["sleepers"])
+    fmt::print("  sleeper {}: settlement {:.3f} mm, contacts max {} mean {:.1f}, peak acceleration {:.3g} m/s², mean reaction {:.2f} kN\n",
+               x["sleeper"].get<int>(), x["settlement_mm"].get<double>(), x["contacts_max"].get<double>(), x["contacts_mean"].get<double>(),
+               x["peak_acceleration_m_per_s2"].get<double>(), x["mean_reaction_kN"].get<double>());
+  for (const auto& x : s["points"])
+    fmt::print("  point {} ({:.0f} mm below sleeper {}, {} stones): peak acceleration {:.3g} m/s², max displacement {:.3f} mm\n",
+               x["point"].get<std::string>(), x["depth_mm"].get<double>(), x["sleeper"].get<int>(), x["stones"].get<std::size_t>(),
+               x["peak_acceleration_m_per_s2"].get<double>(), x["max_displacement_mm"].get<double>());
+  fmt::print("  written: {}/series.csv, {}/summary.json\n", o.out, o.out);
+  return 0;
+}
+
 int run_bed_info(const Options& o) {
   const auto bed = bed::load_bed(o.bed_dir, o.threads);
   // Measured again on the loaded state: the saved report and the checkpoint must agree.
@@ -398,6 +447,14 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   compact->add_option("--threads", o->threads, "Threads (0: all cores)")->check(CLI::Range(0, 1024));
   compact->add_flag("--json", o->json_out, "Print the report as JSON");
   compact->add_flag("--quiet", o->quiet, "No progress lines");
+  auto* brun = bedcmd->add_subcommand("run", "Run a loading program on a saved bed (rigid sleepers) with the study's probes");
+  brun->add_option("dir", o->bed_dir, "Bed folder")->required()->check(CLI::ExistingDirectory);
+  brun->add_option("--program", o->program_file, "Bench program JSON (its \"loading\" object) or a loading object")->required()->check(CLI::ExistingFile);
+  brun->add_option("--out", o->out, "Folder for series.csv and summary.json")->required();
+  brun->add_option("--sample-hz", o->sample_hz, "Series sampling rate")->check(CLI::Range(1.0, 1e6))->capture_default_str();
+  brun->add_option("--threads", o->threads, "Threads (0: all cores)")->check(CLI::Range(0, 1024));
+  brun->add_flag("--json", o->json_out, "Print the summary as JSON");
+  brun->add_flag("--quiet", o->quiet, "No progress lines");
   auto* info = bedcmd->add_subcommand("info", "Load a saved bed, check it against its report and print it");
   info->add_option("dir", o->bed_dir, "Bed folder")->required()->check(CLI::ExistingDirectory);
   info->add_option("--threads", o->threads, "Threads")->check(CLI::Range(0, 1024));
@@ -407,6 +464,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
     if (*build) return run_bed_build(*o);
     if (*info) return run_bed_info(*o);
     if (*compact) return run_bed_compact(*o);
+    if (*brun) return run_bed_program(*o);
     if (*cal) return run_calibrate(*o);
     if (*stones) return run_stones(*o);
     if (*grad) return run_gradation(*o);

@@ -216,12 +216,13 @@ dem::Settings bed_settings(const BedBuildOptions& o, double min_radius) {
 // ballast's force and `load(t)` (N, downward, per sleeper of the model), semi-implicit Euler at
 // the DEM step.
 void run_with_sleepers(DemSystem& sys, std::vector<SleeperBox>& sleepers, std::int64_t steps,
-                       const std::function<double(double)>& load) {
+                       const SleeperLoad& load) {
   const double dt = sys.settings().dt;
   sys.run(steps, [&](std::int64_t) {
-    const double f_load = load ? load(sys.time()) : 0.0;
-    for (auto& s : sleepers) {
-      const double fz = sys.mesh_force(s.mesh).z() - f_load - s.mass * 9.81;
+    const double t = sys.time();
+    for (std::size_t k = 0; k < sleepers.size(); ++k) {
+      auto& s = sleepers[k];
+      const double fz = sys.mesh_force(s.mesh).z() - (load ? load(t, static_cast<int>(k)) : 0.0) - s.mass * 9.81;
       s.velocity += dt * fz / s.mass;
       sys.set_mesh_velocity(s.mesh, Vec3(0, 0, s.velocity));
     }
@@ -672,7 +673,7 @@ Bed build_bed(const BedBuildOptions& o) {
 }
 
 
-void run_bed(Bed& bed, std::int64_t steps, const std::function<double(double)>& load) {
+void run_bed(Bed& bed, std::int64_t steps, const SleeperLoad& load) {
   run_with_sleepers(*bed.sys, bed.sleepers, steps, load);
 }
 
@@ -696,14 +697,14 @@ void compact_bed(Bed& bed, const CompactionOptions& c,
   // Per sleeper F(t) = Fmin + (Fmax − Fmin)(1 − cos 2πft)/2 after a 0.1 s ramp to Fmin (the
   // half-width model carries half); a continued compaction ramps again.
   const double t_start = sys.time(), ramp = 0.1;
-  auto load = [&](double t) {
+  auto load = [&](double t, int) {
     const double tau = t - t_start;
     if (tau < ramp) return share * c.min_force * tau / ramp;
     return share * (c.min_force + (c.max_force - c.min_force) * 0.5 * (1.0 - std::cos(2.0 * kPi * c.frequency * (tau - ramp))));
   };
   double steps_run = 0;
   auto go = [&](std::int64_t n, bool loaded) {
-    run_with_sleepers(sys, bed.sleepers, n, loaded ? std::function<double(double)>(load) : std::function<double(double)>());
+    run_with_sleepers(sys, bed.sleepers, n, loaded ? SleeperLoad(load) : SleeperLoad());
     steps_run += static_cast<double>(n);
   };
   go(static_cast<std::int64_t>(ramp / dt), true);

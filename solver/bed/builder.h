@@ -120,9 +120,11 @@ Bed build_bed(const BedBuildOptions& o);
 // contacts and cost are updated (cycles add up across calls).
 void compact_bed(Bed& bed, const CompactionOptions& c,
                  const std::function<void(const std::string& phase, double simulated_s, const std::string& detail)>& on_progress = {});
+// The load on sleeper k of the model at time t (N, downward; a half-width model carries half).
+using SleeperLoad = std::function<double(double t, int sleeper)>;
 // Runs the bed `steps` steps with its sleepers free: each moves vertically under its weight,
-// the ballast's force and `load(t)` (N, downward, per sleeper of the model).
-void run_bed(Bed& bed, std::int64_t steps, const std::function<double(double)>& load = {});
+// the ballast's force on its mesh and `load`, integrated at the DEM step (semi-implicit Euler).
+void run_bed(Bed& bed, std::int64_t steps, const SleeperLoad& load = {});
 // Ballast contacts on the middle sleeper now.
 double sleeper_contacts(const Bed& bed);
 

@@ -9,6 +9,7 @@
 
 #include "solver/bed/builder.h"
 #include "solver/bed/deposit.h"
+#include "solver/probes/probes.h"
 
 namespace bb = bedtwin::bed;
 namespace bd = bedtwin::dem;
@@ -157,6 +158,34 @@ TEST(BedBuilder, SmallBedFillsItsProfileCarriesItsSleeperAndReloads) {
       sum += sys.mesh_force(sl.mesh).z();
     }
     EXPECT_NEAR(sum / n, weight, 0.02 * weight);
+  }
+  // A loading program on the bed, F4 = ½A0[sin(2πft − π/2) + 1] on the slice's one sleeper
+  // (number 4): over whole cycles the bed carries the sleeper's weight plus the mean load A0/2
+  // (half of it on the half-width model), within 5 %.
+  {
+    const double a0 = 80.0;
+    const auto prog = bedtwin::loading::parse_loading(nlohmann::json::parse(
+        R"({"stages": [{"type": "cyclic", "amplitude_kN": 0.08, "frequency_Hz": 10, "cycles": 2, "actuators": ["F4"]}]})"));
+    const auto run = bedtwin::probes::run_program_on_bed(bed, prog, "");
+    const auto& s4 = run.summary["sleepers"][0];
+    EXPECT_EQ(s4["sleeper"], 4);
+    const double expected = bed.sleepers[0].mass * 9.81 + 0.5 * 0.5 * a0;
+    EXPECT_NEAR(s4["mean_reaction_kN"].get<double>() * 1e3, expected, 0.05 * expected);
+    EXPECT_GE(s4["contacts_max"].get<double>(), s4["contacts_mean"].get<double>());
+    EXPECT_GT(s4["contacts_mean"].get<double>(), 5);
+    ASSERT_EQ(run.summary["points"].size(), 3u);  // points 2, 3, 4: the ones under sleeper 4
+    EXPECT_NEAR(static_cast<double>(run.rows.size()), 200.0, 2.0);  // 0.2 s at ~1 kHz (a whole number of steps per sample)
+    // The study's finding: the ballast right under the sleeper moves most, at the base least.
+    EXPECT_GT(run.summary["points"][0]["max_displacement_mm"].get<double>(), run.summary["points"][2]["max_displacement_mm"].get<double>());
+    // F3 acts on sleeper 3, which a slice does not have: refused, naming the field.
+    const auto f3 = bedtwin::loading::parse_loading(nlohmann::json::parse(
+        R"({"stages": [{"type": "cyclic", "amplitude_kN": 0.08, "frequency_Hz": 10, "cycles": 1}]})"));
+    try {
+      bedtwin::probes::run_program_on_bed(bed, f3, "");
+      FAIL() << "F3 on a slice was accepted";
+    } catch (const bedtwin::loading::LoadingError& e) {
+      EXPECT_EQ(e.field(), "loading.stages[0].actuators");
+    }
   }
   // Saved and reloaded, the bed continues bitwise as the one in memory.
   const auto dir = std::filesystem::temp_directory_path() / "bedtwin-test-minibed";

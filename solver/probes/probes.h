@@ -1,0 +1,58 @@
+#pragma once
+// A loading program run on a built bed, with the study's probes (docs/bed.md "Runs on a bed"):
+// per sleeper the contact count with the ballast (Table 3), the settlement (Table 4), the
+// acceleration and the ballast's reaction; at the monitoring points 1–5 the ballast's vertical
+// displacement and acceleration. The sleepers are the bed's rigid boxes moving vertically (the
+// flexible sleepers of the coupled model replace them in `bedtwin couple`).
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "solver/bed/builder.h"
+#include "solver/loading/loading.h"
+
+namespace bedtwin::probes {
+
+// The study's sleeper numbers of a preset's sleepers, in the bed's order: full7 → 1–7,
+// bench3 → 3–5, slice → 4. Actuators F3, F4, F5 act on sleepers 3, 4, 5.
+std::vector<int> sleeper_numbers(const bed::BedPreset& preset);
+
+struct MonitoringPoint {
+  std::string name;   // "1" … "5"
+  int sleeper = 0;    // study number of the sleeper above it
+  double depth = 0;   // below the sleeper bottom, m
+  dem::Vec3 position = dem::Vec3::Zero();
+};
+// The study's points [paper]: 1 = 200 mm below sleeper 3; 2, 3, 4 = 50, 200, 350 mm below
+// sleeper 4; 5 = 200 mm below sleeper 5; under the rail seat (0.75 m from the track centre
+// [our choice: the paper does not say where across the sleeper]) at the sleeper's centre along
+// the track. Only the points under sleepers the preset has.
+std::vector<MonitoringPoint> study_points(const bed::Bed& bed);
+
+struct BedRunOptions {
+  double sample_hz = 1000;          // series sampling
+  // m: stones whose centroid lies this close to a point stand for it (at least the 3 nearest);
+  // 0: 60 mm under a 350 mm layer, in proportion on other sections.
+  double averaging_radius = 0;
+  double report_after_s = 0.5;      // peaks from here on [paper: accelerations from 0.5 s]; all of a shorter run
+  std::function<void(double t, double duration)> on_progress;
+  std::function<bool()> should_stop;  // polled every sample
+};
+
+struct BedRun {
+  std::vector<std::pair<std::string, std::string>> columns;  // name, unit
+  std::vector<std::vector<double>> rows;
+  nlohmann::json summary;
+};
+
+// Runs `program` on `bed` (which keeps running: the bed's state after the program is the
+// run's end state). Throws LoadingError when the program drives an actuator whose sleeper the
+// preset does not have.
+BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program, const std::string& bed_dir,
+                          const BedRunOptions& o = {});
+
+// series.csv (a header of name [unit]), summary.json.
+void write_bed_run(const BedRun& run, const std::string& dir);
+
+}  // namespace bedtwin::probes
