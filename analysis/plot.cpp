@@ -60,11 +60,25 @@ void draw_panel(cairo_t* cr, const PlotPanel& p, double ox, double oy, double w,
       if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i]) || (p.logx && s.x[i] <= 0) || (p.logy && s.y[i] <= 0)) continue;
       x0 = std::min(x0, tx(s.x[i])), x1 = std::max(x1, tx(s.x[i])), y0 = std::min(y0, ty(s.y[i])), y1 = std::max(y1, ty(s.y[i]));
     }
+  for (const auto& d : p.discs)
+    if (!p.logx && !p.logy && std::isfinite(d.x) && std::isfinite(d.y) && d.r >= 0)
+      x0 = std::min(x0, d.x - d.r), x1 = std::max(x1, d.x + d.r), y0 = std::min(y0, d.y - d.r), y1 = std::max(y1, d.y + d.r);
   if (!std::isfinite(x0)) x0 = 0, x1 = 1, y0 = 0, y1 = 1;
   if (x1 <= x0) x1 = x0 + 1;
   if (y1 <= y0) y1 = y0 + (y0 == 0 ? 1.0 : std::abs(y0) * 0.1);
   const double pad = 0.05 * (y1 - y0);
   y0 -= pad, y1 += pad;
+  if (p.equal_aspect && !p.logx && !p.logy) {
+    // Widen the range that is short for its side of the plot area.
+    const double sx = (x1 - x0) / pw, sy = (y1 - y0) / ph;
+    if (sx > sy) {
+      const double c = 0.5 * (y0 + y1), half = 0.5 * sx * ph;
+      y0 = c - half, y1 = c + half;
+    } else {
+      const double c = 0.5 * (x0 + x1), half = 0.5 * sy * pw;
+      x0 = c - half, x1 = c + half;
+    }
+  }
   auto X = [&](double v) { return px + (tx(v) - x0) / (x1 - x0) * pw; };
   auto Y = [&](double v) { return py + ph - (ty(v) - y0) / (y1 - y0) * ph; };
 
@@ -131,10 +145,16 @@ void draw_panel(cairo_t* cr, const PlotPanel& p, double ox, double oy, double w,
     cairo_show_text(cr, p.ylabel.c_str());
     cairo_restore(cr);
   }
-  // Series, clipped to the plot area.
+  // Discs, then series, clipped to the plot area.
   cairo_save(cr);
   cairo_rectangle(cr, px, py, pw, ph);
   cairo_clip(cr);
+  for (const auto& d : p.discs) {
+    if (p.logx || p.logy || !(d.r > 0)) continue;
+    cairo_set_source_rgb(cr, d.rgb[0], d.rgb[1], d.rgb[2]);
+    cairo_arc(cr, X(d.x), Y(d.y), d.r / (x1 - x0) * pw, 0, 2 * M_PI);
+    cairo_fill(cr);
+  }
   for (const auto& s : p.series) {
     std::vector<double> x, y;
     decimate(s, x, y);

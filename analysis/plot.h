@@ -15,9 +15,17 @@ struct PlotSeries {
   bool dashed = false;
 };
 
+// A filled circle in data coordinates (a sphere's section, a particle).
+struct PlotDisc {
+  double x = 0, y = 0, r = 0;
+  std::array<double, 3> rgb{0.5, 0.5, 0.5};
+};
+
 struct PlotPanel {
   std::string title, xlabel, ylabel;
   bool logx = false, logy = false;
+  bool equal_aspect = false;  // one unit is as long on both axes (drawings, sections)
+  std::vector<PlotDisc> discs;  // drawn under the series
   std::vector<PlotSeries> series;
 };
 

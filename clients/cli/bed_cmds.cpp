@@ -7,6 +7,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "analysis/plot.h"
 #include "solver/bed/builder.h"
 #include "solver/probes/probes.h"
 #include "solver/bed/calibrate.h"
@@ -257,6 +258,52 @@ int run_plan(const Options& o) {
   return 0;
 }
 
+// The bed cut across the track through the middle sleeper's centre: each sphere the plane cuts
+// drawn as its section (radius √(r² − d²)), coloured by stone; the sleeper, the profile and the
+// control volume drawn over it.
+void write_section_png(const bed::Bed& bed, const std::string& path) {
+  const auto& sys = *bed.sys;
+  const auto& xs = bed.options.section;
+  const double xc = bed.sleepers.empty() ? 0.5 * xs.spacing : bed.sleepers[bed.sleepers.size() / 2].x_centre;
+  analysis::PlotPanel p;
+  p.title = "bed " + bed.preset.name + ": section through the middle sleeper (x = " + fmt::format("{:.3f}", xc) + " m), " +
+            std::to_string(sys.body_count()) + " stones";
+  p.xlabel = "y across the track (m)";
+  p.ylabel = "z above the base (m)";
+  p.equal_aspect = true;
+  for (int s = 0; s < sys.sphere_count(); ++s) {
+    const auto x = sys.sphere_position(s);
+    double d = x.x() - xc;
+    if (sys.periodic(0)) d -= sys.period_length(0) * std::nearbyint(d / sys.period_length(0));
+    const double r = sys.sphere_radius(s);
+    if (std::abs(d) >= r) continue;
+    // A stone's colour from its number: greys and earth tones, so neighbours differ.
+    const auto h = static_cast<std::uint32_t>(sys.body_id(sys.sphere_body(s))) * 2654435761u;
+    const double t = static_cast<double>(h >> 8 & 0xff) / 255.0, u = static_cast<double>(h >> 16 & 0xff) / 255.0;
+    p.discs.push_back({x.y(), x.z(), std::sqrt(r * r - d * d), {0.45 + 0.35 * t, 0.42 + 0.3 * t * u, 0.36 + 0.25 * u}});
+  }
+  analysis::PlotSeries surf{"profile", {}, {}, {0.1, 0.1, 0.1}, 1.2, true};
+  const double B = xs.base_half_width();
+  for (int k = 0; k <= 400; ++k) {
+    const double y = (bed.preset.half_width ? 0.0 : -B) + (bed.preset.half_width ? 1.0 : 2.0) * B * k / 400.0;
+    surf.x.push_back(y);
+    surf.y.push_back(xs.surface(y));
+  }
+  p.series.push_back(surf);
+  if (!bed.sleepers.empty()) {
+    double zb = 1e300;
+    for (const auto& v : sys.mesh(bed.sleepers[bed.sleepers.size() / 2].mesh).vertices) zb = std::min(zb, v.z());
+    const double y0 = bed.preset.half_width ? 0.0 : -0.5 * xs.sleeper_length, y1 = 0.5 * xs.sleeper_length;
+    p.series.push_back({"sleeper", {y0, y1, y1, y0, y0}, {zb, zb, zb + xs.sleeper_height, zb + xs.sleeper_height, zb}, {0.0, 0.3, 0.7}, 2.0, false});
+  }
+  const auto& cv = bed.control_volume;
+  p.series.push_back({"control volume", {cv.lo.y(), cv.hi.y(), cv.hi.y(), cv.lo.y(), cv.lo.y()},
+                      {cv.lo.z(), cv.lo.z(), cv.hi.z(), cv.hi.z(), cv.lo.z()}, {0.8, 0.1, 0.1}, 1.5, true});
+  const double span = (bed.preset.half_width ? 1.0 : 2.0) * B;
+  const int width = 1400;
+  analysis::write_plot_png(path, {p}, width, static_cast<int>(std::clamp(width * (xs.shoulder_top() * 1.15) / span + 90, 260.0, 1000.0)));
+}
+
 void print_bed(const json& r) {
   const auto& a = r["after_compaction"];
   const auto& b = r["before_compaction"];
@@ -290,11 +337,12 @@ int run_bed_build(const Options& o) {
     };
   const auto bed = bed::build_bed(bo);
   bed::save_bed(bed, o.out);
+  write_section_png(bed, o.out + "/section.png");
   const json r = bed.report.to_json();
   if (o.json_out) std::cout << r.dump(2) << "\n";
   else {
     print_bed(r);
-    fmt::print("  saved: {}/bed.json, bed.ckpt (restart), bed.vtu and sleeper*.vtu (ParaView)\n", o.out);
+    fmt::print("  saved: {}/bed.json, bed.ckpt (restart), bed.vtu and sleeper*.vtu (ParaView), section.png\n", o.out);
   }
   return 0;
 }
@@ -313,6 +361,7 @@ int run_bed_compact(const Options& o) {
   const std::string partial = dir + ".partial", old = dir + ".old";
   fs::remove_all(partial);
   bed::save_bed(bed, partial);
+  write_section_png(bed, partial + "/section.png");
   fs::remove_all(old);
   if (fs::exists(dir)) fs::rename(dir, old);
   fs::rename(partial, dir);

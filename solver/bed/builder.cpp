@@ -379,6 +379,7 @@ struct Build {
   double cell = 0.01;
   double simulated = 0;  // s, over all phases (a rebuilt system starts its clock at zero)
   const Templates* tp = nullptr;
+  std::string fill_state = "not measured";  // how full the last `done` check found the heap
   dem::Rng supply_rng{0};
   double supply_volume = 0;  // m³ of stone per extra draw
 
@@ -461,7 +462,7 @@ struct Build {
       }
       if (rep.placed_items.size() < items.size() || round >= 20)
         throw std::runtime_error("bed: the " + phase + " admits no more stones but is not full (" + std::to_string(total.placed) +
-                                 " placed in " + std::to_string(total.layers) + " layers)");
+                                 " placed in " + std::to_string(total.layers) + " layers; " + fill_state + ")");
       more_stones();  // the draw ran out: draw more of the same curve
     }
     return total;
@@ -583,8 +584,8 @@ Bed build_bed(const BedBuildOptions& o) {
   bed.options = o;
   bed.options.on_progress = nullptr;
   bed.report.time_step = b.set.dt;
-  b.g.wall_offset = dmax;
-  b.g.yhi = b.g.B + dmax;
+  b.g.wall_offset = 2.0 * dmax;
+  b.g.yhi = b.g.B + b.g.wall_offset;
   if (!g.preset.half_width) b.g.ylo = -b.g.yhi;
   b.sys = std::make_unique<DemSystem>(b.mt, b.set);
   add_walls(*b.sys, g, true);
@@ -596,6 +597,7 @@ Bed build_bed(const BedBuildOptions& o) {
   b.rain("under-sleeper layer", [&](const Vec3& c, double r) { return g.inside_profile(c, r); },
          [&](const DemSystem&) {
            const double q = b.heightmap().quantile(0.5, [&](double x, double y) { return g.over_sleeper(x, y); });
+           b.fill_state = "median column over the sleepers " + std::to_string(1e3 * q) + " mm, " + std::to_string(1e3 * (sb + 0.5 * dmean)) + " mm needed";
            return q >= sb + 0.5 * dmean;
          });
   // 2. Levelled: stones that reach above the sleeper bottom where a sleeper will sit go.
@@ -627,6 +629,7 @@ Bed build_bed(const BedBuildOptions& o) {
         ++in;
         if (hm.at(i, j) >= o.section.surface(c.y())) ++up;
       }
+    b.fill_state = "the heap reaches the profile over " + std::to_string(in ? 100 * up / in : 100) + " % of the columns (50 % needed)";
     return in == 0 || up >= 0.5 * in;
   };
   b.rain("cribs and shoulders",

@@ -122,6 +122,14 @@ double Heightmap::quantile(double q, const std::function<bool(double, double)>& 
   return v[k];
 }
 
+namespace {
+double fastest(const dem::DemSystem& sys) {
+  double v = 0;
+  for (int b = 0; b < sys.body_count(); ++b) v = std::max(v, sys.body_velocity(b).squaredNorm());
+  return std::sqrt(v);
+}
+}  // namespace
+
 HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o,
                             dem::Rng& rng) {
   if (!(o.layer_height > 0) || !(o.settle_s >= 0) || !(o.gap >= 0) || o.attempts < 1 || !((o.hi - o.lo).minCoeff() > 0))
@@ -206,8 +214,15 @@ HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem
     }
     rep.placed += static_cast<int>(accepted.size());
     ++rep.layers;
+    // Settle, and go on until the fastest stone is slower than settled_speed (at most 4 more
+    // settle times), so that `done` judges a heap at rest.
     sys.run(settle_steps);
     rep.simulated_s += settle_steps * dt;
+    const auto chunk = std::max<std::int64_t>(1, settle_steps / 2);
+    for (int extra = 0; extra < 8 && fastest(sys) > o.settled_speed; ++extra) {
+      sys.run(chunk);
+      rep.simulated_s += chunk * dt;
+    }
     if (o.on_layer) o.on_layer(rep.layers, rep.placed);
     if (o.done && o.done(sys)) {
       rep.finished = true;

@@ -70,6 +70,7 @@ struct HeapRainOptions {
   double gap = 0.003;            // between a stone's bounding sphere and the heap below it, m
   double layer_height = 0.12;    // the heap rises about this much per layer before it settles, m
   double settle_s = 0.1;         // run after each layer, s
+  double settled_speed = 0.05;   // m/s: then longer, until no stone is faster (4 settle_s more at most)
   int attempts = 40;             // positions tried per stone
   int max_layers = 200;
   // May a bounding sphere (centre, radius) go there? (profile, sleepers, walls)

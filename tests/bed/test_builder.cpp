@@ -210,3 +210,28 @@ TEST(BedBuilder, SmallBedFillsItsProfileCarriesItsSleeperAndReloads) {
   }
   std::filesystem::remove_all(dir);
 }
+
+TEST(BedBuilder, SameBedForOneAndTwoThreads) {
+  // A smaller bed than the one above (14–20 mm stones, a shorter sleeper and bay), built on one
+  // and on two threads: every stone at the same place, bit for bit.
+  auto j = mini_config();
+  j["curve"] = {{"name", "14-20 mm"}, {"sieves_mm", {14, 20}}, {"passing_percent", {0, 100}}};
+  j["section"]["sleeper_length_m"] = 0.1;
+  j["section"]["top_width_m"] = 0.1;
+  j["section"]["spacing_m"] = 0.1;
+  j["section"]["sleeper_width_m"] = 0.05;
+  j["compaction"]["cycles"] = 1;
+  auto o = bb::bed_build_options_from_json(j, "small");
+  o.threads = 1;
+  const auto one = bb::build_bed(o);
+  o.threads = 2;
+  const auto two = bb::build_bed(o);
+  ASSERT_EQ(one.sys->body_count(), two.sys->body_count());
+  ASSERT_GT(one.sys->body_count(), 50);
+  for (int b = 0; b < one.sys->body_count(); ++b) {
+    ASSERT_EQ(one.sys->body_id(b), two.sys->body_id(b));
+    ASSERT_EQ(one.sys->body_position(b), two.sys->body_position(b)) << "body " << b;
+  }
+  EXPECT_EQ(one.report.to_json()["after_compaction"], two.report.to_json()["after_compaction"]);
+  EXPECT_EQ(one.report.cycle_settlement, two.report.cycle_settlement);
+}
