@@ -375,6 +375,43 @@ int run_bed_compact(const Options& o) {
   return 0;
 }
 
+// Load and reaction, settlement, and the monitoring points' acceleration against time.
+void write_run_png(const probes::BedRun& run, const std::string& path) {
+  auto col = [&](const std::string& name) {
+    std::vector<double> v;
+    std::size_t c = 0;
+    while (c < run.columns.size() && run.columns[c].first != name) ++c;
+    if (c == run.columns.size()) return v;
+    for (const auto& r : run.rows) v.push_back(r[c]);
+    return v;
+  };
+  const auto t = col("time");
+  const std::array<std::array<double, 3>, 5> palette{{{0.85, 0.33, 0.10}, {0.0, 0.45, 0.74}, {0.47, 0.67, 0.19}, {0.49, 0.18, 0.56}, {0.3, 0.3, 0.3}}};
+  analysis::PlotPanel load{"actuator force and ballast reaction", "time (s)", "kN", false, false, false, {}, {}};
+  analysis::PlotPanel settle{"sleeper settlement (positive down)", "time (s)", "mm", false, false, false, {}, {}};
+  analysis::PlotPanel acc{"ballast acceleration at the monitoring points", "time (s)", "m/s²", false, false, false, {}, {}};
+  std::size_t k = 0;
+  for (const auto& x : run.summary["sleepers"]) {
+    const std::string n = std::to_string(x["sleeper"].get<int>());
+    const auto c = palette[k++ % palette.size()];
+    if (n == "3" || n == "4" || n == "5") {
+      // What the model carries of the actuator's force (half of it on a half-width bed).
+      auto f = col("F" + n);
+      const double share = run.summary.value("force_share", 1.0);
+      for (double& v : f) v *= share;
+      load.series.push_back({share < 1 ? "F" + n + " × " + fmt::format("{:g}", share) + " (the model's share)" : "F" + n, t, f, c, 1.0, true});
+    }
+    load.series.push_back({"sleeper " + n + " reaction", t, col("sleeper" + n + "_reaction"), c, 1.4, false});
+    settle.series.push_back({"sleeper " + n, t, col("sleeper" + n + "_settlement"), c, 1.4, false});
+  }
+  k = 0;
+  for (const auto& x : run.summary["points"]) {
+    const std::string n = x["point"].get<std::string>();
+    acc.series.push_back({"point " + n, t, col("point" + n + "_acceleration"), palette[k++ % palette.size()], 1.0, false});
+  }
+  analysis::write_plot_png(path, {load, settle, acc});
+}
+
 int run_bed_program(const Options& o) {
   auto bed = bed::load_bed(o.bed_dir, o.threads);
   const json doc = read_json_file(o.program_file);
@@ -403,6 +440,7 @@ int run_bed_program(const Options& o) {
     throw std::invalid_argument(o.program_file + ": " + e.field() + ": " + e.what());
   }
   probes::write_bed_run(run, o.out);
+  write_run_png(run, o.out + "/series.png");
   const auto& s = run.summary;
   if (o.json_out) {
     std::cout << s.dump(2) << "\n";
@@ -418,7 +456,7 @@ int run_bed_program(const Options& o) {
     fmt::print("  point {} ({:.0f} mm below sleeper {}, {} stones): peak acceleration {:.3g} m/s², max displacement {:.3f} mm\n",
                x["point"].get<std::string>(), x["depth_mm"].get<double>(), x["sleeper"].get<int>(), x["stones"].get<std::size_t>(),
                x["peak_acceleration_m_per_s2"].get<double>(), x["max_displacement_mm"].get<double>());
-  fmt::print("  written: {}/series.csv, {}/summary.json\n", o.out, o.out);
+  fmt::print("  written: {}/series.csv, {}/summary.json, {}/series.png\n", o.out, o.out, o.out);
   return 0;
 }
 

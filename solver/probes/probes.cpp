@@ -243,6 +243,7 @@ BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program,
                    {"preload_cycles", bed.report.preload_cycles}}},
                  {"program", program.to_json()},
                  {"stopped", stopped},
+                 {"force_share", share},  // of each actuator's force the model carries (half width: 0.5)
                  {"simulated_s", static_cast<double>(done) * dt},
                  {"time_step_s", dt},
                  {"sample_hz", 1.0 / ts},
