@@ -794,6 +794,26 @@ void Server::register_methods() {
   auto resolve = [this](const json& prog) {
     if (!prog.is_object() || !prog.contains("type") || !prog["type"].is_string()) return prog;
     const std::string type = prog["type"].get<std::string>();
+    if (type == "bed_run") {
+      // A loading program on a built bed names the bed by the job that built it.
+      if (prog.contains("bed_dir"))
+        throw RpcError(code::kInvalidProgram, "invalid_program", "program.bed_dir: set by the server; name the bed by bed_job",
+                       "program.bed_dir");
+      if (!prog.contains("bed_job") || !prog["bed_job"].is_number_integer())
+        throw RpcError(code::kInvalidProgram, "invalid_program", "program.bed_job: the id of the job that built the bed is required",
+                       "program.bed_job");
+      const auto id = prog["bed_job"].get<std::int64_t>();
+      const auto j = store_.job(id);
+      if (!j) throw RpcError(code::kNotFound, "not_found", "no job " + std::to_string(id), "program.bed_job");
+      if (j->type != "bed" || j->state != "succeeded")
+        throw RpcError(code::kInvalidProgram, "invalid_program",
+                       "program.bed_job: job " + std::to_string(id) + " is a " + j->type + " job in state " + j->state +
+                           "; a finished bed job is needed",
+                       "program.bed_job");
+      json out = prog;
+      out["bed_dir"] = fs::absolute(fs::path(j->run_dir)).string();
+      return out;
+    }
     if (type != "comparison" && type != "diagnosis") return prog;
     if (prog.contains("log"))
       throw RpcError(code::kInvalidProgram, "invalid_program", "program.log: set by the server; name the log by measurement_id",

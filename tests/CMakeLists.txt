@@ -71,7 +71,7 @@ set_tests_properties(cli_dem_sigterm_checkpoints PROPERTIES PASS_REGULAR_EXPRESS
 # End to end against a real bedtwin-server on an ephemeral port (tests/e2e). Debian's python3
 # (h5py, numpy), not whatever python3 comes first on PATH.
 set(BEDTWIN_PYTHON /usr/bin/python3 CACHE FILEPATH "Python with h5py and numpy for the end-to-end tests")
-foreach(t service http dashboard measurements crash_resume malformed load diagnosis)
+foreach(t service http dashboard measurements crash_resume malformed load diagnosis beds)
   add_test(NAME e2e_${t} COMMAND ${CMAKE_COMMAND} -E env BEDTWIN_BIN=$<TARGET_FILE_DIR:bedtwin-server>
            BEDTWIN_SOURCE=${PROJECT_SOURCE_DIR} BEDTWIN_TEST_OUT=${CMAKE_BINARY_DIR}/test-out PYTHONDONTWRITEBYTECODE=1
            ${BEDTWIN_PYTHON} -W ignore::ResourceWarning ${PROJECT_SOURCE_DIR}/tests/e2e/test_${t}.py)

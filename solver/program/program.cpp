@@ -41,6 +41,8 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
   if (!p.is_object()) throw ProgramError("", "a program must be a JSON object");
   if (p.contains("type") && p["type"].is_string() && detail::is_analysis_type(p["type"].get<std::string>()))
     return detail::validate_analysis_program(p, base_dir);
+  if (p.contains("type") && p["type"].is_string() && detail::is_bed_type(p["type"].get<std::string>()))
+    return detail::validate_bed_program(p, base_dir);
   for (const auto& [k, v] : p.items()) {
     bool known = false;
     for (const char* a : kProgramKeys) known = known || k == a;
@@ -50,7 +52,7 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
   if (!p.contains("type") || !p["type"].is_string()) throw ProgramError("type", "'type' must be a string (\"dem\")");
   const std::string type = p["type"].get<std::string>();
   if (type != "dem" && type != "coupled")
-    throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem, coupled, bench, comparison, diagnosis)");
+    throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem, coupled, bench, comparison, diagnosis, bed, bed_run)");
   if (p.contains("name") && (!p["name"].is_string() || p["name"].get<std::string>().size() > 200))
     throw ProgramError("name", "'name' must be a string of at most 200 characters");
   if (p.contains("description") && !p["description"].is_string())
@@ -240,6 +242,7 @@ int run_worker(const json& program, const WorkerOptions& o) {
 
     if (info.type == "coupled") return run_coupled(program, o, info, text, dir);
     if (detail::is_analysis_type(info.type)) return detail::run_analysis_program(program, o, info, text, dir);
+    if (detail::is_bed_type(info.type)) return detail::run_bed_program(program, o, info, text, dir);
     dem::SceneRunOptions so;
     so.out_dir = output.string();
     so.quiet = true;

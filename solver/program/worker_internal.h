@@ -52,5 +52,10 @@ bool is_analysis_type(const std::string& type);
 ProgramInfo validate_analysis_program(const json& program, const std::string& base_dir);
 int run_analysis_program(const json& program, const WorkerOptions& o, const ProgramInfo& info, const std::string& text,
                          const std::filesystem::path& dir);
+// Bed programs: building a bed, a loading program on a built bed (bed_jobs.cpp).
+bool is_bed_type(const std::string& type);
+ProgramInfo validate_bed_program(const json& program, const std::string& base_dir);
+int run_bed_program(const json& program, const WorkerOptions& o, const ProgramInfo& info, const std::string& text,
+                    const std::filesystem::path& dir);
 
 }  // namespace bedtwin::program::detail

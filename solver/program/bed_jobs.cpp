@@ -1,0 +1,208 @@
+// Bed programs: building a ballast bed, and running a loading program on a built bed, as jobs
+// of the worker (docs/programs.md). The server names a bed by the job that built it
+// ("bed_job"); the worker reads the folder ("bed_dir") the server fills in.
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <set>
+
+#include "db/run_file.h"
+#include "solver/bed/builder.h"
+#include "solver/common/atomic_file.h"
+#include "solver/probes/probes.h"
+#include "solver/program/worker_internal.h"
+
+namespace bedtwin::program::detail {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::set<std::string> kBedKeys = {"type", "name", "description", "bed"};
+const std::set<std::string> kBedRunKeys = {"type", "name", "description", "bed_job", "bed_dir", "loading", "sample_hz"};
+
+void only_keys(const json& p, const std::set<std::string>& keys) {
+  for (const auto& [k, v] : p.items())
+    if (!keys.contains(k)) {
+      std::string list;
+      for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
+      throw ProgramError(k, "unknown key '" + k + "' (accepted: " + list + ")");
+    }
+}
+
+std::string program_name(const json& p, const std::string& fallback) {
+  if (!p.contains("name")) return fallback;
+  if (!p["name"].is_string() || p["name"].get<std::string>().size() > 200)
+    throw ProgramError("name", "'name' must be a string of at most 200 characters");
+  return p["name"].get<std::string>();
+}
+
+bed::BedBuildOptions bed_options(const json& p) {
+  if (!p.contains("bed") || !p["bed"].is_object()) throw ProgramError("bed", "a bed program needs 'bed': the bed's options (docs/bed.md)");
+  try {
+    return bed::bed_build_options_from_json(p["bed"], "bed");
+  } catch (const std::invalid_argument& e) {
+    const std::string w = e.what();
+    throw ProgramError(w.substr(0, w.find(':')), w);
+  }
+}
+
+fs::path bed_dir_of(const json& p, const std::string& base_dir) {
+  if (!p.contains("bed_dir") || !p["bed_dir"].is_string())
+    throw ProgramError("bed_job", "'bed_job' must name the job that built the bed (the server sets bed_dir from it)");
+  fs::path dir = p["bed_dir"].get<std::string>();
+  if (dir.is_relative()) dir = fs::path(base_dir) / dir;
+  if (!fs::exists(dir / "bed.json")) throw ProgramError("bed_job", "no built bed in '" + dir.string() + "' (bed.json missing)");
+  return dir;
+}
+
+loading::LoadingProgram loading_program(const json& p) {
+  if (!p.contains("loading")) throw ProgramError("loading", "a bed_run program needs 'loading' (docs/loading.md)");
+  try {
+    return loading::parse_loading(p["loading"], "loading");
+  } catch (const loading::LoadingError& e) {
+    throw ProgramError(e.field(), e.what());
+  }
+}
+
+double sample_rate(const json& p) {
+  if (!p.contains("sample_hz")) return 1000.0;
+  if (!p["sample_hz"].is_number() || !(p["sample_hz"].get<double>() >= 10.0) || p["sample_hz"].get<double>() > 20000.0)
+    throw ProgramError("sample_hz", "'sample_hz' must be a number from 10 to 20000");
+  return p["sample_hz"].get<double>();
+}
+
+void write_run(const fs::path& dir, const std::string& text, const json& summary, std::vector<db::Series> series) {
+  db::RunFileContents rc;
+  rc.program_json = text;
+  rc.code_version = kVersion;
+  rc.summary_json = summary.dump();
+  rc.series = std::move(series);
+  db::write_run_file((dir / "results.h5").string(), rc);
+}
+
+// Building: progress by phase (the work of a phase is not known before it ends): raining
+// 0–40 %, cribs 40–70 %, settling 70–75 %, compaction 75–100 % by cycles.
+int run_bed_build(const json& p, const WorkerOptions& o, const ProgramInfo& info, const std::string& text, const fs::path& dir) {
+  bed::BedBuildOptions bo = bed_options(p);
+  bo.threads = o.threads;
+  emit_started(o, info, false);
+  ProgressEvents progress(o);
+  int layers = 0;
+  const double cycles = std::max(1.0, bo.compaction.cycles);
+  bo.on_progress = [&](const std::string& phase, double t, const std::string& detail) {
+    double pct = 0;
+    if (phase == "under-sleeper layer") pct = std::min(40.0, 4.0 * ++layers);
+    else if (phase == "cribs and shoulders") pct = std::min(70.0, 40.0 + 2.0 * ++layers);
+    else if (phase == "levelled") pct = 40, layers = 0;
+    else if (phase == "trimmed" || phase == "settled") pct = phase == "settled" ? 75 : 70;
+    else if (phase == "compaction") pct = 75.0 + 25.0 * std::min(1.0, std::stod(detail.substr(6)) / cycles);
+    progress(static_cast<std::int64_t>(10 * pct), info.total_steps, t, phase.c_str());
+  };
+  const bed::Bed bed = bed::build_bed(bo);
+  bed::save_bed(bed, dir.string());
+  json summary = bed.report.to_json();
+  summary["type"] = info.type;
+  summary["name"] = info.name;
+  summary["code_version"] = kVersion;
+  summary["files"] = {{"bed", "bed.json"}, {"checkpoint", "bed.ckpt"}, {"particles", "bed.vtu"}, {"results", "results.h5"}};
+  std::vector<db::Series> series;
+  // Per preload cycle: its end in preload time (after the 0.1 s ramp), its number, the settlement.
+  db::Series t{"time", "s", {}, {}}, cyc{"cycle", "1", {}, {}}, set{"sleeper_settlement", "m", {}, {{"quantity", "settlement"}}};
+  for (std::size_t k = 0; k < bed.report.cycle_settlement.size(); ++k) {
+    t.values.push_back(0.1 + static_cast<double>(k + 1) / bo.compaction.frequency);
+    cyc.values.push_back(static_cast<double>(k + 1));
+    set.values.push_back(bed.report.cycle_settlement[k]);
+  }
+  series.push_back(std::move(t));
+  series.push_back(std::move(cyc));
+  series.push_back(std::move(set));
+  write_run(dir, text, summary, std::move(series));
+  progress(info.total_steps, info.total_steps, bed.report.simulated_s, "done");
+  write_file_atomic((dir / "summary.json").string(), summary.dump(2) + "\n");
+  if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
+  return kExitOk;
+}
+
+int run_on_bed(const json& p, const WorkerOptions& o, const ProgramInfo& info, const std::string& text, const fs::path& dir) {
+  const fs::path bdir = bed_dir_of(p, o.base_dir);
+  const loading::LoadingProgram prog = loading_program(p);
+  bed::Bed bed = bed::load_bed(bdir.string(), o.threads);
+  emit_started(o, info, false);
+  ProgressEvents progress(o);
+  probes::BedRunOptions ro;
+  ro.sample_hz = sample_rate(p);
+  const double dt = bed.sys->settings().dt;
+  ro.on_progress = [&](double t, double) { progress(static_cast<std::int64_t>(std::llround(t / dt)), info.total_steps, t); };
+  probes::BedRun run;
+  try {
+    run = probes::run_program_on_bed(bed, prog, bdir.string(), ro);
+  } catch (const loading::LoadingError& e) {
+    throw ProgramError(e.field(), e.what());
+  }
+  probes::write_bed_run(run, (dir / "output").string());
+  json summary = run.summary;
+  summary["type"] = info.type;
+  summary["name"] = info.name;
+  summary["code_version"] = kVersion;
+  if (p.contains("bed_job")) summary["bed"]["job"] = p["bed_job"];
+  summary["files"] = {{"results", "results.h5"}, {"series", "output/series.csv"}};
+  std::vector<db::Series> series;
+  for (std::size_t c = 0; c < run.columns.size(); ++c) {
+    db::Series s{run.columns[c].first, run.columns[c].second, {}, {}};
+    for (const auto& r : run.rows) s.values.push_back(r[c]);
+    series.push_back(std::move(s));
+  }
+  write_run(dir, text, summary, std::move(series));
+  write_file_atomic((dir / "summary.json").string(), summary.dump(2) + "\n");
+  if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
+  return kExitOk;
+}
+
+}  // namespace
+
+bool is_bed_type(const std::string& type) { return type == "bed" || type == "bed_run"; }
+
+ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
+  ProgramInfo info;
+  info.type = p["type"].get<std::string>();
+  if (info.type == "bed") {
+    only_keys(p, kBedKeys);
+    const auto o = bed_options(p);
+    bed::bed_preset(o.preset);
+    info.name = program_name(p, "bed " + o.preset);
+    info.total_steps = 1000;  // per mille of the build (phases, docs/programs.md)
+    return info;
+  }
+  only_keys(p, kBedRunKeys);
+  const fs::path bdir = bed_dir_of(p, base_dir);
+  const loading::LoadingProgram prog = loading_program(p);
+  sample_rate(p);
+  // The bed's preset and step from its file (the checkpoint is read when the run starts).
+  json doc;
+  try {
+    doc = json::parse(read_file((bdir / "bed.json").string()));
+  } catch (const std::exception& e) {
+    throw ProgramError("bed_job", std::string("the bed's bed.json is unreadable: ") + e.what());
+  }
+  const bed::BedPreset preset = bed::bed_preset(doc.at("preset").at("name").get<std::string>());
+  const auto numbers = probes::sleeper_numbers(preset);
+  for (std::size_t i = 0; i < prog.stages.size(); ++i)
+    for (int a = 0; a < 3; ++a)
+      if (prog.stages[i].type != "rest" && prog.stages[i].active[a] && std::find(numbers.begin(), numbers.end(), 3 + a) == numbers.end())
+        throw ProgramError("loading.stages[" + std::to_string(i) + "].actuators",
+                           "actuator F" + std::to_string(3 + a) + " acts on sleeper " + std::to_string(3 + a) + ", which the " + preset.name +
+                               " bed does not have; name the actuators the bed can carry");
+  info.name = program_name(p, "loading program on bed " + preset.name);
+  info.dt = doc.at("time_step_s").get<double>();
+  info.total_steps = static_cast<std::int64_t>(std::ceil(prog.duration() / info.dt));
+  info.spheres = doc.at("report").at("spheres").get<int>();
+  info.bodies = doc.at("report").at("stones").get<int>();
+  return info;
+}
+
+int run_bed_program(const json& p, const WorkerOptions& o, const ProgramInfo& info, const std::string& text, const fs::path& dir) {
+  return info.type == "bed" ? run_bed_build(p, o, info, text, dir) : run_on_bed(p, o, info, text, dir);
+}
+
+}  // namespace bedtwin::program::detail
