@@ -10,6 +10,7 @@
 #include "solver/bed/builder.h"
 #include "solver/common/atomic_file.h"
 #include "solver/probes/probes.h"
+#include "solver/program/bed_figures.h"
 #include "solver/program/worker_internal.h"
 
 namespace bedtwin::program::detail {
@@ -101,11 +102,12 @@ int run_bed_build(const json& p, const WorkerOptions& o, const ProgramInfo& info
   };
   const bed::Bed bed = bed::build_bed(bo);
   bed::save_bed(bed, dir.string());
+  write_section_png(bed, (dir / "section.png").string());
   json summary = bed.report.to_json();
   summary["type"] = info.type;
   summary["name"] = info.name;
   summary["code_version"] = kVersion;
-  summary["files"] = {{"bed", "bed.json"}, {"checkpoint", "bed.ckpt"}, {"particles", "bed.vtu"}, {"results", "results.h5"}};
+  summary["files"] = {{"bed", "bed.json"}, {"checkpoint", "bed.ckpt"}, {"particles", "bed.vtu"}, {"section", "section.png"}, {"results", "results.h5"}};
   std::vector<db::Series> series;
   // Per preload cycle: its end in preload time (after the 0.1 s ramp), its number, the settlement.
   db::Series t{"time", "s", {}, {}}, cyc{"cycle", "1", {}, {}}, set{"sleeper_settlement", "m", {}, {{"quantity", "settlement"}}};
@@ -141,12 +143,13 @@ int run_on_bed(const json& p, const WorkerOptions& o, const ProgramInfo& info, c
     throw ProgramError(e.field(), e.what());
   }
   probes::write_bed_run(run, (dir / "output").string());
+  write_run_png(run, (dir / "output" / "series.png").string());
   json summary = run.summary;
   summary["type"] = info.type;
   summary["name"] = info.name;
   summary["code_version"] = kVersion;
   if (p.contains("bed_job")) summary["bed"]["job"] = p["bed_job"];
-  summary["files"] = {{"results", "results.h5"}, {"series", "output/series.csv"}};
+  summary["files"] = {{"results", "results.h5"}, {"series", "output/series.csv"}, {"plot", "output/series.png"}};
   std::vector<db::Series> series;
   for (std::size_t c = 0; c < run.columns.size(); ++c) {
     db::Series s{run.columns[c].first, run.columns[c].second, {}, {}};
