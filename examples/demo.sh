@@ -2,7 +2,7 @@
 # The demo: the largest real pieces that exist, end to end through the service. The DEM
 # engine's verification report, then bedtwin-server on its embedded defaults (loopback, a free
 # port), a DEM program (400 clumps settling) and a coupled program (a flexible sleeper with its
-# pad on a bed) submitted over JSON-RPC with live progress, their results read back through the
+# pad on a bed), a ballast bed and a loading program on it submitted over JSON-RPC with live progress, their results read back through the
 # protocol, a dashboard screenshot, and the server stopped cleanly.
 set -euo pipefail
 BIN="${1:-build/bin}"
@@ -75,7 +75,30 @@ print("  held-out NRMSE %.3f -> %.3f (%.0f %% lower)" % (g["heldout_nrmse_before
 print("  report:", s["report"])'
 echo "  report folder: $DATA/runs/$DJOB/report (report.md, plots/*.png); dashboard: http://127.0.0.1:$HTTP_PORT/?job=$DJOB"
 echo
-"$BIN/bedtwin" jobs | tail -n 5
+echo "-- a ballast bed built as a job (examples/programs/bed-small.json: the slice scaled to 10-20 mm stones), then a loading program on it --"
+BJOB_OUT="$("$BIN/bedtwin" submit examples/programs/bed-small.json --watch)"
+BJOB="$(echo "$BJOB_OUT" | awk '/^job /{print $2; exit}')"
+"$BIN/bedtwin" results "$BJOB" --json | /usr/bin/python3 -c '
+import json, sys
+s = json.load(sys.stdin)["summary"]
+print("  bed: %d stones, %d spheres; void ratio of the sphere model in the control volume %.3f -> %.3f after %g preload cycle(s); sleeper settlement %.2f mm" % (
+    s["stones"], s["spheres"], s["before_compaction"]["void_ratio_spheres"], s["after_compaction"]["void_ratio_spheres"], s["preload_cycles"], s["sleeper_settlement_mm"]))'
+echo "  section: $DATA/runs/$BJOB/section.png"
+/usr/bin/python3 -c 'import json, sys; p = json.load(open(sys.argv[1])); p["bed_job"] = int(sys.argv[2]); json.dump(p, open(sys.argv[3], "w"))' \
+  examples/programs/bed-run-small.json "$BJOB" "$DATA/bed-run-$BJOB.json"
+RJOB_OUT="$("$BIN/bedtwin" submit "$DATA/bed-run-$BJOB.json" --watch)"
+RJOB="$(echo "$RJOB_OUT" | awk '/^job /{print $2; exit}')"
+"$BIN/bedtwin" results "$RJOB" --json | /usr/bin/python3 -c '
+import json, sys
+s = json.load(sys.stdin)["summary"]
+print("  run on bed job %s (bed.json %s):" % (s["bed"]["job"], s["bed"]["bed_json_fnv1a"]))
+for x in s["sleepers"]:
+    print("    sleeper %d: settlement %.3f mm, contacts max %d mean %.1f, mean reaction %.3f kN" % (x["sleeper"], x["settlement_mm"], x["contacts_max"], x["contacts_mean"], x["mean_reaction_kN"]))
+for x in s["points"]:
+    print("    point %s (%.0f mm below sleeper %d): peak acceleration %.3g m/s2, max displacement %.3f mm" % (x["point"], x["depth_mm"], x["sleeper"], x["peak_acceleration_m_per_s2"], x["max_displacement_mm"]))'
+echo "  plot: $DATA/runs/$RJOB/output/series.png"
+echo
+"$BIN/bedtwin" jobs | tail -n 7
 RUN_DIR="$DATA/runs/$JOB"
 if command -v chromium >/dev/null; then
   chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,900 \
@@ -89,4 +112,5 @@ echo
 echo "Open in ParaView: $RUN_DIR/output/particles.pvd (particles), $RUN_DIR/output/contacts.pvd"
 echo "(force network), $RUN_DIR/results.xmf (final state from results.h5). Arrays: $RUN_DIR/results.h5."
 echo "Coupled run: $DATA/runs/$CJOB/output/sleeper.pvd (deformed sleeper and pad) with particles.pvd."
+echo "Bed: $DATA/runs/$BJOB/bed.vtu (stones' spheres, Glyph by radius) with sleeper1.vtu."
 echo "The server stays reachable while it runs at $BEDTWIN_SERVER; stopping it now (SIGTERM)."

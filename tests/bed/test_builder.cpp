@@ -235,3 +235,20 @@ TEST(BedBuilder, SameBedForOneAndTwoThreads) {
   EXPECT_EQ(one.report.to_json()["after_compaction"], two.report.to_json()["after_compaction"]);
   EXPECT_EQ(one.report.cycle_settlement, two.report.cycle_settlement);
 }
+
+TEST(BedBuilder, ShippedBedProgramsRead) {
+  // The example bed programs carry options the builder accepts (the slice with the calibrated
+  // ballast, the small one as the suite builds it).
+  for (const char* name : {"bed-slice.json", "bed-small.json"}) {
+    std::ifstream f(std::string(BEDTWIN_SOURCE_DIR) + "/examples/programs/" + name);
+    const auto p = nlohmann::json::parse(f);
+    ASSERT_EQ(p["type"], "bed") << name;
+    const auto o = bb::bed_build_options_from_json(p["bed"], name);
+    EXPECT_NO_THROW(o.section.validate()) << name;
+  }
+  std::ifstream f(std::string(BEDTWIN_SOURCE_DIR) + "/examples/programs/bed-slice.json");
+  const auto o = bb::bed_build_options_from_json(nlohmann::json::parse(f)["bed"], "slice");
+  EXPECT_EQ(o.preset, "slice");
+  EXPECT_NEAR(o.ballast.rolling_friction, 0.470, 0.01);  // the calibrated ballast, not the study's 0.03
+  EXPECT_EQ(o.compaction.cycles, 50);
+}
