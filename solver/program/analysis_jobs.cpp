@@ -25,14 +25,6 @@ namespace {
 const std::set<std::string> kBenchKeys = {"type", "name", "description", "loading", "configuration", "model", "output_rate_Hz"};
 const std::set<std::string> kLogKeys = {"type", "name", "description", "log", "measurement_id", "program", "model"};
 
-void only(const json& p, const std::set<std::string>& keys) {
-  for (const auto& [k, v] : p.items())
-    if (!keys.contains(k)) {
-      std::string list;
-      for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
-      throw ProgramError(k, "unknown key '" + k + "' (accepted: " + list + ")");
-    }
-}
 
 analysis::ModelParameters model_of(const json& p) {
   if (!p.contains("model")) return {};
@@ -64,12 +56,6 @@ analysis::BenchLog log_of(const json& p, const std::string& base_dir) {
   }
 }
 
-std::string name_of(const json& p, const std::string& fallback) {
-  if (!p.contains("name")) return fallback;
-  if (!p["name"].is_string() || p["name"].get<std::string>().size() > 200)
-    throw ProgramError("name", "'name' must be a string of at most 200 characters");
-  return p["name"].get<std::string>();
-}
 
 double output_rate(const json& p) {
   if (!p.contains("output_rate_Hz")) return 1000.0;
@@ -78,14 +64,6 @@ double output_rate(const json& p) {
   return p["output_rate_Hz"].get<double>();
 }
 
-void write_results(const fs::path& dir, const std::string& text, const json& summary, std::vector<db::Series> series) {
-  db::RunFileContents rc;
-  rc.program_json = text;
-  rc.code_version = kVersion;
-  rc.summary_json = summary.dump();
-  rc.series = std::move(series);
-  db::write_run_file((dir / "results.h5").string(), rc);
-}
 
 const std::map<std::string, std::string>& si_units() {
   static const std::map<std::string, std::string> u = {{"force", "N"}, {"oil_pressure", "Pa"}, {"acceleration", "m/s^2"},
@@ -209,6 +187,31 @@ int run_log_analysis(const json& p, const WorkerOptions& o, const ProgramInfo& i
 }
 
 }  // namespace
+
+void only(const json& p, const std::set<std::string>& keys) {
+  for (const auto& [k, v] : p.items())
+    if (!keys.contains(k)) {
+      std::string list;
+      for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
+      throw ProgramError(k, "unknown key '" + k + "' (accepted: " + list + ")");
+    }
+}
+
+std::string name_of(const json& p, const std::string& fallback) {
+  if (!p.contains("name")) return fallback;
+  if (!p["name"].is_string() || p["name"].get<std::string>().size() > 200)
+    throw ProgramError("name", "'name' must be a string of at most 200 characters");
+  return p["name"].get<std::string>();
+}
+
+void write_results(const fs::path& dir, const std::string& text, const json& summary, std::vector<db::Series> series) {
+  db::RunFileContents rc;
+  rc.program_json = text;
+  rc.code_version = kVersion;
+  rc.summary_json = summary.dump();
+  rc.series = std::move(series);
+  db::write_run_file((dir / "results.h5").string(), rc);
+}
 
 bool is_analysis_type(const std::string& type) { return type == "bench" || type == "comparison" || type == "diagnosis"; }
 

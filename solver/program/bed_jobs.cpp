@@ -22,21 +22,7 @@ namespace {
 const std::set<std::string> kBedKeys = {"type", "name", "description", "bed"};
 const std::set<std::string> kBedRunKeys = {"type", "name", "description", "bed_job", "bed_dir", "loading", "sample_hz"};
 
-void only_keys(const json& p, const std::set<std::string>& keys) {
-  for (const auto& [k, v] : p.items())
-    if (!keys.contains(k)) {
-      std::string list;
-      for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
-      throw ProgramError(k, "unknown key '" + k + "' (accepted: " + list + ")");
-    }
-}
 
-std::string program_name(const json& p, const std::string& fallback) {
-  if (!p.contains("name")) return fallback;
-  if (!p["name"].is_string() || p["name"].get<std::string>().size() > 200)
-    throw ProgramError("name", "'name' must be a string of at most 200 characters");
-  return p["name"].get<std::string>();
-}
 
 bed::BedBuildOptions bed_options(const json& p) {
   if (!p.contains("bed") || !p["bed"].is_object()) throw ProgramError("bed", "a bed program needs 'bed': the bed's options (docs/bed.md)");
@@ -73,14 +59,6 @@ double sample_rate(const json& p) {
   return p["sample_hz"].get<double>();
 }
 
-void write_run(const fs::path& dir, const std::string& text, const json& summary, std::vector<db::Series> series) {
-  db::RunFileContents rc;
-  rc.program_json = text;
-  rc.code_version = kVersion;
-  rc.summary_json = summary.dump();
-  rc.series = std::move(series);
-  db::write_run_file((dir / "results.h5").string(), rc);
-}
 
 // Building: progress by phase (the work of a phase is not known before it ends): raining
 // 0–40 %, cribs 40–70 %, settling 70–75 %, compaction 75–100 % by cycles.
@@ -119,7 +97,7 @@ int run_bed_build(const json& p, const WorkerOptions& o, const ProgramInfo& info
   series.push_back(std::move(t));
   series.push_back(std::move(cyc));
   series.push_back(std::move(set));
-  write_run(dir, text, summary, std::move(series));
+  write_results(dir, text, summary, std::move(series));
   progress(info.total_steps, info.total_steps, bed.report.simulated_s, "done");
   write_file_atomic((dir / "summary.json").string(), summary.dump(2) + "\n");
   if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
@@ -156,7 +134,7 @@ int run_on_bed(const json& p, const WorkerOptions& o, const ProgramInfo& info, c
     for (const auto& r : run.rows) s.values.push_back(r[c]);
     series.push_back(std::move(s));
   }
-  write_run(dir, text, summary, std::move(series));
+  write_results(dir, text, summary, std::move(series));
   write_file_atomic((dir / "summary.json").string(), summary.dump(2) + "\n");
   if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
   return kExitOk;
@@ -170,14 +148,14 @@ ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
   ProgramInfo info;
   info.type = p["type"].get<std::string>();
   if (info.type == "bed") {
-    only_keys(p, kBedKeys);
+    only(p, kBedKeys);
     const auto o = bed_options(p);
     bed::bed_preset(o.preset);
-    info.name = program_name(p, "bed " + o.preset);
+    info.name = name_of(p, "bed " + o.preset);
     info.total_steps = 1000;  // per mille of the build (phases, docs/programs.md)
     return info;
   }
-  only_keys(p, kBedRunKeys);
+  only(p, kBedRunKeys);
   const fs::path bdir = bed_dir_of(p, base_dir);
   const loading::LoadingProgram prog = loading_program(p);
   sample_rate(p);
@@ -196,7 +174,7 @@ ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
         throw ProgramError("loading.stages[" + std::to_string(i) + "].actuators",
                            "actuator F" + std::to_string(3 + a) + " acts on sleeper " + std::to_string(3 + a) + ", which the " + preset.name +
                                " bed does not have; name the actuators the bed can carry");
-  info.name = program_name(p, "loading program on bed " + preset.name);
+  info.name = name_of(p, "loading program on bed " + preset.name);
   info.dt = doc.at("time_step_s").get<double>();
   info.total_steps = static_cast<std::int64_t>(std::ceil(prog.duration() / info.dt));
   info.spheres = doc.at("report").at("spheres").get<int>();

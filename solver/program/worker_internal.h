@@ -2,8 +2,12 @@
 // Pieces the worker's program kinds share (program.cpp, analysis_jobs.cpp).
 #include <chrono>
 #include <filesystem>
+#include <set>
+#include <string>
+#include <vector>
 
 #include "bedtwin/version.h"
+#include "db/run_file.h"
 #include "solver/program/program.h"
 
 namespace bedtwin::program::detail {
@@ -47,6 +51,12 @@ inline int fail(const WorkerOptions& o, int code, const std::string& msg, const 
   return code;
 }
 
+// Keys of a program outside `keys` are errors naming the key and the accepted ones.
+void only(const json& p, const std::set<std::string>& keys);
+// The program's "name" (at most 200 characters), or the fallback.
+std::string name_of(const json& p, const std::string& fallback);
+// DIR/results.h5 with the program, the code version, the summary and the series.
+void write_results(const std::filesystem::path& dir, const std::string& text, const json& summary, std::vector<db::Series> series);
 // Bench, comparison and diagnosis programs (docs/programs.md).
 bool is_analysis_type(const std::string& type);
 ProgramInfo validate_analysis_program(const json& program, const std::string& base_dir);
