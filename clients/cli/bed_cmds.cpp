@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "solver/bed/builder.h"
+#include "solver/dem/scene.h"
 #include "solver/probes/probes.h"
 #include "solver/program/bed_figures.h"
 #include "solver/bed/calibrate.h"
@@ -285,6 +286,7 @@ int run_bed_build(const Options& o) {
   if (o.cycles >= 0) bo.compaction.cycles = o.cycles;
   if (!o.params_file.empty()) bo.ballast = bed::calibration_params_from_json(read_json_file(o.params_file), o.params_file);
   bo.threads = o.threads;
+  bo.should_stop = [] { return dem::stop_requested(); };  // SIGINT/SIGTERM: stop, save nothing
   if (!o.quiet)
     bo.on_progress = [](const std::string& phase, double t, const std::string& detail) {
       fmt::print(stderr, "[bed] t = {:.3f} s  {}: {}\n", t, phase, detail);

@@ -216,9 +216,9 @@ dem::Settings bed_settings(const BedBuildOptions& o, double min_radius) {
 // ballast's force and `load(t)` (N, downward, per sleeper of the model), semi-implicit Euler at
 // the DEM step.
 void run_with_sleepers(DemSystem& sys, std::vector<SleeperBox>& sleepers, std::int64_t steps,
-                       const SleeperLoad& load) {
+                       const SleeperLoad& load, const std::function<bool()>& should_stop = {}) {
   const double dt = sys.settings().dt;
-  sys.run(steps, [&](std::int64_t) {
+  run_stoppable(sys, steps, should_stop, [&](std::int64_t) {
     const double t = sys.time();
     for (std::size_t k = 0; k < sleepers.size(); ++k) {
       auto& s = sleepers[k];
@@ -390,8 +390,8 @@ struct Build {
   // `load(t)` (N, downward, per sleeper of this model).
   void run(std::int64_t steps, bool sleepers_free = false) {
     simulated += static_cast<double>(steps) * sys->settings().dt;
-    if (!sleepers_free || sleepers.empty()) sys->run(steps);
-    else run_with_sleepers(*sys, sleepers, steps, {});
+    if (!sleepers_free || sleepers.empty()) run_stoppable(*sys, steps, o.should_stop);
+    else run_with_sleepers(*sys, sleepers, steps, {}, o.should_stop);
     sphere_steps += static_cast<double>(steps) * sys->sphere_count();
   }
   double sleeper_bottom(const SleeperBox& s) const {
@@ -430,6 +430,7 @@ struct Build {
     ro.settle_s = o.layer_settle_s;
     ro.admit = admit;
     ro.done = done;
+    ro.should_stop = o.should_stop;
     ro.on_layer = [&](int layer, int placed) {
       progress(phase, "layer " + std::to_string(layer) + ", " + std::to_string(placed) + " stones, " +
                           std::to_string(sys->sphere_count()) + " spheres");
@@ -583,6 +584,7 @@ Bed build_bed(const BedBuildOptions& o) {
   Bed bed;
   bed.options = o;
   bed.options.on_progress = nullptr;
+  bed.options.should_stop = nullptr;
   bed.report.time_step = b.set.dt;
   b.g.wall_offset = 2.0 * dmax;
   b.g.yhi = b.g.B + b.g.wall_offset;
@@ -670,7 +672,9 @@ Bed build_bed(const BedBuildOptions& o) {
   bed.report.after_compaction = bed.report.before_compaction;
   bed.report.sleeper_contacts = sleeper_contacts(bed);
   // 5. Compaction preload on the built bed (the same step as `bedtwin bed compact` on a saved one).
+  bed.options.should_stop = o.should_stop;
   compact_bed(bed, o.compaction, o.on_progress);
+  bed.options.should_stop = nullptr;
   bed.report.wall_s = seconds_since(t0);
   return bed;
 }
@@ -707,7 +711,7 @@ void compact_bed(Bed& bed, const CompactionOptions& c,
   };
   double steps_run = 0;
   auto go = [&](std::int64_t n, bool loaded) {
-    run_with_sleepers(sys, bed.sleepers, n, loaded ? SleeperLoad(load) : SleeperLoad());
+    run_with_sleepers(sys, bed.sleepers, n, loaded ? SleeperLoad(load) : SleeperLoad(), bed.options.should_stop);
     steps_run += static_cast<double>(n);
   };
   go(static_cast<std::int64_t>(ramp / dt), true);

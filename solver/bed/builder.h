@@ -49,6 +49,7 @@ struct BedBuildOptions {
   std::uint64_t seed = 1;
   int threads = 0;                  // 0: all cores; the bed does not depend on it
   std::function<void(const std::string& phase, double simulated_s, const std::string& detail)> on_progress;
+  std::function<bool()> should_stop;  // polled every 200 steps: true stops the build (BuildStopped)
 };
 
 // The bed's sleepers as rigid boxes that move vertically (mass and load per sleeper).

@@ -122,6 +122,20 @@ double Heightmap::quantile(double q, const std::function<bool(double, double)>& 
   return v[k];
 }
 
+void run_stoppable(dem::DemSystem& sys, std::int64_t steps, const std::function<bool()>& should_stop,
+                   const std::function<void(std::int64_t)>& each_step) {
+  if (!should_stop) {
+    sys.run(steps, each_step);
+    return;
+  }
+  for (std::int64_t done = 0; done < steps;) {
+    const std::int64_t n = std::min<std::int64_t>(200, steps - done);
+    sys.run(n, each_step);
+    done += n;
+    if (should_stop()) throw BuildStopped("bed: stopped at simulated time " + std::to_string(sys.time()) + " s");
+  }
+}
+
 namespace {
 double fastest(const dem::DemSystem& sys) {
   double v = 0;
@@ -216,11 +230,11 @@ HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem
     ++rep.layers;
     // Settle, and go on until the fastest stone is slower than settled_speed (at most 4 more
     // settle times), so that `done` judges a heap at rest.
-    sys.run(settle_steps);
+    run_stoppable(sys, settle_steps, o.should_stop);
     rep.simulated_s += settle_steps * dt;
     const auto chunk = std::max<std::int64_t>(1, settle_steps / 2);
     for (int extra = 0; extra < 8 && fastest(sys) > o.settled_speed; ++extra) {
-      sys.run(chunk);
+      run_stoppable(sys, chunk, o.should_stop);
       rep.simulated_s += chunk * dt;
     }
     if (o.on_layer) o.on_layer(rep.layers, rep.placed);

@@ -3,6 +3,7 @@
 // no stone falls further than a layer (a single tall rain drops stones up to a metre onto each
 // other, which at a reduced modulus overlaps small spheres beyond the engine's guard).
 #include <functional>
+#include <stdexcept>
 
 #include "solver/dem/generate.h"
 #include "solver/dem/system.h"
@@ -78,7 +79,18 @@ struct HeapRainOptions {
   // Stop raining (checked after each settled layer).
   std::function<bool(const dem::DemSystem&)> done;
   std::function<void(int layer, int placed)> on_layer;
+  std::function<bool()> should_stop;  // polled every 200 steps; true throws BuildStopped
 };
+
+// A build stopped from outside (should_stop); nothing is saved.
+class BuildStopped : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Runs `steps` steps in chunks of 200, calling should_stop between them (throws BuildStopped).
+void run_stoppable(dem::DemSystem& sys, std::int64_t steps, const std::function<bool()>& should_stop,
+                   const std::function<void(std::int64_t)>& each_step = {});
 
 struct HeapRainReport {
   int layers = 0;

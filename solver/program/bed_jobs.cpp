@@ -8,6 +8,8 @@
 
 #include "db/run_file.h"
 #include "solver/bed/builder.h"
+#include "solver/bed/deposit.h"
+#include "solver/dem/scene.h"
 #include "solver/common/atomic_file.h"
 #include "solver/probes/probes.h"
 #include "solver/program/bed_figures.h"
@@ -78,7 +80,14 @@ int run_bed_build(const json& p, const WorkerOptions& o, const ProgramInfo& info
     else if (phase == "compaction") pct = 75.0 + 25.0 * std::min(1.0, std::stod(detail.substr(6)) / cycles);
     progress(static_cast<std::int64_t>(10 * pct), info.total_steps, t, phase.c_str());
   };
-  const bed::Bed bed = bed::build_bed(bo);
+  bo.should_stop = [] { return dem::stop_requested(); };
+  bed::Bed bed;
+  try {
+    bed = bed::build_bed(bo);
+  } catch (const bed::BuildStopped& e) {
+    if (o.emit) o.emit(json{{"event", "stopped"}, {"message", std::string(e.what()) + "; a bed build restarts from the beginning"}});
+    return kExitStopped;
+  }
   bed::save_bed(bed, dir.string());
   write_section_png(bed, (dir / "section.png").string());
   json summary = bed.report.to_json();
@@ -112,6 +121,7 @@ int run_on_bed(const json& p, const WorkerOptions& o, const ProgramInfo& info, c
   ProgressEvents progress(o);
   probes::BedRunOptions ro;
   ro.sample_hz = sample_rate(p);
+  ro.should_stop = [] { return dem::stop_requested(); };
   const double dt = bed.sys->settings().dt;
   ro.on_progress = [&](double t, double) { progress(static_cast<std::int64_t>(std::llround(t / dt)), info.total_steps, t); };
   probes::BedRun run;
@@ -119,6 +129,11 @@ int run_on_bed(const json& p, const WorkerOptions& o, const ProgramInfo& info, c
     run = probes::run_program_on_bed(bed, prog, bdir.string(), ro);
   } catch (const loading::LoadingError& e) {
     throw ProgramError(e.field(), e.what());
+  }
+  if (run.summary.value("stopped", false)) {
+    if (o.emit) o.emit(json{{"event", "stopped"}, {"message", "stopped at " + std::to_string(run.summary["simulated_s"].get<double>()) +
+                                                                " s of the program; a run on a bed restarts from the bed"}});
+    return kExitStopped;
   }
   probes::write_bed_run(run, (dir / "output").string());
   write_run_png(run, (dir / "output" / "series.png").string());

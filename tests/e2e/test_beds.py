@@ -4,6 +4,7 @@ protocol and the run says which bed it used; a bed_run that names a folder itsel
 not a bed, or an actuator the bed has no sleeper for is refused naming the field."""
 
 import json
+import time
 import unittest
 
 from harness import SOURCE, RpcError, Server
@@ -60,6 +61,26 @@ class BedServiceTest(unittest.TestCase):
             contacts = r["series"]["sleeper4_contacts"]["values"]
             self.assertGreater(len(contacts), 50)
             self.assertEqual(max(contacts), rs["sleepers"][0]["contacts_max"])
+
+    def test_cancel_stops_a_build(self):
+        # A bed build polls for the stop signal while it runs: cancelled within seconds, not at
+        # the end of the build.
+        build = json.loads((DATA / "bed-program.json").read_text())
+        build["bed"]["seed"] = 99
+        with self.srv.client() as c:
+            job = c.submit(build)
+            deadline = time.time() + 120
+            while time.time() < deadline:
+                j = c.job(job["job_id"])
+                if j["state"] == "running" and j.get("step", 0) > 0:
+                    break
+                time.sleep(0.5)
+            self.assertEqual(c.job(job["job_id"])["state"], "running")
+            c.cancel(job["job_id"])
+            t0 = time.time()
+            done = c.wait(job["job_id"], timeout=60)
+            self.assertEqual(done["state"], "cancelled", done)
+            self.assertLess(time.time() - t0, 30)
 
 
 if __name__ == "__main__":
