@@ -119,6 +119,9 @@ add_test(NAME cli_bed_run_mini COMMAND bedtwin bed run ${CMAKE_BINARY_DIR}/test-
 set_tests_properties(cli_bed_run_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "sleeper 4: settlement .*point 2 .*point 4 .*series.csv")
 add_test(NAME cli_bed_run_refuses_missing_sleeper COMMAND bedtwin bed run ${CMAKE_BINARY_DIR}/test-out/mini-bed --program ${PROJECT_SOURCE_DIR}/tests/data/bed/three-actuators.json --quiet --out ${CMAKE_BINARY_DIR}/test-out/never)
 set_tests_properties(cli_bed_run_refuses_missing_sleeper PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "loading.stages\\[0\\].actuators: actuator F3 acts on sleeper 3, which the slice bed does not have")
+# The plan prices what the builder builds: its spheres per stone unless --spheres says otherwise.
+add_test(NAME cli_bed_plan_builder_defaults COMMAND bedtwin bed plan --preset slice --json)
+set_tests_properties(cli_bed_plan_builder_defaults PROPERTIES PASS_REGULAR_EXPRESSION "\"spheres_per_stone\": 8,.*\"stones\": 14442")
 add_test(NAME cli_bed_rejects_unknown_key COMMAND bedtwin bed build --config ${PROJECT_SOURCE_DIR}/tests/data/bed/unknown-key.json --out ${CMAKE_BINARY_DIR}/test-out/never)
 set_tests_properties(cli_bed_rejects_unknown_key PROPERTIES PASS_REGULAR_EXPRESSION "unknown-key.json.compaction.cyles: unknown key")
 # The shipped calibrated parameters load and still meet the tilt target (the robust one: Coulomb).

@@ -49,6 +49,7 @@ struct Options {
   int threads = 0;
   bool quiet = false;
   CLI::App* build_cmd = nullptr;
+  CLI::App* plan_cmd = nullptr;
 };
 
 json read_json_file(const std::string& path) {
@@ -237,8 +238,8 @@ int run_plan(const Options& o) {
     const auto m = bed::synthetic_stone(p);
     t.push_back({bed::mesh_mass_properties(m).volume, bed::measure_stone(m).sieve_size});
   }
-  bed::PlanOptions po;
-  po.spheres_per_stone = o.spheres;
+  bed::PlanOptions po;  // the builder's spheres per stone and sphere floor unless --spheres says
+  if (o.plan_cmd && o.plan_cmd->count("--spheres")) po.spheres_per_stone = o.spheres;
   po.seed = o.seed;
   const bed::CrossSection xs;
   std::vector<std::string> names = o.preset == "all" ? bed::bed_preset_names() : std::vector<std::string>{o.preset};
@@ -431,7 +432,8 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   bedcmd->require_subcommand(1);
   auto* plan = bedcmd->add_subcommand("plan", "What a preset holds and costs: volumes, stones, spheres, time step, sphere-steps");
   plan->add_option("--preset", o->preset, "full7, bench3, slice or all")->check(CLI::IsMember({"full7", "bench3", "slice", "all"}))->capture_default_str();
-  plan->add_option("--spheres", o->spheres, "Spheres per stone")->check(CLI::Range(1, 1000))->capture_default_str();
+  plan->add_option("--spheres", o->spheres, "Spheres per stone (default 8, the builder's)")->check(CLI::Range(1, 1000));
+  o->plan_cmd = plan;
   plan->add_option("--seed", o->seed, "Random seed of the gradation draw")->capture_default_str();
   plan->add_flag("--json", o->json_out, "Print JSON");
   auto* build = bedcmd->add_subcommand("build", "Build a bed: rain, level, place the sleepers, fill cribs and shoulders, trim, compact; save it");

@@ -65,8 +65,8 @@ struct BedPlan {
 struct PlanOptions {
   double void_ratio = 0.332;
   double density = 2650;            // kg/m³
-  int spheres_per_stone = 30;
-  double min_sphere_fraction = 0.06;  // smallest sphere / sieve size (the filling's floor)
+  int spheres_per_stone = 8;            // the bed builder's default (BedBuildOptions)
+  double min_sphere_fraction = 0.15;  // smallest sphere / sieve size (the filling's floor), as the builder
   double youngs_modulus = 5e8, poisson_ratio = 0.25, dt_fraction = 0.2;
   double deposition_s = 1.5;        // rain and settle
   double preload_cycles = 50, preload_hz = 2;  // compaction preload [paper]
