@@ -63,6 +63,10 @@ add_test(NAME cli_couple_refuses_unstable COMMAND bash ${PROJECT_SOURCE_DIR}/tes
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/coupled-unstable)
 set_tests_properties(cli_couple_refuses_unstable PROPERTIES PASS_REGULAR_EXPRESSION "refused as expected")
 
+# A coupled run stopped twice by SIGTERM and continued equals the uninterrupted run.
+add_test(NAME cli_couple_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume.sh $<TARGET_FILE:bedtwin>
+         ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/couple-resume)
+set_tests_properties(cli_couple_resumes PROPERTIES PASS_REGULAR_EXPRESSION "the same series")
 # SIGTERM makes `bedtwin dem` write its checkpoint and exit with status 3; --restart finishes it.
 add_test(NAME cli_dem_sigterm_checkpoints COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/sigterm_restart.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json ${CMAKE_BINARY_DIR}/test-out/sigterm)
@@ -111,6 +115,10 @@ set_tests_properties(cli_calibrate_rejects_unknown_key PROPERTIES PASS_REGULAR_E
 # bed option file with a misspelt key is refused naming it.
 add_test(NAME cli_bed_build_mini COMMAND bedtwin bed build --config ${PROJECT_SOURCE_DIR}/tests/data/bed/mini-bed.json --cycles 1 --threads 1 --quiet --out ${CMAKE_BINARY_DIR}/test-out/mini-bed)
 set_tests_properties(cli_bed_build_mini PROPERTIES FIXTURES_SETUP mini_bed PASS_REGULAR_EXPRESSION "bed slice: [0-9]+ stones.*void ratio in the control volume.*saved:")
+# Stopped by SIGTERM and run again, a build continues from its resume point to the same bed.
+add_test(NAME cli_bed_build_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/bed_resume.sh $<TARGET_FILE:bedtwin>
+         ${PROJECT_SOURCE_DIR}/tests/data/bed/mini-bed.json ${CMAKE_BINARY_DIR}/test-out/mini-bed ${CMAKE_BINARY_DIR}/test-out/mini-bed-resumed)
+set_tests_properties(cli_bed_build_resumes PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the same bed")
 add_test(NAME cli_bed_info_mini COMMAND bedtwin bed info ${CMAKE_BINARY_DIR}/test-out/mini-bed)
 set_tests_properties(cli_bed_info_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "reloaded from the checkpoint: [0-9]+ stones")
 add_test(NAME paraview_reads_bed COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_bed.py ${CMAKE_BINARY_DIR}/test-out/mini-bed)

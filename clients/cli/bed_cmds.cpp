@@ -1,5 +1,6 @@
 #include "clients/cli/bed_cmds.h"
 
+#include <csignal>
 #include <filesystem>
 #include <fmt/core.h>
 #include <fstream>
@@ -8,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "solver/bed/builder.h"
+#include "solver/bed/deposit.h"
 #include "solver/dem/scene.h"
 #include "solver/probes/probes.h"
 #include "solver/program/bed_figures.h"
@@ -48,6 +50,7 @@ struct Options {
   double cycles = -1;
   int threads = 0;
   bool quiet = false;
+  bool fresh = false;
   CLI::App* build_cmd = nullptr;
   CLI::App* plan_cmd = nullptr;
 };
@@ -277,6 +280,8 @@ void print_bed(const json& r) {
              r["time_step_s"].get<double>(), r["sphere_steps"].get<double>(), r["wall_s"].get<double>());
 }
 
+extern "C" void on_stop(int) { dem::request_stop(); }
+
 int run_bed_build(const Options& o) {
   bed::BedBuildOptions bo;
   if (!o.config.empty()) bo = bed::bed_build_options_from_json(read_json_file(o.config), o.config);
@@ -287,12 +292,26 @@ int run_bed_build(const Options& o) {
   if (o.cycles >= 0) bo.compaction.cycles = o.cycles;
   if (!o.params_file.empty()) bo.ballast = bed::calibration_params_from_json(read_json_file(o.params_file), o.params_file);
   bo.threads = o.threads;
-  bo.should_stop = [] { return dem::stop_requested(); };  // SIGINT/SIGTERM: stop, save nothing
+  // SIGINT/SIGTERM stop the build; its resume points (after every layer, phase and preload
+  // cycle) stay in OUT/resume, and the same command continues from the last.
+  for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop);
+  bo.should_stop = [] { return dem::stop_requested(); };
+  bo.resume_dir = o.out + "/resume";
+  if (o.fresh) std::filesystem::remove_all(bo.resume_dir);
   if (!o.quiet)
     bo.on_progress = [](const std::string& phase, double t, const std::string& detail) {
       fmt::print(stderr, "[bed] t = {:.3f} s  {}: {}\n", t, phase, detail);
     };
-  const auto bed = bed::build_bed(bo);
+  bed::Bed bed;
+  try {
+    bed = bed::build_bed(bo);
+  } catch (const bed::BuildStopped& e) {
+    const auto rp = bed::read_resume_point(bo.resume_dir);
+    if (rp.stage.empty()) fmt::print(stderr, "{}; no resume point yet: the build starts over\n", e.what());
+    else fmt::print(stderr, "{}; resumes from '{}' ({:.3f} s simulated): run the same command again\n", e.what(), rp.detail, rp.simulated_s);
+    return rp.stage.empty() ? 4 : dem::kExitCheckpointed;
+  }
+  std::filesystem::remove_all(bo.resume_dir);
   bed::save_bed(bed, o.out);
   program::write_section_png(bed, o.out + "/section.png");
   const json r = bed.report.to_json();
@@ -445,6 +464,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   build->add_option("--params", o->params_file, "Ballast parameters (a `calibrate search --out` file)")->check(CLI::ExistingFile);
   build->add_option("--threads", o->threads, "Threads (0: all cores; the bed does not depend on it)")->check(CLI::Range(0, 1024));
   build->add_option("--out", o->out, "Folder for bed.json, bed.ckpt, bed.vtu")->required();
+  build->add_flag("--fresh", o->fresh, "Start over even if OUT/resume holds a stopped build");
   build->add_flag("--json", o->json_out, "Print the report as JSON");
   build->add_flag("--quiet", o->quiet, "No progress lines");
   o->build_cmd = build;

@@ -18,6 +18,7 @@
 #include "clients/cli/remote.h"
 #include "solver/program/program.h"
 #include "solver/coupling/scene.h"
+#include "solver/dem/resume_journal.h"
 #include "solver/dem/bench_cases.h"
 #include "solver/dem/scene.h"
 #include "solver/verify/report.h"
@@ -94,8 +95,10 @@ int cmd_run(const std::string& file, bedtwin::program::WorkerOptions o, bool eve
       fmt::print(stderr, "{}step {}/{} ({:.1f} %), t = {:.4g} s{}", tty ? "\r" : "", ev["step"].get<long long>(),
                  ev["total"].get<long long>(), ev["percent"].get<double>(), ev["sim_time"].get<double>(), tty ? "\033[K" : "\n");
     else if (kind == "checkpointed")
-      fmt::print(stderr, "\nstopped at step {}; checkpoint written; run the same command again to continue\n",
-                 ev["step"].get<long long>());
+      fmt::print(stderr, "\nstopped {}; checkpoint written; run the same command again to continue\n",
+                 ev.contains("message") ? "(" + ev["message"].get<std::string>() + ")" : "at step " + std::to_string(ev.value("step", 0LL)));
+    else if (kind == "stopped")
+      fmt::print(stderr, "\nstopped: {}\n", ev.value("message", std::string("no checkpoint")));
     else if (kind == "error")
       fmt::print(stderr, "\nbedtwin: error: {}\n", ev["message"].get<std::string>());
     else if (kind == "done")
@@ -104,7 +107,7 @@ int cmd_run(const std::string& file, bedtwin::program::WorkerOptions o, bool eve
   return bedtwin::program::run_worker(program, o);
 }
 
-int cmd_couple(const std::string& file, const std::string& out, int threads, bool quiet, bool as_json) {
+int cmd_couple(const std::string& file, const std::string& out, int threads, bool quiet, bool as_json, bool fresh) {
   std::ifstream in(file);
   if (!in) throw std::invalid_argument("cannot open scene file '" + file + "'");
   json doc;
@@ -116,6 +119,12 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
   bedtwin::coupling::CoupledRunOptions o;
   o.out_dir = out;
   o.threads = threads;
+  // SIGTERM, SIGINT and SIGUSR1 save the run's state in OUT (resume.json) and stop with exit
+  // status 3; the same command continues it (--fresh starts over).
+  for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop_signal);
+  o.should_stop = [] { return bedtwin::dem::stop_requested(); };
+  o.resume_dir = out;
+  if (fresh) std::filesystem::remove(std::filesystem::path(out) / "resume.json");
   const bool tty = isatty(STDERR_FILENO) != 0;
   auto last = std::chrono::steady_clock::now();
   if (!quiet)
@@ -127,7 +136,14 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
                  tty ? "\033[K" : "\n");
       if (tty && k == total) fmt::print(stderr, "\n");
     };
-  const auto s = bedtwin::coupling::run_coupled_scene(doc, ".", o);
+  bedtwin::coupling::CoupledSummary s;
+  try {
+    s = bedtwin::coupling::run_coupled_scene(doc, ".", o);
+  } catch (const bedtwin::coupling::CoupledRunStopped& e) {
+    const auto rp = bedtwin::dem::read_resume_point(out);
+    fmt::print(stderr, "\n{}; {}\n", e.what(), rp.stage.empty() ? "nothing saved" : "saved (" + rp.detail + "): run the same command again to continue");
+    return rp.stage.empty() ? 4 : bedtwin::dem::kExitCheckpointed;
+  }
   if (as_json) {
     std::cout << s.to_json().dump(2) << "\n";
     return 0;
@@ -265,12 +281,13 @@ int main(int argc, char** argv) {
   auto* couple = app.add_subcommand("couple", "Run a coupled scene: a flexible sleeper on a DEM bed (docs/coupled-scene.md)");
   std::string couple_scene, couple_out = "out/coupled";
   int couple_threads = 0;
-  bool couple_quiet = false, couple_json = false;
+  bool couple_quiet = false, couple_json = false, couple_fresh = false;
   couple->add_option("scene", couple_scene, "Coupled scene file (JSON)")->required()->check(CLI::ExistingFile);
   couple->add_option("--out", couple_out, "Output folder")->capture_default_str();
   couple->add_option("--threads", couple_threads, "DEM threads (default: the bed scene's)")->check(CLI::Range(1, 1024));
   couple->add_flag("--quiet", couple_quiet, "No progress on the terminal");
   couple->add_flag("--json", couple_json, "Print the summary as JSON");
+  couple->add_flag("--fresh", couple_fresh, "Start over even if OUT holds a stopped run's state");
 
   auto remote = bedtwin::cli::add_remote_commands(app);
   auto analysis = bedtwin::cli::add_analysis_commands(app);
@@ -279,7 +296,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     if (*run) return cmd_run(run_program, run_opts, run_events);
-    if (*couple) return cmd_couple(couple_scene, couple_out, couple_threads, couple_quiet, couple_json);
+    if (*couple) return cmd_couple(couple_scene, couple_out, couple_threads, couple_quiet, couple_json, couple_fresh);
     if (const int rc = remote(); rc >= 0) return rc;
     if (const int rc = analysis(); rc >= 0) return rc;
     if (const int rc = bed(); rc >= 0) return rc;

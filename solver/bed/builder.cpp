@@ -16,6 +16,7 @@
 #include "solver/bed/sphere_fill.h"
 #include "solver/bed/stone.h"
 #include "solver/common/atomic_file.h"
+#include "solver/dem/resume_journal.h"
 #include "solver/dem/vtk_writer.h"
 
 namespace bedtwin::bed {
@@ -26,6 +27,12 @@ using dem::Vec3;
 using nlohmann::json;
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kBallast = 0, kBase = 1, kSleeper = 2, kSmooth = 3;
+
+std::string fmt_fixed(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -361,6 +368,30 @@ json BedReport::to_json() const {
 
 namespace {
 
+json sleepers_json(const std::vector<SleeperBox>& sleepers) {
+  json sl = json::array();
+  for (const auto& s : sleepers)
+    sl.push_back({{"mesh", s.mesh}, {"x_centre_m", s.x_centre}, {"mass_kg", s.mass}, {"z0_m", s.z0}, {"velocity_m_per_s", s.velocity}});
+  return sl;
+}
+
+std::vector<SleeperBox> sleepers_from_json(const json& sl) {
+  std::vector<SleeperBox> out;
+  for (const auto& s : sl)
+    out.push_back({s.at("mesh").get<int>(), s.at("x_centre_m").get<double>(), s.at("mass_kg").get<double>(), s.at("z0_m").get<double>(),
+                   s.at("velocity_m_per_s").get<double>()});
+  return out;
+}
+
+// The report's figures in SI, exactly (the report's JSON converts some to mm and percent).
+json report_state(const BedReport& r) {
+  return {{"report", r.to_json()},
+          {"cycle_settlement_m", r.cycle_settlement},
+          {"achieved_passing", r.achieved_passing},
+          {"max_gradation_deviation", r.max_gradation_deviation},
+          {"sleeper_settlement_m", r.sleeper_settlement}};
+}
+
 // The state a build carries between its phases.
 struct Build {
   Build(const BedBuildOptions& opts, Geometry geo, dem::MaterialTable table) : o(opts), g(std::move(geo)), mt(std::move(table)) {}
@@ -382,6 +413,7 @@ struct Build {
   std::string fill_state = "not measured";  // how full the last `done` check found the heap
   dem::Rng supply_rng{0};
   double supply_volume = 0;  // m³ of stone per extra draw
+  int draw_rounds = 0;       // more_stones() calls (the first included)
 
   void progress(const std::string& phase, const std::string& detail) const {
     if (o.on_progress) o.on_progress(phase, sys ? sys->time() : 0.0, detail);
@@ -419,8 +451,11 @@ struct Build {
     sys = std::move(next);
     body_draw = std::move(next_draw);
   }
-  HeapRainReport rain(const std::string& phase, const std::function<bool(const Vec3&, double)>& admit,
-                      const std::function<bool(const DemSystem&)>& done) {
+  // Rains until `done`; after every settled layer `save_point(rain state)` may record a resume
+  // point, and `resume` (such a state) continues a rain where it stood.
+  void rain(const std::string& phase, const std::function<bool(const Vec3&, double)>& admit,
+            const std::function<bool(const DemSystem&)>& done, const json& resume,
+            const std::function<void(const json&)>& save_point) {
     HeapRainOptions ro;
     ro.lo = Eigen::Vector2d(0.0, g.ylo);
     ro.hi = Eigen::Vector2d(g.length, g.yhi);
@@ -431,44 +466,69 @@ struct Build {
     ro.admit = admit;
     ro.done = done;
     ro.should_stop = o.should_stop;
-    ro.on_layer = [&](int layer, int placed) {
-      progress(phase, "layer " + std::to_string(layer) + ", " + std::to_string(placed) + " stones, " +
-                          std::to_string(sys->sphere_count()) + " spheres");
+    ro.on_layer = [&](const HeapRainReport& r) {
+      progress(phase, "layer " + std::to_string(r.layers) + ", " + std::to_string(r.placed) + " stones, " + std::to_string(sys->sphere_count()) +
+                          " spheres; settled " + fmt_fixed(r.last_settle_s, 2) + " s, " + fmt_fixed(100 * r.last_moving_share, 1) +
+                          " % of the stones faster than " + fmt_fixed(ro.settled_speed, 2) + " m/s");
     };
-    HeapRainReport total;
+    int total_layers = 0, total_placed = 0;
     for (int round = 0;; ++round) {
-      std::vector<dem::PackItem> items;
+      // A round rains the unused draws in order (the pending ones of a resumed round).
       std::vector<std::size_t> draw_of;
-      for (std::size_t k = 0; k < shapes.size(); ++k)
-        if (!used[k]) {
-          items.push_back({&shapes[k], 0.0, kBallast});
-          draw_of.push_back(k);
+      std::uint64_t rng_state = o.seed * 1000003ULL + static_cast<std::uint64_t>(sys->body_count());
+      HeapRainReport so_far;
+      std::size_t round_items = 0;
+      int round_placed = 0;
+      if (round == 0 && !resume.is_null()) {
+        round = resume.at("round");
+        draw_of = resume.at("pending").get<std::vector<std::size_t>>();
+        rng_state = resume.at("rng");
+        so_far.layers = resume.at("layers");
+        so_far.placed = resume.at("placed");
+        round_items = resume.at("round_items");
+        round_placed = resume.at("round_placed");
+        total_layers = resume.at("total_layers");
+        total_placed = resume.at("total_placed");
+      } else {
+        for (std::size_t k = 0; k < shapes.size(); ++k)
+          if (!used[k]) draw_of.push_back(k);
+        round_items = draw_of.size();
+      }
+      std::vector<dem::PackItem> items;
+      for (std::size_t k : draw_of) items.push_back({&shapes[k], 0.0, kBallast});
+      HeapRain hr(*sys, items, ro, rng_state, so_far);
+      std::size_t seen = 0;
+      for (;;) {
+        const auto steps0 = sys->step_count();
+        const double sim0 = hr.report().simulated_s;
+        const bool more = hr.layer();
+        sphere_steps += static_cast<double>(sys->step_count() - steps0) * sys->sphere_count();
+        simulated += hr.report().simulated_s - sim0;
+        const auto& placed = hr.report().placed_items;
+        for (; seen < placed.size(); ++seen) {
+          body_draw.push_back(static_cast<int>(draw_of[placed[seen]]));
+          used[draw_of[placed[seen]]] = 1;
+          ++round_placed, ++total_placed;
         }
-      const auto steps0 = sys->step_count();
-      dem::Rng rng(o.seed * 1000003ULL + static_cast<std::uint64_t>(sys->body_count()));
-      const auto rep = rain_on_heap(*sys, items, ro, rng);
-      // Every layer runs the whole heap so far; count it at the final size (an upper bound).
-      sphere_steps += static_cast<double>(sys->step_count() - steps0) * sys->sphere_count();
-      simulated += rep.simulated_s;
-      total.layers += rep.layers;
-      total.placed += rep.placed;
-      total.simulated_s += rep.simulated_s;
-      for (std::size_t k : rep.placed_items) {
-        body_draw.push_back(static_cast<int>(draw_of[k]));
-        used[draw_of[k]] = 1;
+        if (!more) break;
+        ++total_layers;
+        if (save_point) {
+          json pending = json::array();
+          for (std::size_t k : hr.pending()) pending.push_back(draw_of[k]);
+          save_point({{"round", round}, {"pending", pending}, {"rng", hr.rng_state()}, {"layers", hr.report().layers},
+                      {"placed", hr.report().placed}, {"round_items", round_items}, {"round_placed", round_placed},
+                      {"total_layers", total_layers}, {"total_placed", total_placed}});
+        }
       }
-      if (rep.finished) {
-        total.finished = true;
-        break;
-      }
-      if (rep.placed_items.size() < items.size() || round >= 20)
-        throw std::runtime_error("bed: the " + phase + " admits no more stones but is not full (" + std::to_string(total.placed) +
-                                 " placed in " + std::to_string(total.layers) + " layers; " + fill_state + ")");
+      if (hr.report().finished) return;
+      if (static_cast<std::size_t>(round_placed) < round_items || round >= 20)
+        throw std::runtime_error("bed: the " + phase + " admits no more stones but is not full (" + std::to_string(total_placed) +
+                                 " placed in " + std::to_string(total_layers) + " layers; " + fill_state + ")");
       more_stones();  // the draw ran out: draw more of the same curve
     }
-    return total;
   }
   void more_stones() {
+    ++draw_rounds;
     auto more = sample_gradation(o.curve, tp->sizes, supply_volume, supply_rng).stones;
     for (std::size_t i = more.size(); i > 1; --i) std::swap(more[i - 1], more[static_cast<std::size_t>(supply_rng.uniform() * i) % i]);
     for (const auto& d : more) {
@@ -476,6 +536,40 @@ struct Build {
       shapes.push_back(scaled(tp->filled[static_cast<std::size_t>(d.template_index)].shape, d.scale));
       used.push_back(0);
     }
+  }
+  // What the build carries, for a resume point (the DEM state goes to the checkpoint).
+  json state() const {
+    std::string u(used.size(), '0');
+    for (std::size_t k = 0; k < used.size(); ++k) u[k] = used[k] ? '1' : '0';
+    return {{"body_draw", body_draw}, {"used", u}, {"draw_rounds", draw_rounds}, {"supply_rng", supply_rng.state()},
+            {"sphere_steps", sphere_steps}, {"simulated", simulated}, {"fill_state", fill_state}, {"sleepers", sleepers_json(sleepers)}};
+  }
+  // Back to a saved state: the draws replayed from the seed, the system rebuilt with its walls
+  // (the profile walls until the trim) and sleeper meshes, then the checkpoint read into it.
+  void restore(const json& st, const std::string& checkpoint, bool profile) {
+    const json& b = st.at("build");
+    while (draw_rounds < b.at("draw_rounds").get<int>()) more_stones();
+    if (supply_rng.state() != b.at("supply_rng").get<std::uint64_t>() || b.at("used").get<std::string>().size() != used.size())
+      throw std::runtime_error("bed: the resume state does not match the stones these options draw");
+    const std::string u = b.at("used");
+    for (std::size_t k = 0; k < used.size(); ++k) used[k] = u[k] == '1';
+    body_draw = b.at("body_draw").get<std::vector<int>>();
+    sphere_steps = b.at("sphere_steps");
+    simulated = b.at("simulated");
+    fill_state = b.at("fill_state");
+    sleepers = sleepers_from_json(b.at("sleepers"));
+    sys = std::make_unique<DemSystem>(mt, set);
+    add_walls(*sys, g, profile);
+    if (!sleepers.empty()) {
+      std::vector<double> z0;
+      for (const auto& s : sleepers) z0.push_back(s.z0);
+      const auto ids = add_sleepers(*sys, g, z0);
+      for (std::size_t k = 0; k < ids.size(); ++k) sleepers[k].mesh = ids[k];
+    }
+    sys->read_checkpoint(checkpoint);
+    if (static_cast<std::size_t>(sys->body_count()) != body_draw.size())
+      throw std::runtime_error("bed: the resume checkpoint holds " + std::to_string(sys->body_count()) + " stones, its state " +
+                               std::to_string(body_draw.size()));
   }
   Heightmap heightmap() const {
     Heightmap hm(Eigen::Vector2d(0.0, g.ylo), Eigen::Vector2d(g.length, g.yhi), cell, g.preset.periodic, 0.0);
@@ -542,6 +636,16 @@ BedReport report_from_json(const json& j) {
 
 }  // namespace
 
+namespace {
+// Resume points of the preload: `save` after the ramp and each cycle, `resume` the last one.
+struct CompactionJournal {
+  json resume;
+  std::function<void(const json&)> save;
+};
+void compact(Bed& bed, const CompactionOptions& c,
+             const std::function<void(const std::string&, double, const std::string&)>& on_progress, const CompactionJournal& cj);
+}  // namespace
+
 Bed build_bed(const BedBuildOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   o.section.validate();
@@ -585,81 +689,130 @@ Bed build_bed(const BedBuildOptions& o) {
   bed.options = o;
   bed.options.on_progress = nullptr;
   bed.options.should_stop = nullptr;
+  bed.options.resume_dir.clear();
   bed.report.time_step = b.set.dt;
   b.g.wall_offset = 2.0 * dmax;
   b.g.yhi = b.g.B + b.g.wall_offset;
   if (!g.preset.half_width) b.g.ylo = -b.g.yhi;
-  b.sys = std::make_unique<DemSystem>(b.mt, b.set);
-  add_walls(*b.sys, g, true);
   const AxisBox cv = control_volume(g.preset, o.section, dmax);
 
-  // 1. The layer under the sleepers, rained over the whole footprint inside the profile until
-  //    the median column over the sleepers stands half a mean stone above their bottom.
-  const double sb = o.section.sleeper_bottom();
-  b.rain("under-sleeper layer", [&](const Vec3& c, double r) { return g.inside_profile(c, r); },
-         [&](const DemSystem&) {
-           const double q = b.heightmap().quantile(0.5, [&](double x, double y) { return g.over_sleeper(x, y); });
-           b.fill_state = "median column over the sleepers " + std::to_string(1e3 * q) + " mm, " + std::to_string(1e3 * (sb + 0.5 * dmean)) + " mm needed";
-           return q >= sb + 0.5 * dmean;
-         });
-  // 2. Levelled: stones that reach above the sleeper bottom where a sleeper will sit go.
-  std::vector<char> reaches(static_cast<std::size_t>(b.sys->body_count()), 0);
-  for (int s = 0; s < b.sys->sphere_count(); ++s) {
-    const Vec3 x = b.sys->sphere_position(s);
-    const double r = b.sys->sphere_radius(s);
-    if (x.z() + r > sb && g.over_sleeper(x.x(), x.y(), r)) reaches[static_cast<std::size_t>(b.sys->sphere_body(s))] = 1;
+  // Resume points: 0 raining under the sleepers, 1 sleepers placed (raining cribs), 2 trimmed,
+  // 3 settled with the sleepers held, 4 settled free and measured (then the preload's cycles).
+  dem::ResumeJournal journal(o.resume_dir, "bedtwin-bed-resume", to_json(bed.options), "bed options");
+  const json resumed = journal.load();
+  int stage = 0;
+  double wall_before = 0;
+  if (resumed.is_null()) {
+    b.sys = std::make_unique<DemSystem>(b.mt, b.set);
+    add_walls(*b.sys, g, true);
+  } else {
+    stage = resumed.at("stage");
+    b.restore(resumed, journal.checkpoint(resumed), stage < 2);
+    const json& r = resumed.at("report");
+    bed.report = report_from_json(r.at("report"));
+    bed.report.cycle_settlement = r.at("cycle_settlement_m").get<std::vector<double>>();
+    bed.report.achieved_passing = r.at("achieved_passing").get<std::vector<double>>();
+    bed.report.max_gradation_deviation = r.at("max_gradation_deviation");
+    bed.report.sleeper_settlement = r.at("sleeper_settlement_m");
+    wall_before = bed.report.wall_s;
+    b.progress("resumed", resumed.value("detail", std::string("stage ") + std::to_string(stage)));
   }
-  const int under_layer = b.sys->body_count();
-  bed.report.levelled_out = static_cast<double>(std::count(reaches.begin(), reaches.end(), 1));
-  b.progress("under-sleeper layer", std::to_string(under_layer) + " stones rained");
-  b.rebuild([&](int body) { return !reaches[static_cast<std::size_t>(body)]; }, true);
-  {
+  auto save = [&](int at, const std::string& detail, const json& extra) {
+    bed.report.wall_s = wall_before + seconds_since(t0);
+    json st{{"stage", at}, {"detail", detail}, {"simulated_s", b.simulated}, {"build", b.state()}, {"report", report_state(bed.report)}};
+    for (const auto& [k, v] : extra.items()) st[k] = v;
+    journal.save(std::move(st), *b.sys);
+  };
+  // The saved rain state continues the rain it was saved in, no other.
+  const int resumed_stage = stage;
+  auto rain_resume = [&](int at) {
+    return !resumed.is_null() && resumed_stage == at && resumed.contains("rain") ? resumed["rain"] : json();
+  };
+  const double sb = o.section.sleeper_bottom();
+
+  if (stage == 0) {
+    // 1. The layer under the sleepers, rained over the whole footprint inside the profile until
+    //    the median column over the sleepers stands half a mean stone above their bottom.
+    b.rain("under-sleeper layer", [&](const Vec3& c, double r) { return g.inside_profile(c, r); },
+           [&](const DemSystem&) {
+             const double q = b.heightmap().quantile(0.5, [&](double x, double y) { return g.over_sleeper(x, y); });
+             b.fill_state = "median column over the sleepers " + std::to_string(1e3 * q) + " mm, " + std::to_string(1e3 * (sb + 0.5 * dmean)) + " mm needed";
+             return q >= sb + 0.5 * dmean;
+           },
+           rain_resume(0), [&](const json& rs) { save(0, "under-sleeper layer, " + std::to_string(rs.at("total_layers").get<int>()) + " layers", {{"rain", rs}}); });
+    // 2. Levelled: stones that reach above the sleeper bottom where a sleeper will sit go.
+    std::vector<char> reaches(static_cast<std::size_t>(b.sys->body_count()), 0);
+    for (int s = 0; s < b.sys->sphere_count(); ++s) {
+      const Vec3 x = b.sys->sphere_position(s);
+      const double r = b.sys->sphere_radius(s);
+      if (x.z() + r > sb && g.over_sleeper(x.x(), x.y(), r)) reaches[static_cast<std::size_t>(b.sys->sphere_body(s))] = 1;
+    }
+    const int under_layer = b.sys->body_count();
+    bed.report.levelled_out = static_cast<double>(std::count(reaches.begin(), reaches.end(), 1));
+    b.progress("under-sleeper layer", std::to_string(under_layer) + " stones rained");
+    b.rebuild([&](int body) { return !reaches[static_cast<std::size_t>(body)]; }, true);
     const auto ids = add_sleepers(*b.sys, g, {});
     for (std::size_t k = 0; k < ids.size(); ++k) b.sleepers.push_back({ids[k], g.sleeper_x[k], o.sleeper_mass * width_share, sb, 0.0});
+    b.progress("levelled", std::to_string(static_cast<int>(bed.report.levelled_out)) + " stones removed above the sleeper bottom");
+    stage = 1;
+    save(1, "levelled, sleepers placed", {});
   }
-  b.progress("levelled", std::to_string(static_cast<int>(bed.report.levelled_out)) + " stones removed above the sleeper bottom");
-  // 3. Cribs and shoulders, around the fixed sleepers, until the median column outside the
-  //    sleepers reaches the profile.
-  const double clearance = 0.002;
-  auto full = [&](const DemSystem&) {
-    const Heightmap hm = b.heightmap();
-    int in = 0, up = 0;
-    for (int j = 0; j < hm.ny(); ++j)
-      for (int i = 0; i < hm.nx(); ++i) {
-        const auto c = hm.cell_centre(i, j);
-        if (g.over_sleeper(c.x(), c.y(), b.cell) || std::abs(c.y()) > g.B - dmean) continue;
-        ++in;
-        if (hm.at(i, j) >= o.section.surface(c.y())) ++up;
-      }
-    b.fill_state = "the heap reaches the profile over " + std::to_string(in ? 100 * up / in : 100) + " % of the columns (50 % needed)";
-    return in == 0 || up >= 0.5 * in;
-  };
-  b.rain("cribs and shoulders",
-         [&](const Vec3& c, double r) { return g.inside_profile(c, r) && g.clearance_to_sleepers(c) > r + clearance; }, full);
-  // 4. Trimmed to the profile (stones whose centroid lies above the surface), the temporary
-  //    profile walls removed, settled with the sleepers held, then under their own weight.
-  const int before_trim = b.sys->body_count();
-  bed.report.rained_stones = before_trim + bed.report.levelled_out;
-  b.rebuild([&](int body) { const Vec3& x = b.sys->body_position(body); return x.z() <= o.section.surface(x.y()); }, false);
-  bed.report.trimmed_out = before_trim - b.sys->body_count();
-  b.progress("trimmed", std::to_string(static_cast<int>(bed.report.trimmed_out)) + " stones above the profile removed");
+  if (stage == 1) {
+    // 3. Cribs and shoulders, around the fixed sleepers, until the median column outside the
+    //    sleepers reaches the profile.
+    const double clearance = 0.002;
+    auto full = [&](const DemSystem&) {
+      const Heightmap hm = b.heightmap();
+      int in = 0, up = 0;
+      for (int j = 0; j < hm.ny(); ++j)
+        for (int i = 0; i < hm.nx(); ++i) {
+          const auto c = hm.cell_centre(i, j);
+          if (g.over_sleeper(c.x(), c.y(), b.cell) || std::abs(c.y()) > g.B - dmean) continue;
+          ++in;
+          if (hm.at(i, j) >= o.section.surface(c.y())) ++up;
+        }
+      b.fill_state = "the heap reaches the profile over " + std::to_string(in ? 100 * up / in : 100) + " % of the columns (50 % needed)";
+      return in == 0 || up >= 0.5 * in;
+    };
+    b.rain("cribs and shoulders",
+           [&](const Vec3& c, double r) { return g.inside_profile(c, r) && g.clearance_to_sleepers(c) > r + clearance; }, full,
+           rain_resume(1), [&](const json& rs) { save(1, "cribs and shoulders, " + std::to_string(rs.at("total_layers").get<int>()) + " layers", {{"rain", rs}}); });
+    // 4. Trimmed to the profile (stones whose centroid lies above the surface), the temporary
+    //    profile walls removed.
+    const int before_trim = b.sys->body_count();
+    bed.report.rained_stones = before_trim + bed.report.levelled_out;
+    b.rebuild([&](int body) { const Vec3& x = b.sys->body_position(body); return x.z() <= o.section.surface(x.y()); }, false);
+    bed.report.trimmed_out = before_trim - b.sys->body_count();
+    b.progress("trimmed", std::to_string(static_cast<int>(bed.report.trimmed_out)) + " stones above the profile removed");
+    stage = 2;
+    save(2, "trimmed", {});
+  }
   const double dt = b.set.dt;
-  b.run(static_cast<std::int64_t>(0.5 * o.settle_s / dt));
-  b.run(static_cast<std::int64_t>(o.settle_s / dt), true);
-  b.progress("settled", "kinetic energy " + std::to_string(b.kinetic_per_body()) + " J per stone");
-  bed.report.before_compaction = void_ratio_in_box(*b.sys, cv, std::clamp(0.05 * dmean, 0.0015, 0.004), b.factors());
-  bed.report.preload_start_bottom = b.sleepers.empty() ? 0.0 : b.sleeper_bottom(b.sleepers[g.sleeper_x.size() / 2]);
-  // What the bed holds.
-  std::vector<StoneDraw> in_bed;
-  for (int d : b.body_draw) in_bed.push_back(draws[static_cast<std::size_t>(d)]);
-  bed.report.achieved_passing = sieve_analysis(o.curve, in_bed);
-  for (std::size_t k = 0; k < o.curve.sizes.size(); ++k)
-    bed.report.max_gradation_deviation = std::max(bed.report.max_gradation_deviation, std::abs(bed.report.achieved_passing[k] - o.curve.passing[k]));
-  bed.report.preset = g.preset.name;
-  bed.report.stones = b.sys->body_count();
-  bed.report.spheres = b.sys->sphere_count();
-  bed.report.simulated_s = b.simulated;
-  bed.report.sphere_steps = b.sphere_steps;
+  if (stage == 2) {  // settled with the sleepers held, then under their own weight
+    b.run(static_cast<std::int64_t>(0.5 * o.settle_s / dt));
+    stage = 3;
+    save(3, "settled with the sleepers held", {});
+  }
+  if (stage == 3) {
+    b.run(static_cast<std::int64_t>(o.settle_s / dt), true);
+    b.progress("settled", "kinetic energy " + std::to_string(b.kinetic_per_body()) + " J per stone");
+    bed.report.before_compaction = void_ratio_in_box(*b.sys, cv, std::clamp(0.05 * dmean, 0.0015, 0.004), b.factors());
+    bed.report.preload_start_bottom = b.sleepers.empty() ? 0.0 : b.sleeper_bottom(b.sleepers[g.sleeper_x.size() / 2]);
+    // What the bed holds.
+    std::vector<StoneDraw> in_bed;
+    for (int d : b.body_draw) in_bed.push_back(draws[static_cast<std::size_t>(d)]);
+    bed.report.achieved_passing = sieve_analysis(o.curve, in_bed);
+    for (std::size_t k = 0; k < o.curve.sizes.size(); ++k)
+      bed.report.max_gradation_deviation = std::max(bed.report.max_gradation_deviation, std::abs(bed.report.achieved_passing[k] - o.curve.passing[k]));
+    bed.report.preset = g.preset.name;
+    bed.report.stones = b.sys->body_count();
+    bed.report.spheres = b.sys->sphere_count();
+    bed.report.simulated_s = b.simulated;
+    bed.report.sphere_steps = b.sphere_steps;
+    bed.report.after_compaction = bed.report.before_compaction;
+    stage = 4;
+    save(4, "settled, void ratio measured", {});
+  }
   bed.preset = g.preset;
   bed.control_volume = cv;
   for (int d : b.body_draw) {
@@ -669,13 +822,25 @@ Bed build_bed(const BedBuildOptions& o) {
   bed.stone_factor = b.factors();
   bed.sleepers = b.sleepers;
   bed.sys = std::move(b.sys);
-  bed.report.after_compaction = bed.report.before_compaction;
   bed.report.sleeper_contacts = sleeper_contacts(bed);
-  // 5. Compaction preload on the built bed (the same step as `bedtwin bed compact` on a saved one).
+  // 5. Compaction preload on the built bed (the same step as `bedtwin bed compact` on a saved
+  //    one), with a resume point after the ramp and every cycle.
+  const json build_state = b.state();
+  CompactionJournal cj;
+  cj.resume = !resumed.is_null() && resumed.contains("compaction") ? resumed["compaction"] : json();
+  if (journal.active())
+    cj.save = [&](const json& c) {
+      bed.report.wall_s = wall_before + seconds_since(t0);
+      json st{{"stage", 4}, {"detail", "compaction, " + std::to_string(bed.report.cycle_settlement.size()) + " cycles"}, {"simulated_s", bed.report.simulated_s + c.at("steps_run").get<double>() * bed.sys->settings().dt},
+              {"build", build_state}, {"report", report_state(bed.report)}, {"compaction", c}};
+      st["build"]["sleepers"] = sleepers_json(bed.sleepers);
+      journal.save(std::move(st), *bed.sys);
+    };
   bed.options.should_stop = o.should_stop;
-  compact_bed(bed, o.compaction, o.on_progress);
+  compact(bed, o.compaction, o.on_progress, cj);
   bed.options.should_stop = nullptr;
-  bed.report.wall_s = seconds_since(t0);
+  bed.report.wall_s = wall_before + seconds_since(t0);
+  journal.clear();
   return bed;
 }
 
@@ -691,6 +856,13 @@ double sleeper_contacts(const Bed& bed) {
 
 void compact_bed(Bed& bed, const CompactionOptions& c,
                  const std::function<void(const std::string&, double, const std::string&)>& on_progress) {
+  compact(bed, c, on_progress, {});
+}
+
+namespace {
+
+void compact(Bed& bed, const CompactionOptions& c,
+             const std::function<void(const std::string&, double, const std::string&)>& on_progress, const CompactionJournal& cj) {
   if (!(c.cycles >= 0 && c.cycles <= 1000)) throw std::invalid_argument("bed.compaction.cycles: must be 0–1000");
   if (!(c.frequency > 0 && c.frequency <= 50)) throw std::invalid_argument("bed.compaction.frequency_Hz: must be in (0, 50]");
   if (!(c.min_force >= 0 && c.max_force >= c.min_force && c.max_force < 1e6))
@@ -703,27 +875,43 @@ void compact_bed(Bed& bed, const CompactionOptions& c,
   const int mid = static_cast<int>(bed.sleepers.size() / 2);
   // Per sleeper F(t) = Fmin + (Fmax − Fmin)(1 − cos 2πft)/2 after a 0.1 s ramp to Fmin (the
   // half-width model carries half); a continued compaction ramps again.
-  const double t_start = sys.time(), ramp = 0.1;
+  double t_start = sys.time();
+  const double ramp = 0.1;
+  double steps_run = 0;
+  int done = -1;  // cycles of this call done (−1: not even the ramp)
+  if (!cj.resume.is_null()) {
+    t_start = cj.resume.at("t_start");
+    steps_run = cj.resume.at("steps_run");
+    done = cj.resume.at("cycles_done");
+  }
   auto load = [&](double t, int) {
     const double tau = t - t_start;
     if (tau < ramp) return share * c.min_force * tau / ramp;
     return share * (c.min_force + (c.max_force - c.min_force) * 0.5 * (1.0 - std::cos(2.0 * kPi * c.frequency * (tau - ramp))));
   };
-  double steps_run = 0;
   auto go = [&](std::int64_t n, bool loaded) {
     run_with_sleepers(sys, bed.sleepers, n, loaded ? SleeperLoad(load) : SleeperLoad(), bed.options.should_stop);
     steps_run += static_cast<double>(n);
   };
-  go(static_cast<std::int64_t>(ramp / dt), true);
+  auto save = [&] {
+    if (cj.save) cj.save({{"t_start", t_start}, {"steps_run", steps_run}, {"cycles_done", done}});
+  };
+  if (done < 0) {
+    go(static_cast<std::int64_t>(ramp / dt), true);
+    done = 0;
+    save();
+  }
   const auto per_cycle = static_cast<std::int64_t>(std::llround(1.0 / c.frequency / dt));
   const int whole = static_cast<int>(std::ceil(c.cycles));
-  for (int k = 0; k < whole; ++k) {
+  for (int k = done; k < whole; ++k) {
     go(k + 1 <= c.cycles ? per_cycle : static_cast<std::int64_t>((c.cycles - k) * per_cycle), true);
     bed.report.cycle_settlement.push_back(bed.report.preload_start_bottom - mesh_bottom(sys, bed.sleepers[mid].mesh));
     if (on_progress)
       on_progress("compaction", sys.time(),
                   "cycle " + std::to_string(bed.report.cycle_settlement.size()) + " (" + std::to_string(k + 1) + " of " + std::to_string(whole) +
                       " now), settlement " + std::to_string(1e3 * bed.report.cycle_settlement.back()) + " mm");
+    done = k + 1;
+    if (done < whole) save();
   }
   // Unloaded, the bed comes to rest under the sleepers' weight.
   go(static_cast<std::int64_t>(bed.options.settle_s / dt), false);
@@ -736,6 +924,7 @@ void compact_bed(Bed& bed, const CompactionOptions& c,
   bed.report.wall_s += seconds_since(t0);
 }
 
+}  // namespace
 
 namespace {
 
@@ -865,9 +1054,7 @@ void save_bed(const Bed& bed, const std::string& dir) {
   namespace fs = std::filesystem;
   fs::create_directories(dir);
   const DemSystem& sys = *bed.sys;
-  json sl = json::array();
-  for (const auto& s : bed.sleepers)
-    sl.push_back({{"mesh", s.mesh}, {"x_centre_m", s.x_centre}, {"mass_kg", s.mass}, {"z0_m", s.z0}, {"velocity_m_per_s", s.velocity}});
+  const json sl = sleepers_json(bed.sleepers);
   // Templates as the build made them (unit scale), so that a reader can rebuild every stone.
   const Templates tp = make_templates(bed.options);
   json templates = json::array();

@@ -12,6 +12,7 @@
 #include "solver/bed/calibrate.h"
 #include "solver/bed/geometry.h"
 #include "solver/bed/gradation.h"
+#include "solver/dem/resume_journal.h"
 #include "solver/dem/system.h"
 
 namespace bedtwin::bed {
@@ -50,6 +51,12 @@ struct BedBuildOptions {
   int threads = 0;                  // 0: all cores; the bed does not depend on it
   std::function<void(const std::string& phase, double simulated_s, const std::string& detail)> on_progress;
   std::function<bool()> should_stop;  // polled every 200 steps: true stops the build (BuildStopped)
+  // Resume points (not part of the bed's options): when set, the build saves its state here
+  // after every settled layer, phase and preload cycle (resume.json and one DEM checkpoint), and
+  // a build started with the same options and a saved state continues from it, bit for bit as
+  // if it had not stopped. Other options there are an error. The folder is emptied when the
+  // build ends.
+  std::string resume_dir;
 };
 
 // The bed's sleepers as rigid boxes that move vertically (mass and load per sleeper).
@@ -115,6 +122,12 @@ struct Bed {
 AxisBox control_volume(const BedPreset& preset, const CrossSection& xs, double largest_stone);
 
 Bed build_bed(const BedBuildOptions& o);
+
+// What a build's resume folder holds (dem::read_resume_point): stage "0" raining under the
+// sleepers, "1" the cribs, "2" trimmed, "3" settled with the sleepers held, "4" settled and
+// measured or in the preload; its detail says more.
+using dem::ResumePoint;
+using dem::read_resume_point;
 
 // The compaction preload on a built (or loaded) bed: `c.cycles` more cycles with the sleepers
 // free, then unloaded rest; the report's settlement per cycle, void ratio after compaction,

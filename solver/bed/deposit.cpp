@@ -137,17 +137,31 @@ void run_stoppable(dem::DemSystem& sys, std::int64_t steps, const std::function<
 }
 
 namespace {
-double fastest(const dem::DemSystem& sys) {
-  double v = 0;
-  for (int b = 0; b < sys.body_count(); ++b) v = std::max(v, sys.body_velocity(b).squaredNorm());
-  return std::sqrt(v);
+// How many stones move faster than `speed`.
+int moving(const dem::DemSystem& sys, double speed) {
+  int n = 0;
+  for (int b = 0; b < sys.body_count(); ++b) n += sys.body_velocity(b).squaredNorm() > speed * speed;
+  return n;
 }
 }  // namespace
 
-HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o,
-                            dem::Rng& rng) {
+HeapRain::HeapRain(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o, std::uint64_t rng_state,
+                   HeapRainReport so_far)
+    : sys_(sys), items_(items), o_(o), rng_(0), rep_(std::move(so_far)), pending_(items.size()) {
   if (!(o.layer_height > 0) || !(o.settle_s >= 0) || !(o.gap >= 0) || o.attempts < 1 || !((o.hi - o.lo).minCoeff() > 0))
     throw std::invalid_argument("rain: need a footprint, layer_height > 0, settle_s ≥ 0, gap ≥ 0, attempts ≥ 1");
+  rng_.set_state(rng_state);
+  std::iota(pending_.begin(), pending_.end(), std::size_t{0});
+}
+
+bool HeapRain::layer() {
+  if (pending_.empty() || rep_.layers >= o_.max_layers || rep_.finished) return false;
+  dem::DemSystem& sys = sys_;
+  const auto& items = items_;
+  const auto& o = o_;
+  auto& rng = rng_;
+  auto& rep = rep_;
+  auto& pending = pending_;
   constexpr double kPi = 3.14159265358979323846;
   // A layer holds bounding spheres of this share of its slab (random close placement of the
   // bounding spheres fills about a third of the space).
@@ -155,11 +169,7 @@ HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem
   const double dt = sys.settings().dt;
   const auto settle_steps = static_cast<std::int64_t>(o.settle_s / dt);
   auto radius = [](const dem::PackItem& it) { return it.shape ? it.shape->bounding_radius : it.radius; };
-  HeapRainReport rep;
-  // Items not placed yet, in order; one that fits nowhere in a layer waits for the next.
-  std::vector<std::size_t> pending(items.size());
-  std::iota(pending.begin(), pending.end(), std::size_t{0});
-  while (!pending.empty() && rep.layers < o.max_layers) {
+  {
     Heightmap hm(o.lo, o.hi, o.cell, o.periodic_x, o.floor);
     hm.add_system(sys);
     // The layer's slab over the columns that admit a typical stone at their height.
@@ -170,7 +180,7 @@ HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem
         const auto c = hm.cell_centre(i, j);
         if (!o.admit || o.admit(dem::Vec3(c.x(), c.y(), hm.at(i, j) + o.gap + r_typ), r_typ)) area += o.cell * o.cell;
       }
-    if (area <= 0) break;  // nowhere left to put a stone
+    if (area <= 0) return false;  // nowhere left to put a stone
     double room = kLayerFill * area * o.layer_height;
     struct Placed { dem::Vec3 x; double r; };
     std::vector<Placed> layer;
@@ -217,7 +227,7 @@ HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem
     }
     waiting.insert(waiting.end(), pending.begin() + static_cast<std::ptrdiff_t>(k), pending.end());
     pending.swap(waiting);
-    if (accepted.empty()) break;
+    if (accepted.empty()) return false;
     for (const auto& [idx, p] : accepted) {
       const dem::PackItem& it = items[idx];
       rep.placed_items.push_back(idx);
@@ -228,22 +238,37 @@ HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem
     }
     rep.placed += static_cast<int>(accepted.size());
     ++rep.layers;
-    // Settle, and go on until the fastest stone is slower than settled_speed (at most 4 more
-    // settle times), so that `done` judges a heap at rest.
+    // Settle, and go on while more than settled_fraction of the stones move faster than
+    // settled_speed (at most 4 more settle times), so that `done` judges a heap at rest. A share,
+    // not the fastest stone: a few stones lean on the frictionless profile walls and creep.
     run_stoppable(sys, settle_steps, o.should_stop);
-    rep.simulated_s += settle_steps * dt;
+    rep.last_settle_s = settle_steps * dt;
     const auto chunk = std::max<std::int64_t>(1, settle_steps / 2);
-    for (int extra = 0; extra < 8 && fastest(sys) > o.settled_speed; ++extra) {
+    const int allowed = static_cast<int>(o.settled_fraction * sys.body_count());
+    int fast = moving(sys, o.settled_speed);
+    for (int extra = 0; extra < 8 && fast > allowed; ++extra) {
       run_stoppable(sys, chunk, o.should_stop);
-      rep.simulated_s += chunk * dt;
+      rep.last_settle_s += chunk * dt;
+      fast = moving(sys, o.settled_speed);
     }
-    if (o.on_layer) o.on_layer(rep.layers, rep.placed);
+    rep.simulated_s += rep.last_settle_s;
+    rep.last_moving_share = static_cast<double>(fast) / std::max(1, sys.body_count());
+    if (o.on_layer) o.on_layer(rep);
     if (o.done && o.done(sys)) {
       rep.finished = true;
-      break;
+      return false;
     }
   }
-  return rep;
+  return true;
+}
+
+HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o,
+                            dem::Rng& rng) {
+  HeapRain rain(sys, items, o, rng.state());
+  while (rain.layer()) {
+  }
+  rng.set_state(rain.rng_state());
+  return rain.report();
 }
 
 }  // namespace bedtwin::bed

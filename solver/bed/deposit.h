@@ -63,6 +63,8 @@ class Heightmap {
   std::vector<double> h_;
 };
 
+struct HeapRainReport;
+
 struct HeapRainOptions {
   Eigen::Vector2d lo = Eigen::Vector2d::Zero(), hi = Eigen::Vector2d::Ones();  // footprint (x, y), m
   bool periodic_x = false;       // the footprint wraps along x (positions are wrapped by the DEM)
@@ -71,18 +73,19 @@ struct HeapRainOptions {
   double gap = 0.003;            // between a stone's bounding sphere and the heap below it, m
   double layer_height = 0.12;    // the heap rises about this much per layer before it settles, m
   double settle_s = 0.1;         // run after each layer, s
-  double settled_speed = 0.05;   // m/s: then longer, until no stone is faster (4 settle_s more at most)
+  double settled_speed = 0.05;   // m/s: then longer, until at most settled_fraction of the
+  double settled_fraction = 0.01;  // stones are faster (4 settle_s more at most)
   int attempts = 40;             // positions tried per stone
   int max_layers = 200;
   // May a bounding sphere (centre, radius) go there? (profile, sleepers, walls)
   std::function<bool(const dem::Vec3&, double)> admit;
   // Stop raining (checked after each settled layer).
   std::function<bool(const dem::DemSystem&)> done;
-  std::function<void(int layer, int placed)> on_layer;
+  std::function<void(const HeapRainReport&)> on_layer;  // after each settled layer
   std::function<bool()> should_stop;  // polled every 200 steps; true throws BuildStopped
 };
 
-// A build stopped from outside (should_stop); nothing is saved.
+// A build stopped from outside (should_stop); its last resume point (if it keeps them) stays.
 class BuildStopped : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -98,15 +101,43 @@ struct HeapRainReport {
   std::vector<std::size_t> placed_items;  // indices of the placed items, in the order added
   double simulated_s = 0;
   bool finished = false;  // `done` said so (else the items ran out)
+  // The last layer's settling: its time (s) and the share of stones still faster than
+  // settled_speed when it ended (above settled_fraction: the time ran out first).
+  double last_settle_s = 0, last_moving_share = 0;
 };
 
 // Rains stones onto the heap: each stone, in the order given, is tried at `attempts` random
 // positions of the footprint, each just above the highest column under it, and set at the
 // lowest of them (so holes fill first, and it falls by the gap and its shape's slack, never
-// from a height); a stone that fits nowhere waits for the next layer.
-// After every
-// layer (the heap's admitted columns risen by layer_height on average) the system runs
-// settle_s; raining stops when `done` says so or the items run out.
+// from a height); a stone that fits nowhere waits for the next layer. After every layer (the
+// heap's admitted columns risen by layer_height on average) the system runs settle_s; raining
+// stops when `done` says so or the items run out.
+//
+// Layer by layer, so that a caller can save the state between layers (`pending`, the random
+// state and the report) and continue it later: a HeapRain made with the pending items alone,
+// the saved random state and the report continues exactly as the uninterrupted one would.
+class HeapRain {
+ public:
+  HeapRain(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o, std::uint64_t rng_state,
+           HeapRainReport so_far = {});
+  // Places and settles one layer; false when nothing more can be placed (no items, no room,
+  // max_layers reached) or `done` has said so.
+  bool layer();
+  const HeapRainReport& report() const { return rep_; }
+  // Items not placed yet, in the order they will be tried.
+  const std::vector<std::size_t>& pending() const { return pending_; }
+  std::uint64_t rng_state() const { return rng_.state(); }
+
+ private:
+  dem::DemSystem& sys_;
+  const std::vector<dem::PackItem>& items_;
+  const HeapRainOptions& o_;
+  dem::Rng rng_;
+  HeapRainReport rep_;
+  std::vector<std::size_t> pending_;
+};
+
+// All layers at once.
 HeapRainReport rain_on_heap(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o,
                             dem::Rng& rng);
 

@@ -36,17 +36,54 @@ void CoupledBody::start() {
   fe_->set_state(Vec::Zero(n), Vec::Zero(n), F0);
 }
 
-void CoupledBody::factorise(const Vec& kc) {
-  // The same state, a new effective matrix with the interface stiffness on its diagonal.
+std::unique_ptr<mfbd::LinearDynamics> CoupledBody::dynamics(const Vec& kc) const {
   mfbd::SpMat K = asm_.K;
   for (int i = 0; i < kc.size(); ++i)
     if (kc(i) != 0.0) K.coeffRef(i, i) += kc(i);
-  auto next = std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, K, fixed_, fe_->dt(), o_.integrator);
+  return std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);
+}
+
+void CoupledBody::factorise(const Vec& kc) {
+  // The same state, a new effective matrix with the interface stiffness on its diagonal.
+  auto next = dynamics(kc);
   // The stored load of the last step carries K_c u_n of the old K_c: rebase it on the new one.
   next->set_raw_state(fe_->u(), fe_->v(), fe_->a(), fe_->last_load() + (kc - kc_used_).cwiseProduct(fe_->u()), fe_->time());
   fe_ = std::move(next);
   kc_used_ = kc;
   ++refactorisations_;
+}
+
+namespace {
+nlohmann::json vec_json(const Vec& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+Vec json_vec(const nlohmann::json& j, Eigen::Index n, const char* what) {
+  const auto x = j.at(what).get<std::vector<double>>();
+  if (static_cast<Eigen::Index>(x.size()) != n)
+    throw std::runtime_error(std::string("coupled state: '") + what + "' has " + std::to_string(x.size()) + " values, the body " +
+                             std::to_string(n) + " degrees of freedom");
+  return Eigen::Map<const Vec>(x.data(), n);
+}
+}  // namespace
+
+nlohmann::json CoupledBody::state() const {
+  if (!fe_) return {{"started", false}};
+  return {{"started", true},       {"u", vec_json(fe_->u())},        {"v", vec_json(fe_->v())},
+          {"a", vec_json(fe_->a())}, {"F", vec_json(fe_->last_load())}, {"t", fe_->time()},
+          {"f_dem", vec_json(f_dem_)}, {"kc_sum", vec_json(kc_sum_)},   {"kc_used", vec_json(kc_used_)},
+          {"w_dem", w_dem_},         {"w_fe", w_fe_},                   {"refactorisations", refactorisations_}};
+}
+
+void CoupledBody::restore(const nlohmann::json& st) {
+  if (!st.at("started").get<bool>()) return;
+  const Eigen::Index n = asm_.K.rows();
+  start();
+  kc_used_ = json_vec(st, n, "kc_used");
+  kc_sum_ = json_vec(st, n, "kc_sum");
+  f_dem_ = json_vec(st, n, "f_dem");
+  if (kc_used_.cwiseAbs().maxCoeff() > 0) fe_ = dynamics(kc_used_);
+  fe_->set_raw_state(json_vec(st, n, "u"), json_vec(st, n, "v"), json_vec(st, n, "a"), json_vec(st, n, "F"), st.at("t").get<double>());
+  w_dem_ = st.at("w_dem");
+  w_fe_ = st.at("w_fe");
+  refactorisations_ = st.at("refactorisations");
 }
 
 const Vec& CoupledBody::u() const { return fe_ ? fe_->u() : zero_; }

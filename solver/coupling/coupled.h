@@ -10,6 +10,7 @@
 // Σ_coupling steps F̄ᵀ Δu. They differ by the scheme's one-step lag; the ratio is reported.
 #include <functional>
 #include <memory>
+#include <nlohmann/json.hpp>
 
 #include "solver/coupling/interface.h"
 
@@ -43,6 +44,13 @@ class CoupledBody {
 
   void step();  // one coupling step (the DEM advances `substeps` steps)
 
+  // The body's state for a checkpoint (the DEM's goes to its own): displacement, velocity,
+  // acceleration, last load and time of the MFBD; the averaged DEM forces and the interface
+  // stiffness; the works. `restore` on a body made the same way continues bit for bit (the
+  // effective matrix is factorised again from the same numbers).
+  nlohmann::json state() const;
+  void restore(const nlohmann::json& state);
+
   double time() const { return fe_ ? fe_->time() : 0.0; }
   const HexMesh& mesh() const { return mesh_; }
   const Surface& surface() const { return surface_; }
@@ -63,6 +71,7 @@ class CoupledBody {
  private:
   void start();
   void factorise(const Vec& kc);
+  std::unique_ptr<mfbd::LinearDynamics> dynamics(const Vec& kc) const;  // K + diag(kc)
   dem::DemSystem& dem_;
   HexMesh mesh_;
   mfbd::Assembled asm_;

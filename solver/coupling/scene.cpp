@@ -1,5 +1,7 @@
 #include "solver/coupling/scene.h"
 
+#include "solver/dem/resume_journal.h"
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -226,14 +228,26 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   fs::create_directories(out);
   auto t0 = Clock::now();
   if (o.threads > 0) sys.set_threads(o.threads);
-  for (std::int64_t k = 0; k < bed.info.steps; ++k) {
+  // A saved state continues the phase it was saved in: the bed's settling, or the coupled steps.
+  dem::ResumeJournal journal(o.resume_dir, "bedtwin-coupled-resume", doc, "scene");
+  const json resumed = journal.load();
+  const bool resume_coupled = !resumed.is_null() && resumed.at("stage") == "coupled";
+  std::int64_t settled = 0;
+  if (!resumed.is_null() && !resume_coupled) {
+    sys.read_checkpoint(journal.checkpoint(resumed));
+    settled = resumed.at("step");
+  }
+  for (std::int64_t k = resume_coupled ? bed.info.steps : settled; k < bed.info.steps; ++k) {
     try {
       sys.step();
     } catch (const std::invalid_argument& e) {  // the first step checks the time step
       throw CoupledSceneError(std::string("bed.dt: ") + e.what());
     }
     if (o.on_progress) o.on_progress(k + 1, bed.info.steps, sys.time(), "settle");
-    if (o.should_stop && o.should_stop()) throw CoupledRunStopped("stopped while settling the bed");
+    if (o.should_stop && o.should_stop() && k + 1 < bed.info.steps) {
+      journal.save({{"stage", "settle"}, {"step", k + 1}, {"detail", "settling the bed, step " + std::to_string(k + 1)}, {"simulated_s", sys.time()}}, sys);
+      throw CoupledRunStopped("stopped while settling the bed (step " + std::to_string(k + 1) + ")");
+    }
   }
   sum.wall_settle = std::chrono::duration<double>(Clock::now() - t0).count();
   sum.settle_steps = bed.info.steps;
@@ -241,7 +255,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // The sleeper on top of the bed, `gap` above the highest stone under its footprint (so it
   // starts clear of every stone; on a bed not quite at rest it may drop a little first).
   double top = -1e300, fastest = 0.0;
-  for (int s = 0; s < sys.sphere_count(); ++s) {
+  if (resume_coupled) {  // where the settled bed put it, not where the stones are now
+    top = resumed.at("placement").at("top");
+    fastest = resumed.at("placement").at("fastest");
+  }
+  for (int s = 0; s < sys.sphere_count() && !resume_coupled; ++s) {
     const dem::Vec3& x = sys.sphere_position(s);
     if (std::abs(x.x() - cx) > 0.5 * g.length) continue;
     // Under the sleeper's bottom outline at this x (its width varies along the length).
@@ -340,17 +358,45 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   sum.fe_dt = sys.settings().dt * co.substeps;
   sum.sleeper_mass = body.mass();
 
-  // Rows go out as they are sampled, so a run stopped early keeps what it computed.
-  std::ofstream csv(out / "series.csv");
-  {
+  // Rows go out as they are sampled, so a run stopped early keeps what it computed; a resumed
+  // run cuts the file back to the rows of its saved state and goes on.
+  const fs::path csv_path = out / "series.csv";
+  dem::PvdCollection pvd_p((out / "particles.pvd").string()), pvd_s((out / "sleeper.pvd").string());
+  int frame = 0;
+  double reaction_sum = 0, load_sum = 0;
+  std::int64_t samples = 0, first = 1;
+  std::vector<double> frame_times;
+  std::ofstream csv;
+  if (resume_coupled) {
+    sys.read_checkpoint(journal.checkpoint(resumed));
+    body.restore(resumed.at("body"));
+    const json& l = resumed.at("loop");
+    first = l.at("step").get<std::int64_t>() + 1;
+    reaction_sum = l.at("reaction_sum");
+    load_sum = l.at("load_sum");
+    samples = l.at("samples");
+    sum.final_settlement = l.at("final_settlement");
+    sum.peak_acceleration = l.at("peak_acceleration");
+    frame_times = l.at("frame_times").get<std::vector<double>>();
+    for (double t : frame_times) {
+      char name[64];
+      std::snprintf(name, sizeof name, "particles_%05d.vtu", frame);
+      pvd_p.add(t, name);
+      std::snprintf(name, sizeof name, "sleeper_%05d.vtu", frame);
+      pvd_s.add(t, name);
+      ++frame;
+    }
+    const auto bytes = l.at("csv_bytes").get<std::uintmax_t>();
+    if (!fs::exists(csv_path) || fs::file_size(csv_path) < bytes)
+      throw std::runtime_error("coupled resume: '" + csv_path.string() + "' is shorter than its saved state");
+    fs::resize_file(csv_path, bytes);
+    csv.open(csv_path, std::ios::app);
+  } else {
+    csv.open(csv_path);
     std::string h;
     for (const auto& [name, unit] : coupled_series_columns()) h += (h.empty() ? "" : ",") + name + (unit == "1" ? "" : "_" + unit);
     csv << h << "\n";
   }
-  dem::PvdCollection pvd_p((out / "particles.pvd").string()), pvd_s((out / "sleeper.pvd").string());
-  int frame = 0;
-  double reaction_sum = 0, load_sum = 0;
-  std::int64_t samples = 0;
   auto sample = [&](double t) {
     double settle = 0;
     for (int i : bottom_nodes) settle -= body.u()(3 * i + 2) / static_cast<double>(bottom_nodes.size());
@@ -373,15 +419,29 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       std::snprintf(name, sizeof name, "sleeper_%05d.vtu", frame);
       mfbd::write_hex_vtu(body.mesh(), body.u(), body.v(), body.a(), (out / name).string());
       pvd_s.add(t, name);
+      frame_times.push_back(t);
       ++frame;
     }
   };
-  sample(0.0);
-  for (std::int64_t k = 1; k <= steps; ++k) {
+  auto save = [&](std::int64_t k) {
+    csv.flush();
+    json loop{{"step", k}, {"reaction_sum", reaction_sum}, {"load_sum", load_sum}, {"samples", samples},
+              {"final_settlement", sum.final_settlement}, {"peak_acceleration", sum.peak_acceleration},
+              {"frame_times", frame_times}, {"csv_bytes", static_cast<std::uintmax_t>(csv.tellp())}};
+    journal.save({{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
+                  {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}}}, {"body", body.state()},
+                  {"loop", loop}},
+                 sys);
+  };
+  if (!resume_coupled) sample(0.0);
+  for (std::int64_t k = first; k <= steps; ++k) {
     body.step();
     if (k % every == 0 || k == steps) sample(body.time());
     if (o.on_progress) o.on_progress(k, steps, body.time(), "coupled");
-    if (o.should_stop && o.should_stop() && k < steps) throw CoupledRunStopped("stopped at coupling step " + std::to_string(k));
+    if (k == steps) break;
+    const bool stop = o.should_stop && o.should_stop();
+    if (stop || (o.checkpoint_every > 0 && k % o.checkpoint_every == 0)) save(k);
+    if (stop) throw CoupledRunStopped("stopped at coupling step " + std::to_string(k));
   }
   csv.close();
   sum.sim_time = body.time();
@@ -399,6 +459,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   write_file_atomic((out / "summary.json").string(), sum.to_json().dump(2) + "\n");
   sum.files.push_back((out / "summary.json").string());
+  journal.clear();
   return sum;
 }
 

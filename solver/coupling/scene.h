@@ -28,9 +28,16 @@ struct CoupledRunOptions {
   std::function<void(std::int64_t step, std::int64_t total, double t, const char* phase)> on_progress;
   std::function<void(const dem::DemSystem&)> on_sample;  // at every output sample
   std::function<bool()> should_stop;                     // polled every step; true stops the run
+  // Resume points: with a folder, a stopped run writes its state there (the DEM checkpoint and
+  // resume.json: the coupled body's state, the sampling so far) before it stops, and every
+  // `checkpoint_every` coupling steps (0: only when stopped); a run of the same scene started
+  // with a saved state continues from it, bit for bit as if it had not stopped (series.csv is
+  // cut back to the rows of the saved state and continued). Cleared when the run ends.
+  std::string resume_dir;
+  std::int64_t checkpoint_every = 0;
 };
 
-// The run was stopped through should_stop (coupled runs have no checkpoint yet).
+// The run was stopped through should_stop (its state saved when a resume folder was given).
 class CoupledRunStopped : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;

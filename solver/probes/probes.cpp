@@ -1,5 +1,7 @@
 #include "solver/probes/probes.h"
 
+#include "solver/dem/resume_journal.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -11,10 +13,6 @@
 
 namespace bedtwin::probes {
 
-namespace {
-using dem::Vec3;
-using nlohmann::json;
-
 std::string fnv1a_hex(const std::string& data) {
   std::uint64_t h = 0xcbf29ce484222325ULL;
   for (unsigned char c : data) h = (h ^ c) * 0x100000001b3ULL;
@@ -22,6 +20,10 @@ std::string fnv1a_hex(const std::string& data) {
   std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
   return buf;
 }
+
+namespace {
+using dem::Vec3;
+using nlohmann::json;
 
 double mesh_bottom(const dem::DemSystem& sys, int mesh) {
   double z = 1e300;
@@ -191,17 +193,55 @@ BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program,
   };
   std::int64_t done = 0;
   bool stopped = false;
+  // A saved state: the bed (loaded afresh, so the start figures above are the run's) moves on to
+  // where it stood, with the samples and peaks so far.
+  dem::ResumeJournal journal(o.resume_dir, "bedtwin-bed-run-resume", o.identity, "program or bed");
+  const json resumed = journal.load();
+  if (!resumed.is_null()) {
+    sys.read_checkpoint(journal.checkpoint(resumed));
+    const json& l = resumed.at("loop");
+    done = l.at("done");
+    run.rows = l.at("rows").get<std::vector<std::vector<double>>>();
+    const auto sv = l.at("sleeper_velocity").get<std::vector<double>>();
+    for (std::size_t k = 0; k < bed.sleepers.size() && k < sv.size(); ++k) bed.sleepers[k].velocity = sv[k];
+    v_prev = l.at("v_prev").get<std::vector<double>>();
+    vz_prev = l.at("vz_prev").get<std::vector<double>>();
+    point_amax = l.at("point_amax").get<std::vector<double>>();
+    point_dmax = l.at("point_dmax").get<std::vector<double>>();
+    const auto st = l.at("stats").get<std::vector<std::vector<double>>>();
+    if (st.size() != stats.size() || v_prev.size() != bed.sleepers.size() || vz_prev.size() != points.size())
+      throw std::runtime_error("bed run: the resume state does not fit this bed");
+    for (std::size_t k = 0; k < stats.size(); ++k) stats[k] = {st[k].at(0), st[k].at(1), st[k].at(2), st[k].at(3), static_cast<int>(st[k].at(4))};
+  }
+  auto save = [&] {
+    json st = json::array(), sv = json::array();
+    for (const auto& x : stats) st.push_back({x.cmax, x.csum, x.amax, x.rsum, x.n});
+    for (const auto& s : bed.sleepers) sv.push_back(s.velocity);
+    journal.save({{"stage", "run"}, {"detail", "program time " + std::to_string(static_cast<double>(done) * dt) + " s"},
+                  {"simulated_s", static_cast<double>(done) * dt},
+                  {"loop", {{"done", done}, {"rows", run.rows}, {"sleeper_velocity", sv}, {"v_prev", v_prev}, {"vz_prev", vz_prev},
+                            {"point_amax", point_amax}, {"point_dmax", point_dmax}, {"stats", st}}}},
+                 sys);
+  };
+  std::int64_t since_save = 0;
   while (done < total) {
     const auto n = std::min(per_sample, total - done);
     bed::run_bed(bed, n, load);
     done += n;
     sample(static_cast<double>(done) * dt);
     if (o.on_progress) o.on_progress(static_cast<double>(done) * dt, duration);
-    if (o.should_stop && o.should_stop()) {
+    if (done >= total) break;
+    const bool stop = o.should_stop && o.should_stop();
+    if (stop || (o.checkpoint_every > 0 && ++since_save >= o.checkpoint_every)) {
+      save();
+      since_save = 0;
+    }
+    if (stop) {
       stopped = true;
       break;
     }
   }
+  if (!stopped) journal.clear();
 
   json sl = json::array(), pts = json::array();
   for (std::size_t k = 0; k < bed.sleepers.size(); ++k) {
@@ -243,6 +283,7 @@ BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program,
                    {"preload_cycles", bed.report.preload_cycles}}},
                  {"program", program.to_json()},
                  {"stopped", stopped},
+                 {"saved", stopped && journal.active()},
                  {"force_share", share},  // of each actuator's force the model carries (half width: 0.5)
                  {"simulated_s", static_cast<double>(done) * dt},
                  {"time_step_s", dt},

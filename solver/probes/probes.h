@@ -38,6 +38,14 @@ struct BedRunOptions {
   double report_after_s = 0.5;      // peaks from here on [paper: accelerations from 0.5 s]; all of a shorter run
   std::function<void(double t, double duration)> on_progress;
   std::function<bool()> should_stop;  // polled every sample
+  // Resume points: with a folder, a stopped run saves its state there (resume.json: the samples
+  // and peaks so far; one DEM checkpoint) and stops (summary "stopped", "saved"), and every
+  // `checkpoint_every` samples (0: only when stopped). A run of the same `identity` (the
+  // program and the bed) on the same bed, loaded afresh, continues from the saved state bit for
+  // bit. Cleared when the run ends.
+  std::string resume_dir;
+  nlohmann::json identity;
+  std::int64_t checkpoint_every = 0;
 };
 
 struct BedRun {
@@ -54,5 +62,8 @@ BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program,
 
 // series.csv (a header of name [unit]), summary.json.
 void write_bed_run(const BedRun& run, const std::string& dir);
+
+// FNV-1a of a text, 16 hex digits (names a bed by its bed.json).
+std::string fnv1a_hex(const std::string& data);
 
 }  // namespace bedtwin::probes

@@ -14,6 +14,7 @@
 #include "db/run_file.h"
 #include "solver/common/atomic_file.h"
 #include "solver/loading/loading.h"
+#include "solver/dem/resume_journal.h"
 #include "solver/program/worker_internal.h"
 
 namespace bedtwin::program::detail {
@@ -187,6 +188,18 @@ int run_log_analysis(const json& p, const WorkerOptions& o, const ProgramInfo& i
 }
 
 }  // namespace
+
+int stopped_exit(const WorkerOptions& o, const std::string& why, const std::string& resume_dir) {
+  const auto rp = dem::read_resume_point(resume_dir);
+  if (rp.stage.empty()) {
+    if (o.emit) o.emit(json{{"event", "stopped"}, {"message", why + "; nothing saved yet, the next run starts over"}});
+    return kExitStopped;
+  }
+  if (o.emit)
+    o.emit(json{{"event", "checkpointed"}, {"sim_time", rp.simulated_s}, {"checkpoint", resume_dir + "/resume.json"},
+                {"message", why + "; resumes from '" + rp.detail + "'"}});
+  return kExitCheckpointed;
+}
 
 void only(const json& p, const std::set<std::string>& keys) {
   for (const auto& [k, v] : p.items())

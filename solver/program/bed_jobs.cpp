@@ -81,12 +81,13 @@ int run_bed_build(const json& p, const WorkerOptions& o, const ProgramInfo& info
     progress(static_cast<std::int64_t>(10 * pct), info.total_steps, t, phase.c_str());
   };
   bo.should_stop = [] { return dem::stop_requested(); };
+  // Resume points in output/ (the worker keeps the folder when it finds resume.json there).
+  bo.resume_dir = (dir / "output").string();
   bed::Bed bed;
   try {
     bed = bed::build_bed(bo);
   } catch (const bed::BuildStopped& e) {
-    if (o.emit) o.emit(json{{"event", "stopped"}, {"message", std::string(e.what()) + "; a bed build restarts from the beginning"}});
-    return kExitStopped;
+    return stopped_exit(o, e.what(), bo.resume_dir);
   }
   bed::save_bed(bed, dir.string());
   write_section_png(bed, (dir / "section.png").string());
@@ -117,11 +118,16 @@ int run_on_bed(const json& p, const WorkerOptions& o, const ProgramInfo& info, c
   const fs::path bdir = bed_dir_of(p, o.base_dir);
   const loading::LoadingProgram prog = loading_program(p);
   bed::Bed bed = bed::load_bed(bdir.string(), o.threads);
-  emit_started(o, info, false);
   ProgressEvents progress(o);
   probes::BedRunOptions ro;
   ro.sample_hz = sample_rate(p);
   ro.should_stop = [] { return dem::stop_requested(); };
+  // Resume points in output/ (resume.json): every tenth of the program and when stopped; the
+  // identity is the program's text and the bed's (a rebuilt bed in the same folder is another).
+  ro.resume_dir = (dir / "output").string();
+  ro.identity = {{"program", text}, {"bed", probes::fnv1a_hex(read_file((bdir / "bed.json").string()))}};
+  ro.checkpoint_every = std::max<std::int64_t>(1, static_cast<std::int64_t>(prog.duration() * ro.sample_hz / 10));
+  emit_started(o, info, fs::exists(dir / "output" / "resume.json"));
   const double dt = bed.sys->settings().dt;
   ro.on_progress = [&](double t, double) { progress(static_cast<std::int64_t>(std::llround(t / dt)), info.total_steps, t); };
   probes::BedRun run;
@@ -131,9 +137,11 @@ int run_on_bed(const json& p, const WorkerOptions& o, const ProgramInfo& info, c
     throw ProgramError(e.field(), e.what());
   }
   if (run.summary.value("stopped", false)) {
-    if (o.emit) o.emit(json{{"event", "stopped"}, {"message", "stopped at " + std::to_string(run.summary["simulated_s"].get<double>()) +
-                                                                " s of the program; a run on a bed restarts from the bed"}});
-    return kExitStopped;
+    const double t = run.summary["simulated_s"].get<double>();
+    if (o.emit)
+      o.emit(json{{"event", "checkpointed"}, {"sim_time", t}, {"checkpoint", ro.resume_dir + "/resume.json"},
+                  {"message", "stopped at " + std::to_string(t) + " s of the program; resumes from there"}});
+    return kExitCheckpointed;
   }
   probes::write_bed_run(run, (dir / "output").string());
   write_run_png(run, (dir / "output" / "series.png").string());

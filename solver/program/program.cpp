@@ -158,18 +158,22 @@ db::Snapshot snapshot_of(const dem::DemSystem& sys) {
   return snap;
 }
 
-// A coupled program: the coupled scene into DIR/output, then the run file and summary. Coupled
-// runs have no checkpoint yet: a stop exits with kExitStopped and a rerun starts over.
+// A coupled program: the coupled scene into DIR/output, then the run file and summary. Its
+// resume points live in DIR/output (resume.json): every tenth of the coupled steps and when
+// stopped; a rerun continues from the last one (the folder is kept when one is there).
 int run_coupled(const json& program, const WorkerOptions& o, const ProgramInfo& info, const std::string& text,
-                const fs::path& dir) {
+                const fs::path& dir, bool resume) {
   const fs::path output = dir / "output";
-  fs::remove(dir / "summary.json");
-  fs::remove(dir / "results.h5");
-  fs::remove_all(output);
-  write_file_atomic((dir / "program.json").string(), text);
+  if (!resume) {
+    fs::remove(dir / "summary.json");
+    fs::remove(dir / "results.h5");
+    fs::remove_all(output);
+    write_file_atomic((dir / "program.json").string(), text);
+  }
   coupling::CoupledRunOptions co;
   co.out_dir = output.string();
   co.threads = o.threads;
+  co.resume_dir = output.string();
   db::Snapshot snap;
   co.on_sample = [&](const dem::DemSystem& sys) { snap = snapshot_of(sys); };
   co.should_stop = [] { return dem::stop_requested(); };
@@ -179,13 +183,19 @@ int run_coupled(const json& program, const WorkerOptions& o, const ProgramInfo& 
     const std::int64_t step = std::string(phase) == "coupled" ? info.total_steps - total + k : k;
     progress(step, info.total_steps, t, phase);
   };
-  emit_started(o, info, false);
+  {
+    const json scene = program["scene"];
+    const std::int64_t coupled_steps = scene.contains("coupling") && scene["coupling"].contains("steps") && scene["coupling"]["steps"].is_number()
+                                           ? scene["coupling"]["steps"].get<std::int64_t>()
+                                           : info.total_steps;
+    co.checkpoint_every = o.checkpoint_every >= 0 ? o.checkpoint_every : std::max<std::int64_t>(1, coupled_steps / 10);
+  }
+  emit_started(o, info, resume);
   coupling::CoupledSummary cs;
   try {
     cs = coupling::run_coupled_scene(program["scene"], o.base_dir, co);
   } catch (const coupling::CoupledRunStopped& e) {
-    if (o.emit) o.emit(json{{"event", "stopped"}, {"message", std::string(e.what()) + "; coupled runs restart from the beginning"}});
-    return kExitStopped;
+    return detail::stopped_exit(o, e.what(), co.resume_dir);
   }
   json summary = cs.to_json();
   summary["type"] = info.type;
@@ -193,7 +203,7 @@ int run_coupled(const json& program, const WorkerOptions& o, const ProgramInfo& 
   summary["steps"] = info.total_steps;
   summary["sim_time_s"] = cs.sim_time;
   summary["code_version"] = kVersion;
-  summary["resumed"] = false;
+  summary["resumed"] = resume;
   db::RunFileContents rc;
   rc.program_json = text;
   rc.code_version = kVersion;
@@ -231,7 +241,7 @@ int run_worker(const json& program, const WorkerOptions& o) {
         if (o.emit) o.emit(json{{"event", "done"}, {"summary", json::parse(read_file(summary_file.string()))}, {"already_complete", true}});
         return kExitOk;
       }
-      resume = !o.fresh && fs::exists(ckpt);
+      resume = !o.fresh && (fs::exists(ckpt) || fs::exists(output / "resume.json"));  // a DEM run's or a bed build's
     }
     if (!resume) {
       fs::remove(summary_file);
@@ -240,7 +250,7 @@ int run_worker(const json& program, const WorkerOptions& o) {
       write_file_atomic(program_file.string(), text);
     }
 
-    if (info.type == "coupled") return run_coupled(program, o, info, text, dir);
+    if (info.type == "coupled") return run_coupled(program, o, info, text, dir, resume);
     if (detail::is_analysis_type(info.type)) return detail::run_analysis_program(program, o, info, text, dir);
     if (detail::is_bed_type(info.type)) return detail::run_bed_program(program, o, info, text, dir);
     dem::SceneRunOptions so;

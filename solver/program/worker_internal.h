@@ -51,6 +51,9 @@ inline int fail(const WorkerOptions& o, int code, const std::string& msg, const 
   return code;
 }
 
+// A run stopped by a signal (`why`): checkpointed (exit 3) when `resume_dir` holds a resume
+// point, naming it; else stopped (exit 4) and the next run starts over.
+int stopped_exit(const WorkerOptions& o, const std::string& why, const std::string& resume_dir);
 // Keys of a program outside `keys` are errors naming the key and the accepted ones.
 void only(const json& p, const std::set<std::string>& keys);
 // The program's "name" (at most 200 characters), or the fallback.

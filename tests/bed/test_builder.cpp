@@ -5,6 +5,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
+#include <set>
 #include <nlohmann/json.hpp>
 
 #include "solver/bed/builder.h"
@@ -198,6 +200,33 @@ TEST(BedBuilder, SmallBedFillsItsProfileCarriesItsSleeperAndReloads) {
   bb::run_bed(loaded, 300);
   EXPECT_EQ(loaded.sleepers[0].velocity, bed.sleepers[0].velocity);
   for (int b = 0; b < sys.body_count(); ++b) ASSERT_EQ(loaded.sys->body_position(b), bed.sys->body_position(b)) << "body " << b;
+  // A loading program on the saved bed, stopped after 50 samples and resumed on the bed loaded
+  // afresh: the same series, bit for bit, as the run that never stopped.
+  {
+    const auto prog = bedtwin::loading::parse_loading(nlohmann::json::parse(
+        R"({"stages": [{"type": "cyclic", "amplitude_kN": 0.08, "frequency_Hz": 10, "cycles": 1, "actuators": ["F4"]}]})"));
+    auto fresh = bb::load_bed(dir.string(), 1);
+    const auto whole = bedtwin::probes::run_program_on_bed(fresh, prog, dir.string());
+    bedtwin::probes::BedRunOptions ro;
+    ro.resume_dir = (dir / "run-resume").string();
+    ro.identity = {{"test", "resume"}};
+    int polls = 0;
+    ro.should_stop = [&polls] { return ++polls >= 50; };
+    auto first = bb::load_bed(dir.string(), 1);
+    const auto part = bedtwin::probes::run_program_on_bed(first, prog, dir.string(), ro);
+    EXPECT_TRUE(part.summary["stopped"].get<bool>());
+    EXPECT_TRUE(part.summary["saved"].get<bool>());
+    ASSERT_EQ(part.rows.size(), 50u);
+    ro.should_stop = nullptr;
+    auto second = bb::load_bed(dir.string(), 1);
+    const auto rest = bedtwin::probes::run_program_on_bed(second, prog, dir.string(), ro);
+    EXPECT_FALSE(rest.summary["stopped"].get<bool>());
+    ASSERT_EQ(rest.rows.size(), whole.rows.size());
+    for (std::size_t r = 0; r < whole.rows.size(); ++r) ASSERT_EQ(rest.rows[r], whole.rows[r]) << "row " << r;
+    EXPECT_EQ(rest.summary["sleepers"], whole.summary["sleepers"]);
+    EXPECT_EQ(rest.summary["points"], whole.summary["points"]);
+    EXPECT_FALSE(std::filesystem::exists(dir / "run-resume" / "resume.json"));
+  }
   // A damaged checkpoint is refused with its name.
   {
     std::ofstream(dir / "bed.ckpt", std::ios::binary | std::ios::trunc) << "BTDEMCK1 truncated";
@@ -211,7 +240,7 @@ TEST(BedBuilder, SmallBedFillsItsProfileCarriesItsSleeperAndReloads) {
   std::filesystem::remove_all(dir);
 }
 
-TEST(BedBuilder, SameBedForOneAndTwoThreads) {
+TEST(BedBuilder, SameBedForOneAndTwoThreadsAndAfterStops) {
   // A smaller bed than the one above (14–20 mm stones, a shorter sleeper and bay), built on one
   // and on two threads: every stone at the same place, bit for bit.
   auto j = mini_config();
@@ -234,6 +263,58 @@ TEST(BedBuilder, SameBedForOneAndTwoThreads) {
   }
   EXPECT_EQ(one.report.to_json()["after_compaction"], two.report.to_json()["after_compaction"]);
   EXPECT_EQ(one.report.cycle_settlement, two.report.cycle_settlement);
+
+  // Stopped again and again and resumed each time from its last resume point: first after 75
+  // polls of should_stop (15 000 steps, in the first rain), then 350 (from there past the
+  // levelling into the cribs' rain), then every 60 (into the settling and the preload): the same
+  // bed, bit for bit, as the build that never stopped.
+  const auto dir = std::filesystem::temp_directory_path() / "bedtwin-test-resume";
+  std::filesystem::remove_all(dir);
+  o.threads = 1;
+  o.resume_dir = dir.string();
+  std::set<std::string> stages;
+  std::string details;
+  std::optional<bb::Bed> three;
+  int stops = 0;
+  for (; stops < 60 && !three; ++stops) {
+    int polls = 0;
+    const int limit = stops == 0 ? 75 : stops == 1 ? 350 : 60;
+    o.should_stop = [&polls, limit] { return ++polls >= limit; };
+    try {
+      three = bb::build_bed(o);
+    } catch (const bb::BuildStopped&) {
+      const auto rp = bb::read_resume_point(dir.string());
+      ASSERT_FALSE(rp.stage.empty()) << "stop " << stops << " left no resume point";
+      stages.insert(rp.stage);
+      details += rp.detail + "; ";
+    }
+  }
+  ASSERT_TRUE(three) << "the build did not finish in " << stops << " resumed attempts";
+  EXPECT_GE(stops, 4);
+  // Raining under the sleepers (0), the cribs (1) and the preload (4) were among the stops.
+  for (const char* st : {"0", "1", "4"}) EXPECT_TRUE(stages.count(st)) << "no stop in stage " << st << " (" << details << ")";
+  EXPECT_FALSE(std::filesystem::exists(dir / "resume.json"));  // a finished build clears its points
+  ASSERT_EQ(three->sys->body_count(), one.sys->body_count());
+  for (int b = 0; b < one.sys->body_count(); ++b) {
+    ASSERT_EQ(three->sys->body_id(b), one.sys->body_id(b));
+    ASSERT_EQ(three->sys->body_position(b), one.sys->body_position(b)) << "body " << b << " after " << stops << " stops";
+  }
+  EXPECT_EQ(three->report.cycle_settlement, one.report.cycle_settlement);
+  EXPECT_EQ(three->report.to_json()["after_compaction"], one.report.to_json()["after_compaction"]);
+  EXPECT_EQ(three->report.sphere_steps, one.report.sphere_steps);
+  // Another bed's options do not resume from this folder's points.
+  int polls = 0;
+  o.should_stop = [&polls] { return ++polls >= 60; };
+  EXPECT_THROW(bb::build_bed(o), bb::BuildStopped);
+  o.seed += 1;
+  o.should_stop = nullptr;
+  try {
+    bb::build_bed(o);
+    FAIL() << "a resume state of other options was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("other bed options"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST(BedBuilder, ShippedBedProgramsRead) {

@@ -1,18 +1,26 @@
 """Beds through the service: a bed is built as a job (progress by phase), a loading program runs
 on it as a second job that names the bed by the job that built it, its probes come back over the
 protocol and the run says which bed it used; a bed_run that names a folder itself, a job that is
-not a bed, or an actuator the bed has no sleeper for is refused naming the field."""
+not a bed, or an actuator the bed has no sleeper for is refused naming the field. A server killed
+in the middle of a build resumes it from its last resume point on restart, and the bed is the
+one an uninterrupted build makes, stone for stone."""
 
 import json
+import signal
+import subprocess
+import tempfile
 import time
 import unittest
+from pathlib import Path
 
-from harness import SOURCE, RpcError, Server
+from harness import BIN, SOURCE, RpcError, Server
 
 DATA = SOURCE / "tests" / "data" / "bed"
 
 
 class BedServiceTest(unittest.TestCase):
+    reference_bed: Path | None = None  # the uninterrupted build of bed-program.json
+
     @classmethod
     def setUpClass(cls):
         cls.srv = Server(None, threads=1).start()
@@ -34,6 +42,8 @@ class BedServiceTest(unittest.TestCase):
             self.assertGreater(s["stones"], 300)
             self.assertEqual(s["preload_cycles"], 1)
             self.assertTrue((self.srv.data / "runs" / str(job["job_id"]) / "bed.ckpt").is_file())
+            self.assertFalse((self.srv.data / "runs" / str(job["job_id"]) / "output" / "resume.json").exists())
+            BedServiceTest.reference_bed = self.srv.data / "runs" / str(job["job_id"])
 
             # The server fills in the bed's folder from bed_job; clients never name it.
             with self.assertRaises(RpcError) as e:
@@ -81,6 +91,41 @@ class BedServiceTest(unittest.TestCase):
             done = c.wait(job["job_id"], timeout=60)
             self.assertEqual(done["state"], "cancelled", done)
             self.assertLess(time.time() - t0, 30)
+
+    def test_killed_build_resumes_to_the_same_bed(self):
+        ref = BedServiceTest.reference_bed
+        if ref is None:  # run alone: build the reference by hand with the worker
+            ref = Path(tempfile.mkdtemp(prefix="bedtwin-bedref-"))
+            subprocess.run([str(BIN / "bedtwin"), "run", str(DATA / "bed-program.json"), "--out", str(ref), "--threads", "1"],
+                           check=True, capture_output=True, timeout=900)
+        srv = Server(threads=1).start()
+        try:
+            with srv.client() as c:
+                job = c.submit(json.loads((DATA / "bed-program.json").read_text()))["job_id"]
+                # Past the first layers (4 % per layer under the sleepers): a resume point exists.
+                deadline = time.time() + 300
+                while time.time() < deadline and c.job(job).get("step", 0) < 120:
+                    time.sleep(0.2)
+                self.assertGreaterEqual(c.job(job).get("step", 0), 120, "the build did not get going")
+            srv.proc.send_signal(signal.SIGKILL)  # the worker gets SIGTERM from the kernel and stops
+            srv.proc.wait()
+            run_dir = srv.data / "runs" / str(job)
+            deadline = time.time() + 60
+            while time.time() < deadline and subprocess.run(["pgrep", "-f", f"{run_dir}/program.json"], capture_output=True).returncode == 0:
+                time.sleep(0.2)
+            point = json.loads((run_dir / "output" / "resume.json").read_text())
+            self.assertIn(point["stage"], (0, 1), point.get("detail"))
+            srv.start()
+            with srv.client() as c:
+                done = c.wait(job, timeout=600)
+            self.assertEqual(done["state"], "succeeded", done.get("error"))
+            self.assertEqual(done["attempts"], 2)
+            got, want = (json.loads((d / "bed.json").read_text()) for d in (run_dir, ref))
+            self.assertEqual(len(got["stones"]), len(want["stones"]))
+            self.assertEqual(got["stones"], want["stones"])  # positions and orientations, exactly
+            self.assertEqual(got["report"]["after_compaction"], want["report"]["after_compaction"])
+        finally:
+            srv.stop()
 
 
 if __name__ == "__main__":

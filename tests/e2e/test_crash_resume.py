@@ -18,6 +18,7 @@ import numpy as np
 from harness import BIN, SOURCE, Server, load_program
 
 PROGRAM = SOURCE / "tests" / "data" / "programs" / "resume.json"
+COUPLED = SOURCE / "tests" / "data" / "programs" / "coupled-resume.json"
 
 
 def read_h5(path: Path) -> dict:
@@ -36,9 +37,9 @@ class CrashResumeTest(unittest.TestCase):
                         str(SOURCE), "--threads", "2"], check=True, capture_output=True, timeout=600)
         cls.reference = read_h5(cls.ref_dir / "results.h5")
 
-    def run_until(self, srv: Server, fraction: float) -> int:
+    def run_until(self, srv: Server, fraction: float, program: str = "resume.json") -> int:
         with srv.client() as c:
-            job = c.submit(load_program("resume.json"))
+            job = c.submit(load_program(program))
             c.call("job.subscribe", job_id=job["job_id"], interval_s=0.05)
             deadline = time.monotonic() + 120
             while time.monotonic() < deadline:
@@ -47,7 +48,7 @@ class CrashResumeTest(unittest.TestCase):
                     return job["job_id"]
             self.fail("the job did not get going")
 
-    def finish_and_compare(self, srv: Server, job_id: int, expect_attempts: int):
+    def finish_and_compare(self, srv: Server, job_id: int, expect_attempts: int, reference: dict | None = None):
         with srv.client() as c:
             done = c.wait(job_id, timeout=300)
         self.assertEqual(done["state"], "succeeded", done["error"])
@@ -56,8 +57,9 @@ class CrashResumeTest(unittest.TestCase):
         summary = json.loads((run_dir / "summary.json").read_text())
         self.assertTrue(summary["resumed"])
         got = read_h5(run_dir / "results.h5")
-        self.assertEqual(sorted(got), sorted(self.reference))
-        for k, ref in self.reference.items():
+        reference = reference or self.reference
+        self.assertEqual(sorted(got), sorted(reference))
+        for k, ref in reference.items():
             np.testing.assert_array_equal(got[k], ref, err_msg=k)
         db = sqlite3.connect(srv.data / "bedtwin.sqlite")
         self.assertEqual(db.execute("PRAGMA integrity_check").fetchone()[0], "ok")
@@ -84,6 +86,26 @@ class CrashResumeTest(unittest.TestCase):
         srv.proc.wait()
         srv.start()
         self.finish_and_compare(srv, job, 2)
+        srv.stop()
+
+    def test_kill_9_coupled_job(self):
+        # A coupled job (flexible sleeper with pad on a sphere bed): killed with its worker in the
+        # coupled steps, it resumes from its last periodic resume point (every tenth).
+        ref_dir = Path(tempfile.mkdtemp(prefix="bedtwin-cref-"))
+        subprocess.run([str(BIN / "bedtwin"), "run", str(COUPLED), "--out", str(ref_dir), "--files-root", str(SOURCE),
+                        "--threads", "2"], check=True, capture_output=True, timeout=600)
+        reference = read_h5(ref_dir / "results.h5")
+        srv = Server().start()
+        job = self.run_until(srv, 0.8, "coupled-resume.json")  # settling is 3000 of the 5000 steps
+        pids = subprocess.run(["pgrep", "-f", f"{srv.data}/runs/{job}/program.json"], capture_output=True, text=True)
+        for pid in pids.stdout.split():
+            os.kill(int(pid), signal.SIGKILL)
+        srv.proc.send_signal(signal.SIGKILL)
+        srv.proc.wait()
+        point = json.loads((srv.data / "runs" / str(job) / "output" / "resume.json").read_text())
+        self.assertEqual(point["stage"], "coupled", point)
+        srv.start()
+        self.finish_and_compare(srv, job, 2, reference)
         srv.stop()
 
     def test_sigterm_checkpoints_and_exits_0(self):

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# `bedtwin bed build` stopped by SIGTERM exits 3 with its resume point named, the same command
+# continues from it, and the bed equals the uninterrupted build of the same options (REF, the
+# cli_bed_build_mini fixture) stone for stone.
+set -uo pipefail
+BIN="$1" CONFIG="$2" REF="$3" OUT="$4"
+rm -rf "$OUT"
+fail() { echo "FAIL: $*"; exit 1; }
+"$BIN" bed build --config "$CONFIG" --cycles 1 --threads 1 --out "$OUT" 2> "$OUT.log" &
+pid=$!
+for _ in $(seq 1 1200); do [ -f "$OUT/resume/resume.json" ] && break; sleep 0.05; done
+[ -f "$OUT/resume/resume.json" ] || fail "no resume point after 60 s"
+kill -TERM "$pid"; wait "$pid"; rc=$?
+[ $rc -eq 3 ] || fail "SIGTERM: expected exit 3, got $rc ($(tail -2 "$OUT.log"))"
+grep -q "resumes from 'under-sleeper layer" "$OUT.log" || fail "the stop does not name its resume point: $(tail -2 "$OUT.log")"
+"$BIN" bed build --config "$CONFIG" --cycles 1 --threads 1 --out "$OUT" >> "$OUT.log" 2>&1 || fail "the resumed build failed: $(tail -3 "$OUT.log")"
+grep -q "resumed: under-sleeper layer" "$OUT.log" || fail "the second build did not resume"
+[ ! -e "$OUT/resume" ] || fail "a finished build left its resume points"
+/usr/bin/python3 - "$OUT/bed.json" "$REF/bed.json" <<'PY' || fail "the resumed bed differs from the uninterrupted one"
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+ok = a["stones"] == b["stones"] and a["report"]["after_compaction"] == b["report"]["after_compaction"]
+print(f"{len(a['stones'])} stones, resumed vs uninterrupted: {'identical' if ok else 'DIFFERENT'}")
+sys.exit(0 if ok else 1)
+PY
+echo "bed build resumed after SIGTERM: the same bed"
