@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "solver/bed/builder.h"
+#include "solver/common/atomic_file.h"
 #include "solver/bed/deposit.h"
 #include "solver/dem/scene.h"
 #include "solver/probes/probes.h"
@@ -282,6 +283,10 @@ void print_bed(const json& r) {
 
 extern "C" void on_stop(int) { dem::request_stop(); }
 
+json to_json_compaction(const bed::CompactionOptions& c) {
+  return {{"cycles", c.cycles}, {"frequency_Hz", c.frequency}, {"min_force_N", c.min_force}, {"max_force_N", c.max_force}};
+}
+
 int run_bed_build(const Options& o) {
   bed::BedBuildOptions bo;
   if (!o.config.empty()) bo = bed::bed_build_options_from_json(read_json_file(o.config), o.config);
@@ -331,7 +336,21 @@ int run_bed_compact(const Options& o) {
   const auto progress = [&](const std::string& phase, double t, const std::string& detail) {
     if (!o.quiet) fmt::print(stderr, "[bed] t = {:.3f} s  {}: {}\n", t, phase, detail);
   };
-  bed::compact_bed(bed, c, progress);
+  // Stopped (SIGINT/SIGTERM), the preload keeps a resume point after every cycle in
+  // DIR/compact-resume; the same command continues it (the bed folder is untouched until the end).
+  for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop);
+  bed.options.should_stop = [] { return dem::stop_requested(); };
+  const std::string resume_dir = o.bed_dir + "/compact-resume";
+  if (o.fresh) fs::remove_all(resume_dir);
+  const json identity{{"bed", probes::fnv1a_hex(bedtwin::read_file(o.bed_dir + "/bed.json"))}, {"compaction", to_json_compaction(c)}};
+  try {
+    bed::compact_bed(bed, c, progress, resume_dir, identity);
+  } catch (const bed::BuildStopped& e) {
+    const auto rp = bed::read_resume_point(resume_dir);
+    fmt::print(stderr, "{}; {}\n", e.what(), rp.stage.empty() ? "nothing saved (stopped in the ramp)" : "resumes from '" + rp.detail + "': run the same command again");
+    return rp.stage.empty() ? 4 : dem::kExitCheckpointed;
+  }
+  bed.options.should_stop = nullptr;
   // Written beside, then swapped in: an interrupted write leaves the old bed whole.
   const std::string dir = o.out.empty() ? o.bed_dir : o.out;
   const std::string partial = dir + ".partial", old = dir + ".old";
@@ -473,6 +492,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   compact->add_option("--cycles", o->cycles, "Preload cycles to add (default: the bed's own setting)")->check(CLI::Range(0.0, 1000.0));
   compact->add_option("--out", o->out, "Save here instead of in place");
   compact->add_option("--threads", o->threads, "Threads (0: all cores)")->check(CLI::Range(0, 1024));
+  compact->add_flag("--fresh", o->fresh, "Start the cycles over even if DIR/compact-resume holds a stopped preload");
   compact->add_flag("--json", o->json_out, "Print the report as JSON");
   compact->add_flag("--quiet", o->quiet, "No progress lines");
   auto* brun = bedcmd->add_subcommand("run", "Run a loading program on a saved bed (rigid sleepers) with the study's probes");

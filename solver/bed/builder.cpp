@@ -383,6 +383,8 @@ std::vector<SleeperBox> sleepers_from_json(const json& sl) {
   return out;
 }
 
+BedReport report_from_json(const json& j);
+
 // The report's figures in SI, exactly (the report's JSON converts some to mm and percent).
 json report_state(const BedReport& r) {
   return {{"report", r.to_json()},
@@ -390,6 +392,15 @@ json report_state(const BedReport& r) {
           {"achieved_passing", r.achieved_passing},
           {"max_gradation_deviation", r.max_gradation_deviation},
           {"sleeper_settlement_m", r.sleeper_settlement}};
+}
+
+BedReport report_from_state(const json& st) {
+  BedReport r = report_from_json(st.at("report"));
+  r.cycle_settlement = st.at("cycle_settlement_m").get<std::vector<double>>();
+  r.achieved_passing = st.at("achieved_passing").get<std::vector<double>>();
+  r.max_gradation_deviation = st.at("max_gradation_deviation");
+  r.sleeper_settlement = st.at("sleeper_settlement_m");
+  return r;
 }
 
 // The state a build carries between its phases.
@@ -708,12 +719,7 @@ Bed build_bed(const BedBuildOptions& o) {
   } else {
     stage = resumed.at("stage");
     b.restore(resumed, journal.checkpoint(resumed), stage < 2);
-    const json& r = resumed.at("report");
-    bed.report = report_from_json(r.at("report"));
-    bed.report.cycle_settlement = r.at("cycle_settlement_m").get<std::vector<double>>();
-    bed.report.achieved_passing = r.at("achieved_passing").get<std::vector<double>>();
-    bed.report.max_gradation_deviation = r.at("max_gradation_deviation");
-    bed.report.sleeper_settlement = r.at("sleeper_settlement_m");
+    bed.report = report_from_state(resumed.at("report"));
     wall_before = bed.report.wall_s;
     b.progress("resumed", resumed.value("detail", std::string("stage ") + std::to_string(stage)));
   }
@@ -855,8 +861,32 @@ double sleeper_contacts(const Bed& bed) {
 }
 
 void compact_bed(Bed& bed, const CompactionOptions& c,
-                 const std::function<void(const std::string&, double, const std::string&)>& on_progress) {
-  compact(bed, c, on_progress, {});
+                 const std::function<void(const std::string&, double, const std::string&)>& on_progress, const std::string& resume_dir,
+                 const json& identity) {
+  dem::ResumeJournal journal(resume_dir, "bedtwin-bed-compaction-resume", identity, "bed or preload");
+  const json st = journal.load();
+  CompactionJournal cj;
+  if (!st.is_null()) {
+    bed.sys->read_checkpoint(journal.checkpoint(st));
+    const auto sl = sleepers_from_json(st.at("sleepers"));
+    if (sl.size() != bed.sleepers.size()) throw std::runtime_error("bed: the compaction's resume state has another number of sleepers");
+    for (std::size_t k = 0; k < sl.size(); ++k) bed.sleepers[k].velocity = sl[k].velocity;
+    bed.report = report_from_state(st.at("report"));
+    cj.resume = st.at("compaction");
+    if (on_progress) on_progress("resumed", bed.sys->time(), st.value("detail", std::string()));
+  }
+  if (journal.active())
+    cj.save = [&](const json& cs) {
+      journal.save({{"stage", "compaction"},
+                    {"detail", "compaction, " + std::to_string(bed.report.cycle_settlement.size()) + " cycles in all"},
+                    {"simulated_s", bed.report.simulated_s + cs.at("steps_run").get<double>() * bed.sys->settings().dt},
+                    {"sleepers", sleepers_json(bed.sleepers)},
+                    {"report", report_state(bed.report)},
+                    {"compaction", cs}},
+                   *bed.sys);
+    };
+  compact(bed, c, on_progress, cj);
+  journal.clear();
 }
 
 namespace {

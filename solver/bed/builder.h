@@ -132,8 +132,12 @@ using dem::read_resume_point;
 // The compaction preload on a built (or loaded) bed: `c.cycles` more cycles with the sleepers
 // free, then unloaded rest; the report's settlement per cycle, void ratio after compaction,
 // contacts and cost are updated (cycles add up across calls).
+// With `resume_dir`, a resume point after the ramp and every cycle (the DEM state, the sleepers,
+// the report so far), and a call with a saved state of the same `identity` on the bed loaded
+// afresh continues from it bit for bit; stopped through bed.options.should_stop (BuildStopped).
 void compact_bed(Bed& bed, const CompactionOptions& c,
-                 const std::function<void(const std::string& phase, double simulated_s, const std::string& detail)>& on_progress = {});
+                 const std::function<void(const std::string& phase, double simulated_s, const std::string& detail)>& on_progress = {},
+                 const std::string& resume_dir = {}, const nlohmann::json& identity = {});
 // The load on sleeper k of the model at time t (N, downward; a half-width model carries half).
 using SleeperLoad = std::function<double(double t, int sleeper)>;
 // Runs the bed `steps` steps with its sleepers free: each moves vertically under its weight,

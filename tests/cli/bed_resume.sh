@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # `bedtwin bed build` stopped by SIGTERM exits 3 with its resume point named, the same command
 # continues from it, and the bed equals the uninterrupted build of the same options (REF, the
-# cli_bed_build_mini fixture) stone for stone.
+# cli_bed_build_mini fixture) stone for stone; then `bed compact` the same way.
 set -uo pipefail
 BIN="$1" CONFIG="$2" REF="$3" OUT="$4"
 rm -rf "$OUT"
@@ -23,4 +23,24 @@ ok = a["stones"] == b["stones"] and a["report"]["after_compaction"] == b["report
 print(f"{len(a['stones'])} stones, resumed vs uninterrupted: {'identical' if ok else 'DIFFERENT'}")
 sys.exit(0 if ok else 1)
 PY
-echo "bed build resumed after SIGTERM: the same bed"
+
+# `bed compact` likewise: two more preload cycles on a copy of the bed, stopped after its first
+# resume point and continued, against the same two cycles uninterrupted.
+rm -rf "$OUT-c1" "$OUT-c2"; cp -r "$REF" "$OUT-c1"; cp -r "$REF" "$OUT-c2"
+"$BIN" bed compact "$OUT-c1" --cycles 2 --threads 1 --quiet > /dev/null || fail "the uninterrupted compaction failed"
+"$BIN" bed compact "$OUT-c2" --cycles 2 --threads 1 2> "$OUT-c2.log" > /dev/null &
+pid=$!
+for _ in $(seq 1 1200); do [ -f "$OUT-c2/compact-resume/resume.json" ] && break; sleep 0.05; done
+kill -TERM "$pid"; wait "$pid"; rc=$?
+[ $rc -eq 3 ] || fail "compaction SIGTERM: expected exit 3, got $rc ($(tail -1 "$OUT-c2.log"))"
+"$BIN" bed compact "$OUT-c2" --cycles 2 --threads 1 >> "$OUT-c2.log" 2>&1 || fail "the resumed compaction failed: $(tail -2 "$OUT-c2.log")"
+grep -q "resumed: compaction" "$OUT-c2.log" || fail "the second compaction did not resume"
+[ ! -e "$OUT-c2/compact-resume" ] || fail "a finished compaction left its resume points"
+/usr/bin/python3 - "$OUT-c2/bed.json" "$OUT-c1/bed.json" <<'PY' || fail "the resumed compaction differs from the uninterrupted one"
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+ok = a["stones"] == b["stones"] and a["report"]["cycle_settlement_mm"] == b["report"]["cycle_settlement_mm"]
+print(f"compaction, resumed vs uninterrupted: {'identical' if ok else 'DIFFERENT'} ({len(a['report']['cycle_settlement_mm'])} cycles)")
+sys.exit(0 if ok else 1)
+PY
+echo "bed build and bed compact resumed after SIGTERM: the same bed"
