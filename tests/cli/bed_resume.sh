@@ -6,6 +6,16 @@ set -uo pipefail
 BIN="$1" CONFIG="$2" REF="$3" OUT="$4"
 rm -rf "$OUT"
 fail() { echo "FAIL: $*"; exit 1; }
+# Two bed.json files: the same stones (positions, orientations) and the same report entry $3.
+same_bed() {
+  /usr/bin/python3 - "$@" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+ok = a["stones"] == b["stones"] and a["report"][sys.argv[3]] == b["report"][sys.argv[3]]
+print(f"{len(a['stones'])} stones and {sys.argv[3]}, resumed vs uninterrupted: {'identical' if ok else 'DIFFERENT'}")
+sys.exit(0 if ok else 1)
+PY
+}
 "$BIN" bed build --config "$CONFIG" --cycles 1 --threads 1 --out "$OUT" 2> "$OUT.log" &
 pid=$!
 for _ in $(seq 1 1200); do [ -f "$OUT/resume/resume.json" ] && break; sleep 0.05; done
@@ -16,13 +26,7 @@ grep -q "resumes from 'under-sleeper layer" "$OUT.log" || fail "the stop does no
 "$BIN" bed build --config "$CONFIG" --cycles 1 --threads 1 --out "$OUT" >> "$OUT.log" 2>&1 || fail "the resumed build failed: $(tail -3 "$OUT.log")"
 grep -q "resumed: under-sleeper layer" "$OUT.log" || fail "the second build did not resume"
 [ ! -e "$OUT/resume" ] || fail "a finished build left its resume points"
-/usr/bin/python3 - "$OUT/bed.json" "$REF/bed.json" <<'PY' || fail "the resumed bed differs from the uninterrupted one"
-import json, sys
-a, b = (json.load(open(p)) for p in sys.argv[1:3])
-ok = a["stones"] == b["stones"] and a["report"]["after_compaction"] == b["report"]["after_compaction"]
-print(f"{len(a['stones'])} stones, resumed vs uninterrupted: {'identical' if ok else 'DIFFERENT'}")
-sys.exit(0 if ok else 1)
-PY
+same_bed "$OUT/bed.json" "$REF/bed.json" after_compaction || fail "the resumed bed differs from the uninterrupted one"
 
 # `bed compact` likewise: two more preload cycles on a copy of the bed, stopped after its first
 # resume point and continued, against the same two cycles uninterrupted.
@@ -36,11 +40,5 @@ kill -TERM "$pid"; wait "$pid"; rc=$?
 "$BIN" bed compact "$OUT-c2" --cycles 2 --threads 1 >> "$OUT-c2.log" 2>&1 || fail "the resumed compaction failed: $(tail -2 "$OUT-c2.log")"
 grep -q "resumed: compaction" "$OUT-c2.log" || fail "the second compaction did not resume"
 [ ! -e "$OUT-c2/compact-resume" ] || fail "a finished compaction left its resume points"
-/usr/bin/python3 - "$OUT-c2/bed.json" "$OUT-c1/bed.json" <<'PY' || fail "the resumed compaction differs from the uninterrupted one"
-import json, sys
-a, b = (json.load(open(p)) for p in sys.argv[1:3])
-ok = a["stones"] == b["stones"] and a["report"]["cycle_settlement_mm"] == b["report"]["cycle_settlement_mm"]
-print(f"compaction, resumed vs uninterrupted: {'identical' if ok else 'DIFFERENT'} ({len(a['report']['cycle_settlement_mm'])} cycles)")
-sys.exit(0 if ok else 1)
-PY
+same_bed "$OUT-c2/bed.json" "$OUT-c1/bed.json" cycle_settlement_mm || fail "the resumed compaction differs from the uninterrupted one"
 echo "bed build and bed compact resumed after SIGTERM: the same bed"
