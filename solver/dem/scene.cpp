@@ -434,6 +434,11 @@ void first_step(DemSystem& sys) {
   } catch (const std::invalid_argument& e) {
     const std::string m = e.what();
     throw SceneError((m.rfind("periodic", 0) == 0 ? "periodic: " : "dt: ") + m);
+  } catch (const BlowUpError& e) {
+    // At the first step the cause is the scene's initial state (a wall through the particles,
+    // particles placed into each other), not the run.
+    const std::string m = e.what();
+    throw SceneError((m.find("wall") != std::string::npos ? "walls: " : "generators: ") + std::string("the initial state does not run: ") + m);
   }
 }
 }  // namespace

@@ -49,6 +49,15 @@ std::string error_of(const json& j) {
 }
 }  // namespace
 
+TEST(Scene, AWallThroughTheParticlesIsAnErrorOfTheScene) {
+  // The generator's box reaches below the floor: the first step finds spheres deep in the wall.
+  json j = base_scene();
+  j["walls"][0]["point"] = {0, 0, 0.05};
+  const std::string e = error_of(j);
+  EXPECT_EQ(e.rfind("walls: the initial state does not run", 0), 0u) << e;
+  EXPECT_NE(e.find("max_overlap_fraction"), std::string::npos) << e;
+}
+
 TEST(Scene, UnknownKeyIsNamed) {
   json j = base_scene();
   j["walls"][0]["colour"] = "red";
