@@ -234,7 +234,7 @@ void JobManager::finished(std::int64_t id, int code, int sig) {
     } else if (code == 3 || (sig == SIGTERM && stopping_)) {
       store_.set_state(id, "interrupted", "stopped with a checkpoint; resumes when the server starts");
     } else if (code == 4) {
-      store_.set_state(id, "interrupted", "stopped; this program type has no checkpoint yet and runs again from the start");
+      store_.set_state(id, "interrupted", "stopped before its first resume point; runs again from the start");
     } else if (sig == SIGKILL && stopping_) {
       store_.set_state(id, "interrupted", "killed at shutdown; resumes from its last periodic checkpoint");
     } else {

@@ -316,9 +316,9 @@ int run_bed_build(const Options& o) {
     else fmt::print(stderr, "{}; resumes from '{}' ({:.3f} s simulated): run the same command again\n", e.what(), rp.detail, rp.simulated_s);
     return rp.stage.empty() ? 4 : dem::kExitCheckpointed;
   }
-  std::filesystem::remove_all(bo.resume_dir);
   bed::save_bed(bed, o.out);
   program::write_section_png(bed, o.out + "/section.png");
+  std::filesystem::remove_all(bo.resume_dir);  // only now: a kill before this resumes
   const json r = bed.report.to_json();
   if (o.json_out) std::cout << r.dump(2) << "\n";
   else {
@@ -360,7 +360,8 @@ int run_bed_compact(const Options& o) {
   fs::remove_all(old);
   if (fs::exists(dir)) fs::rename(dir, old);
   fs::rename(partial, dir);
-  fs::remove_all(old);
+  fs::remove_all(old);  // with its compact-resume/
+  if (dir != o.bed_dir) fs::remove_all(resume_dir);
   const json r = bed.report.to_json();
   if (o.json_out) std::cout << r.dump(2) << "\n";
   else {

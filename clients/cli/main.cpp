@@ -124,7 +124,7 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
   for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop_signal);
   o.should_stop = [] { return bedtwin::dem::stop_requested(); };
   o.resume_dir = out;
-  if (fresh) std::filesystem::remove(std::filesystem::path(out) / "resume.json");
+  if (fresh) bedtwin::dem::clear_resume_points(out);
   const bool tty = isatty(STDERR_FILENO) != 0;
   auto last = std::chrono::steady_clock::now();
   if (!quiet)

@@ -512,6 +512,7 @@ struct Build {
       for (;;) {
         const auto steps0 = sys->step_count();
         const double sim0 = hr.report().simulated_s;
+        const int layers_before = hr.report().layers;
         const bool more = hr.layer();
         sphere_steps += static_cast<double>(sys->step_count() - steps0) * sys->sphere_count();
         simulated += hr.report().simulated_s - sim0;
@@ -521,8 +522,8 @@ struct Build {
           used[draw_of[placed[seen]]] = 1;
           ++round_placed, ++total_placed;
         }
+        if (hr.report().layers > layers_before) ++total_layers;
         if (!more) break;
-        ++total_layers;
         if (save_point) {
           json pending = json::array();
           for (std::size_t k : hr.pending()) pending.push_back(draw_of[k]);
@@ -846,8 +847,7 @@ Bed build_bed(const BedBuildOptions& o) {
   compact(bed, o.compaction, o.on_progress, cj);
   bed.options.should_stop = nullptr;
   bed.report.wall_s = wall_before + seconds_since(t0);
-  journal.clear();
-  return bed;
+  return bed;  // the resume points stay until the caller has saved the bed
 }
 
 
@@ -886,7 +886,6 @@ void compact_bed(Bed& bed, const CompactionOptions& c,
                    *bed.sys);
     };
   compact(bed, c, on_progress, cj);
-  journal.clear();
 }
 
 namespace {

@@ -54,8 +54,8 @@ struct BedBuildOptions {
   // Resume points (not part of the bed's options): when set, the build saves its state here
   // after every settled layer, phase and preload cycle (resume.json and one DEM checkpoint), and
   // a build started with the same options and a saved state continues from it, bit for bit as
-  // if it had not stopped. Other options there are an error. The folder is emptied when the
-  // build ends.
+  // if it had not stopped. Other options there are an error. The points stay when the build
+  // returns: the caller removes the folder once the bed is saved (a kill in between resumes).
   std::string resume_dir;
 };
 
@@ -135,6 +135,7 @@ using dem::read_resume_point;
 // With `resume_dir`, a resume point after the ramp and every cycle (the DEM state, the sleepers,
 // the report so far), and a call with a saved state of the same `identity` on the bed loaded
 // afresh continues from it bit for bit; stopped through bed.options.should_stop (BuildStopped).
+// The points stay when it returns: the caller removes them once the bed is saved.
 void compact_bed(Bed& bed, const CompactionOptions& c,
                  const std::function<void(const std::string& phase, double simulated_s, const std::string& detail)>& on_progress = {},
                  const std::string& resume_dir = {}, const nlohmann::json& identity = {});

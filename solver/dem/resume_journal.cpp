@@ -51,9 +51,17 @@ void ResumeJournal::save(json st, const DemSystem& sys) {
 }
 
 void ResumeJournal::clear() const {
-  if (!active()) return;
-  fs::remove(file());
-  for (int g = 0; g <= generation_; ++g) fs::remove(fs::path(dir_) / ("resume-" + std::to_string(g) + ".ckpt"));
+  if (active()) clear_resume_points(dir_);
+}
+
+void clear_resume_points(const std::string& dir) {
+  std::error_code ec;
+  fs::remove(fs::path(dir) / "resume.json", ec);
+  // Every generation: a kill between a new checkpoint and its resume.json leaves one unnamed.
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind("resume-", 0) == 0 && n.size() > 12 && n.compare(n.size() - 5, 5, ".ckpt") == 0) fs::remove(e.path(), ec);
+  }
 }
 
 ResumePoint read_resume_point(const std::string& dir) {

@@ -40,5 +40,7 @@ struct ResumePoint {
   double simulated_s = 0;
 };
 ResumePoint read_resume_point(const std::string& dir);
+// Removes a folder's resume.json and every resume-N.ckpt (nothing else).
+void clear_resume_points(const std::string& dir);
 
 }  // namespace bedtwin::dem

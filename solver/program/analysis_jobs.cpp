@@ -190,7 +190,12 @@ int run_log_analysis(const json& p, const WorkerOptions& o, const ProgramInfo& i
 }  // namespace
 
 int stopped_exit(const WorkerOptions& o, const std::string& why, const std::string& resume_dir) {
-  const auto rp = dem::read_resume_point(resume_dir);
+  dem::ResumePoint rp;
+  try {
+    rp = dem::read_resume_point(resume_dir);
+  } catch (const std::exception&) {  // unreadable: as if none (the next run starts over)
+    dem::clear_resume_points(resume_dir);
+  }
   if (rp.stage.empty()) {
     if (o.emit) o.emit(json{{"event", "stopped"}, {"message", why + "; nothing saved yet, the next run starts over"}});
     return kExitStopped;

@@ -67,7 +67,7 @@ double sample_rate(const json& p) {
 int run_bed_build(const json& p, const WorkerOptions& o, const ProgramInfo& info, const std::string& text, const fs::path& dir) {
   bed::BedBuildOptions bo = bed_options(p);
   bo.threads = o.threads;
-  emit_started(o, info, false);
+  emit_started(o, info, fs::exists(dir / "output" / "resume.json"));
   ProgressEvents progress(o);
   int layers = 0;
   const double cycles = std::max(1.0, bo.compaction.cycles);
@@ -110,6 +110,7 @@ int run_bed_build(const json& p, const WorkerOptions& o, const ProgramInfo& info
   write_results(dir, text, summary, std::move(series));
   progress(info.total_steps, info.total_steps, bed.report.simulated_s, "done");
   write_file_atomic((dir / "summary.json").string(), summary.dump(2) + "\n");
+  dem::clear_resume_points(bo.resume_dir);  // only now: a kill before the summary resumes
   if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
   return kExitOk;
 }

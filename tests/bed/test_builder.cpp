@@ -293,7 +293,8 @@ TEST(BedBuilder, SameBedForOneAndTwoThreadsAndAfterStops) {
   EXPECT_GE(stops, 4);
   // Raining under the sleepers (0), the cribs (1) and the preload (4) were among the stops.
   for (const char* st : {"0", "1", "4"}) EXPECT_TRUE(stages.count(st)) << "no stop in stage " << st << " (" << details << ")";
-  EXPECT_FALSE(std::filesystem::exists(dir / "resume.json"));  // a finished build clears its points
+  // The points stay for the caller, who removes them once the bed is saved.
+  EXPECT_TRUE(std::filesystem::exists(dir / "resume.json"));
   ASSERT_EQ(three->sys->body_count(), one.sys->body_count());
   for (int b = 0; b < one.sys->body_count(); ++b) {
     ASSERT_EQ(three->sys->body_id(b), one.sys->body_id(b));
@@ -303,6 +304,8 @@ TEST(BedBuilder, SameBedForOneAndTwoThreadsAndAfterStops) {
   EXPECT_EQ(three->report.to_json()["after_compaction"], one.report.to_json()["after_compaction"]);
   EXPECT_EQ(three->report.sphere_steps, one.report.sphere_steps);
   // Another bed's options do not resume from this folder's points.
+  bedtwin::dem::clear_resume_points(dir.string());
+  EXPECT_FALSE(std::filesystem::exists(dir / "resume.json"));
   int polls = 0;
   o.should_stop = [&polls] { return ++polls >= 60; };
   EXPECT_THROW(bb::build_bed(o), bb::BuildStopped);
