@@ -59,6 +59,9 @@ set_tests_properties(cli_couple_tiny PROPERTIES FIXTURES_SETUP coupled_run PASS_
 add_test(NAME paraview_reads_coupled COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_coupled.py
          ${CMAKE_BINARY_DIR}/test-out/coupled 312 1056)
 set_tests_properties(paraview_reads_coupled PROPERTIES FIXTURES_REQUIRED coupled_run PASS_REGULAR_EXPRESSION "paraview read the coupled run: 312")
+add_test(NAME cli_couple_sprung_pad COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_sprung_pad.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/coupled-sprung)
+set_tests_properties(cli_couple_sprung_pad PROPERTIES PASS_REGULAR_EXPRESSION "sprung pad agrees with the bonded pad")
 add_test(NAME cli_couple_refuses_unstable COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/coupled_refuses_unstable.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/coupled-unstable)
 set_tests_properties(cli_couple_refuses_unstable PROPERTIES PASS_REGULAR_EXPRESSION "refused as expected")

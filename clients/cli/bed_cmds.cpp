@@ -1,6 +1,9 @@
 #include "clients/cli/bed_cmds.h"
 
+#include <array>
+#include <cmath>
 #include <csignal>
+#include <map>
 #include <filesystem>
 #include <fmt/core.h>
 #include <fstream>
@@ -12,6 +15,7 @@
 #include "solver/common/atomic_file.h"
 #include "solver/bed/deposit.h"
 #include "solver/dem/scene.h"
+#include "solver/dem/vtk_writer.h"
 #include "solver/probes/probes.h"
 #include "solver/program/bed_figures.h"
 #include "solver/bed/calibrate.h"
@@ -52,6 +56,7 @@ struct Options {
   int threads = 0;
   bool quiet = false;
   bool fresh = false;
+  bool inspect = false;
   CLI::App* build_cmd = nullptr;
   CLI::App* plan_cmd = nullptr;
 };
@@ -287,6 +292,40 @@ json to_json_compaction(const bed::CompactionOptions& c) {
   return {{"cycles", c.cycles}, {"frequency_Hz", c.frequency}, {"min_force_N", c.min_force}, {"max_force_N", c.max_force}};
 }
 
+// A look at a build in progress: its last resume point as VTU, and where the heap still moves.
+int inspect_build(bed::BedBuildOptions bo) {
+  bo.inspect_only = true;
+  bo.on_progress = nullptr;
+  const auto rp = bed::read_resume_point(bo.resume_dir);
+  const bed::Bed bed = bed::build_bed(bo);
+  const auto& sys = *bed.sys;
+  const std::string vtu = bo.resume_dir + "/snapshot.vtu";
+  dem::write_particles_vtu(sys, vtu);
+  constexpr double kSpeed = 0.05;
+  // Moving stones by distance from the track centre line (y) and by height, in 0.25 m and 0.1 m bins.
+  std::map<int, std::array<int, 2>> by_y, by_z;
+  int moving = 0;
+  for (int b = 0; b < sys.body_count(); ++b) {
+    const auto& x = sys.body_position(b);
+    const bool fast = sys.body_velocity(b).norm() > kSpeed;
+    moving += fast;
+    auto& cy = by_y[static_cast<int>(std::floor(std::abs(x.y()) / 0.25))];
+    auto& cz = by_z[static_cast<int>(std::floor(x.z() / 0.1))];
+    ++cy[0], ++cz[0];
+    cy[1] += fast, cz[1] += fast;
+  }
+  fmt::print("resume point: {} ({:.3f} s simulated)\n", rp.detail, rp.simulated_s);
+  fmt::print("  {} stones, {} spheres, {} frozen; {} ({:.1f} %) faster than {} m/s\n", sys.body_count(), sys.sphere_count(),
+             sys.frozen_count(), moving, 100.0 * moving / std::max(1, sys.body_count()), kSpeed);
+  fmt::print("  by |y| (m):");
+  for (const auto& [k, c] : by_y) fmt::print("  {:.2f}-{:.2f}: {}/{}", 0.25 * k, 0.25 * (k + 1), c[1], c[0]);
+  fmt::print("\n  by z (m):  ");
+  for (const auto& [k, c] : by_z) fmt::print("  {:.1f}-{:.1f}: {}/{}", 0.1 * k, 0.1 * (k + 1), c[1], c[0]);
+  fmt::print("\n  (moving/all per bin)\n  snapshot: {} (ParaView: spheres with velocity, clump_id{})\n", vtu,
+             sys.frozen_count() ? ", frozen" : "");
+  return 0;
+}
+
 int run_bed_build(const Options& o) {
   bed::BedBuildOptions bo;
   if (!o.config.empty()) bo = bed::bed_build_options_from_json(read_json_file(o.config), o.config);
@@ -308,6 +347,7 @@ int run_bed_build(const Options& o) {
       fmt::print(stderr, "[bed] t = {:.3f} s  {}: {}\n", t, phase, detail);
     };
   bed::Bed bed;
+  if (o.inspect) return inspect_build(bo);
   try {
     bed = bed::build_bed(bo);
   } catch (const bed::BuildStopped& e) {
@@ -485,6 +525,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   build->add_option("--threads", o->threads, "Threads (0: all cores; the bed does not depend on it)")->check(CLI::Range(0, 1024));
   build->add_option("--out", o->out, "Folder for bed.json, bed.ckpt, bed.vtu")->required();
   build->add_flag("--fresh", o->fresh, "Start over even if OUT/resume holds a stopped build");
+  build->add_flag("--inspect", o->inspect, "Do not build: write the last resume point in OUT/resume as snapshot.vtu and say where the heap still moves");
   build->add_flag("--json", o->json_out, "Print the report as JSON");
   build->add_flag("--quiet", o->quiet, "No progress lines");
   o->build_cmd = build;

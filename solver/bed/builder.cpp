@@ -474,14 +474,24 @@ struct Build {
     ro.cell = cell;
     ro.layer_height = o.layer_height;
     ro.settle_s = o.layer_settle_s;
+    ro.freeze_depth = o.freeze_depth;
     ro.admit = admit;
     ro.done = done;
     ro.should_stop = o.should_stop;
     ro.on_layer = [&](const HeapRainReport& r) {
       progress(phase, "layer " + std::to_string(r.layers) + ", " + std::to_string(r.placed) + " stones, " + std::to_string(sys->sphere_count()) +
                           " spheres; settled " + fmt_fixed(r.last_settle_s, 2) + " s, " + fmt_fixed(100 * r.last_moving_share, 1) +
-                          " % of the stones faster than " + fmt_fixed(ro.settled_speed, 2) + " m/s");
+                          " % of the free stones faster than " + fmt_fixed(ro.settled_speed, 2) + " m/s" +
+                          (ro.freeze_depth > 0 ? "; " + std::to_string(sys->frozen_count()) + " buried stones frozen" : ""));
     };
+    // Everything rained moves again once the rain is over.
+    struct Thaw {
+      DemSystem& s;
+      ~Thaw() {
+        for (int b = 0; b < s.body_count(); ++b)
+          if (s.body_frozen(b)) s.set_body_frozen(b, false);
+      }
+    } thaw{*sys};
     int total_layers = 0, total_placed = 0;
     for (int round = 0;; ++round) {
       // A round rains the unused draws in order (the pending ones of a resumed round).
@@ -667,6 +677,7 @@ Bed build_bed(const BedBuildOptions& o) {
   if (!(o.compaction.frequency > 0 && o.compaction.frequency <= 50)) throw std::invalid_argument("bed.compaction.frequency_Hz: must be in (0, 50]");
   if (!(o.compaction.min_force >= 0 && o.compaction.max_force >= o.compaction.min_force && o.compaction.max_force < 1e6))
     throw std::invalid_argument("bed.compaction: need 0 ≤ min_force_kN ≤ max_force_kN < 1000");
+  if (!(o.freeze_depth >= 0 && o.freeze_depth <= 10)) throw std::invalid_argument("bed.freeze_depth_m: must be 0–10 (0: never freeze)");
   if (!(o.sleeper_mass > 0 && o.sleeper_mass < 1e4)) throw std::invalid_argument("bed.sleeper_mass_kg: must be in (0, 10000)");
   if (!(o.layer_height > 0.01 && o.layer_height < 1.0)) throw std::invalid_argument("bed.layer_height_m: must be 0.01–1");
   if (!(o.layer_settle_s > 0 && o.layer_settle_s < 5) || !(o.settle_s > 0 && o.settle_s < 10))
@@ -702,6 +713,7 @@ Bed build_bed(const BedBuildOptions& o) {
   bed.options.on_progress = nullptr;
   bed.options.should_stop = nullptr;
   bed.options.resume_dir.clear();
+  bed.options.inspect_only = false;
   bed.report.time_step = b.set.dt;
   b.g.wall_offset = 2.0 * dmax;
   b.g.yhi = b.g.B + b.g.wall_offset;
@@ -723,6 +735,15 @@ Bed build_bed(const BedBuildOptions& o) {
     bed.report = report_from_state(resumed.at("report"));
     wall_before = bed.report.wall_s;
     b.progress("resumed", resumed.value("detail", std::string("stage ") + std::to_string(stage)));
+  }
+  if (o.inspect_only) {
+    if (resumed.is_null()) throw std::runtime_error("bed: no resume point in '" + o.resume_dir + "' to inspect");
+    bed.sleepers = b.sleepers;
+    bed.sys = std::move(b.sys);
+    bed.report.stones = bed.sys->body_count();
+    bed.report.spheres = bed.sys->sphere_count();
+    bed.report.simulated_s = b.simulated;
+    return bed;
   }
   auto save = [&](int at, const std::string& detail, const json& extra) {
     bed.report.wall_s = wall_before + seconds_since(t0);
@@ -1013,6 +1034,7 @@ json to_json(const BedBuildOptions& o) {
           {"sleeper_mass_kg", o.sleeper_mass},
           {"layer_height_m", o.layer_height},
           {"layer_settle_s", o.layer_settle_s},
+          {"freeze_depth_m", o.freeze_depth},
           {"settle_s", o.settle_s},
           {"compaction",
            {{"cycles", o.compaction.cycles},
@@ -1035,6 +1057,7 @@ BedBuildOptions bed_build_options_from_json(const json& j, const std::string& wh
                 {"sleeper_mass_kg", &o.sleeper_mass, 1.0},
                 {"layer_height_m", &o.layer_height, 1.0},
                 {"layer_settle_s", &o.layer_settle_s, 1.0},
+                {"freeze_depth_m", &o.freeze_depth, 1.0},
                 {"settle_s", &o.settle_s, 1.0},
                 {"seed", &seed, 1.0}},
                [&](const std::string& k, const json& v) {

@@ -45,12 +45,18 @@ struct BedBuildOptions {
   double sleeper_mass = 353.0;      // kg, full type III sleeper (the mesher's mass)
   double layer_height = 0.12;       // m per rained layer
   double layer_settle_s = 0.08;     // s after each layer
+  // While raining, stones buried this deep under the heap's surface and at rest are frozen
+  // (not integrated, their mutual contacts held) and thawed when the rain ends; 0: never.
+  double freeze_depth = 0.1;        // m
   double settle_s = 0.25;           // s after levelling, trimming and compaction
   CompactionOptions compaction;
   std::uint64_t seed = 1;
   int threads = 0;                  // 0: all cores; the bed does not depend on it
   std::function<void(const std::string& phase, double simulated_s, const std::string& detail)> on_progress;
   std::function<bool()> should_stop;  // polled every 200 steps: true stops the build (BuildStopped)
+  // Not part of the bed's options: load the last resume point of `resume_dir` and return the
+  // bed as it stood there, without running (a look at a build in progress).
+  bool inspect_only = false;
   // Resume points (not part of the bed's options): when set, the build saves its state here
   // after every settled layer, phase and preload cycle (resume.json and one DEM checkpoint), and
   // a build started with the same options and a saved state continues from it, bit for bit as

@@ -105,6 +105,12 @@ double Heightmap::highest_under(double x, double y, double r) const {
   return z;
 }
 
+double Heightmap::lowest_under(double x, double y, double r) const {
+  double z = 1e300;
+  cells_under(x, y, r, [&](std::size_t k) { z = std::min(z, h_[k]); });
+  return z < 1e300 ? z : floor_;
+}
+
 Eigen::Vector2d Heightmap::cell_centre(int i, int j) const {
   return {lo_.x() + (i + 0.5) * cell_, lo_.y() + (j + 0.5) * cell_};
 }
@@ -143,6 +149,31 @@ int moving(const dem::DemSystem& sys, double speed) {
   for (int b = 0; b < sys.body_count(); ++b) n += sys.body_velocity(b).squaredNorm() > speed * speed;
   return n;
 }
+
+// Freezes the free stones slower than `speed` whose top lies at least `depth` below the heap's
+// surface everywhere over them; returns how many.
+int freeze_buried(dem::DemSystem& sys, const Heightmap& hm, double depth, double speed) {
+  const int nb = sys.body_count();
+  std::vector<double> top(static_cast<std::size_t>(nb), -1e300), reach(static_cast<std::size_t>(nb), 0.0);
+  for (int s = 0; s < sys.sphere_count(); ++s) {
+    const int b = sys.sphere_body(s);
+    const auto k = static_cast<std::size_t>(b);
+    const dem::Vec3& x = sys.sphere_position(s);
+    const double r = sys.sphere_radius(s);
+    top[k] = std::max(top[k], x.z() + r);
+    reach[k] = std::max(reach[k], (x - sys.body_position(b)).head<2>().norm() + r);
+  }
+  int n = 0;
+  for (int b = 0; b < nb; ++b) {
+    const auto k = static_cast<std::size_t>(b);
+    if (sys.body_frozen(b) || sys.body_velocity(b).squaredNorm() > speed * speed) continue;
+    const dem::Vec3& c = sys.body_position(b);
+    if (hm.lowest_under(c.x(), c.y(), reach[k]) - top[k] < depth) continue;
+    sys.set_body_frozen(b, true);
+    ++n;
+  }
+  return n;
+}
 }  // namespace
 
 HeapRain::HeapRain(dem::DemSystem& sys, const std::vector<dem::PackItem>& items, const HeapRainOptions& o, std::uint64_t rng_state,
@@ -172,6 +203,7 @@ bool HeapRain::layer() {
   {
     Heightmap hm(o.lo, o.hi, o.cell, o.periodic_x, o.floor);
     hm.add_system(sys);
+    rep.frozen = o.freeze_depth > 0 ? freeze_buried(sys, hm, o.freeze_depth, o.settled_speed) : 0;
     // The layer's slab over the columns that admit a typical stone at their height.
     const double r_typ = radius(items[pending.front()]);
     double area = 0;
@@ -244,7 +276,7 @@ bool HeapRain::layer() {
     run_stoppable(sys, settle_steps, o.should_stop);
     rep.last_settle_s = settle_steps * dt;
     const auto chunk = std::max<std::int64_t>(1, settle_steps / 2);
-    const int allowed = static_cast<int>(o.settled_fraction * sys.body_count());
+    const int allowed = static_cast<int>(o.settled_fraction * (sys.body_count() - sys.frozen_count()));
     int fast = moving(sys, o.settled_speed);
     for (int extra = 0; extra < 8 && fast > allowed; ++extra) {
       run_stoppable(sys, chunk, o.should_stop);
@@ -252,7 +284,7 @@ bool HeapRain::layer() {
       fast = moving(sys, o.settled_speed);
     }
     rep.simulated_s += rep.last_settle_s;
-    rep.last_moving_share = static_cast<double>(fast) / std::max(1, sys.body_count());
+    rep.last_moving_share = static_cast<double>(fast) / std::max(1, sys.body_count() - sys.frozen_count());
     if (o.on_layer) o.on_layer(rep);
     if (o.done && o.done(sys)) {
       rep.finished = true;

@@ -45,6 +45,7 @@ class Heightmap {
   void add_sphere(const dem::Vec3& c, double r);      // raise the cells under it to its top
   void add_system(const dem::DemSystem& sys);
   double highest_under(double x, double y, double r) const;  // over the cells its disc touches
+  double lowest_under(double x, double y, double r) const;   // the same, lowest
   double at(int i, int j) const { return h_[static_cast<std::size_t>(j) * nx_ + i]; }
   int nx() const { return nx_; }
   int ny() const { return ny_; }
@@ -76,6 +77,10 @@ struct HeapRainOptions {
   double settled_speed = 0.05;   // m/s: then longer, until at most settled_fraction of the
   double settled_fraction = 0.01;  // stones are faster (4 settle_s more at most)
   int attempts = 40;             // positions tried per stone
+  // Before each layer, stones buried at least this deep (their top below the heap's surface
+  // everywhere over them) and slower than settled_speed are frozen (DemSystem::set_body_frozen):
+  // the deep heap stops costing time. The caller thaws them when the rain ends. 0: never.
+  double freeze_depth = 0.0;     // m
   int max_layers = 200;
   // May a bounding sphere (centre, radius) go there? (profile, sleepers, walls)
   std::function<bool(const dem::Vec3&, double)> admit;
@@ -101,9 +106,10 @@ struct HeapRainReport {
   std::vector<std::size_t> placed_items;  // indices of the placed items, in the order added
   double simulated_s = 0;
   bool finished = false;  // `done` said so (else the items ran out)
-  // The last layer's settling: its time (s) and the share of stones still faster than
+  // The last layer's settling: its time (s) and the share of the free stones still faster than
   // settled_speed when it ended (above settled_fraction: the time ran out first).
   double last_settle_s = 0, last_moving_share = 0;
+  int frozen = 0;  // stones frozen during the last layer (freeze_depth)
 };
 
 // Rains stones onto the heap: each stone, in the order given, is tried at `attempts` random

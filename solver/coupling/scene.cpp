@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include "solver/common/atomic_file.h"
@@ -148,10 +149,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     const json& pj = sj["pad"];
     allow(pj, "sleeper.pad", {"model", "stiffness", "thickness", "poisson_ratio", "density"});
     if (pj.contains("model")) {
-      if (!pj["model"].is_string()) fail("sleeper.pad.model", "expected \"none\" or \"hex8\"");
+      if (!pj["model"].is_string()) fail("sleeper.pad.model", "expected \"none\", \"hex8\" or \"springs\"");
       pad_model = pj["model"].get<std::string>();
-      if (pad_model != "none" && pad_model != "hex8")
-        fail("sleeper.pad.model", "'" + pad_model + "' is not a pad model (accepted: none, hex8; springs: not yet)");
+      if (pad_model != "none" && pad_model != "hex8" && pad_model != "springs")
+        fail("sleeper.pad.model", "'" + pad_model + "' is not a pad model (accepted: none, hex8, springs)");
     }
     pad.stiffness = num(pj, "sleeper.pad", "stiffness", pad.stiffness, 1e5, 1e11);
     pad.thickness = num(pj, "sleeper.pad", "thickness", pad.thickness, 1e-3, 0.1);
@@ -271,10 +272,15 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if (top < -1e299) fail("sleeper.centre", "no particles under the sleeper's footprint");
   sum.bed_fastest_speed = fastest;  // reported: a bed not at rest makes the start a drop
   sum.placed_at = top + gap;
-  if (pad_model == "hex8") g.pad_thickness = pad.thickness;
+  const bool with_pad = pad_model == "hex8" || pad_model == "springs";
+  if (with_pad) g.pad_thickness = pad.thickness;
   mfbd::HexMesh mesh = mfbd::sleeper_mesh(g);
-  std::vector<int> bottom_nodes, top_centre;
-  for (int i = 0; i < static_cast<int>(mesh.nodes.size()); ++i)
+  // `springs`: the pad a layer of its own joined to the sleeper by springs (the study's joint).
+  const int sleeper_nodes = static_cast<int>(mesh.nodes.size());  // the sleeper's and a bonded pad's
+  std::optional<mfbd::SprungPad> sprung;
+  if (pad_model == "springs") sprung = mfbd::split_pad(mesh, g, pad);
+  std::vector<int> bottom_nodes, top_centre;  // bottom: the sleeper's (over a sprung pad, not the pad's copies)
+  for (int i = 0; i < sleeper_nodes; ++i)
     if (std::abs(mesh.nodes[i].z()) < 1e-12) bottom_nodes.push_back(i);
   int acc_node = 0;
   double best = 1e300;
@@ -287,13 +293,21 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   std::vector<mfbd::Elastic> mats = {concrete};
   if (pad_model == "hex8") mats.push_back(mfbd::calibrate_pad(g, pad).material);
-  const double z_shift = top + gap + (pad_model == "hex8" ? pad.thickness : 0.0);
+  if (sprung) mats.push_back(sprung->layer);
+  const double z_shift = top + gap + (with_pad ? pad.thickness : 0.0);
   for (auto& x : mesh.nodes) x += mfbd::Vec3(cx, cy, z_shift);
   const int n = 3 * static_cast<int>(mesh.nodes.size());
   std::vector<char> fixed(n, 0);
   if (guided)
     for (int i = 0; i < n; i += 3) fixed[i] = fixed[i + 1] = 1;  // the study: sleepers move vertically only
-  CoupledBody body(sys, mesh, mats, fixed, [](const mfbd::Vec3&, const mfbd::Vec3& nrm) { return nrm.z() < 0.5; }, co);
+  // The DEM sees the faces that do not face up, but not the sleeper's bottom above a sprung pad.
+  const bool hide_bottom = sprung.has_value();
+  CoupledBody body(sys, mesh, mats, fixed,
+                   [hide_bottom, z_shift](const mfbd::Vec3& x, const mfbd::Vec3& nrm) {
+                     return nrm.z() < 0.5 && !(hide_bottom && nrm.z() < -0.5 && std::abs(x.z() - z_shift) < 1e-9);
+                   },
+                   co);
+  if (sprung) mfbd::add_pad_joints(body.stiffness(), *sprung);
   // Loading plates: the top nodes within plate_half_length of each rail seat share the load.
   std::vector<int> plate_nodes[2];
   for (int i = 0; i < static_cast<int>(mesh.nodes.size()); ++i) {

@@ -12,7 +12,7 @@ namespace bedtwin::dem {
 namespace {
 
 constexpr char kMagic[8] = {'B', 'T', 'D', 'E', 'M', 'C', 'K', '1'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: frozen bodies (version 1 is read: none frozen)
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 must be three packed doubles");
 static_assert(sizeof(Quat) == 4 * sizeof(double), "Quat must be four packed doubles");
@@ -121,6 +121,7 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
   w.vec(b_first_);
   w.vec(b_nsph_);
   w.vec(b_clump_);
+  w.vec(b_frozen_);
   w.vec(b_id_);
   w.vec(b_image_);
   for (const auto* v : {&s_x_, &s_v_, &s_w_, &s_wu_, &s_f_, &s_t_, &s_offset_, &s_xref_}) w.vec(*v);
@@ -175,7 +176,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
     r.corrupt("missing trailer");
   r.pod<std::array<char, 8>>();
   const auto version = r.pod<std::uint32_t>();
-  if (version != kVersion)
+  if (version != kVersion && version != 1)
     throw std::runtime_error("checkpoint '" + path + "' has format version " + std::to_string(version) +
                              "; this build reads version " + std::to_string(kVersion));
   if (r.pod<std::uint64_t>() != fingerprint())
@@ -193,6 +194,10 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   r.vec(b_first_);
   r.vec(b_nsph_);
   r.vec(b_clump_);
+  if (version >= 2)
+    r.vec(b_frozen_);
+  else
+    b_frozen_.assign(b_clump_.size(), 0);
   r.vec(b_id_);
   r.vec(b_image_);
   for (auto* v : {&s_x_, &s_v_, &s_w_, &s_wu_, &s_f_, &s_t_, &s_offset_, &s_xref_}) r.vec(*v);
@@ -255,13 +260,19 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   if (!r.done()) r.corrupt("trailing bytes");
   // Cross-checks so a damaged file never yields an inconsistent system.
   const std::size_t nb = b_x_.size(), ns = s_x_.size();
-  if (b_q_.size() != nb || b_first_.size() != nb || b_id_.size() != nb || b_image_.size() != nb || s_body_.size() != ns || s_r_.size() != ns ||
+  if (b_q_.size() != nb || b_first_.size() != nb || b_frozen_.size() != nb || b_id_.size() != nb || b_image_.size() != nb || s_body_.size() != ns || s_r_.size() != ns ||
       (prepared_ && (pair_first_.size() != ns + 1 || wall_first_.size() != ns + 1 ||
                      pair_j_.size() != pairs_.size() || pair_slot_.size() != pairs_.size() || j_share_.size() != pairs_.size() ||
                      pair_const_.size() != pairs_.size() || wall_const_.size() != walls_.size())))
     r.corrupt("inconsistent array sizes");
   for (int m : s_mat_)
     if (m < 0 || m >= nmat_) r.corrupt("material index");
+  s_frozen_.assign(ns, 0);
+  for (std::size_t s = 0; s < ns; ++s) {
+    const int b = s_body_[s];
+    if (b < 0 || static_cast<std::size_t>(b) >= nb) r.corrupt("sphere body");
+    s_frozen_[s] = b_frozen_[static_cast<std::size_t>(b)];
+  }
   for (int k : pair_slot_)
     if (k < 0 || static_cast<std::size_t>(k) >= pairs_.size()) r.corrupt("pair slot");
   for (int j : pair_j_)

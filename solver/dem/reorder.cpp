@@ -94,6 +94,7 @@ void DemSystem::sort_spatially() {
   permute(b_inv_mass_, body_order);
   permute(b_nsph_, body_order);
   permute(b_clump_, body_order);
+  permute(b_frozen_, body_order);
   permute(b_id_, body_order);
   permute(b_image_, body_order);
   for (int k = 0, at = 0; k < nb; ++k) {
@@ -105,6 +106,7 @@ void DemSystem::sort_spatially() {
   for (auto* v : {&s_r_, &s_mass_, &s_inertia_, &s_diss_, &s_model_}) permute(*v, sphere_order);
   permute(s_mat_, sphere_order);
   permute(s_body_, sphere_order);
+  permute(s_frozen_, sphere_order);
   if (!mesh_contacts_.empty()) permute(mesh_contacts_, sphere_order);
   for (int& b : s_body_) b = new_body[b];
   rebuild_neighbours();  // merges the history above into the new candidate lists

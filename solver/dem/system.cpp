@@ -71,6 +71,7 @@ int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3
   b_first_.push_back(sphere_count());
   b_nsph_.push_back(1);
   b_clump_.push_back(0);
+  b_frozen_.push_back(0);
   b_id_.push_back(b);
   b_image_.push_back(Eigen::Vector3i::Zero());
   s_x_.push_back(x);
@@ -88,6 +89,7 @@ int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3
   s_model_.push_back(0.0);
   s_mat_.push_back(material);
   s_body_.push_back(b);
+  s_frozen_.push_back(0);
   prepared_ = false;
   return b;
 }
@@ -119,6 +121,7 @@ int DemSystem::add_clump(const ClumpShape& shape, int material, const Vec3& x, c
   b_first_.push_back(sphere_count());
   b_nsph_.push_back(static_cast<int>(shape.centres.size()));
   b_clump_.push_back(1);
+  b_frozen_.push_back(0);
   b_id_.push_back(b);
   b_image_.push_back(Eigen::Vector3i::Zero());
   const double mean_inertia = inertia.mean();
@@ -137,9 +140,9 @@ int DemSystem::add_clump(const ClumpShape& shape, int material, const Vec3& x, c
     s_inertia_.push_back(mean_inertia);
     s_diss_.push_back(0.0);
     s_model_.push_back(0.0);
-  s_model_.push_back(0.0);
     s_mat_.push_back(material);
     s_body_.push_back(b);
+    s_frozen_.push_back(0);
   }
   prepared_ = false;
   return b;
@@ -201,6 +204,24 @@ void DemSystem::set_body_angular_velocity(int b, const Vec3& w) {
   b_w_[b] = w;
   b_l_[b] = r * b_inertia_[b].cwiseProduct(r.transpose() * w);
   update_spheres_of(b);
+}
+
+void DemSystem::set_body_frozen(int b, bool frozen) {
+  if (b < 0 || b >= body_count()) throw std::out_of_range("set_body_frozen: no body " + std::to_string(b));
+  b_frozen_[b] = frozen ? 1 : 0;
+  for (int s = b_first_[b]; s < b_first_[b] + b_nsph_[b]; ++s) s_frozen_[s] = b_frozen_[b];
+  if (frozen) {
+    b_v_[b] = Vec3::Zero();
+    b_w_[b] = Vec3::Zero();
+    b_l_[b] = Vec3::Zero();
+    update_spheres_of(b);
+  }
+}
+
+int DemSystem::frozen_count() const {
+  int n = 0;
+  for (std::uint8_t f : b_frozen_) n += f;
+  return n;
 }
 
 double DemSystem::rayleigh_time_step() const {
@@ -501,10 +522,12 @@ void DemSystem::compute_forces() {
       const Vec3 xi = s_x_[i];
       const double ri = s_r_[i];
       const int mi = s_mat_[i];
+      const bool frozen_i = s_frozen_[i] != 0;
       double diss = 0.0, mwork = 0.0;
       Vec3 fi = Vec3::Zero(), ti_sum = Vec3::Zero();
       for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
         const int j = pair_j_[p];
+        if (frozen_i && s_frozen_[j]) continue;  // held as it stands, history and all
         const Vec3 d = any_periodic_ ? min_image(xi - s_x_[j]) : Vec3(xi - s_x_[j]);
         const double rj = s_r_[j];
         const double rs = ri + rj;
@@ -561,8 +584,10 @@ void DemSystem::compute_forces() {
         mesh_contacts_of(i, diss, mwork, fi, ti_sum, deep);
         if (deep) deep_here = 1;
       }
-      s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
-      s_t_[i] = ti_sum;
+      if (!frozen_i) {  // a frozen sphere keeps the forces of its body's last free step
+        s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
+        s_t_[i] = ti_sum;
+      }
       s_diss_[i] += diss;
       s_model_[i] += mwork;
     }
@@ -584,6 +609,9 @@ void DemSystem::compute_forces() {
   parallel_range(nb, nt, [&, g](int lo_, int hi_) {
     for (int b = lo_; b < hi_; ++b) {
       const int first = b_first_[b], last = first + b_nsph_[b];
+      // Its pairs with other frozen bodies were not evaluated: it keeps the forces of its last
+      // free step, which its first half-kick uses when it is thawed.
+      if (b_frozen_[b]) continue;
       Vec3 fb = b_mass_[b] * g + b_fext_[b];
       Vec3 tb = b_text_[b];
       for (int s = first; s < last; ++s) {
@@ -654,6 +682,7 @@ void DemSystem::kick(double h) {
   parallel_range(nb, settings_.threads, [&, h, vmax2](int lo_, int hi_) {
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
+      if (b_frozen_[b]) continue;
       b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
       b_l_[b] += h * b_t_[b];
       if (!b_clump_[b]) {
@@ -693,6 +722,7 @@ void DemSystem::drift(double h) {
   const int nb = body_count();
   parallel_range(nb, settings_.threads, [&, h](int lo_, int hi_) {
     for (int b = lo_; b < hi_; ++b) {
+      if (b_frozen_[b]) continue;
       b_x_[b] += h * b_v_[b];
       if (!b_clump_[b]) {
         s_x_[b_first_[b]] = b_x_[b];

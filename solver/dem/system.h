@@ -152,6 +152,16 @@ class DemSystem {
   // Renumbers bodies and spheres in cell order (keeping contact history); see Settings.
   void sort_spatially();
   void set_body_velocity(int b, const Vec3& v);
+  // A frozen body stands still (its velocities are set to zero) and the contacts between two
+  // frozen bodies are not evaluated: they are held as they stand, history included, so that a
+  // thawed body continues them. Its contacts with free bodies, walls and meshes act on those in
+  // full; a frozen body keeps the forces of its last free step (body_force reads them, and its
+  // first half-kick when thawed uses them: a thawed body continues as one stopped where it stood,
+  // as long as its surroundings did not change). For raining a heap
+  // layer by layer: the buried part stops costing time. Saved in checkpoints.
+  void set_body_frozen(int b, bool frozen);
+  bool body_frozen(int b) const { return b_frozen_[b] != 0; }
+  int frozen_count() const;
   void set_body_angular_velocity(int b, const Vec3& w);
 
   const Vec3& sphere_position(int s) const { return s_x_[s]; }
@@ -258,6 +268,7 @@ class DemSystem {
   std::vector<Vec3> b_inertia_, b_inv_inertia_;  // principal (body frame)
   std::vector<int> b_first_, b_nsph_;
   std::vector<std::uint8_t> b_clump_;
+  std::vector<std::uint8_t> b_frozen_;
   std::vector<int> b_id_;
   std::vector<Eigen::Vector3i> b_image_;  // periodic wraps per axis
 
@@ -267,6 +278,7 @@ class DemSystem {
   std::vector<double> s_diss_;   // energy dissipated by contacts this sphere owns (as i)
   std::vector<double> s_model_;  // stiffness-change work of those contacts
   std::vector<int> s_mat_, s_body_;
+  std::vector<std::uint8_t> s_frozen_;  // of the sphere's body
 
   std::vector<Plane> planes_;
 

@@ -28,9 +28,11 @@ void push3(std::vector<double>& v, const Vec3& a) {
 void write_particles_vtu(const DemSystem& sys, const std::string& path) {
   const int n = sys.sphere_count();
   std::vector<double> pts, vel, omega, force, radius;
-  std::vector<std::int32_t> body, mat, conn, offsets;
+  std::vector<std::int32_t> body, mat, conn, offsets, frozen;
   std::vector<std::uint8_t> types;
+  const bool any_frozen = sys.frozen_count() > 0;
   for (int s = 0; s < n; ++s) {
+    if (any_frozen) frozen.push_back(sys.body_frozen(sys.sphere_body(s)) ? 1 : 0);
     push3(pts, sys.sphere_position(s));
     push3(vel, sys.sphere_velocity(s));
     push3(omega, sys.body_angular_velocity(sys.sphere_body(s)));
@@ -49,6 +51,7 @@ void write_particles_vtu(const DemSystem& sys, const std::string& path) {
   b.array("PointData", "force", "Float64", 3, force);
   b.array("PointData", "clump_id", "Int32", 1, body);
   b.array("PointData", "material", "Int32", 1, mat);
+  if (any_frozen) b.array("PointData", "frozen", "Int32", 1, frozen);
   b.geometry(pts, conn, offsets, types);
   write_file_atomic(path, b.finish(n, n));
 }

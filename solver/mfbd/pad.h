@@ -41,4 +41,27 @@ PadCalibration calibrate_pad(const SleeperGeometry& g, const PadSpec& p);
 // area / the face area); returns the face area.
 double add_spring_bed(SpMat& K, const HexMesh& mesh, double z0, double k_total);
 
+// The study's joint [paper]: the pad a layer of hex8 elements of its own, joined to the sleeper's
+// bottom nodes by vertical springs. The pad's stiffness is in the springs (a distributed spring
+// bed, each joint k_springs × its tributary area / the bottom area); the layer carries the pad's
+// mass and a modulus `layer_factor` times the bonded pad's, and the springs are made a little
+// stiffer than the pad so that layer and springs in series give the pad's stiffness exactly:
+// k_springs = 1 / (1/k − 1/k_layer). Horizontally each joint is tied by the layer's shear
+// stiffness G A_i / t (G of the bonded pad's modulus), so an unguided sleeper is not singular.
+struct SprungPad {
+  std::vector<std::pair<int, int>> joints;  // (sleeper node, pad node), both at z = 0
+  std::vector<double> area;                 // tributary area of each joint, m²
+  Elastic layer;                            // the pad elements' material
+  double k_layer = 0, k_springs = 0;        // vertical stiffness of the elements and of the springs, N/m
+  double shear_per_area = 0;                // G / t, N/m per m² of joint
+};
+// Splits a sleeper mesh made with a pad (pad_thickness > 0, pad elements material 1) at z = 0:
+// the pad elements get their own copies of the interface nodes (appended to mesh.nodes).
+SprungPad split_pad(HexMesh& mesh, const SleeperGeometry& g, const PadSpec& p, double layer_factor = 20.0);
+// The joints' springs into a stiffness matrix of the split mesh.
+void add_pad_joints(SpMat& K, const SprungPad& sp);
+// Vertical stiffness of pad and joints together: the sleeper's interface nodes moved down
+// rigidly, the pad's bottom held (the sleeper's own elements left out).
+double sprung_pad_stiffness(const HexMesh& mesh, const SprungPad& sp);
+
 }  // namespace bedtwin::mfbd

@@ -157,6 +157,14 @@ std::vector<Result> pad() {
   for (int i = 2; i < uz.size(); i += 3) uz(i) = 1.0;
   out.push_back(relative("mfbd/usp/spring_bed_stiffness", "80 kN/mm [paper] as springs at the bottom nodes (tributary areas)",
                          p.stiffness, uz.dot((a.K - K0) * uz), 1e-12, "N/m"));
+  // The study's joint: the pad a layer of its own under the sleeper, joined by vertical springs.
+  SleeperGeometry gp;
+  gp.pad_thickness = p.thickness;
+  HexMesh split = sleeper_mesh(gp);
+  const SprungPad sp = split_pad(split, gp, p);
+  out.push_back(relative("mfbd/usp/sprung_stiffness", "80 kN/mm [paper] as the study's joint: a stiff 11 mm hex8 layer on "
+                                                      "vertical springs under the sleeper's bottom nodes, in series",
+                         p.stiffness, sprung_pad_stiffness(split, sp), 0.01, "N/m"));
   return out;
 }
 

@@ -2,10 +2,14 @@
 // a sphere bed under a static load (the bed carries load + weight).
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <optional>
 #include <random>
+#include <string>
 
 #include "solver/coupling/coupled.h"
 #include "solver/mfbd/mesh.h"
+#include "solver/mfbd/pad.h"
 
 namespace bedtwin::coupling {
 namespace {
@@ -69,7 +73,15 @@ TEST(Transfer, ForceAndMomentAreKeptExactly) {
 
 // A full-size type III sleeper (coarse mesh) resting on a single layer of 20 mm spheres on a
 // rigid floor, under 20 kN plus its weight: at rest, the bed carries the load and the weight.
-TEST(Coupled, SleeperOnASphereBedCarriesLoadPlusWeight) {
+struct StaticResult {
+  double reaction = 0, expected = 0, ripple = 0, work_dem = 0, work_fe = 0, mean_uz = 0, mass = 0;
+};
+
+// A full-size sleeper (guided, as in the study) on a layer of 20 mm spheres under a 20 kN load
+// ramped in 10 ms, run to rest; pad "none", "hex8" (bonded layer) or "springs" (the study's
+// joint). Returns the sub-cycle-averaged bed reaction at the end, its ripple over the last
+// fifth, and the interface works.
+StaticResult sleeper_on_spheres(const std::string& pad_model, int substeps, int steps) {
   dem::MaterialTable mt;
   dem::PairProperties p;
   p.restitution = 0.3;
@@ -89,21 +101,34 @@ TEST(Coupled, SleeperOnASphereBedCarriesLoadPlusWeight) {
   g.nx = 20;
   g.ny = 3;
   g.nz = 2;
+  const mfbd::PadSpec pad;
+  if (pad_model != "none") g.pad_thickness = pad.thickness;
   HexMesh m = mfbd::sleeper_mesh(g);
-  for (auto& x : m.nodes) x.z() += 2 * r;
+  std::vector<mfbd::Elastic> mats = {mfbd::Elastic{36e9, 0.2, 2500}};
+  std::optional<mfbd::SprungPad> sprung;
+  if (pad_model == "hex8") mats.push_back(mfbd::calibrate_pad(g, pad).material);
+  if (pad_model == "springs") {
+    sprung = mfbd::split_pad(m, g, pad);
+    mats.push_back(sprung->layer);
+  }
+  const double base = 2 * r + g.pad_thickness;  // the sleeper's bottom
+  for (auto& x : m.nodes) x.z() += base;
   const int n = 3 * static_cast<int>(m.nodes.size());
   std::vector<char> fixed(n, 0);
   for (int i = 0; i < n; i += 3) fixed[i] = fixed[i + 1] = 1;  // guided: vertical motion only (the study)
   CouplingOptions o;
-  o.substeps = 10;
+  o.substeps = substeps;
   o.rayleigh_alpha = 300.0;  // damps the bounce on the bed so the test reaches rest quickly
   o.dem_material = concrete;
-  CoupledBody body(dem, m, {mfbd::Elastic{36e9, 0.2, 2500}}, fixed, [](const Vec3&, const Vec3& nrm) { return nrm.z() < 0.5; }, o);
+  const bool hide = sprung.has_value();
+  CoupledBody body(dem, m, mats, fixed,
+                   [&](const Vec3& x, const Vec3& nrm) { return nrm.z() < 0.5 && !(hide && nrm.z() < -0.5 && std::abs(x.z() - base) < 1e-9); }, o);
+  if (sprung) mfbd::add_pad_joints(body.stiffness(), *sprung);
   const double P = 2e4;
-  const auto top = m.nodes_where([&](const Vec3& x) { return x.z() > 2 * r + 0.18 && std::abs(x.y()) < 0.2; });
   std::vector<int> top_nodes;
-  for (int i : top)
-    if (std::abs(m.nodes[i].z() - (2 * r + mfbd::sleeper_section(g, m.nodes[i].x()).height)) < 1e-9) top_nodes.push_back(i);
+  for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i)
+    if (std::abs(m.nodes[i].y()) < 0.2 && std::abs(m.nodes[i].z() - (base + mfbd::sleeper_section(g, m.nodes[i].x()).height)) < 1e-9)
+      top_nodes.push_back(i);
   body.set_load([&](double t) {
     Vec F = Vec::Zero(n);
     const double ramp = std::min(1.0, t / 0.01);  // 10 ms ramp
@@ -111,29 +136,56 @@ TEST(Coupled, SleeperOnASphereBedCarriesLoadPlusWeight) {
     return F;
   });
   double rmin = 1e300, rmax = -1e300;
-  for (int k = 0; k < 2500; ++k) {
+  for (int k = 0; k < steps; ++k) {
     body.step();
-    if (k >= 2000) {  // the last 5 ms, at rest: the force ripple
+    if (k >= steps - steps / 5) {  // the last fifth, at rest: the force ripple
       rmin = std::min(rmin, body.dem_resultant().z());
       rmax = std::max(rmax, body.dem_resultant().z());
     }
   }
-  const double weight = body.mass() * 9.81;
-  EXPECT_NEAR(body.mass(), 354.0, 10.0);
-  EXPECT_NEAR(body.dem_resultant().z(), P + weight, 0.002 * (P + weight)) << "t = " << body.time();
-  // No chatter: at rest the sub-cycle-averaged contact force is steady.
-  EXPECT_LT(rmax - rmin, 0.005 * (P + weight));
-  // At rest the sleeper sits a little lower than where it started, evenly.
-  double uz = 0;
-  for (int i = 2; i < n; i += 3) uz += body.u()(i) / (n / 3);
-  EXPECT_LT(uz, 0.0);
-  EXPECT_GT(uz, -0.005);
-  // Interface energy: the two sides' work agree (the lag of the staggered scheme is small).
-  EXPECT_NEAR(body.work_fe(), body.work_dem(), 0.02 * std::abs(body.work_dem()));
-  RecordProperty("reaction_N", std::to_string(body.dem_resultant().z()));
-  std::printf("reaction %.1f N vs load + weight %.1f N (ripple %.2f N); work DEM %.4g J, MFBD %.4g J; wall DEM %.2f s, MFBD %.3f s, transfer %.3f s\n",
-              body.dem_resultant().z(), P + weight, rmax - rmin, body.work_dem(), body.work_fe(), body.wall_dem_s(), body.wall_fe_s(),
+  StaticResult res;
+  res.mass = body.mass();
+  res.reaction = body.dem_resultant().z();
+  res.expected = P + res.mass * 9.81;
+  res.ripple = rmax - rmin;
+  res.work_dem = body.work_dem();
+  res.work_fe = body.work_fe();
+  for (int i = 2; i < n; i += 3) res.mean_uz += body.u()(i) / (n / 3);
+  std::printf("pad %s: reaction %.1f N vs load + weight %.1f N (ripple %.2f N); work DEM %.4g J, MFBD %.4g J; wall DEM %.2f s, MFBD %.3f s, transfer %.3f s\n",
+              pad_model.c_str(), res.reaction, res.expected, res.ripple, res.work_dem, res.work_fe, body.wall_dem_s(), body.wall_fe_s(),
               body.wall_transfer_s());
+  return res;
+}
+
+TEST(Coupled, SleeperOnASphereBedCarriesLoadPlusWeight) {
+  const StaticResult r = sleeper_on_spheres("none", 10, 2500);
+  EXPECT_NEAR(r.mass, 354.0, 10.0);
+  EXPECT_NEAR(r.reaction, r.expected, 0.002 * r.expected);
+  // No chatter: at rest the sub-cycle-averaged contact force is steady.
+  EXPECT_LT(r.ripple, 0.005 * r.expected);
+  // At rest the sleeper sits a little lower than where it started, evenly.
+  EXPECT_LT(r.mean_uz, 0.0);
+  EXPECT_GT(r.mean_uz, -0.005);
+  // Interface energy: the two sides' work agree (the lag of the staggered scheme is small).
+  EXPECT_NEAR(r.work_fe, r.work_dem, 0.02 * std::abs(r.work_dem));
+}
+
+TEST(Coupled, SleeperWithAPadCarriesLoadPlusWeightEitherPadModel) {
+  // The same with an 80 kN/mm pad, bonded (hex8) or joined by springs: its light nodes need one
+  // DEM step per MFBD step. The bed carries load + weight (the pad's included) within 1 %, the
+  // force is steady and the interface works agree within 5 %; the pad's compliance
+  // (20 kN / 80 kN/mm = 0.25 mm more) lowers the sleeper compared with no pad.
+  const StaticResult none = sleeper_on_spheres("none", 10, 2500);
+  for (const char* model : {"hex8", "springs"}) {
+    const StaticResult r = sleeper_on_spheres(model, 1, 25000);
+    const mfbd::PadSpec pad;
+    const double area = mfbd::calibrate_pad(mfbd::SleeperGeometry{}, pad).area;
+    EXPECT_NEAR(r.mass - none.mass, pad.density * pad.thickness * area, 0.02 * pad.density * pad.thickness * area) << model;
+    EXPECT_NEAR(r.reaction, r.expected, 0.01 * r.expected) << model;
+    EXPECT_LT(r.ripple, 0.01 * r.expected) << model;
+    EXPECT_NEAR(r.work_fe, r.work_dem, 0.05 * std::abs(r.work_dem)) << model;
+    EXPECT_LT(r.mean_uz, none.mean_uz) << model;
+  }
 }
 
 }  // namespace

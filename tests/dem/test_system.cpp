@@ -227,7 +227,7 @@ TEST(DemSystem, SpatialSortKeepsBodiesAndContacts) {
     for (int k = 0; k < b.body_count(); ++k) slot_of[b.body_id(k)] = k;
     for (int k = 0; k < a.body_count(); ++k) {
       const int kb = slot_of[a.body_id(k)];
-      ASSERT_LT((a.body_position(k) - b.body_position(kb)).norm(), 1e-9) << "body id " << a.body_id(k);
+      ASSERT_EQ(a.body_position(k), b.body_position(kb)) << "body id " << a.body_id(k);
       ASSERT_LT((a.body_velocity(k) - b.body_velocity(kb)).norm(), 1e-6) << "body id " << a.body_id(k);
     }
   }
@@ -315,4 +315,87 @@ TEST(DemSystem, ContactHistorySurvivesAddingBodiesMidRun) {
   late.run(10000);
   EXPECT_NEAR(late.body_position(0).x(), early.body_position(0).x(), 1e-12);
   EXPECT_NEAR(late.body_position(0).y(), early.body_position(0).y(), 1e-12);
+}
+
+TEST(DemSystem, AStoneOnAFrozenStoneRestsOnItsHertzOverlap) {
+  // A sphere dropped onto a frozen sphere that stands on the floor: the frozen one does not
+  // move under its weight and the load, the free one comes to rest where the Hertz force of the
+  // pair carries its weight: m g = 4/3 E* √R* δ^{3/2}, E* = E / (2 (1 − ν²)), R* = r / 2.
+  Settings s;
+  s.dt = 1e-6;
+  DemSystem sys(granite(), s);
+  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  const double r = 0.01;
+  const int low = sys.add_sphere(Vec3(0, 0, r), r, 0);
+  const int top = sys.add_sphere(Vec3(0, 0, 3 * r + 1e-4), r, 0);
+  sys.set_body_frozen(low, true);
+  EXPECT_EQ(sys.frozen_count(), 1);
+  sys.run(150000);
+  EXPECT_EQ(sys.body_position(low), Vec3(0, 0, r));
+  EXPECT_EQ(sys.body_velocity(low), Vec3::Zero());
+  const double m = sys.body_mass(top), e_star = 5e8 / (2 * (1 - 0.25 * 0.25));
+  const double delta = std::pow(m * 9.81 / (4.0 / 3.0 * e_star * std::sqrt(r / 2)), 2.0 / 3.0);
+  EXPECT_LT(sys.body_velocity(top).norm(), 1e-6);
+  EXPECT_NEAR(sys.body_position(top).z(), 3 * r - delta, 0.01 * delta) << "δ = " << delta;
+  // Thawed, the low sphere takes the floor's and the top sphere's load and settles on the floor.
+  sys.set_body_frozen(low, false);
+  sys.run(50000);
+  EXPECT_LT(sys.body_position(low).z(), r);
+}
+
+TEST(DemSystem, FrozenBodiesHoldTheirContactsAndContinueWhenThawed) {
+  // Freezing a settling pile for a while and thawing it is the same, bit for bit, as stopping
+  // every body where it stands: the contacts' history is held, not lost, and a thawed body
+  // starts from the forces it had.
+  DemSystem a = pile(1, true);
+  a.run(2500);
+  const std::string path = ::testing::TempDir() + "/bedtwin-frozen.ckpt";
+  a.write_checkpoint(path);
+  DemSystem b(granite(), pile_settings(2));
+  b.read_checkpoint(path);
+  std::vector<Vec3> before(static_cast<std::size_t>(a.body_count()));  // by body id
+  for (int k = 0; k < a.body_count(); ++k) {
+    before[static_cast<std::size_t>(a.body_id(k))] = a.body_position(k);
+    a.set_body_frozen(k, true);
+    b.set_body_velocity(k, Vec3::Zero());
+    b.set_body_angular_velocity(k, Vec3::Zero());
+  }
+  const auto rebuilds = a.neighbour_rebuilds();
+  a.run(400);
+  EXPECT_EQ(a.neighbour_rebuilds(), rebuilds);
+  for (int k = 0; k < a.body_count(); ++k)
+    ASSERT_EQ(a.body_position(k), before[static_cast<std::size_t>(a.body_id(k))]) << "body " << k;
+  for (int k = 0; k < a.body_count(); ++k) a.set_body_frozen(k, false);
+  EXPECT_EQ(a.frozen_count(), 0);
+  a.run(1500);
+  b.run(1500);
+  std::vector<int> slot_of(static_cast<std::size_t>(b.body_count()));
+  for (int k = 0; k < b.body_count(); ++k) slot_of[static_cast<std::size_t>(b.body_id(k))] = k;
+  double moved = 0;
+  for (int k = 0; k < a.body_count(); ++k) {
+    const int kb = slot_of[static_cast<std::size_t>(a.body_id(k))];
+    ASSERT_EQ(a.body_position(k), b.body_position(kb)) << "body id " << a.body_id(k);
+    moved = std::max(moved, (a.body_position(k) - before[static_cast<std::size_t>(a.body_id(k))]).norm());
+  }
+  EXPECT_GT(moved, 1e-6);  // the pile was still settling: the comparison tests something
+}
+
+TEST(DemSystem, CheckpointsKeepWhichBodiesAreFrozen) {
+  DemSystem a = pile(1, true);
+  a.run(1500);
+  for (int k = 0; k < a.body_count(); k += 2) a.set_body_frozen(k, true);
+  const std::string path = ::testing::TempDir() + "/bedtwin-frozen-half.ckpt";
+  a.write_checkpoint(path);
+  DemSystem c(granite(), pile_settings(2));
+  c.read_checkpoint(path);
+  EXPECT_EQ(c.frozen_count(), (a.body_count() + 1) / 2);
+  std::vector<Vec3> before(static_cast<std::size_t>(a.body_count()));  // by body id
+  for (int k = 0; k < a.body_count(); ++k) before[static_cast<std::size_t>(a.body_id(k))] = a.body_position(k);
+  a.run(300);
+  c.run(300);
+  for (int k = 0; k < a.body_count(); ++k) {
+    ASSERT_EQ(c.body_frozen(k), a.body_frozen(k)) << "body " << k;
+    ASSERT_EQ(c.body_position(k), a.body_position(k)) << "body " << k;
+    if (a.body_frozen(k)) ASSERT_EQ(a.body_position(k), before[static_cast<std::size_t>(a.body_id(k))]) << "body " << k;
+  }
 }

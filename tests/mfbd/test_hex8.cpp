@@ -1,6 +1,8 @@
 // Element-level properties of the hex8 and the assembled body.
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include "solver/mfbd/model.h"
 #include "solver/mfbd/pad.h"
 
@@ -96,6 +98,41 @@ TEST(Pad, ElementsAreBondedUnderTheSleeper) {
   EXPECT_LT(c.estimate_stiffness, 80e6);
   EXPECT_GT(c.material.youngs_modulus, c.estimate_E);
   EXPECT_NEAR(c.area, 0.78, 0.03);  // the study's ≈ 0.78 m² sleeper base [derived]
+}
+
+TEST(Pad, SprungPadIsALayerOfItsOwnJoinedBySpringsOfThePadsStiffness) {
+  // The study's joint: the pad elements get their own interface nodes, one spring joint per
+  // sleeper bottom node, and pad and joints together are the pad's 80 kN/mm within 1 %.
+  SleeperGeometry g;
+  const PadSpec p;
+  g.pad_thickness = p.thickness;
+  HexMesh m = sleeper_mesh(g);
+  const std::size_t before = m.nodes.size();
+  const SprungPad sp = split_pad(m, g, p);
+  const std::size_t bottom = static_cast<std::size_t>((g.nx + 1) * (g.ny + 1));
+  EXPECT_EQ(sp.joints.size(), bottom);
+  EXPECT_EQ(m.nodes.size(), before + bottom);
+  std::set<int> sleeper_side;
+  for (const auto& [s, c] : sp.joints) {
+    sleeper_side.insert(s);
+    EXPECT_EQ(m.nodes[s], m.nodes[c]);
+  }
+  for (std::size_t e = 0; e < m.elements.size(); ++e)
+    for (int n : m.elements[e]) {
+      if (m.element_material[e] == 1) EXPECT_FALSE(sleeper_side.count(n)) << "pad element " << e << " still holds a sleeper node";
+    }
+  double area = 0;
+  for (double a : sp.area) area += a;
+  EXPECT_NEAR(area, calibrate_pad(g, p).area, 1e-12);
+  EXPECT_NEAR(sp.k_layer, 20 * p.stiffness, 0.01 * 20 * p.stiffness);  // the stiff layer (modulus × 20)
+  const double k = sprung_pad_stiffness(m, sp);
+  EXPECT_NEAR(k, p.stiffness, 0.01 * p.stiffness);
+  // Its springs alone are a little stiffer than the pad: the layer is in series.
+  EXPECT_GT(sp.k_springs, p.stiffness);
+  EXPECT_LT(sp.k_springs, 1.1 * p.stiffness);
+  // A mesh without pad elements is refused.
+  HexMesh bare = sleeper_mesh(SleeperGeometry{});
+  EXPECT_THROW(split_pad(bare, SleeperGeometry{}, p), std::invalid_argument);
 }
 
 }  // namespace
