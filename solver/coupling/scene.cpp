@@ -10,10 +10,12 @@
 #include <sstream>
 
 #include "solver/common/atomic_file.h"
+#include "solver/bed/builder.h"
 #include "solver/coupling/coupled.h"
 #include "solver/dem/scene.h"
 #include "solver/dem/vtk_writer.h"
 #include "solver/mfbd/pad.h"
+#include "solver/probes/probes.h"
 #include "solver/mfbd/vtk.h"
 
 namespace bedtwin::coupling {
@@ -82,6 +84,8 @@ json CoupledSummary::to_json() const {
               {"sleeper_bottom_start_z_m", placed_at},
               {"wall_split", {{"dem_s", wall_dem}, {"mfbd_s", wall_fe}, {"coupling_s", wall_transfer},
                               {"mfbd_and_coupling_fraction", wall > 0 ? (wall_fe + wall_transfer) / wall : 0.0}}},
+              {"saved_bed", saved_bed.empty() ? json() : json{{"folder", saved_bed}, {"bed_json_hash", saved_bed_hash}}},
+              {"load_share", load_share},
               {"files", files}};
 }
 
@@ -142,7 +146,18 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     concrete.poisson_ratio = num(mj, "sleeper.material", "poisson_ratio", concrete.poisson_ratio, 0.0, 0.49);
     concrete.density = num(mj, "sleeper.material", "density", concrete.density, 1.0, 2e4);
   }
-  if (!sj.contains("dem_material") || !sj["dem_material"].is_string()) fail("sleeper.dem_material", "expected the name of a bed material");
+  // A saved bed (bedtwin bed build) instead of a DEM scene: the flexible sleeper replaces one of
+  // its rigid sleepers, where it stood, with that sleeper's shape and mass.
+  const json& bj = doc["bed"];
+  const bool from_saved = bj.is_object() && bj.contains("saved");
+  if (from_saved) {
+    for (const char* k : {"geometry", "centre", "gap"})
+      if (sj.contains(k)) fail(std::string("sleeper.") + k, "a saved bed fixes the sleeper's shape and place (its rigid sleeper's)");
+  } else if (!sj.contains("dem_material") || !sj["dem_material"].is_string()) {
+    fail("sleeper.dem_material", "expected the name of a bed material");
+  }
+  if (sj.contains("dem_material") && !sj["dem_material"].is_string()) fail("sleeper.dem_material", "expected the name of a bed material");
+  const bool density_given = sj.contains("material") && sj["material"].contains("density");
   std::string pad_model = "none";
   mfbd::PadSpec pad;
   if (sj.contains("pad")) {
@@ -207,21 +222,67 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     if (oj.contains("vtu")) vtu = oj["vtu"].get<bool>();
   }
 
-  // The bed, settled.
+  // The bed: a DEM scene, settled first; or a saved bed, already at rest.
   dem::BuiltScene bed;
-  try {
-    bed = dem::build_scene(doc["bed"], base_dir);
-  } catch (const dem::SceneError& e) {
-    throw CoupledSceneError(std::string("bed.") + e.what());
+  bed::Bed saved;
+  int saved_sleeper = -1;
+  std::int64_t settle_total = 0;
+  double load_share = 1.0;  // of the actuator load on this model (half on a half-width bed)
+  bool half = false;        // half a sleeper, cut at its centre (a half-width bed's symmetry plane)
+  std::string bed_hash;
+  if (from_saved) {
+    allow(bj, "bed", {"saved", "sleeper"});
+    if (!bj["saved"].is_string()) fail("bed.saved", "expected the folder of a saved bed (bedtwin bed build --out)");
+    fs::path dir = bj["saved"].get<std::string>();
+    if (dir.is_relative() && !base_dir.empty()) dir = fs::path(base_dir) / dir;
+    try {
+      saved = bed::load_bed(dir.string(), o.threads);
+      bed_hash = probes::fnv1a_hex(read_file((dir / "bed.json").string()));
+    } catch (const std::exception& e) {
+      fail("bed.saved", e.what());
+    }
+    const int n = static_cast<int>(saved.sleepers.size());
+    if (n == 0) fail("bed.saved", "the bed has no sleepers");
+    saved_sleeper = n / 2;
+    if (bj.contains("sleeper")) {
+      if (!bj["sleeper"].is_number_integer() || bj["sleeper"].get<int>() < 1 || bj["sleeper"].get<int>() > n)
+        fail("bed.sleeper", "expected the number of one of the bed's " + std::to_string(n) + " sleepers (1 to " + std::to_string(n) + ")");
+      saved_sleeper = bj["sleeper"].get<int>() - 1;
+    }
+    half = saved.preset.half_width;
+    load_share = half ? 0.5 : 1.0;
+    // The rigid sleeper's box, its rail seats at the type III's share of the length.
+    const auto& xs = saved.options.section;
+    const double seat_share = g.rail_seat_x / g.length;
+    g.length = xs.sleeper_length;
+    g.rail_seat_x = seat_share * xs.sleeper_length;
+    g.height_rail_seat = g.height_centre = xs.sleeper_height;
+    g.bottom_width_rail_seat = g.bottom_width_centre = g.top_width_rail_seat = g.top_width_centre = xs.sleeper_width;
+    if (half && g.nx % 2) fail("sleeper.mesh[0]", "must be even on a half-width bed (the sleeper is cut at its centre)");
+    // Its mass: the bed's sleeper's (the box's density set so), unless the density is given.
+    if (!density_given)
+      concrete.density = saved.sleepers[static_cast<std::size_t>(saved_sleeper)].mass /
+                         (xs.sleeper_length * (half ? 0.5 : 1.0) * xs.sleeper_width * xs.sleeper_height);
+  } else {
+    try {
+      bed = dem::build_scene(doc["bed"], base_dir);
+    } catch (const dem::SceneError& e) {
+      throw CoupledSceneError(std::string("bed.") + e.what());
+    }
+    settle_total = bed.info.steps;
   }
-  dem::DemSystem& sys = *bed.system;
+  dem::DemSystem& sys = from_saved ? *saved.sys : *bed.system;
   sum.spheres = sys.sphere_count();
   sum.bodies = sys.body_count();
-  sum.settle_steps = bed.info.steps;
+  sum.settle_steps = settle_total;
   sum.coupling_steps = steps;
   sum.substeps = co.substeps;
-  const int dem_material = sys.materials().find(sj["dem_material"].get<std::string>());
-  if (dem_material < 0) fail("sleeper.dem_material", "no bed material '" + sj["dem_material"].get<std::string>() + "'");
+  sum.saved_bed = from_saved ? bj["saved"].get<std::string>() : std::string();
+  sum.saved_bed_hash = bed_hash;
+  sum.load_share = load_share;
+  const std::string dem_material_name = sj.contains("dem_material") ? sj["dem_material"].get<std::string>() : std::string("sleeper");
+  const int dem_material = sys.materials().find(dem_material_name);
+  if (dem_material < 0) fail("sleeper.dem_material", "no bed material '" + dem_material_name + "'");
   co.dem_material = dem_material;
   co.gravity = sys.settings().gravity;
   if (o.dry_run) return sum;
@@ -230,7 +291,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   auto t0 = Clock::now();
   if (o.threads > 0) sys.set_threads(o.threads);
   // A saved state continues the phase it was saved in: the bed's settling, or the coupled steps.
-  dem::ResumeJournal journal(o.resume_dir, "bedtwin-coupled-resume", doc, "scene");
+  const json identity = from_saved ? json{{"scene", doc}, {"bed", bed_hash}} : doc;
+  dem::ResumeJournal journal(o.resume_dir, "bedtwin-coupled-resume", identity, "scene");
   const json resumed = journal.load();
   const bool resume_coupled = !resumed.is_null() && resumed.at("stage") == "coupled";
   std::int64_t settled = 0;
@@ -238,20 +300,20 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     sys.read_checkpoint(journal.checkpoint(resumed));
     settled = resumed.at("step");
   }
-  for (std::int64_t k = resume_coupled ? bed.info.steps : settled; k < bed.info.steps; ++k) {
+  for (std::int64_t k = resume_coupled ? settle_total : settled; k < settle_total; ++k) {
     try {
       sys.step();
     } catch (const std::invalid_argument& e) {  // the first step checks the time step
       throw CoupledSceneError(std::string("bed.dt: ") + e.what());
     }
-    if (o.on_progress) o.on_progress(k + 1, bed.info.steps, sys.time(), "settle");
-    if (o.should_stop && o.should_stop() && k + 1 < bed.info.steps) {
+    if (o.on_progress) o.on_progress(k + 1, settle_total, sys.time(), "settle");
+    if (o.should_stop && o.should_stop() && k + 1 < settle_total) {
       journal.save({{"stage", "settle"}, {"step", k + 1}, {"detail", "settling the bed, step " + std::to_string(k + 1)}, {"simulated_s", sys.time()}}, sys);
       throw CoupledRunStopped("stopped while settling the bed (step " + std::to_string(k + 1) + ")");
     }
   }
   sum.wall_settle = std::chrono::duration<double>(Clock::now() - t0).count();
-  sum.settle_steps = bed.info.steps;
+  sum.settle_steps = settle_total;
 
   // The sleeper on top of the bed, `gap` above the highest stone under its footprint (so it
   // starts clear of every stone; on a bed not quite at rest it may drop a little first).
@@ -260,7 +322,14 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     top = resumed.at("placement").at("top");
     fastest = resumed.at("placement").at("fastest");
   }
-  for (int s = 0; s < sys.sphere_count() && !resume_coupled; ++s) {
+  if (from_saved) {  // where the rigid sleeper's bottom was (a pad's bottom goes there)
+    const auto& rs = saved.sleepers[static_cast<std::size_t>(saved_sleeper)];
+    top = 1e300;
+    for (const auto& v : sys.mesh(rs.mesh).vertices) top = std::min(top, v.z());
+    cx = rs.x_centre;
+    sys.retire_mesh(rs.mesh);
+  }
+  for (int s = 0; s < sys.sphere_count() && !resume_coupled && !from_saved; ++s) {
     const dem::Vec3& x = sys.sphere_position(s);
     if (std::abs(x.x() - cx) > 0.5 * g.length) continue;
     // Under the sleeper's bottom outline at this x (its width varies along the length).
@@ -271,10 +340,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   if (top < -1e299) fail("sleeper.centre", "no particles under the sleeper's footprint");
   sum.bed_fastest_speed = fastest;  // reported: a bed not at rest makes the start a drop
-  sum.placed_at = top + gap;
+  sum.placed_at = from_saved ? top : top + gap;
   const bool with_pad = pad_model == "hex8" || pad_model == "springs";
   if (with_pad) g.pad_thickness = pad.thickness;
   mfbd::HexMesh mesh = mfbd::sleeper_mesh(g);
+  if (half) mesh = mfbd::keep_elements(mesh, [](const mfbd::Vec3& x) { return x.x() >= -1e-12; });
   // `springs`: the pad a layer of its own joined to the sleeper by springs (the study's joint).
   const int sleeper_nodes = static_cast<int>(mesh.nodes.size());  // the sleeper's and a bonded pad's
   std::optional<mfbd::SprungPad> sprung;
@@ -294,12 +364,19 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   std::vector<mfbd::Elastic> mats = {concrete};
   if (pad_model == "hex8") mats.push_back(mfbd::calibrate_pad(g, pad).material);
   if (sprung) mats.push_back(sprung->layer);
-  const double z_shift = top + gap + (with_pad ? pad.thickness : 0.0);
-  for (auto& x : mesh.nodes) x += mfbd::Vec3(cx, cy, z_shift);
+  const double z_shift = (from_saved ? top : top + gap) + (with_pad ? pad.thickness : 0.0);
+  // The sleeper's own frame (x along it, z up from its bottom) to the bed's: shifted, and on a
+  // saved bed turned a quarter about z (its length across the track, along y).
+  const std::vector<mfbd::Vec3> local = mesh.nodes;
+  for (auto& x : mesh.nodes)
+    x = from_saved ? mfbd::Vec3(cx - x.y(), x.x(), x.z() + z_shift) : mfbd::Vec3(x.x() + cx, x.y() + cy, x.z() + z_shift);
   const int n = 3 * static_cast<int>(mesh.nodes.size());
   std::vector<char> fixed(n, 0);
   if (guided)
     for (int i = 0; i < n; i += 3) fixed[i] = fixed[i + 1] = 1;  // the study: sleepers move vertically only
+  if (half)  // the symmetry plane at the sleeper's centre: no motion across it
+    for (int i = 0; i < n / 3; ++i)
+      if (std::abs(local[static_cast<std::size_t>(i)].x()) < 1e-12) fixed[3 * i + (from_saved ? 1 : 0)] = 1;
   // The DEM sees the faces that do not face up, but not the sleeper's bottom above a sprung pad.
   const bool hide_bottom = sprung.has_value();
   CoupledBody body(sys, mesh, mats, fixed,
@@ -308,16 +385,18 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                    },
                    co);
   if (sprung) mfbd::add_pad_joints(body.stiffness(), *sprung);
-  // Loading plates: the top nodes within plate_half_length of each rail seat share the load.
+  // Loading plates: the top nodes within plate_half_length of each rail seat share the load
+  // (half a sleeper has the one at +rail_seat_x); each rail seat carries half the actuator load.
   std::vector<int> plate_nodes[2];
   for (int i = 0; i < static_cast<int>(mesh.nodes.size()); ++i) {
-    const mfbd::Vec3 x = mesh.nodes[i] - mfbd::Vec3(cx, cy, z_shift);
+    const mfbd::Vec3& x = local[static_cast<std::size_t>(i)];
     const double h = mfbd::sleeper_section(g, x.x()).height;
     if (std::abs(x.z() - h) > 1e-9) continue;
     for (int s = 0; s < 2; ++s)
-      if (std::abs(x.x() - (s == 0 ? -g.rail_seat_x : g.rail_seat_x)) <= plate) plate_nodes[s].push_back(i);
+      if (std::abs(x.x() - (s == 0 ? -g.rail_seat_x : g.rail_seat_x)) <= plate && (!half || x.x() > 0)) plate_nodes[s].push_back(i);
   }
-  if (plate_nodes[0].empty() || plate_nodes[1].empty()) fail("load.plate_half_length", "no top nodes under the loading plates; refine the mesh");
+  if ((!half && plate_nodes[0].empty()) || plate_nodes[1].empty())
+    fail("load.plate_half_length", "no top nodes under the loading plates; refine the mesh");
   auto load_at = [&](double t) {
     const double r = ramp > 0 ? std::min(1.0, t / ramp) : 1.0;
     return r * 0.5 * A0 * (std::sin(2 * M_PI * freq * t + phase) + 1.0);
@@ -416,7 +495,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     for (int i : bottom_nodes) settle -= body.u()(3 * i + 2) / static_cast<double>(bottom_nodes.size());
     const double acc = body.a().size() ? body.a()(3 * acc_node + 2) : 0.0;
     const double contacts = static_cast<double>(sys.mesh_loads(body.dem_mesh()).size());
-    const double load = load_at(t), reaction = body.dem_resultant().z();
+    const double load = load_share * load_at(t), reaction = body.dem_resultant().z();
     csv << fmt17(t) << "," << fmt17(settle) << "," << fmt17(acc) << "," << fmt17(load) << "," << fmt17(reaction) << ","
         << contacts << "," << fmt17(body.work_dem()) << "," << fmt17(body.work_fe()) << "\n" << std::flush;
     sum.final_settlement = settle;

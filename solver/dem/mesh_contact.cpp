@@ -45,6 +45,21 @@ int DemSystem::add_mesh(TriangleMesh m, int material) {
   return static_cast<int>(meshes_.size()) - 1;
 }
 
+void DemSystem::retire_mesh(int m) {
+  TriangleMesh& mesh = meshes_.at(m);
+  mesh.triangles.clear();
+  mesh.edge_vertices.clear();
+  mesh.tri_edges.clear();
+  mesh.edge_tris.clear();
+  mesh.vertex_first.clear();
+  mesh.vertex_edges.clear();
+  mesh_velocity_[m] = Vec3::Zero();
+  std::fill(mesh.vertex_velocities.begin(), mesh.vertex_velocities.end(), Vec3::Zero());
+  // Its contacts find no triangle at the next force evaluation and end there, as contacts that
+  // open do (their stored spring energy counted as dissipated).
+  if (prepared_) find_mesh_candidates();
+}
+
 void DemSystem::set_mesh_velocity(int m, const Vec3& v) {
   mesh_velocity_.at(m) = v;
   std::fill(meshes_[m].vertex_velocities.begin(), meshes_[m].vertex_velocities.end(), v);

@@ -98,6 +98,10 @@ class DemSystem {
   void set_external_load(int body, const Vec3& force, const Vec3& torque);
   // Triangle-mesh walls. The mesh's topology is built here when missing.
   int add_mesh(TriangleMesh mesh, int material);
+  // The mesh stops being a wall (its triangles go; contacts on it end at the next step). Its slot
+  // and vertices stay, so mesh indices and checkpoints keep their layout: a rigid sleeper box of
+  // a saved bed retired for a flexible sleeper in its place.
+  void retire_mesh(int mesh);
   // Rigid translation of a mesh at a prescribed velocity (vertices move every step).
   void set_mesh_velocity(int mesh, const Vec3& v);
   // Vertices set from outside (for example a flexible sleeper), with their velocities.

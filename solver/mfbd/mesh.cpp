@@ -54,6 +54,31 @@ HexMesh box_mesh(double L, double b, double h, int nx, int ny, int nz) {
   return m;
 }
 
+HexMesh keep_elements(const HexMesh& mesh, const std::function<bool(const Vec3&)>& keep) {
+  HexMesh out;
+  out.nx = mesh.nx;
+  out.ny = mesh.ny;
+  out.nz = mesh.nz;
+  std::vector<int> renumber(mesh.nodes.size(), -1);
+  for (std::size_t e = 0; e < mesh.elements.size(); ++e) {
+    bool in = true;
+    for (int n : mesh.elements[e]) in = in && keep(mesh.nodes[static_cast<std::size_t>(n)]);
+    if (!in) continue;
+    std::array<int, 8> el{};
+    for (int k = 0; k < 8; ++k) {
+      int& r = renumber[static_cast<std::size_t>(mesh.elements[e][k])];
+      if (r < 0) {
+        r = static_cast<int>(out.nodes.size());
+        out.nodes.push_back(mesh.nodes[static_cast<std::size_t>(mesh.elements[e][k])]);
+      }
+      el[k] = r;
+    }
+    out.elements.push_back(el);
+    out.element_material.push_back(mesh.element_material[e]);
+  }
+  return out;
+}
+
 Section sleeper_section(const SleeperGeometry& g, double x) {
   const double s = std::min(std::abs(x) / g.rail_seat_x, 1.0);  // 0 at the centre, 1 from the rail seat out
   return {g.height_centre + s * (g.height_rail_seat - g.height_centre),

@@ -43,6 +43,10 @@ struct SleeperGeometry {
 // Material 0: sleeper, material 1: pad. The pad shares the sleeper's bottom nodes (bonded).
 HexMesh sleeper_mesh(const SleeperGeometry& g);
 
+// The elements whose every node passes `keep`, on the nodes they use (renumbered in order):
+// half a sleeper, x ≥ 0, for a model with a symmetry plane at the sleeper's centre.
+HexMesh keep_elements(const HexMesh& mesh, const std::function<bool(const Vec3&)>& keep);
+
 // Height and widths of the section at x (from the centre).
 struct Section {
   double height, bottom_width, top_width;

@@ -110,9 +110,14 @@ SprungPad split_pad(HexMesh& mesh, const SleeperGeometry& g, const PadSpec& p, d
     sp.joints.push_back({s, c});
     sp.area.push_back(area.at(s));
   }
+  // The pad's stiffness in proportion to this mesh's share of the sleeper's bottom (half a
+  // sleeper carries half).
+  double mesh_area = 0;
+  for (double a : sp.area) mesh_area += a;
+  const double k = p.stiffness * mesh_area / bonded.area;
   sp.k_layer = pad_element_stiffness(mesh, sp.layer);
-  if (!(sp.k_layer > p.stiffness)) throw std::runtime_error("pad: the layer is not stiffer than the pad");
-  sp.k_springs = 1.0 / (1.0 / p.stiffness - 1.0 / sp.k_layer);
+  if (!(sp.k_layer > k)) throw std::runtime_error("pad: the layer is not stiffer than the pad");
+  sp.k_springs = 1.0 / (1.0 / k - 1.0 / sp.k_layer);
   return sp;
 }
 

@@ -56,7 +56,9 @@ struct SprungPad {
   double shear_per_area = 0;                // G / t, N/m per m² of joint
 };
 // Splits a sleeper mesh made with a pad (pad_thickness > 0, pad elements material 1) at z = 0:
-// the pad elements get their own copies of the interface nodes (appended to mesh.nodes).
+// the pad elements get their own copies of the interface nodes (appended to mesh.nodes). The
+// mesh may be part of the sleeper `g` describes (half of it): the springs then carry that share
+// of the pad's stiffness (by bottom area).
 SprungPad split_pad(HexMesh& mesh, const SleeperGeometry& g, const PadSpec& p, double layer_factor = 20.0);
 // The joints' springs into a stiffness matrix of the split mesh.
 void add_pad_joints(SpMat& K, const SprungPad& sp);

@@ -5,6 +5,7 @@
 
 #include <cstring>
 #include <fstream>
+#include <memory>
 
 #include "solver/dem/mesh.h"
 #include "solver/dem/system.h"
@@ -141,4 +142,39 @@ TEST(Mesh, MovingMeshPushesAndRestartsBitwise) {
   // Energy balance with the mesh's work on the spheres.
   const auto e = full.energy();
   EXPECT_GT(e.external_work, 0.0);
+}
+
+TEST(Mesh, ARetiredMeshLetsGoAndKeepsTheCheckpointLayout) {
+  // A sphere resting on a mesh floor 50 mm above a plane: the floor retired, it falls freely
+  // (z drops ½ g t² in 0.05 s, before it reaches the plane) and lands on the plane; a system
+  // built the same way and retired reads the checkpoint and continues bit for bit.
+  Settings s;
+  s.dt = 1e-6;
+  auto make = [&] {
+    auto sys = std::make_unique<DemSystem>(rock(), s);
+    sys->add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    sys->add_sphere(Vec3(0.0123, 0.0311, 0.06), 0.01, 0);
+    sys->add_mesh(make_grid_mesh(-0.1, 0.1, -0.1, 0.1, 0.05, 20, 20), 0);
+    return sys;
+  };
+  auto a = make();
+  a->run(200000);  // at rest on the floor
+  const double z0 = a->body_position(0).z();
+  EXPECT_NEAR(a->mesh_force(0).z(), -a->body_mass(0) * 9.81, 1e-3 * a->body_mass(0) * 9.81);
+  a->retire_mesh(0);
+  EXPECT_EQ(a->mesh_count(), 1);
+  const int n = 50000;
+  a->run(n);
+  const double t = n * s.dt;
+  EXPECT_NEAR(a->body_position(0).z(), z0 - 0.5 * 9.81 * t * t, 1e-6);
+  EXPECT_EQ(a->mesh_force(0), Vec3::Zero());
+  const std::string path = tmp("retired.ckpt");
+  a->write_checkpoint(path);
+  auto b = make();
+  b->retire_mesh(0);
+  b->read_checkpoint(path);
+  a->run(400000);
+  b->run(400000);
+  EXPECT_EQ(a->body_position(0), b->body_position(0));
+  EXPECT_NEAR(a->body_position(0).z(), 0.01, 1e-4);  // come to rest on the plane
 }

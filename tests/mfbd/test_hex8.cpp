@@ -130,6 +130,14 @@ TEST(Pad, SprungPadIsALayerOfItsOwnJoinedBySpringsOfThePadsStiffness) {
   // Its springs alone are a little stiffer than the pad: the layer is in series.
   EXPECT_GT(sp.k_springs, p.stiffness);
   EXPECT_LT(sp.k_springs, 1.1 * p.stiffness);
+  // Half the sleeper (x ≥ 0, a symmetry plane at its centre): half the elements, the volume and
+  // the pad's stiffness.
+  HexMesh full = sleeper_mesh(g);
+  HexMesh half = keep_elements(full, [](const Vec3& x) { return x.x() >= -1e-12; });
+  EXPECT_EQ(2 * half.elements.size(), full.elements.size());
+  EXPECT_NEAR(2 * half.volume(), full.volume(), 1e-12 * full.volume());
+  const SprungPad hp = split_pad(half, g, p);
+  EXPECT_NEAR(sprung_pad_stiffness(half, hp), 0.5 * p.stiffness, 0.01 * 0.5 * p.stiffness);
   // A mesh without pad elements is refused.
   HexMesh bare = sleeper_mesh(SleeperGeometry{});
   EXPECT_THROW(split_pad(bare, SleeperGeometry{}, p), std::invalid_argument);

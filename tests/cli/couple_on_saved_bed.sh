@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# A flexible sleeper on a saved clump bed (the suite's mini bed, half width): the rigid sleeper
+# is replaced by a half FE sleeper of the same box and mass, loaded statically, with no pad, a
+# bonded hex8 pad and the study's sprung pad (1.2 kN/mm: the 80 kN/mm pad's bedding modulus on
+# the small sleeper; 11 mm). Over the last fifth of the run the bed carries the model's share of
+# the load plus the sleeper's weight within 1 %, without chatter (the median change from one
+# sample to the next under 0.5 % of the load; the bed still creeps and a stone may slip, which
+# the largest change shows) and the interface works agree within 5 %; a pad lets the sleeper
+# settle more.
+set -euo pipefail
+BIN="$1" SCENE="$2" BEDS="$3" OUT="$4"
+rm -rf "$OUT"; mkdir -p "$OUT"
+for model in none hex8 springs; do
+  /usr/bin/python3 -c "
+import json
+d = json.load(open('$SCENE')); d['sleeper']['pad']['model'] = '$model'; d['bed']['saved'] = '$BEDS/' + d['bed']['saved']
+json.dump(d, open('$OUT/$model.json', 'w'))"
+  (OMP_NUM_THREADS=1 "$BIN" couple "$OUT/$model.json" --out "$OUT/$model" --threads 1 --quiet --json > "$OUT/$model.out")
+done
+/usr/bin/python3 - "$OUT" <<'PY'
+import csv, json, statistics, sys
+out = sys.argv[1]
+ok = True
+settle = {}
+for model in ['none', 'hex8', 'springs']:
+    s = json.load(open(f'{out}/{model}.out'))
+    rows = list(csv.DictReader(open(f'{out}/{model}/series.csv')))
+    tail = rows[len(rows) - len(rows) // 5:]
+    r = [float(x['bed_reaction_N']) for x in tail]
+    load = float(tail[-1]['actuator_load_N'])
+    expected = load + s['sleeper_mass_kg'] * 9.81
+    mean = sum(r) / len(r)
+    steps = [abs(a - b) for a, b in zip(r[1:], r[:-1])]
+    chatter = statistics.median(steps) / expected
+    wd, wf = s['interface_work_dem_J'], s['interface_work_fe_J']
+    settle[model] = float(tail[-1]['sleeper_settlement_m'])
+    good = abs(mean - expected) < 0.01 * expected and chatter < 0.005 and abs(wd - wf) < 0.05 * abs(wd) and s['load_share'] == 0.5
+    ok = ok and good
+    print(f"{'ok  ' if good else 'FAIL'} pad {model}: reaction {mean:.3f} N vs load {load:.3f} N + weight {s['sleeper_mass_kg'] * 9.81:.3f} N "
+          f"({100 * (mean - expected) / expected:+.3f} %), median change {100 * chatter:.3f} % (largest {100 * max(steps) / expected:.1f} %), works DEM {wd:.5g} J / MFBD {wf:.5g} J, "
+          f"settlement {1e3 * settle[model]:.4f} mm")
+for model in ['hex8', 'springs']:
+    good = settle[model] > settle['none']
+    ok = ok and good
+    print(f"{'ok  ' if good else 'FAIL'} the {model} pad settles more than no pad")
+print("flexible sleeper on the saved bed carries its load" if ok else "flexible sleeper on the saved bed: checks failed")
+sys.exit(0 if ok else 1)
+PY
