@@ -2,7 +2,7 @@
 # The demo: the largest real pieces that exist, end to end through the service. The DEM
 # engine's verification report, then bedtwin-server on its embedded defaults (loopback, a free
 # port), a DEM program (400 clumps settling) and a coupled program (a flexible sleeper with its
-# pad on a bed), a ballast bed and a loading program on it submitted over JSON-RPC with live progress, their results read back through the
+# pad on a bed), a ballast bed, a loading program and a flexible sleeper on it submitted over JSON-RPC with live progress, their results read back through the
 # protocol, a dashboard screenshot, and the server stopped cleanly.
 set -euo pipefail
 BIN="${1:-build/bin}"
@@ -97,6 +97,22 @@ for x in s["sleepers"]:
 for x in s["points"]:
     print("    point %s (%.0f mm below sleeper %d): peak acceleration %.3g m/s2, max displacement %.3f mm" % (x["point"], x["depth_mm"], x["sleeper"], x["peak_acceleration_m_per_s2"], x["max_displacement_mm"]))'
 echo "  plot: $DATA/runs/$RJOB/output/series.png"
+echo
+echo "-- the same bed with a flexible sleeper on the study's sprung pad (examples/programs/coupled-on-bed-small.json, coupled DEM-MFBD) --"
+/usr/bin/python3 -c 'import json, sys; p = json.load(open(sys.argv[1])); p["scene"]["bed"]["bed_job"] = int(sys.argv[2]); json.dump(p, open(sys.argv[3], "w"))' \
+  examples/programs/coupled-on-bed-small.json "$BJOB" "$DATA/coupled-on-bed-$BJOB.json"
+FJOB_OUT="$("$BIN/bedtwin" submit "$DATA/coupled-on-bed-$BJOB.json" --watch)"
+FJOB="$(echo "$FJOB_OUT" | awk '/^job /{print $2; exit}')"
+"$BIN/bedtwin" results "$FJOB" --json | /usr/bin/python3 -c '
+import json, sys
+s = json.load(sys.stdin)["summary"]
+print("  on bed job %s (bed.json %s): %d stones, a half sleeper of %d FE nodes (the model carries %g of the load)" % (
+    sys.argv[1], s["saved_bed"]["bed_json_hash"], s["bodies"], s["fe_nodes"], s["load_share"]))
+print("  sleeper settlement %.3f mm, peak acceleration %.3g m/s2, mean bed reaction %.2f N under a mean load of %.2f N + weight %.2f N" % (
+    1e3 * s["final_settlement_m"], s["peak_acceleration_m_s2"], s["mean_bed_reaction_N"], s["mean_load_N"], 9.81 * s["sleeper_mass_kg"]))
+print("  interface work DEM %.4g J, MFBD %.4g J; wall time DEM %.1f s, MFBD + coupling %.1f %%" % (
+    s["interface_work_dem_J"], s["interface_work_fe_J"], s["wall_split"]["dem_s"], 100 * s["wall_split"]["mfbd_and_coupling_fraction"]))' "$BJOB"
+echo "  ParaView: $DATA/runs/$FJOB/output/sleeper.pvd and particles.pvd"
 echo
 "$BIN/bedtwin" jobs | tail -n 7
 RUN_DIR="$DATA/runs/$JOB"

@@ -791,7 +791,17 @@ void Server::register_methods() {
 
   // Comparison and diagnosis programs name a stored bench log by measurement_id; the server
   // gives the worker its folder. Clients never name files for them.
-  auto resolve = [this](const json& prog) {
+  // The folder of a finished bed job, for programs that name a bed by its job.
+  auto bed_folder = [this](std::int64_t id, const std::string& field) {
+    const auto j = store_.job(id);
+    if (!j) throw RpcError(code::kNotFound, "not_found", "no job " + std::to_string(id), field);
+    if (j->type != "bed" || j->state != "succeeded")
+      throw RpcError(code::kInvalidProgram, "invalid_program",
+                     field + ": job " + std::to_string(id) + " is a " + j->type + " job in state " + j->state + "; a finished bed job is needed",
+                     field);
+    return fs::absolute(fs::path(j->run_dir)).string();
+  };
+  auto resolve = [this, bed_folder](const json& prog) {
     if (!prog.is_object() || !prog.contains("type") || !prog["type"].is_string()) return prog;
     const std::string type = prog["type"].get<std::string>();
     if (type == "bed_run") {
@@ -802,16 +812,23 @@ void Server::register_methods() {
       if (!prog.contains("bed_job") || !prog["bed_job"].is_number_integer())
         throw RpcError(code::kInvalidProgram, "invalid_program", "program.bed_job: the id of the job that built the bed is required",
                        "program.bed_job");
-      const auto id = prog["bed_job"].get<std::int64_t>();
-      const auto j = store_.job(id);
-      if (!j) throw RpcError(code::kNotFound, "not_found", "no job " + std::to_string(id), "program.bed_job");
-      if (j->type != "bed" || j->state != "succeeded")
-        throw RpcError(code::kInvalidProgram, "invalid_program",
-                       "program.bed_job: job " + std::to_string(id) + " is a " + j->type + " job in state " + j->state +
-                           "; a finished bed job is needed",
-                       "program.bed_job");
       json out = prog;
-      out["bed_dir"] = fs::absolute(fs::path(j->run_dir)).string();
+      out["bed_dir"] = bed_folder(prog["bed_job"].get<std::int64_t>(), "program.bed_job");
+      return out;
+    }
+    if (type == "coupled" && prog.contains("scene") && prog["scene"].is_object() && prog["scene"].contains("bed") &&
+        prog["scene"]["bed"].is_object()) {
+      // A coupled run on a built bed names it by the job that built it, like a bed_run.
+      const json& bed = prog["scene"]["bed"];
+      if (bed.contains("saved"))
+        throw RpcError(code::kInvalidProgram, "invalid_program", "program.scene.bed.saved: set by the server; name the bed by bed_job",
+                       "program.scene.bed.saved");
+      if (!bed.contains("bed_job")) return prog;
+      if (!bed["bed_job"].is_number_integer())
+        throw RpcError(code::kInvalidProgram, "invalid_program", "program.scene.bed.bed_job: expected the id of the job that built the bed",
+                       "program.scene.bed.bed_job");
+      json out = prog;
+      out["scene"]["bed"]["saved"] = bed_folder(bed["bed_job"].get<std::int64_t>(), "program.scene.bed.bed_job");
       return out;
     }
     if (type != "comparison" && type != "diagnosis") return prog;

@@ -149,7 +149,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // A saved bed (bedtwin bed build) instead of a DEM scene: the flexible sleeper replaces one of
   // its rigid sleepers, where it stood, with that sleeper's shape and mass.
   const json& bj = doc["bed"];
-  const bool from_saved = bj.is_object() && bj.contains("saved");
+  const bool from_saved = bj.is_object() && (bj.contains("saved") || bj.contains("bed_job"));
+  if (from_saved && !bj.contains("saved"))
+    fail("bed.bed_job", "names a bed job for the server, which fills in bed.saved; run locally, name the folder with bed.saved");
   if (from_saved) {
     for (const char* k : {"geometry", "centre", "gap"})
       if (sj.contains(k)) fail(std::string("sleeper.") + k, "a saved bed fixes the sleeper's shape and place (its rigid sleeper's)");
@@ -231,17 +233,27 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   bool half = false;        // half a sleeper, cut at its centre (a half-width bed's symmetry plane)
   std::string bed_hash;
   if (from_saved) {
-    allow(bj, "bed", {"saved", "sleeper"});
+    allow(bj, "bed", {"saved", "sleeper", "bed_job"});
     if (!bj["saved"].is_string()) fail("bed.saved", "expected the folder of a saved bed (bedtwin bed build --out)");
     fs::path dir = bj["saved"].get<std::string>();
     if (dir.is_relative() && !base_dir.empty()) dir = fs::path(base_dir) / dir;
+    // bed.json says what the bed is (a check of the scene reads no more); the run loads it all.
+    json meta;
+    bed::BedBuildOptions bo;
+    std::vector<double> masses;
     try {
-      saved = bed::load_bed(dir.string(), o.threads);
-      bed_hash = probes::fnv1a_hex(read_file((dir / "bed.json").string()));
+      const std::string text = read_file((dir / "bed.json").string());
+      bed_hash = probes::fnv1a_hex(text);
+      meta = json::parse(text);
+      bo = bed::bed_build_options_from_json(meta.at("options"), "bed.json options");
+      for (const auto& sl : meta.at("sleepers")) masses.push_back(sl.at("mass_kg").get<double>());
+      sum.spheres = meta.at("report").at("spheres");
+      sum.bodies = meta.at("report").at("stones");
+      if (!o.dry_run) saved = bed::load_bed(dir.string(), o.threads);
     } catch (const std::exception& e) {
-      fail("bed.saved", e.what());
+      fail("bed.saved", "'" + dir.string() + "': " + e.what());
     }
-    const int n = static_cast<int>(saved.sleepers.size());
+    const int n = static_cast<int>(masses.size());
     if (n == 0) fail("bed.saved", "the bed has no sleepers");
     saved_sleeper = n / 2;
     if (bj.contains("sleeper")) {
@@ -249,10 +261,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
         fail("bed.sleeper", "expected the number of one of the bed's " + std::to_string(n) + " sleepers (1 to " + std::to_string(n) + ")");
       saved_sleeper = bj["sleeper"].get<int>() - 1;
     }
-    half = saved.preset.half_width;
+    half = bed::bed_preset(bo.preset).half_width;
     load_share = half ? 0.5 : 1.0;
     // The rigid sleeper's box, its rail seats at the type III's share of the length.
-    const auto& xs = saved.options.section;
+    const auto& xs = bo.section;
     const double seat_share = g.rail_seat_x / g.length;
     g.length = xs.sleeper_length;
     g.rail_seat_x = seat_share * xs.sleeper_length;
@@ -261,7 +273,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     if (half && g.nx % 2) fail("sleeper.mesh[0]", "must be even on a half-width bed (the sleeper is cut at its centre)");
     // Its mass: the bed's sleeper's (the box's density set so), unless the density is given.
     if (!density_given)
-      concrete.density = saved.sleepers[static_cast<std::size_t>(saved_sleeper)].mass /
+      concrete.density = masses[static_cast<std::size_t>(saved_sleeper)] /
                          (xs.sleeper_length * (half ? 0.5 : 1.0) * xs.sleeper_width * xs.sleeper_height);
   } else {
     try {
@@ -270,6 +282,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       throw CoupledSceneError(std::string("bed.") + e.what());
     }
     settle_total = bed.info.steps;
+  }
+  if (o.dry_run && from_saved) {
+    sum.coupling_steps = steps;
+    sum.substeps = co.substeps;
+    return sum;
   }
   dem::DemSystem& sys = from_saved ? *saved.sys : *bed.system;
   sum.spheres = sys.sphere_count();

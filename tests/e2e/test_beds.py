@@ -1,7 +1,8 @@
 """Beds through the service: a bed is built as a job (progress by phase), a loading program runs
 on it as a second job that names the bed by the job that built it, its probes come back over the
-protocol and the run says which bed it used; a bed_run that names a folder itself, a job that is
-not a bed, or an actuator the bed has no sleeper for is refused naming the field. A server killed
+protocol and the run says which bed it used; a coupled run (a flexible sleeper in place of the
+rigid one) names the bed the same way; a bed_run that names a folder itself, a job that is not a
+bed, or an actuator the bed has no sleeper for is refused naming the field. A server killed
 in the middle of a build resumes it from its last resume point on restart, and the bed is the
 one an uninterrupted build makes, stone for stone."""
 
@@ -71,6 +72,28 @@ class BedServiceTest(unittest.TestCase):
             contacts = r["series"]["sleeper4_contacts"]["values"]
             self.assertGreater(len(contacts), 50)
             self.assertEqual(max(contacts), rs["sleepers"][0]["contacts_max"])
+
+            # A flexible sleeper on the same bed: a coupled program names it by bed_job too.
+            scene = json.loads((SOURCE / "tests" / "data" / "coupled" / "on-saved-bed.json").read_text())
+            scene["bed"] = {"bed_job": job["job_id"]}
+            scene["sleeper"]["pad"]["model"] = "springs"
+            scene["coupling"]["steps"] = 1500
+            coupled = {"type": "coupled", "name": "flexible sleeper on the built bed", "scene": scene}
+            with self.assertRaises(RpcError) as e:
+                c.submit({**coupled, "scene": {**scene, "bed": {"saved": "/etc"}}})
+            self.assertEqual(e.exception.data.get("field"), "program.scene.bed.saved")
+            with self.assertRaises(RpcError) as e:
+                c.submit({**coupled, "scene": {**scene, "bed": {"bed_job": rj["job_id"]}}})
+            self.assertEqual(e.exception.data.get("field"), "program.scene.bed.bed_job")
+            cj = c.submit(coupled)
+            done = c.wait(cj["job_id"], timeout=300)
+            self.assertEqual(done["state"], "succeeded", done)
+            cs = c.results(cj["job_id"])["summary"]
+            self.assertEqual(cs["saved_bed"]["bed_json_hash"], rs["bed"]["bed_json_fnv1a"])
+            self.assertEqual(cs["load_share"], 0.5)
+            self.assertEqual(cs["bodies"], s["stones"])
+            self.assertEqual(cs["coupling_steps"], 1500)
+            self.assertGreater(cs["mean_bed_reaction_N"], 0.0)
 
     def test_cancel_stops_a_build(self):
         # A bed build polls for the stop signal while it runs: cancelled within seconds, not at
