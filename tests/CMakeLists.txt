@@ -68,6 +68,10 @@ add_test(NAME cli_couple_on_saved_bed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/c
          ${CMAKE_BINARY_DIR}/test-out/coupled-saved-bed)
 set_tests_properties(cli_couple_on_saved_bed PROPERTIES FIXTURES_REQUIRED mini_bed
                      PASS_REGULAR_EXPRESSION "flexible sleeper on the saved bed carries its load")
+add_test(NAME cli_couple_on_saved_bed_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume_saved_bed.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
+         ${CMAKE_BINARY_DIR}/test-out/couple-resume-saved-bed)
+set_tests_properties(cli_couple_on_saved_bed_resumes PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the same series")
 add_test(NAME cli_couple_refuses_unstable COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/coupled_refuses_unstable.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/coupled-unstable)
 set_tests_properties(cli_couple_refuses_unstable PROPERTIES PASS_REGULAR_EXPRESSION "refused as expected")

@@ -12,11 +12,15 @@ run() { "$BIN" couple "$SCENE" --out "$OUT/run" --quiet > /dev/null 2>> "$OUT/ru
 "$BIN" couple "$SCENE" --out "$OUT/run" --quiet > /dev/null 2>> "$OUT/run.log" & pid=$!
 sleep 0.5; kill -TERM "$pid"; wait "$pid"; rc1=$?
 [ $rc1 -eq 3 ] || fail "first stop: expected exit 3, got $rc1 ($(tail -1 "$OUT/run.log"))"
+# Rows the first run left (its saved state's); the second is stopped once it has written two
+# more (the tiny scene: the header, step 0 and step 500 of 2000).
+rows0=$( (wc -l < "$OUT/run/series.csv") 2>/dev/null || echo 0)
+[ "$rows0" -ge 1 ] || rows0=1
 "$BIN" couple "$SCENE" --out "$OUT/run" --quiet > /dev/null 2>> "$OUT/run.log" & pid=$!
 rows=0
 for _ in $(seq 1 600); do
   rows=$( (wc -l < "$OUT/run/series.csv") 2>/dev/null || echo 0)
-  [ "$rows" -ge 3 ] && break  # the header, step 0 and step 500 of 2000
+  [ "$rows" -ge $((rows0 + 2)) ] && break
   sleep 0.05
 done
 kill -TERM "$pid"; wait "$pid"; rc2=$?
