@@ -341,13 +341,16 @@ int run_bed_build(const Options& o) {
   for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop);
   bo.should_stop = [] { return dem::stop_requested(); };
   bo.resume_dir = o.out + "/resume";
+  if (o.inspect) {
+    if (o.fresh) throw std::invalid_argument("--inspect looks at the resume point --fresh would remove: give one of them");
+    return inspect_build(bo);
+  }
   if (o.fresh) std::filesystem::remove_all(bo.resume_dir);
   if (!o.quiet)
     bo.on_progress = [](const std::string& phase, double t, const std::string& detail) {
       fmt::print(stderr, "[bed] t = {:.3f} s  {}: {}\n", t, phase, detail);
     };
   bed::Bed bed;
-  if (o.inspect) return inspect_build(bo);
   try {
     bed = bed::build_bed(bo);
   } catch (const bed::BuildStopped& e) {

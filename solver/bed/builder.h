@@ -163,6 +163,8 @@ Bed load_bed(const std::string& dir, int threads = 0);
 // Options from JSON ("preset", "spheres_per_stone", "seed", "compaction": {...}, "ballast":
 // calibration params, "section": {...}, "curve": {...}); unknown keys are errors naming them.
 BedBuildOptions bed_build_options_from_json(const nlohmann::json& j, const std::string& where);
+// The DEM materials of a bed built with these options (ballast, base, sleeper, smooth).
+dem::MaterialTable bed_materials(const BedBuildOptions& o);
 nlohmann::json to_json(const BedBuildOptions& o);
 
 }  // namespace bedtwin::bed

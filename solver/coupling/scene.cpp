@@ -227,6 +227,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // The bed: a DEM scene, settled first; or a saved bed, already at rest.
   dem::BuiltScene bed;
   bed::Bed saved;
+  bed::BedBuildOptions saved_options;  // what the saved bed was built with (its bed.json)
   int saved_sleeper = -1;
   std::int64_t settle_total = 0;
   double load_share = 1.0;  // of the actuator load on this model (half on a half-width bed)
@@ -253,6 +254,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     } catch (const std::exception& e) {
       fail("bed.saved", "'" + dir.string() + "': " + e.what());
     }
+    saved_options = bo;
     const int n = static_cast<int>(masses.size());
     if (n == 0) fail("bed.saved", "the bed has no sleepers");
     saved_sleeper = n / 2;
@@ -283,9 +285,12 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     }
     settle_total = bed.info.steps;
   }
-  if (o.dry_run && from_saved) {
+  if (o.dry_run && from_saved) {  // the bed's materials from its options; plates and stability when it runs
+    const std::string name = sj.contains("dem_material") ? sj["dem_material"].get<std::string>() : std::string("sleeper");
+    if (bed::bed_materials(saved_options).find(name) < 0) fail("sleeper.dem_material", "no bed material '" + name + "'");
     sum.coupling_steps = steps;
     sum.substeps = co.substeps;
+    sum.load_share = load_share;
     return sum;
   }
   dem::DemSystem& sys = from_saved ? *saved.sys : *bed.system;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstring>
 #include <fstream>
+#include <array>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -16,13 +17,25 @@ void TriangleMesh::build_topology() {
   for (const auto& t : triangles)
     for (int k = 0; k < 3; ++k)
       if (t[k] < 0 || t[k] >= nv) throw std::invalid_argument("mesh '" + name + "': triangle vertex index out of range");
+  // Coincident vertices: the first at each position represents the others.
+  vertex_rep.assign(static_cast<std::size_t>(nv), 0);
+  bool welded = false;
+  {
+    std::map<std::array<double, 3>, int> at_position;
+    for (int v = 0; v < nv; ++v) {
+      const auto it = at_position.emplace(std::array<double, 3>{vertices[v].x(), vertices[v].y(), vertices[v].z()}, v).first;
+      vertex_rep[static_cast<std::size_t>(v)] = it->second;
+      welded = welded || it->second != v;
+    }
+  }
+  if (!welded) vertex_rep.clear();
   std::map<std::pair<int, int>, int> ids;
   edge_vertices.clear();
   edge_tris.clear();
   tri_edges.assign(triangles.size(), {0, 0, 0});
   for (std::size_t t = 0; t < triangles.size(); ++t)
     for (int k = 0; k < 3; ++k) {
-      const int a = triangles[t][k], b = triangles[t][(k + 1) % 3];
+      const int a = rep(triangles[t][k]), b = rep(triangles[t][(k + 1) % 3]);
       const auto key = std::minmax(a, b);
       auto it = ids.find(key);
       if (it == ids.end()) {

@@ -23,8 +23,14 @@ struct TriangleMesh {
   std::vector<std::array<int, 3>> tri_edges;
   std::vector<std::array<int, 2>> edge_tris;  // second = −1 on a boundary edge
   std::vector<int> vertex_first, vertex_edges;  // CSR: edges at each vertex
+  // Vertices at one position when the topology was built are one for contact (edges shared,
+  // shadowing across them): the first of them represents the others. A mesh whose coincident
+  // vertices move apart a little (a sprung pad's copies of the sleeper's nodes) keeps one
+  // contact across the seam. Empty: every vertex is its own.
+  std::vector<int> vertex_rep;
   int material = 0;
 
+  int rep(int v) const { return vertex_rep.empty() ? v : vertex_rep[static_cast<std::size_t>(v)]; }
   void build_topology();
   Vec3 face_normal(int t) const;
   double bounding_radius() const;

@@ -53,6 +53,7 @@ void DemSystem::retire_mesh(int m) {
   mesh.edge_tris.clear();
   mesh.vertex_first.clear();
   mesh.vertex_edges.clear();
+  mesh.vertex_rep.clear();
   mesh_velocity_[m] = Vec3::Zero();
   std::fill(mesh.vertex_velocities.begin(), mesh.vertex_velocities.end(), Vec3::Zero());
   // Its contacts find no triangle at the next force evaluation and end there, as contacts that
@@ -156,7 +157,7 @@ void DemSystem::mesh_contacts_of(int i, double& diss, double& mwork, Vec3& fsum,
       if (d2 >= r * r || d2 == 0.0) continue;
       int key = t;
       if (cp.feature == Feature::kEdge) key = mesh.tri_edges[t][cp.index];
-      if (cp.feature == Feature::kVertex) key = tr[cp.index];
+      if (cp.feature == Feature::kVertex) key = mesh.rep(tr[cp.index]);
       hits.push_back({t, cp.feature, key, cp.point, Vec3(cp.u, cp.v, cp.w), std::sqrt(d2)});
     }
     // One contact per touched point: the same edge or vertex seen from several triangles, or a
@@ -184,7 +185,7 @@ void DemSystem::mesh_contacts_of(int i, double& diss, double& mwork, Vec3& fsum,
           const auto& tr = mesh.triangles[t];
           int third = tr[0];
           for (int k = 0; k < 3; ++k)
-            if (tr[k] != ev[0] && tr[k] != ev[1]) third = tr[k];
+            if (mesh.rep(tr[k]) != ev[0] && mesh.rep(tr[k]) != ev[1]) third = tr[k];
           Vec3 into = mesh.vertices[third] - a;
           into -= into.dot(e) * e;
           if (n.dot(into.normalized()) > kLean) shadowed = true;

@@ -211,6 +211,9 @@ void DemSystem::set_body_frozen(int b, bool frozen) {
   b_frozen_[b] = frozen ? 1 : 0;
   for (int s = b_first_[b]; s < b_first_[b] + b_nsph_[b]; ++s) s_frozen_[s] = b_frozen_[b];
   if (frozen) {
+    // The motion it had leaves the system: booked as work of an outside agent, so the energy
+    // balance still closes.
+    external_work_ -= 0.5 * b_mass_[b] * b_v_[b].squaredNorm() + 0.5 * b_w_[b].dot(b_l_[b]);
     b_v_[b] = Vec3::Zero();
     b_w_[b] = Vec3::Zero();
     b_l_[b] = Vec3::Zero();

@@ -161,7 +161,8 @@ class DemSystem {
   // thawed body continues them. Its contacts with free bodies, walls and meshes act on those in
   // full; a frozen body keeps the forces of its last free step (body_force reads them, and its
   // first half-kick when thawed uses them: a thawed body continues as one stopped where it stood,
-  // as long as its surroundings did not change). For raining a heap
+  // as long as its surroundings did not change; its kinetic energy at freezing is booked as
+  // negative external work). For raining a heap
   // layer by layer: the buried part stops costing time. Saved in checkpoints.
   void set_body_frozen(int b, bool frozen);
   bool body_frozen(int b) const { return b_frozen_[b] != 0; }

@@ -178,3 +178,31 @@ TEST(Mesh, ARetiredMeshLetsGoAndKeepsTheCheckpointLayout) {
   EXPECT_EQ(a->body_position(0), b->body_position(0));
   EXPECT_NEAR(a->body_position(0).z(), 0.01, 1e-4);  // come to rest on the plane
 }
+
+TEST(Mesh, ASeamOfCoincidentVerticesActsAsOneSurface) {
+  // One mesh of two floors side by side whose vertices along x = 0 are separate copies (as a
+  // sprung pad's side meets the sleeper's): a sphere pressed on it just beside the seam feels the
+  // plane's force, not a face contact plus an edge contact on the other side.
+  TriangleMesh left = make_grid_mesh(-0.1, 0.0, -0.1, 0.1, 0, 10, 20), right = make_grid_mesh(0.0, 0.1, -0.1, 0.1, 0, 10, 20);
+  TriangleMesh both = left;
+  const int offset = static_cast<int>(left.vertices.size());
+  both.vertices.insert(both.vertices.end(), right.vertices.begin(), right.vertices.end());
+  for (auto t : right.triangles) both.triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+  both.tri_edges.clear();
+  for (const double x : {0.0005, 0.002, 0.0}) {
+    Settings s;
+    s.gravity = Vec3::Zero();
+    s.dt = 1e-6;
+    DemSystem plane(rock(), s), mesh(rock(), s);
+    const Vec3 c(x, 0.0037, 0.0099);
+    plane.add_sphere(c, 0.01, 0);
+    plane.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    mesh.add_sphere(c, 0.01, 0);
+    mesh.add_mesh(both, 0);
+    EXPECT_FALSE(mesh.mesh(0).vertex_rep.empty());
+    plane.step();
+    mesh.step();
+    EXPECT_NEAR(mesh.body_force(0).z(), plane.body_force(0).z(), 1e-9 * plane.body_force(0).z()) << "at x = " << x;
+    EXPECT_NEAR(mesh.body_force(0).x(), 0.0, 1e-9 * plane.body_force(0).z()) << "at x = " << x;
+  }
+}

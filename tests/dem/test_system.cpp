@@ -354,12 +354,18 @@ TEST(DemSystem, FrozenBodiesHoldTheirContactsAndContinueWhenThawed) {
   DemSystem b(granite(), pile_settings(2));
   b.read_checkpoint(path);
   std::vector<Vec3> before(static_cast<std::size_t>(a.body_count()));  // by body id
+  const double total_before = a.energy().total();
+  EXPECT_GT(a.energy().kinetic_translational, 0.0);
   for (int k = 0; k < a.body_count(); ++k) {
     before[static_cast<std::size_t>(a.body_id(k))] = a.body_position(k);
     a.set_body_frozen(k, true);
     b.set_body_velocity(k, Vec3::Zero());
     b.set_body_angular_velocity(k, Vec3::Zero());
   }
+  // The motion taken away is booked (as negative external work): the balance still closes.
+  const auto e = a.energy();
+  EXPECT_EQ(e.kinetic_translational + e.kinetic_rotational, 0.0);
+  EXPECT_NEAR(e.total(), total_before, 1e-9 * std::abs(e.gravitational));
   const auto rebuilds = a.neighbour_rebuilds();
   a.run(400);
   EXPECT_EQ(a.neighbour_rebuilds(), rebuilds);
@@ -396,6 +402,8 @@ TEST(DemSystem, CheckpointsKeepWhichBodiesAreFrozen) {
   for (int k = 0; k < a.body_count(); ++k) {
     ASSERT_EQ(c.body_frozen(k), a.body_frozen(k)) << "body " << k;
     ASSERT_EQ(c.body_position(k), a.body_position(k)) << "body " << k;
-    if (a.body_frozen(k)) ASSERT_EQ(a.body_position(k), before[static_cast<std::size_t>(a.body_id(k))]) << "body " << k;
+    if (a.body_frozen(k)) {
+      ASSERT_EQ(a.body_position(k), before[static_cast<std::size_t>(a.body_id(k))]) << "body " << k;
+    }
   }
 }
