@@ -38,7 +38,9 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-dem::MaterialTable make_bed_materials(const BedBuildOptions& o) {
+}  // namespace
+
+dem::MaterialTable bed_materials(const BedBuildOptions& o) {
   const auto& p = o.ballast;
   dem::MaterialTable t;
   t.add({"ballast", p.youngs_modulus, p.poisson_ratio, p.density});
@@ -60,6 +62,8 @@ dem::MaterialTable make_bed_materials(const BedBuildOptions& o) {
   t.set_pair(kBallast, kSmooth, smooth);
   return t;
 }
+
+namespace {
 
 double rayleigh_step(const CalibrationParams& p, double r) {
   const double g = p.youngs_modulus / (2.0 * (1.0 + p.poisson_ratio));
@@ -683,7 +687,7 @@ Bed build_bed(const BedBuildOptions& o) {
   if (!(o.layer_settle_s > 0 && o.layer_settle_s < 5) || !(o.settle_s > 0 && o.settle_s < 10))
     throw std::invalid_argument("bed.layer_settle_s / settle_s: must be positive (below 5 s and 10 s)");
 
-  Build b(o, make_geometry(bed_preset(o.preset), o.section), make_bed_materials(o));
+  Build b(o, make_geometry(bed_preset(o.preset), o.section), bed_materials(o));
   const Geometry& g = b.g;
   const double width_share = g.preset.half_width ? 0.5 : 1.0;
 
@@ -1163,7 +1167,7 @@ Bed load_bed(const std::string& dir, int threads) {
   const Geometry g = make_geometry(bed.preset, bed.options.section);
   dem::Settings set = bed_settings(bed.options, 1.0);
   set.dt = doc.at("time_step_s").get<double>();
-  bed.sys = std::make_unique<DemSystem>(make_bed_materials(bed.options), set);
+  bed.sys = std::make_unique<DemSystem>(bed_materials(bed.options), set);
   add_walls(*bed.sys, g, false);
   std::vector<double> z0;
   for (const auto& s : doc.at("sleepers")) z0.push_back(s.at("z0_m").get<double>());
@@ -1192,8 +1196,4 @@ Bed load_bed(const std::string& dir, int threads) {
   return bed;
 }
 
-}  // namespace bedtwin::bed
-
-namespace bedtwin::bed {
-dem::MaterialTable bed_materials(const BedBuildOptions& o) { return make_bed_materials(o); }
 }  // namespace bedtwin::bed

@@ -240,13 +240,12 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     if (dir.is_relative() && !base_dir.empty()) dir = fs::path(base_dir) / dir;
     // bed.json says what the bed is (a check of the scene reads no more); the run loads it all.
     json meta;
-    bed::BedBuildOptions bo;
     std::vector<double> masses;
     try {
       const std::string text = read_file((dir / "bed.json").string());
       bed_hash = probes::fnv1a_hex(text);
       meta = json::parse(text);
-      bo = bed::bed_build_options_from_json(meta.at("options"), "bed.json options");
+      saved_options = bed::bed_build_options_from_json(meta.at("options"), "bed.json options");
       for (const auto& sl : meta.at("sleepers")) masses.push_back(sl.at("mass_kg").get<double>());
       sum.spheres = meta.at("report").at("spheres");
       sum.bodies = meta.at("report").at("stones");
@@ -254,7 +253,6 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     } catch (const std::exception& e) {
       fail("bed.saved", "'" + dir.string() + "': " + e.what());
     }
-    saved_options = bo;
     const int n = static_cast<int>(masses.size());
     if (n == 0) fail("bed.saved", "the bed has no sleepers");
     saved_sleeper = n / 2;
@@ -263,10 +261,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
         fail("bed.sleeper", "expected the number of one of the bed's " + std::to_string(n) + " sleepers (1 to " + std::to_string(n) + ")");
       saved_sleeper = bj["sleeper"].get<int>() - 1;
     }
-    half = bed::bed_preset(bo.preset).half_width;
+    half = bed::bed_preset(saved_options.preset).half_width;
     load_share = half ? 0.5 : 1.0;
     // The rigid sleeper's box, its rail seats at the type III's share of the length.
-    const auto& xs = bo.section;
+    const auto& xs = saved_options.section;
     const double seat_share = g.rail_seat_x / g.length;
     g.length = xs.sleeper_length;
     g.rail_seat_x = seat_share * xs.sleeper_length;
@@ -285,9 +283,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     }
     settle_total = bed.info.steps;
   }
+  const std::string dem_material_name = sj.contains("dem_material") ? sj["dem_material"].get<std::string>() : std::string("sleeper");
   if (o.dry_run && from_saved) {  // the bed's materials from its options; plates and stability when it runs
-    const std::string name = sj.contains("dem_material") ? sj["dem_material"].get<std::string>() : std::string("sleeper");
-    if (bed::bed_materials(saved_options).find(name) < 0) fail("sleeper.dem_material", "no bed material '" + name + "'");
+    if (bed::bed_materials(saved_options).find(dem_material_name) < 0)
+      fail("sleeper.dem_material", "no bed material '" + dem_material_name + "'");
     sum.coupling_steps = steps;
     sum.substeps = co.substeps;
     sum.load_share = load_share;
@@ -302,7 +301,6 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   sum.saved_bed = from_saved ? bj["saved"].get<std::string>() : std::string();
   sum.saved_bed_hash = bed_hash;
   sum.load_share = load_share;
-  const std::string dem_material_name = sj.contains("dem_material") ? sj["dem_material"].get<std::string>() : std::string("sleeper");
   const int dem_material = sys.materials().find(dem_material_name);
   if (dem_material < 0) fail("sleeper.dem_material", "no bed material '" + dem_material_name + "'");
   co.dem_material = dem_material;
