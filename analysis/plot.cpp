@@ -188,7 +188,10 @@ void draw_panel(cairo_t* cr, const PlotPanel& p, double ox, double oy, double w,
     cairo_fill(cr);
     cairo_set_source_rgb(cr, s.rgb[0], s.rgb[1], s.rgb[2]);
     cairo_set_line_width(cr, 2.0);
+    const double dash[] = {6.0, 4.0};
+    cairo_set_dash(cr, dash, s.dashed ? 2 : 0, 0);
     cairo_move_to(cr, lx, ly - 4), cairo_line_to(cr, lx + 24, ly - 4), cairo_stroke(cr);
+    cairo_set_dash(cr, nullptr, 0, 0);
     cairo_set_source_rgb(cr, 0, 0, 0);
     cairo_move_to(cr, lx + 30, ly), cairo_show_text(cr, s.label.c_str());
     ly += 16;

@@ -72,6 +72,15 @@ add_test(NAME cli_couple_on_saved_bed_resumes COMMAND bash ${PROJECT_SOURCE_DIR}
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
          ${CMAKE_BINARY_DIR}/test-out/couple-resume-saved-bed)
 set_tests_properties(cli_couple_on_saved_bed_resumes PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the same series")
+add_test(NAME cli_couple_program_on_saved_bed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_program_on_saved_bed.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
+         ${CMAKE_BINARY_DIR}/test-out/coupled-program-saved-bed)
+set_tests_properties(cli_couple_program_on_saved_bed PROPERTIES FIXTURES_REQUIRED mini_bed
+                     PASS_REGULAR_EXPRESSION "the loading program drives the flexible sleeper on the saved bed")
+# The study's cases on the mini bed, shortened, and their report (docs/paper.md).
+add_test(NAME cli_paper_mini COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/paper_mini.sh
+         $<TARGET_FILE:bedtwin> ${CMAKE_BINARY_DIR}/test-out/mini-bed ${CMAKE_BINARY_DIR}/test-out/paper-mini)
+set_tests_properties(cli_paper_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the paper cases and their report")
 add_test(NAME cli_couple_refuses_unstable COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/coupled_refuses_unstable.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/coupled-unstable)
 set_tests_properties(cli_couple_refuses_unstable PROPERTIES PASS_REGULAR_EXPRESSION "refused as expected")

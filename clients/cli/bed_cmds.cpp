@@ -23,6 +23,8 @@
 #include "solver/bed/gradation.h"
 #include "solver/bed/sphere_fill.h"
 #include "solver/bed/stone.h"
+#include "solver/coupling/scene.h"
+#include "solver/paper/paper.h"
 
 namespace bedtwin::cli {
 
@@ -58,6 +60,7 @@ struct Options {
   bool fresh = false;
   bool inspect = false;
   CLI::App* build_cmd = nullptr;
+  paper::PaperOptions paper;
   CLI::App* plan_cmd = nullptr;
 };
 
@@ -462,6 +465,46 @@ int run_bed_program(const Options& o) {
   return 0;
 }
 
+int run_paper(Options& o) {
+  paper::PaperOptions& po = o.paper;
+  po.bed_dir = o.bed_dir;
+  po.out_dir = o.out;
+  po.threads = o.threads;
+  po.fresh = o.fresh;
+  for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop);
+  po.should_stop = [] { return dem::stop_requested(); };
+  double last = -1;
+  std::string last_case;
+  if (!o.quiet)
+    po.on_progress = [&](const std::string& name, int k, int n, double t, double d) {
+      if (name != last_case || t - last >= 0.25 || t >= d) {
+        fmt::print(stderr, "[paper] case {}/{} {}: {:.2f} of {:.2f} s\n", k, n, name, t, d);
+        last = t;
+        last_case = name;
+      }
+    };
+  json r;
+  try {
+    r = paper::run_paper(po);
+  } catch (const coupling::CoupledRunStopped& e) {
+    fmt::print(stderr, "[paper] stopped ({}); the same command continues\n", e.what());
+    return 3;
+  }
+  if (o.json_out) {
+    std::cout << r.dump(2) << "\n";
+    return 0;
+  }
+  fmt::print("the study's cases on {} (load factor {:.4g}, {} cycles at {} Hz)\n", o.bed_dir, r["load_scale"].get<double>(),
+             r["cycles"].get<double>(), r["frequency_Hz"].get<double>());
+  for (const auto& c : r["cases"])
+    fmt::print("  {:<12} settlement {:.3f} mm, contacts max {} mean {:.1f}, sleeper peak acceleration {:.3g} m/s²\n", c["name"].get<std::string>(),
+               c["settlement_mm"].get<double>(), c["contacts_max"].get<double>(), c["contacts_mean"].get<double>(),
+               c["sleeper_peak_acceleration_m_s2"].get<double>());
+  for (const auto& f : r["findings"]) fmt::print("  {}: {}\n", f["finding"].get<std::string>(), f["reproduced"].get<bool>() ? "reproduced" : "NOT reproduced");
+  fmt::print("  report: {}\n", r["report"].get<std::string>());
+  return 0;
+}
+
 int run_bed_info(const Options& o) {
   const auto bed = bed::load_bed(o.bed_dir, o.threads);
   // Measured again on the loaded state: the saved report and the checkpoint must agree.
@@ -552,7 +595,21 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   info->add_option("dir", o->bed_dir, "Bed folder")->required()->check(CLI::ExistingDirectory);
   info->add_option("--threads", o->threads, "Threads")->check(CLI::Range(0, 1024));
   info->add_flag("--json", o->json_out, "Print JSON");
+  auto* pap = app.add_subcommand("paper", "The study's six cases (15/20/25 MPa, with and without USP) on a saved bed, and the report against the study (docs/paper.md)");
+  pap->add_option("--bed", o->bed_dir, "Bed folder (bedtwin bed build --out)")->required()->check(CLI::ExistingDirectory);
+  pap->add_option("--out", o->out, "Folder for cases/, report.md, plots/, paper.json")->required();
+  pap->add_option("--pressures", o->paper.pressures_MPa, "Oil pressures, MPa")->capture_default_str();
+  pap->add_option("--cycles", o->paper.cycles, "Load cycles per case")->check(CLI::Range(0.01, 1000.0))->capture_default_str();
+  pap->add_option("--frequency", o->paper.frequency_Hz, "Loading frequency, Hz")->check(CLI::Range(0.01, 30.0))->capture_default_str();
+  pap->add_option("--pad-model", o->paper.pad_model, "The USP: springs (the study's joint) or hex8 (bonded)")->check(CLI::IsMember({"springs", "hex8"}))->capture_default_str();
+  pap->add_option("--substeps", o->paper.substeps, "DEM steps per MFBD step")->check(CLI::Range(1, 100))->capture_default_str();
+  pap->add_option("--sample-hz", o->paper.sample_hz, "Series sampling rate")->check(CLI::Range(1.0, 1e6))->capture_default_str();
+  pap->add_option("--threads", o->threads, "DEM threads (0: all cores; results do not depend on it)")->check(CLI::Range(0, 1024));
+  pap->add_flag("--fresh", o->fresh, "Run every case again (otherwise finished cases of the same scene are kept, stopped ones continue)");
+  pap->add_flag("--json", o->json_out, "Print paper.json");
+  pap->add_flag("--quiet", o->quiet, "No progress lines");
   return [=]() -> int {
+    if (*pap) return run_paper(*o);
     if (*plan) return run_plan(*o);
     if (*build) return run_bed_build(*o);
     if (*info) return run_bed_info(*o);

@@ -29,6 +29,7 @@ CoupledBody::CoupledBody(dem::DemSystem& dem, HexMesh mesh, const std::vector<mf
 void CoupledBody::start() {
   const int n = static_cast<int>(asm_.K.rows());
   C_ = mfbd::rayleigh(asm_.M, asm_.K, o_.rayleigh_alpha, o_.rayleigh_beta);
+  if (extra_c_.rows() > 0) C_ += extra_c_;
   kc_used_ = Vec::Zero(n);
   kc_sum_ = Vec::Zero(n);
   fe_ = std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, asm_.K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);

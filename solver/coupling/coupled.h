@@ -41,6 +41,12 @@ class CoupledBody {
   void set_load(std::function<Vec(double t)> f) { load_ = std::move(f); }
   // Extra stiffness (springs) added before the factorisation: call before the first step.
   mfbd::SpMat& stiffness() { return asm_.K; }
+  // Extra damping (a pad's own, C_pad = β_pad K_pad) added to the Rayleigh C = αM + βK: call
+  // before the first step. Empty until first used.
+  mfbd::SpMat& damping() {
+    if (extra_c_.rows() == 0) extra_c_.resize(asm_.K.rows(), asm_.K.cols());
+    return extra_c_;
+  }
 
   void step();  // one coupling step (the DEM advances `substeps` steps)
 
@@ -75,6 +81,7 @@ class CoupledBody {
   dem::DemSystem& dem_;
   HexMesh mesh_;
   mfbd::Assembled asm_;
+  mfbd::SpMat extra_c_;
   std::vector<char> fixed_;
   CouplingOptions o_;
   Surface surface_;

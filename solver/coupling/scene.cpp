@@ -77,6 +77,10 @@ json CoupledSummary::to_json() const {
               {"mean_load_N", mean_load},
               {"interface_work_dem_J", work_dem},
               {"interface_work_fe_J", work_fe},
+              // |W_dem − W_fe| over the larger: the two sides of the staggered exchange should agree
+              // (a few per cent); far apart, the exchange is unstable (chatter) at this ratio.
+              {"interface_work_mismatch", std::max(std::abs(work_dem), std::abs(work_fe)) > 0
+                                              ? std::abs(work_dem - work_fe) / std::max(std::abs(work_dem), std::abs(work_fe)) : 0.0},
               {"wall_settle_s", wall_settle},
               {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
               {"critical_mfbd_dt_s", critical_fe_dt},
@@ -86,6 +90,11 @@ json CoupledSummary::to_json() const {
                               {"mfbd_and_coupling_fraction", wall > 0 ? (wall_fe + wall_transfer) / wall : 0.0}}},
               {"saved_bed", saved_bed.empty() ? json() : json{{"folder", saved_bed}, {"bed_json_hash", saved_bed_hash}}},
               {"load_share", load_share},
+              {"sleeper_contacts", {{"max", contacts_max}, {"mean", contacts_mean}}},
+              {"peaks_after_s", peaks_after},
+              {"peak_acceleration_after_m_s2", peak_acceleration_after},
+              {"program", program},
+              {"points", points},
               {"files", files}};
 }
 
@@ -97,10 +106,11 @@ std::vector<std::pair<std::string, std::string>> coupled_series_columns() {
 
 CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, const CoupledRunOptions& o) {
   using Clock = std::chrono::steady_clock;
-  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "coupling", "output"});
+  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "loading", "coupling", "output"});
   if (!doc.contains("bed")) fail("bed", "missing (a DEM scene, docs/scene-format.md)");
   if (!doc.contains("sleeper")) fail("sleeper", "missing");
-  if (!doc.contains("load")) fail("load", "missing");
+  if (!doc.contains("load") && !doc.contains("loading"))
+    fail("load", "missing (or \"loading\": a bench loading program, docs/loading.md)");
   if (!doc.contains("coupling")) fail("coupling", "missing");
   CoupledSummary sum;
   sum.name = doc.value("name", std::string("coupled"));
@@ -162,9 +172,12 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   const bool density_given = sj.contains("material") && sj["material"].contains("density");
   std::string pad_model = "none";
   mfbd::PadSpec pad;
+  // The pad's own damping: loss factor η [literature: PU pads 0.1–0.25] matched at a reference
+  // frequency by stiffness-proportional damping of the pad alone, β = η / (2π f_ref).
+  double pad_loss = 0.2, pad_loss_hz = 100.0;
   if (sj.contains("pad")) {
     const json& pj = sj["pad"];
-    allow(pj, "sleeper.pad", {"model", "stiffness", "thickness", "poisson_ratio", "density"});
+    allow(pj, "sleeper.pad", {"model", "stiffness", "thickness", "poisson_ratio", "density", "loss_factor", "loss_reference_Hz"});
     if (pj.contains("model")) {
       if (!pj["model"].is_string()) fail("sleeper.pad.model", "expected \"none\", \"hex8\" or \"springs\"");
       pad_model = pj["model"].get<std::string>();
@@ -175,6 +188,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     pad.thickness = num(pj, "sleeper.pad", "thickness", pad.thickness, 1e-3, 0.1);
     pad.poisson_ratio = num(pj, "sleeper.pad", "poisson_ratio", pad.poisson_ratio, 0.0, 0.49);
     pad.density = num(pj, "sleeper.pad", "density", pad.density, 1.0, 2e4);
+    pad_loss = num(pj, "sleeper.pad", "loss_factor", pad_loss, 0.0, 2.0);
+    pad_loss_hz = num(pj, "sleeper.pad", "loss_reference_Hz", pad_loss_hz, 1.0, 1e5);
   }
   CouplingOptions co;
   if (sj.contains("damping")) {
@@ -189,11 +204,22 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     guided = sj["guided"].get<bool>();
   }
 
-  // The load: F(t) = ½ A0 [sin(2π f t + φ) + 1] (Eq. 11), on the two rail seats.
-  const json& lj = doc["load"];
-  allow(lj, "load", {"A0", "frequency", "phase", "ramp", "plate_half_length"});
-  const double A0 = num(lj, "load", "A0", 0, 0.0, 1e7, true);
-  const double freq = num(lj, "load", "frequency", 0, 1e-3, 1e3, true);
+  // The load on the two rail seats: F(t) = ½ A0 [sin(2π f t + φ) + 1] (Eq. 11); or a bench
+  // loading program (stages, F3–F5), of which the sleeper carries its actuator's force.
+  const json lj = doc.contains("load") ? doc["load"] : json::object();
+  std::optional<loading::LoadingProgram> program;
+  if (doc.contains("loading")) {
+    allow(lj, "load", {"plate_half_length"});  // the program gives the force
+    try {
+      program = loading::parse_loading(doc["loading"], "loading");
+    } catch (const loading::LoadingError& e) {
+      throw CoupledSceneError(e.what());
+    }
+  } else {
+    allow(lj, "load", {"A0", "frequency", "phase", "ramp", "plate_half_length"});
+  }
+  const double A0 = program ? 0.0 : num(lj, "load", "A0", 0, 0.0, 1e7, true);
+  const double freq = program ? 0.0 : num(lj, "load", "frequency", 0, 1e-3, 1e3, true);
   const double phase = num(lj, "load", "phase", 0.0, -10.0, 10.0);
   const double ramp = num(lj, "load", "ramp", 0.0, 0.0, 100.0);
   const double plate = num(lj, "load", "plate_half_length", 0.1, 0.01, 0.5);
@@ -205,7 +231,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   co.implicit_interface = cj.value("implicit_interface", true);
   const bool stability_check = cj.value("stability_check", true);
   co.substeps = static_cast<int>(num(cj, "coupling", "substeps", 10, 1, 1000));
-  const auto steps = static_cast<std::int64_t>(num(cj, "coupling", "steps", 0, 1, 1e9, true));
+  // With a loading program the steps may be left out: the program's length (known once the
+  // bed gives the DEM step).
+  std::int64_t steps = static_cast<std::int64_t>(num(cj, "coupling", "steps", 0, 1, 1e9, !program));
   const std::string integ = cj.value("integrator", std::string("newmark"));
   if (integ == "newmark")
     co.integrator = mfbd::AlphaParameters::newmark_average_acceleration();
@@ -215,13 +243,16 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     co.integrator = mfbd::AlphaParameters::from_rho_inf(num(cj, "coupling", "rho_inf", 0.9, 0.0, 1.0));
   else
     fail("coupling.integrator", "'" + integ + "' (accepted: newmark, hht, generalized-alpha)");
-  std::int64_t every = std::max<std::int64_t>(1, steps / 20);
+  std::int64_t every = 0;  // 0: a twentieth of the steps
   bool vtu = true;
   if (doc.contains("output")) {
     const json& oj = doc["output"];
     allow(oj, "output", {"every", "vtu"});
-    every = static_cast<std::int64_t>(num(oj, "output", "every", static_cast<double>(every), 1, 1e9));
-    if (oj.contains("vtu")) vtu = oj["vtu"].get<bool>();
+    every = static_cast<std::int64_t>(num(oj, "output", "every", 0.0, 1, 1e9));
+    if (oj.contains("vtu")) {
+      if (!oj["vtu"].is_boolean()) fail("output.vtu", "expected true or false");
+      vtu = oj["vtu"].get<bool>();
+    }
   }
 
   // The bed: a DEM scene, settled first; or a saved bed, already at rest.
@@ -233,6 +264,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   double load_share = 1.0;  // of the actuator load on this model (half on a half-width bed)
   bool half = false;        // half a sleeper, cut at its centre (a half-width bed's symmetry plane)
   std::string bed_hash;
+  double bed_dt = 0;        // the DEM step: the saved bed's, or the scene's
+  std::vector<int> bed_numbers{4};  // the study's numbers of the bed's sleepers (a scene's one: 4)
   if (from_saved) {
     allow(bj, "bed", {"saved", "sleeper", "bed_job"});
     if (!bj["saved"].is_string()) fail("bed.saved", "expected the folder of a saved bed (bedtwin bed build --out)");
@@ -249,6 +282,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       for (const auto& sl : meta.at("sleepers")) masses.push_back(sl.at("mass_kg").get<double>());
       sum.spheres = meta.at("report").at("spheres");
       sum.bodies = meta.at("report").at("stones");
+      bed_dt = meta.at("report").at("time_step_s");
       if (!o.dry_run) saved = bed::load_bed(dir.string(), o.threads);
     } catch (const std::exception& e) {
       fail("bed.saved", "'" + dir.string() + "': " + e.what());
@@ -262,6 +296,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       saved_sleeper = bj["sleeper"].get<int>() - 1;
     }
     half = bed::bed_preset(saved_options.preset).half_width;
+    bed_numbers = probes::sleeper_numbers(bed::bed_preset(saved_options.preset));
     load_share = half ? 0.5 : 1.0;
     // The rigid sleeper's box, its rail seats at the type III's share of the length.
     const auto& xs = saved_options.section;
@@ -282,7 +317,23 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       throw CoupledSceneError(std::string("bed.") + e.what());
     }
     settle_total = bed.info.steps;
+    bed_dt = bed.system->settings().dt;
   }
+  // A loading program drives the sleeper through its actuator (F3–F5 on sleepers 3–5).
+  int actuator = -1;
+  if (program) {
+    const int number = bed_numbers.at(static_cast<std::size_t>(std::max(0, saved_sleeper)));
+    if (number < 3 || number > 5)
+      fail("bed.sleeper", "the flexible sleeper is the study's sleeper " + std::to_string(number) +
+                              ", which no actuator drives (F3, F4, F5 act on sleepers 3, 4, 5)");
+    actuator = number - 3;
+    for (std::size_t i = 0; i < program->stages.size(); ++i)
+      if (program->stages[i].type != "rest" && !program->stages[i].active[static_cast<std::size_t>(actuator)])
+        fail("loading.stages[" + std::to_string(i) + "].actuators",
+             "does not drive F" + std::to_string(number) + ", the actuator of the flexible sleeper " + std::to_string(number));
+    if (steps == 0) steps = std::max<std::int64_t>(1, std::llround(program->duration() / (bed_dt * co.substeps)));
+  }
+  if (every == 0) every = std::max<std::int64_t>(1, steps / 20);
   const std::string dem_material_name = sj.contains("dem_material") ? sj["dem_material"].get<std::string>() : std::string("sleeper");
   if (o.dry_run && from_saved) {  // the bed's materials from its options; plates and stability when it runs
     if (bed::bed_materials(saved_options).find(dem_material_name) < 0)
@@ -405,6 +456,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                    },
                    co);
   if (sprung) mfbd::add_pad_joints(body.stiffness(), *sprung);
+  if (with_pad && pad_loss > 0)
+    body.damping() = (pad_loss / (2 * M_PI * pad_loss_hz)) * mfbd::pad_stiffness_matrix(mesh, mats[1], sprung ? &*sprung : nullptr);
   // Loading plates: the top nodes within plate_half_length of each rail seat share the load
   // (half a sleeper has the one at +rail_seat_x); each rail seat carries half the actuator load.
   std::vector<int> plate_nodes[2];
@@ -418,6 +471,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if ((!half && plate_nodes[0].empty()) || plate_nodes[1].empty())
     fail("load.plate_half_length", "no top nodes under the loading plates; refine the mesh");
   auto load_at = [&](double t) {
+    if (program) return program->force(t)[static_cast<std::size_t>(actuator)];
     const double r = ramp > 0 ? std::min(1.0, t / ramp) : 1.0;
     return r * 0.5 * A0 * (std::sin(2 * M_PI * freq * t + phase) + 1.0);
   };
@@ -470,6 +524,25 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   sum.dem_dt = sys.settings().dt;
   sum.fe_dt = sys.settings().dt * co.substeps;
   sum.sleeper_mass = body.mass();
+  // The monitoring points of a saved bed (the study's, under its sleepers; docs/bed.md), their
+  // stones chosen on the bed as it stands before the run (a resumed run chooses the same).
+  std::optional<probes::PointTracker> tracker;
+  std::vector<double> point_z0, point_vz, point_amax, point_dmax, pz, pvz;
+  if (from_saved) {
+    tracker.emplace(sys, probes::study_points(saved), probes::point_radius(saved.options.section));
+    tracker->state(sys, point_z0, point_vz);
+    point_amax.assign(point_z0.size(), 0.0);
+    point_dmax.assign(point_z0.size(), 0.0);
+  }
+  sum.columns = coupled_series_columns();
+  for (std::size_t p = 0; tracker && p < tracker->points().size(); ++p) {
+    sum.columns.push_back({"point" + tracker->points()[p].name + "_displacement", "m"});
+    sum.columns.push_back({"point" + tracker->points()[p].name + "_acceleration", "m/s^2"});
+  }
+  const double fe_dt = sys.settings().dt * co.substeps;
+  // Peaks from 0.5 s on, as the study reports accelerations; over the whole of a shorter run.
+  const double peaks_after = static_cast<double>(steps) * fe_dt > 0.5 ? 0.5 : 0.0;
+  double contacts_max = 0, contacts_sum = 0, peak_after = 0, last_t = 0;
 
   // Rows go out as they are sampled, so a run stopped early keeps what it computed; a resumed
   // run cuts the file back to the rows of its saved state and goes on.
@@ -490,6 +563,17 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     samples = l.at("samples");
     sum.final_settlement = l.at("final_settlement");
     sum.peak_acceleration = l.at("peak_acceleration");
+    contacts_max = l.at("contacts_max");
+    contacts_sum = l.at("contacts_sum");
+    peak_after = l.at("peak_after");
+    last_t = l.at("last_t");
+    if (tracker) {
+      point_vz = l.at("point_vz").get<std::vector<double>>();
+      point_amax = l.at("point_amax").get<std::vector<double>>();
+      point_dmax = l.at("point_dmax").get<std::vector<double>>();
+      if (point_vz.size() != point_z0.size() || point_amax.size() != point_z0.size() || point_dmax.size() != point_z0.size())
+        throw std::runtime_error("coupled resume: the saved monitoring points do not fit this bed");
+    }
     frame_times = l.at("frame_times").get<std::vector<double>>();
     for (double t : frame_times) {
       char name[64];
@@ -507,7 +591,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   } else {
     csv.open(csv_path);
     std::string h;
-    for (const auto& [name, unit] : coupled_series_columns()) h += (h.empty() ? "" : ",") + name + (unit == "1" ? "" : "_" + unit);
+    for (const auto& [name, unit] : sum.columns) h += (h.empty() ? "" : ",") + name + (unit == "1" ? "" : "_" + unit);
     csv << h << "\n";
   }
   auto sample = [&](double t) {
@@ -517,9 +601,24 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     const double contacts = static_cast<double>(sys.mesh_loads(body.dem_mesh()).size());
     const double load = load_share * load_at(t), reaction = body.dem_resultant().z();
     csv << fmt17(t) << "," << fmt17(settle) << "," << fmt17(acc) << "," << fmt17(load) << "," << fmt17(reaction) << ","
-        << contacts << "," << fmt17(body.work_dem()) << "," << fmt17(body.work_fe()) << "\n" << std::flush;
+        << contacts << "," << fmt17(body.work_dem()) << "," << fmt17(body.work_fe());
+    if (tracker) {  // the stones' mean motion; acceleration as the change of velocity over a sample
+      tracker->state(sys, pz, pvz);
+      for (std::size_t p = 0; p < pz.size(); ++p) {
+        const double disp = point_z0[p] - pz[p], pacc = t > last_t ? (pvz[p] - point_vz[p]) / (t - last_t) : 0.0;
+        point_vz[p] = pvz[p];
+        point_dmax[p] = std::max(point_dmax[p], disp);
+        if (t >= peaks_after) point_amax[p] = std::max(point_amax[p], std::abs(pacc));
+        csv << "," << fmt17(disp) << "," << fmt17(pacc);
+      }
+    }
+    csv << "\n" << std::flush;
+    last_t = t;
     sum.final_settlement = settle;
     sum.peak_acceleration = std::max(sum.peak_acceleration, std::abs(acc));
+    if (t >= peaks_after) peak_after = std::max(peak_after, std::abs(acc));
+    contacts_max = std::max(contacts_max, contacts);
+    contacts_sum += contacts;
     reaction_sum += reaction;
     load_sum += load;
     ++samples;
@@ -540,7 +639,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     csv.flush();
     json loop{{"step", k}, {"reaction_sum", reaction_sum}, {"load_sum", load_sum}, {"samples", samples},
               {"final_settlement", sum.final_settlement}, {"peak_acceleration", sum.peak_acceleration},
-              {"frame_times", frame_times}, {"csv_bytes", static_cast<std::uintmax_t>(csv.tellp())}};
+              {"frame_times", frame_times}, {"csv_bytes", static_cast<std::uintmax_t>(csv.tellp())},
+              {"contacts_max", contacts_max}, {"contacts_sum", contacts_sum}, {"peak_after", peak_after}, {"last_t", last_t},
+              {"point_vz", point_vz}, {"point_amax", point_amax}, {"point_dmax", point_dmax}};
     journal.save({{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
                   {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}}}, {"body", body.state()},
                   {"loop", loop}},
@@ -560,6 +661,22 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   sum.sim_time = body.time();
   sum.mean_reaction = samples ? reaction_sum / samples : 0.0;
   sum.mean_load = samples ? load_sum / samples : 0.0;
+  sum.contacts_max = contacts_max;
+  sum.contacts_mean = samples ? contacts_sum / static_cast<double>(samples) : 0.0;
+  sum.peaks_after = peaks_after;
+  sum.peak_acceleration_after = peak_after;
+  if (program) sum.program = program->to_json();
+  if (tracker) {
+    tracker->state(sys, pz, pvz);
+    sum.points = json::array();
+    for (std::size_t p = 0; p < pz.size(); ++p) {
+      const auto& mp = tracker->points()[p];
+      sum.points.push_back({{"point", mp.name}, {"sleeper", mp.sleeper}, {"depth_m", mp.depth},
+                            {"position_m", {mp.position.x(), mp.position.y(), mp.position.z()}}, {"stones", tracker->stones(p)},
+                            {"peak_acceleration_m_s2", point_amax[p]}, {"max_displacement_m", point_dmax[p]},
+                            {"final_displacement_m", point_z0[p] - pz[p]}});
+    }
+  }
   sum.work_dem = body.work_dem();
   sum.work_fe = body.work_fe();
   sum.wall_dem = body.wall_dem_s();

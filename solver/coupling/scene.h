@@ -58,13 +58,19 @@ struct CoupledSummary {
   // carries (0.5 on a half-width bed, whose loads and reactions are all halves).
   std::string saved_bed, saved_bed_hash;
   double load_share = 1.0;
+  // The sleeper's contact count over the samples; its peak acceleration from `peaks_after` s on
+  // (0.5 s [paper], or the whole of a shorter run); a loading program, resolved; the monitoring
+  // points of a saved bed (peak acceleration, displacement).
+  double contacts_max = 0, contacts_mean = 0, peaks_after = 0, peak_acceleration_after = 0;
+  nlohmann::json program, points;
+  std::vector<std::pair<std::string, std::string>> columns;  // of series.csv (name, unit)
   std::vector<std::string> files;
   nlohmann::json to_json() const;
 };
 
 CoupledSummary run_coupled_scene(const nlohmann::json& doc, const std::string& base_dir, const CoupledRunOptions& o);
 
-// The columns of series.csv (name, unit).
+// The columns of series.csv (name, unit) every run has; a saved bed's monitoring points follow.
 std::vector<std::pair<std::string, std::string>> coupled_series_columns();
 
 }  // namespace coupling

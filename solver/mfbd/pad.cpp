@@ -137,6 +137,12 @@ void add_pad_joints(SpMat& K, const SprungPad& sp) {
   }
 }
 
+SpMat pad_stiffness_matrix(const HexMesh& mesh, const Elastic& pad, const SprungPad* sprung) {
+  Assembled a = assemble(pad_only(mesh), {pad});
+  if (sprung) add_pad_joints(a.K, *sprung);
+  return a.K;
+}
+
 double sprung_pad_stiffness(const HexMesh& mesh, const SprungPad& sp) {
   const HexMesh m = pad_only(mesh);
   Assembled a = assemble(m, {sp.layer});

@@ -62,6 +62,9 @@ struct SprungPad {
 SprungPad split_pad(HexMesh& mesh, const SleeperGeometry& g, const PadSpec& p, double layer_factor = 20.0);
 // The joints' springs into a stiffness matrix of the split mesh.
 void add_pad_joints(SpMat& K, const SprungPad& sp);
+// The stiffness of the pad alone on the mesh's degrees of freedom: its elements (material 1, of
+// `pad`) and, for a sprung pad, its joints. The pad's own damping is β times it.
+SpMat pad_stiffness_matrix(const HexMesh& mesh, const Elastic& pad, const SprungPad* sprung = nullptr);
 // Vertical stiffness of pad and joints together: the sleeper's interface nodes moved down
 // rigidly, the pad's bottom held (the sleeper's own elements left out).
 double sprung_pad_stiffness(const HexMesh& mesh, const SprungPad& sp);

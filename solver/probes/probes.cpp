@@ -66,12 +66,48 @@ std::vector<MonitoringPoint> study_points(const bed::Bed& bed) {
   return out;
 }
 
+double point_radius(const bed::CrossSection& section) { return 0.06 * section.depth_below_sleeper / 0.35; }
+
+PointTracker::PointTracker(const dem::DemSystem& sys, std::vector<MonitoringPoint> points, double radius)
+    : points_(std::move(points)), members_(points_.size()) {
+  for (std::size_t p = 0; p < points_.size(); ++p) {
+    std::vector<std::pair<double, int>> dist;
+    for (int b = 0; b < sys.body_count(); ++b) {
+      Vec3 d = sys.body_position(b) - points_[p].position;
+      if (sys.periodic(0)) d.x() -= sys.period_length(0) * std::nearbyint(d.x() / sys.period_length(0));
+      dist.push_back({d.norm(), sys.body_id(b)});
+    }
+    std::sort(dist.begin(), dist.end());
+    for (const auto& [d, id] : dist)
+      if (d <= radius || members_[p].size() < 3) members_[p].push_back(id);
+      else break;
+  }
+}
+
+void PointTracker::state(const dem::DemSystem& sys, std::vector<double>& z, std::vector<double>& vz) {
+  slot_of_.resize(static_cast<std::size_t>(sys.body_count()));
+  for (int b = 0; b < sys.body_count(); ++b) slot_of_[static_cast<std::size_t>(sys.body_id(b))] = b;
+  z.assign(points_.size(), 0.0);
+  vz.assign(points_.size(), 0.0);
+  for (std::size_t p = 0; p < points_.size(); ++p) {
+    double m = 0, mz = 0, mv = 0;
+    for (int id : members_[p]) {
+      const int b = slot_of_[static_cast<std::size_t>(id)];
+      const double mb = sys.body_mass(b);
+      m += mb;
+      mz += mb * sys.body_unwrapped_position(b).z();
+      mv += mb * sys.body_velocity(b).z();
+    }
+    z[p] = mz / m;
+    vz[p] = mv / m;
+  }
+}
+
 BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program, const std::string& bed_dir,
                           const BedRunOptions& o) {
   if (!(o.sample_hz > 0 && o.sample_hz <= 1e6)) throw std::invalid_argument("bed run: sample_hz must be in (0, 10⁶]");
   if (!(o.averaging_radius >= 0 && o.averaging_radius < 1)) throw std::invalid_argument("bed run: averaging_radius must be in [0, 1) m");
-  // 60 mm under a 350 mm layer (1.5 mean stones of the TB/T 2140 grade), in proportion on others.
-  const double radius = o.averaging_radius > 0 ? o.averaging_radius : 0.06 * bed.options.section.depth_below_sleeper / 0.35;
+  const double radius = o.averaging_radius > 0 ? o.averaging_radius : point_radius(bed.options.section);
   const auto t_wall = std::chrono::steady_clock::now();
   dem::DemSystem& sys = *bed.sys;
   const auto numbers = sleeper_numbers(bed.preset);
@@ -100,39 +136,11 @@ BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program,
     return a < 0 ? 0.0 : share * program.force(t - t0)[static_cast<std::size_t>(a)];
   };
   // Monitoring points: the stones near each, fixed at the start.
-  const auto points = study_points(bed);
-  std::vector<std::vector<int>> members(points.size());  // body ids
-  for (std::size_t p = 0; p < points.size(); ++p) {
-    std::vector<std::pair<double, int>> dist;
-    for (int b = 0; b < sys.body_count(); ++b) {
-      Vec3 d = sys.body_position(b) - points[p].position;
-      if (sys.periodic(0)) d.x() -= sys.period_length(0) * std::nearbyint(d.x() / sys.period_length(0));
-      dist.push_back({d.norm(), sys.body_id(b)});
-    }
-    std::sort(dist.begin(), dist.end());
-    for (const auto& [d, id] : dist)
-      if (d <= radius || members[p].size() < 3) members[p].push_back(id);
-      else break;
-  }
-  std::vector<int> slot_of(static_cast<std::size_t>(sys.body_count()));
-  auto refresh_slots = [&] {
-    for (int b = 0; b < sys.body_count(); ++b) slot_of[static_cast<std::size_t>(sys.body_id(b))] = b;
-  };
-  refresh_slots();
-  auto point_state = [&](std::size_t p, double& z, double& vz) {
-    double m = 0, mz = 0, mv = 0;
-    for (int id : members[p]) {
-      const int b = slot_of[static_cast<std::size_t>(id)];
-      const double mb = sys.body_mass(b);
-      m += mb;
-      mz += mb * sys.body_unwrapped_position(b).z();
-      mv += mb * sys.body_velocity(b).z();
-    }
-    z = mz / m;
-    vz = mv / m;
-  };
-  std::vector<double> z_start(points.size()), vz_prev(points.size());
-  for (std::size_t p = 0; p < points.size(); ++p) point_state(p, z_start[p], vz_prev[p]);
+  PointTracker tracker(sys, study_points(bed), radius);
+  const auto& points = tracker.points();
+  std::vector<double> z_now, vz_now;
+  std::vector<double> z_start, vz_prev;
+  tracker.state(sys, z_start, vz_prev);
   std::vector<double> bottom0, v_prev;
   for (const auto& s : bed.sleepers) {
     bottom0.push_back(mesh_bottom(sys, s.mesh));
@@ -161,7 +169,6 @@ BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program,
   std::vector<SleeperStats> stats(bed.sleepers.size());
   std::vector<double> point_amax(points.size(), 0.0), point_dmax(points.size(), 0.0);
   auto sample = [&](double tau) {
-    refresh_slots();
     std::vector<double> row{tau};
     const auto f = program.force(tau);
     for (double x : f) row.push_back(1e-3 * x);
@@ -179,12 +186,11 @@ BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program,
       ++st.n;
       if (tau >= peaks_after) st.amax = std::max(st.amax, std::abs(acc));
     }
+    tracker.state(sys, z_now, vz_now);
     for (std::size_t p = 0; p < points.size(); ++p) {
-      double z, vz;
-      point_state(p, z, vz);
-      const double acc = (vz - vz_prev[p]) / ts;
-      vz_prev[p] = vz;
-      const double disp = 1e3 * (z_start[p] - z);
+      const double acc = (vz_now[p] - vz_prev[p]) / ts;
+      vz_prev[p] = vz_now[p];
+      const double disp = 1e3 * (z_start[p] - z_now[p]);
       row.insert(row.end(), {disp, acc});
       point_dmax[p] = std::max(point_dmax[p], disp);
       if (tau >= peaks_after) point_amax[p] = std::max(point_amax[p], std::abs(acc));
@@ -253,17 +259,16 @@ BedRun run_program_on_bed(bed::Bed& bed, const loading::LoadingProgram& program,
                   {"peak_acceleration_m_per_s2", st.amax},
                   {"mean_reaction_kN", st.n ? 1e-3 * st.rsum / st.n : 0.0}});
   }
+  tracker.state(sys, z_now, vz_now);
   for (std::size_t p = 0; p < points.size(); ++p) {
-    double z, vz;
-    point_state(p, z, vz);
     pts.push_back({{"point", points[p].name},
                    {"sleeper", points[p].sleeper},
                    {"depth_mm", 1e3 * points[p].depth},
                    {"position_m", {points[p].position.x(), points[p].position.y(), points[p].position.z()}},
-                   {"stones", members[p].size()},
+                   {"stones", tracker.stones(p)},
                    {"peak_acceleration_m_per_s2", point_amax[p]},
                    {"max_displacement_mm", point_dmax[p]},
-                   {"final_displacement_mm", 1e3 * (z_start[p] - z)}});
+                   {"final_displacement_mm", 1e3 * (z_start[p] - z_now[p])}});
   }
   std::string bed_json;
   try {

@@ -30,6 +30,27 @@ struct MonitoringPoint {
 // the track. Only the points under sleepers the preset has.
 std::vector<MonitoringPoint> study_points(const bed::Bed& bed);
 
+// The stones that stand for the monitoring points, chosen once: those whose centroid lies within
+// `radius` of a point (at least the three nearest). state() gives each point's mass-weighted
+// mean vertical position (unwrapped) and velocity of its stones, found by their ids (a spatial
+// sort may move them between slots).
+class PointTracker {
+ public:
+  PointTracker(const dem::DemSystem& sys, std::vector<MonitoringPoint> points, double radius);
+  void state(const dem::DemSystem& sys, std::vector<double>& z, std::vector<double>& vz);
+  const std::vector<MonitoringPoint>& points() const { return points_; }
+  std::size_t stones(std::size_t p) const { return members_[p].size(); }
+
+ private:
+  std::vector<MonitoringPoint> points_;
+  std::vector<std::vector<int>> members_;  // body ids per point
+  std::vector<int> slot_of_;
+};
+
+// The averaging radius of the monitoring points on a section: 60 mm under a 350 mm layer (1.5
+// mean stones of the TB/T 2140 grade), in proportion on others.
+double point_radius(const bed::CrossSection& section);
+
 struct BedRunOptions {
   double sample_hz = 1000;          // series sampling
   // m: stones whose centroid lies this close to a point stand for it (at least the 3 nearest);

@@ -208,7 +208,7 @@ int run_coupled(const json& program, const WorkerOptions& o, const ProgramInfo& 
   rc.program_json = text;
   rc.code_version = kVersion;
   rc.summary_json = summary.dump();
-  rc.series = read_series_csv(output / "series.csv", coupling::coupled_series_columns());
+  rc.series = read_series_csv(output / "series.csv", cs.columns);
   rc.snapshot = std::move(snap);
   const fs::path h5 = dir / "results.h5";
   db::write_run_file(h5.string(), rc);

@@ -1,0 +1,3 @@
+add_library(bedtwin_paper STATIC paper.cpp)
+target_include_directories(bedtwin_paper PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(bedtwin_paper PUBLIC bedtwin_coupling bedtwin_analysis bedtwin_bed bedtwin_loading)

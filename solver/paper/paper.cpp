@@ -1,0 +1,393 @@
+#include "solver/paper/paper.h"
+
+#include <array>
+#include <cmath>
+#include <map>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "analysis/plot.h"
+#include "solver/bed/builder.h"
+#include "solver/common/atomic_file.h"
+#include "solver/coupling/scene.h"
+#include "solver/loading/loading.h"
+
+namespace bedtwin::paper {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+// [paper] The study's figures (../shared/reference/paper.md, "Reported results").
+struct StudyCase {
+  double pressure;
+  double settlement_s4_mm;                 // sleeper 4 without USP (NaN: not reported)
+  double usp_reduction_lo, usp_reduction_hi;  // % over sleepers 3–5
+  double contacts_max_change, contacts_mean_change;  // % with USP, sleeper 4
+};
+const StudyCase kStudy[] = {{15.0, NAN, 6.3, 27.2, 1.64, 2.1}, {20.0, 4.55, 15.4, 28.0, 1.94, 2.32}, {25.0, 8.13, 15.6, 27.5, 9.42, 13.97}};
+
+const StudyCase* study_case(double p) {
+  for (const auto& s : kStudy)
+    if (std::abs(s.pressure - p) < 1e-9) return &s;
+  return nullptr;
+}
+
+std::string case_name(double p, bool usp) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%gMPa-%s", p, usp ? "usp" : "none");
+  return b;
+}
+
+std::string f(double v, int digits = 3) {
+  if (!std::isfinite(v)) return "–";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*g", digits, v);
+  return b;
+}
+
+std::string pct(double v) {
+  if (!std::isfinite(v)) return "–";
+  char b[64];
+  std::snprintf(b, sizeof b, "%+.1f %%", v);
+  return b;
+}
+
+// Columns of a case's series.csv by header name.
+std::map<std::string, std::vector<double>> read_series(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("paper: cannot read '" + file.string() + "'");
+  std::string line, cell;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  std::istringstream hs(line);
+  while (std::getline(hs, cell, ',')) names.push_back(cell);
+  std::map<std::string, std::vector<double>> cols;
+  while (std::getline(in, line)) {
+    std::istringstream is(line);
+    for (std::size_t k = 0; k < names.size() && std::getline(is, cell, ','); ++k) cols[names[k]].push_back(std::stod(cell));
+  }
+  return cols;
+}
+
+// Least-squares slope of log y on log x (the exponent n of y ∝ x^n); NaN unless every y > 0.
+double log_slope(const std::vector<double>& x, const std::vector<double>& y) {
+  if (x.size() < 2) return NAN;
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (!(x[i] > 0 && y[i] > 0)) return NAN;
+    const double a = std::log(x[i]), b = std::log(y[i]);
+    sx += a;
+    sy += b;
+    sxx += a * a;
+    sxy += a * b;
+  }
+  const double n = static_cast<double>(x.size());
+  return (n * sxy - sx * sy) / (n * sxx - sx * sx);
+}
+
+}  // namespace
+
+double load_scale(const json& bed_options) {
+  const bed::BedBuildOptions o = bed::bed_build_options_from_json(bed_options, "bed options");
+  const bed::CrossSection study;
+  const double area = o.section.sleeper_length * o.section.sleeper_width / (study.sleeper_length * study.sleeper_width);
+  return area * o.ballast.youngs_modulus / 5e8;
+}
+
+json case_scene(const PaperOptions& o, const json& bed_options, double pressure_MPa, bool usp) {
+  const double s = load_scale(bed_options);
+  const loading::Calibration cal;
+  const double A0 = s * cal.force_for_pressure(pressure_MPa, "pressures");
+  const bed::BedBuildOptions bo = bed::bed_build_options_from_json(bed_options, "bed options");
+  // The sleeper's mesh: mesh_along elements along the (half) length, two across and two high.
+  json sleeper{{"mesh", {o.mesh_along, 2, 2}}, {"damping", {{"rayleigh_alpha", 20.0}, {"rayleigh_beta", 1e-5}}}, {"guided", true},
+               {"pad", {{"model", usp ? o.pad_model : std::string("none")}, {"stiffness", s * o.pad_stiffness}, {"thickness", o.pad_thickness}}}};
+  return json{{"name", "paper case " + case_name(pressure_MPa, usp)},
+              {"description", "The study's case at " + f(pressure_MPa) + " MPa " + (usp ? "with" : "without") +
+                                  " the under-sleeper pad: F4 per Eq. 11 at " + f(o.frequency_Hz) + " Hz for " + f(o.cycles) +
+                                  " cycles, A0 = the calibration table's axle weight × " + f(s, 4) + " (docs/paper.md)"},
+              {"bed", {{"saved", fs::absolute(o.bed_dir).string()}}},
+              {"sleeper", sleeper},
+              {"loading", {{"stages", {{{"type", "cyclic"}, {"name", "main"}, {"amplitude_kN", 1e-3 * A0}, {"frequency_Hz", o.frequency_Hz},
+                                        {"cycles", o.cycles}, {"actuators", {"F4"}}}}}}},
+              {"load", {{"plate_half_length", std::min(0.1, 0.15 * bo.section.sleeper_length)}}},
+              {"coupling", {{"substeps", o.substeps}, {"integrator", "newmark"}}},
+              {"output", {{"vtu", false}}}};
+}
+
+json run_paper(const PaperOptions& o) {
+  if (o.pressures_MPa.empty()) throw std::invalid_argument("paper: no pressures");
+  for (double p : o.pressures_MPa)
+    if (!(std::isfinite(p) && p > 0)) throw std::invalid_argument("paper: pressures must be positive");
+  if (!(o.frequency_Hz > 0 && o.frequency_Hz <= 30)) throw std::invalid_argument("paper: frequency must be in (0, 30] Hz");
+  if (!(o.cycles > 0 && o.cycles <= 1000)) throw std::invalid_argument("paper: cycles must be in (0, 1000]");
+  if (!(o.sample_hz > 0)) throw std::invalid_argument("paper: sample_hz must be positive");
+  if (o.pad_model != "springs" && o.pad_model != "hex8") throw std::invalid_argument("paper: pad model '" + o.pad_model + "' (accepted: springs, hex8)");
+  json bed_meta;
+  try {
+    bed_meta = json::parse(read_file((fs::path(o.bed_dir) / "bed.json").string()));
+  } catch (const std::exception& e) {
+    throw std::invalid_argument("paper: '" + o.bed_dir + "' is not a saved bed: " + e.what());
+  }
+  const json& opts = bed_meta.at("options");
+  const double dem_dt = bed_meta.at("report").at("time_step_s");
+  json cases = json::array();
+  const int count = static_cast<int>(2 * o.pressures_MPa.size());
+  int index = 0;
+  for (double p : o.pressures_MPa)
+    for (bool usp : {false, true}) {
+      ++index;
+      const std::string name = case_name(p, usp);
+      const fs::path dir = fs::path(o.out_dir) / "cases" / name;
+      json scene = case_scene(o, opts, p, usp);
+      // Samples at sample_hz.
+      scene["output"]["every"] = std::max<std::int64_t>(1, std::llround(1.0 / (o.sample_hz * dem_dt * o.substeps)));
+      const std::string text = scene.dump(2) + "\n";
+      const fs::path scene_file = dir / "scene.json", summary_file = dir / "output" / "summary.json";
+      const bool done = !o.fresh && fs::exists(summary_file) && fs::exists(scene_file) && read_file(scene_file.string()) == text;
+      if (!done) {
+        fs::create_directories(dir);
+        write_file_atomic(scene_file.string(), text);
+        coupling::CoupledRunOptions co;
+        co.out_dir = (dir / "output").string();
+        co.resume_dir = (dir / "resume").string();
+        co.threads = o.threads;
+        co.should_stop = o.should_stop;
+        if (o.fresh) fs::remove_all(co.resume_dir);
+        co.on_progress = [&](std::int64_t, std::int64_t, double t, const char*) {
+          if (o.on_progress) o.on_progress(name, index, count, t, o.cycles / o.frequency_Hz);
+        };
+        coupling::run_coupled_scene(scene, "", co);
+      }
+      cases.push_back({{"name", name}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()},
+                       {"summary", json::parse(read_file(summary_file.string()))}});
+    }
+  return write_paper_report(o, cases);
+}
+
+json write_paper_report(const PaperOptions& o, const json& cases) {
+  const fs::path out = o.out_dir, plots = out / "plots";
+  fs::create_directories(plots);
+  const json bed_meta = json::parse(read_file((fs::path(o.bed_dir) / "bed.json").string()));
+  const json& rep = bed_meta.at("report");
+  const double s = load_scale(bed_meta.at("options"));
+  const bed::BedBuildOptions bed_options = bed::bed_build_options_from_json(bed_meta.at("options"), "bed options");
+  // Per case: the final settlement (the load is back at zero after whole cycles), contacts, the
+  // monitoring points' peaks.
+  struct Row {
+    double p;
+    bool usp;
+    double settlement_mm, cmax, cmean, sleeper_acc;
+    std::map<std::string, double> point_acc, point_depth;
+    std::map<std::string, std::vector<double>> series;
+  };
+  std::vector<Row> rows;
+  for (const auto& c : cases) {
+    const json& sm = c.at("summary");
+    Row r{c.at("pressure_MPa"), c.at("usp"), 1e3 * sm.at("final_settlement_m").get<double>(), sm.at("sleeper_contacts").at("max"),
+          sm.at("sleeper_contacts").at("mean"), sm.at("peak_acceleration_after_m_s2"), {}, {}, {}};
+    if (sm.contains("points") && sm["points"].is_array())
+      for (const auto& pt : sm["points"]) {
+        r.point_acc[pt.at("point")] = pt.at("peak_acceleration_m_s2");
+        r.point_depth[pt.at("point")] = pt.at("depth_m");
+      }
+    r.series = read_series(fs::path(c.at("dir").get<std::string>()) / "output" / "series.csv");
+    rows.push_back(std::move(r));
+  }
+  auto find = [&](double p, bool usp) -> const Row* {
+    for (const auto& r : rows)
+      if (std::abs(r.p - p) < 1e-9 && r.usp == usp) return &r;
+    return nullptr;
+  };
+
+  // The findings.
+  json findings = json::array();
+  {  // 1. USP lowers settlement, at every pressure.
+    bool all = true;
+    json per = json::array();
+    for (double p : o.pressures_MPa) {
+      const Row *a = find(p, false), *b = find(p, true);
+      const double red = 100.0 * (a->settlement_mm - b->settlement_mm) / a->settlement_mm;
+      per.push_back({{"pressure_MPa", p}, {"reduction_percent", red}});
+      all = all && b->settlement_mm < a->settlement_mm;
+    }
+    findings.push_back({{"finding", "USP lowers settlement"}, {"reproduced", all}, {"per_pressure", per}});
+  }
+  {  // 2. USP raises the sleeper–ballast contact count (max and mean), at every pressure.
+    bool all = true;
+    json per = json::array();
+    for (double p : o.pressures_MPa) {
+      const Row *a = find(p, false), *b = find(p, true);
+      per.push_back({{"pressure_MPa", p}, {"max_change_percent", 100.0 * (b->cmax / a->cmax - 1)},
+                     {"mean_change_percent", 100.0 * (b->cmean / a->cmean - 1)}});
+      all = all && b->cmean > a->cmean;
+    }
+    findings.push_back({{"finding", "USP raises the sleeper-ballast contact count (mean)"}, {"reproduced", all}, {"per_pressure", per}});
+  }
+  {  // 3. Peak ballast acceleration falls with depth (points 2, 3, 4 under sleeper 4), every case.
+    bool all = true, any = false;
+    json per = json::array();
+    for (const auto& r : rows) {
+      if (!r.point_acc.count("2") || !r.point_acc.count("3") || !r.point_acc.count("4")) continue;
+      any = true;
+      const double a2 = r.point_acc.at("2"), a3 = r.point_acc.at("3"), a4 = r.point_acc.at("4");
+      per.push_back({{"case", case_name(r.p, r.usp)}, {"point2_m_s2", a2}, {"point3_m_s2", a3}, {"point4_m_s2", a4}});
+      all = all && a2 > a3 && a3 > a4;
+    }
+    findings.push_back({{"finding", "peak ballast acceleration falls with depth (points 2 > 3 > 4)"}, {"reproduced", any && all}, {"per_case", per}});
+  }
+  {  // 4. Settlement grows faster than linearly with load (without USP): exponent of S ∝ F^n.
+    std::vector<double> F, S;
+    const loading::Calibration cal;
+    for (double p : o.pressures_MPa) {
+      F.push_back(cal.force_for_pressure(p, "pressures"));
+      S.push_back(find(p, false)->settlement_mm);
+    }
+    const double n = log_slope(F, S);
+    findings.push_back({{"finding", "settlement grows faster than linearly with load"}, {"reproduced", std::isfinite(n) && n > 1.0},
+                        {"exponent", std::isfinite(n) ? json(n) : json()}, {"study_exponent", 2.5}});
+  }
+
+  // Plots: settlement and contacts over time; peak acceleration against depth.
+  const std::array<double, 3> colours[] = {{0.0, 0.45, 0.74}, {0.85, 0.33, 0.10}, {0.47, 0.67, 0.19}, {0.49, 0.18, 0.56}, {0.30, 0.30, 0.30}};
+  auto colour = [&](double p) {
+    for (std::size_t i = 0; i < o.pressures_MPa.size(); ++i)
+      if (std::abs(o.pressures_MPa[i] - p) < 1e-9) return colours[i % 5];
+    return colours[4];
+  };
+  analysis::PlotPanel settle{"Sleeper 4 settlement", "time (s)", "settlement (mm)", false, false, false, {}, {}};
+  analysis::PlotPanel contacts{"Sleeper 4 - ballast contacts", "time (s)", "contacts", false, false, false, {}, {}};
+  for (const auto& r : rows) {
+    analysis::PlotSeries a{case_name(r.p, r.usp), r.series.at("time_s"), {}, colour(r.p), 1.4, r.usp};
+    for (double v : r.series.at("sleeper_settlement_m")) a.y.push_back(1e3 * v);
+    settle.series.push_back(a);
+    a.y = r.series.at("sleeper_contacts");
+    contacts.series.push_back(a);
+  }
+  analysis::write_plot_png((plots / "settlement.png").string(), {settle, contacts});
+  analysis::PlotPanel depth{"Peak ballast acceleration under sleeper 4 (points 2, 3, 4)", "peak acceleration (m/s^2)", "depth below sleeper (mm)",
+                            false, false, false, {}, {}};
+  for (const auto& r : rows) {
+    analysis::PlotSeries a{case_name(r.p, r.usp), {}, {}, colour(r.p), 1.4, r.usp};
+    for (const char* pt : {"2", "3", "4"})
+      if (r.point_acc.count(pt)) {
+        a.x.push_back(r.point_acc.at(pt));
+        a.y.push_back(-1e3 * r.point_depth.at(pt));
+      }
+    if (!a.x.empty()) depth.series.push_back(a);
+  }
+  if (!depth.series.empty()) analysis::write_plot_png((plots / "acceleration-depth.png").string(), {depth});
+
+  // The report.
+  std::ostringstream md;
+  const json& ac = rep.at("after_compaction");
+  md << "# The study's cases on this bed\n\n"
+     << "Bed `" << o.bed_dir << "` (" << rep.at("preset").get<std::string>() << " preset, " << rep.at("stones") << " stones, "
+     << rep.at("spheres") << " spheres, " << rep.at("preload_cycles") << " preload cycles, void ratio (spheres) "
+     << f(ac.at("void_ratio_spheres").get<double>()) << " against the study's 0.332). Each case: the flexible sleeper 4 on the bed, F4 = ½A0[sin(2πft − π/2) + 1] at "
+     << f(o.frequency_Hz) << " Hz for " << f(o.cycles) << " cycles; A0 the calibration table's axle weight (15/20/25 MPa → 18.8/25/31 t) × "
+     << f(s, 4) << "; with USP the `" << o.pad_model << "` pad of " << f(s * o.pad_stiffness * 1e-6, 4) << " kN/mm (the study's 80 kN/mm × the same factor), "
+     << f(1e3 * o.pad_thickness) << " mm.\n\n"
+     << "The factor keeps the mean stress under the sleeper relative to the ballast's Young's modulus as on the slice preset "
+        "(the study's sleeper, 0.5 GPa) at the study's load: (sleeper base area / 0.78 m²) × (E / 0.5 GPa); 1 on the slice. "
+        "How far this model is from the study's: the study had seven sleepers, a compacted bed (50 preload cycles, e = 0.332), "
+        "20–40 spheres per stone and near-real granite stiffness (G ≈ 1e10 Pa); settlement figures at another scale are compared "
+        "by their ratios and trends, not their millimetres.\n\n";
+  md << "## Settlement (the study's Table 4)\n\n"
+     << "| pressure | ours without USP (mm) | ours with USP (mm) | USP reduction | study sleeper 4 without USP (mm) | study USP reduction | ours / study |\n"
+     << "|---|---|---|---|---|---|---|\n";
+  for (double p : o.pressures_MPa) {
+    const Row *a = find(p, false), *b = find(p, true);
+    const StudyCase* st = study_case(p);
+    const double red = 100.0 * (a->settlement_mm - b->settlement_mm) / a->settlement_mm;
+    md << "| " << f(p) << " MPa | " << f(a->settlement_mm) << " | " << f(b->settlement_mm) << " | " << pct(-red) << " | "
+       << (st ? f(st->settlement_s4_mm) : "–") << " | " << (st ? "−" + f(st->usp_reduction_lo) + " to −" + f(st->usp_reduction_hi) + " %" : "–")
+       << " | " << (st && std::isfinite(st->settlement_s4_mm) ? f(a->settlement_mm / st->settlement_s4_mm) : "–") << " |\n";
+  }
+  md << "\n";
+  for (double p : o.pressures_MPa) {
+    const Row *a = find(p, false), *b = find(p, true);
+    const StudyCase* st = study_case(p);
+    const double red = 100.0 * (a->settlement_mm - b->settlement_mm) / a->settlement_mm;
+    md << "- " << f(p) << " MPa: ";
+    if (!st) {
+      md << "the study has no case at this pressure; the pad changes our settlement by " << pct(-red) << ".\n";
+      continue;
+    }
+    if (red > st->usp_reduction_hi)
+      md << "the pad lowers our settlement more than the study's (" << f(red) << " % against at most " << f(st->usp_reduction_hi) << " %)";
+    else if (red >= st->usp_reduction_lo)
+      md << "the pad lowers our settlement by " << f(red) << " %, within the study's range";
+    else if (red > 0)
+      md << "the pad lowers our settlement less than the study's (" << f(red) << " % against " << f(st->usp_reduction_lo) << "–" << f(st->usp_reduction_hi) << " %)";
+    else
+      md << "the pad does not lower our settlement (" << pct(-red) << "), where the study's fell by " << f(st->usp_reduction_lo) << "–" << f(st->usp_reduction_hi) << " %";
+    if (std::isfinite(st->settlement_s4_mm))
+      md << "; without the pad ours is " << f(a->settlement_mm / st->settlement_s4_mm) << "× the study's " << f(st->settlement_s4_mm)
+         << " mm (this bed: " << rep.at("preload_cycles").get<double>() << " preload cycles against the study's 50, ballast of "
+         << f(1e-9 * bed_options.ballast.youngs_modulus) << " GPa against near-real granite, the " << rep.at("preset").get<std::string>() << " preset)";
+    md << ".\n";
+  }
+  md << "\n## Sleeper–ballast contacts (the study's Table 3)\n\n"
+     << "| pressure | without USP max / mean | with USP max / mean | change max / mean | study change max / mean |\n|---|---|---|---|---|\n";
+  for (double p : o.pressures_MPa) {
+    const Row *a = find(p, false), *b = find(p, true);
+    const StudyCase* st = study_case(p);
+    md << "| " << f(p) << " MPa | " << f(a->cmax) << " / " << f(a->cmean, 4) << " | " << f(b->cmax) << " / " << f(b->cmean, 4) << " | "
+       << pct(100 * (b->cmax / a->cmax - 1)) << " / " << pct(100 * (b->cmean / a->cmean - 1)) << " | "
+       << (st ? pct(st->contacts_max_change) + " / " + pct(st->contacts_mean_change) : "–") << " |\n";
+  }
+  md << "\nOne contact per touched face, edge or vertex of the sleeper's (or pad's) surface mesh; the study counted EDEM's particle–geometry contacts, "
+        "so counts are compared by their change with the pad.\n\n";
+  md << "## Ballast acceleration against depth (monitoring points 2, 3, 4 under sleeper 4)\n\n"
+     << "| case | sleeper peak (m/s²) | point 2 | point 3 | point 4 |\n|---|---|---|---|---|\n";
+  for (const auto& r : rows) {
+    md << "| " << case_name(r.p, r.usp) << " | " << f(r.sleeper_acc);
+    for (const char* pt : {"2", "3", "4"}) md << " | " << (r.point_acc.count(pt) ? f(r.point_acc.at(pt)) : "–");
+    md << " |\n";
+  }
+  md << "\nPeaks from 0.5 s on (the study's), over the whole of a shorter run; a point's acceleration is the change of its stones' "
+        "mass-weighted mean vertical velocity over a sample (1/" << f(o.sample_hz) << " s).\n\n";
+  md << "## The study's qualitative findings\n\n| finding | reproduced | figures |\n|---|---|---|\n";
+  for (const auto& fd : findings) {
+    std::string figs;
+    if (fd.contains("per_pressure"))
+      for (const auto& pp : fd["per_pressure"]) {
+        figs += (figs.empty() ? "" : "; ") + f(pp.at("pressure_MPa").get<double>()) + " MPa: ";
+        if (pp.contains("reduction_percent")) figs += f(pp["reduction_percent"].get<double>()) + " % lower";
+        else figs += pct(pp["max_change_percent"].get<double>()) + " max, " + pct(pp["mean_change_percent"].get<double>()) + " mean";
+      }
+    if (fd.contains("per_case"))
+      for (const auto& pc : fd["per_case"])
+        figs += (figs.empty() ? "" : "; ") + pc.at("case").get<std::string>() + ": " + f(pc["point2_m_s2"].get<double>()) + " > " +
+                f(pc["point3_m_s2"].get<double>()) + " > " + f(pc["point4_m_s2"].get<double>()) + " m/s²?";
+    if (fd.contains("exponent")) figs = "S ∝ F^n, n = " + (fd["exponent"].is_null() ? std::string("–") : f(fd["exponent"].get<double>())) + " (study: ≈ 2.5)";
+    md << "| " << fd.at("finding").get<std::string>() << " | " << (fd.at("reproduced").get<bool>() ? "yes" : "**no**") << " | " << figs << " |\n";
+  }
+  md << "\n![settlement and contacts](plots/settlement.png)\n\n";
+  if (!depth.series.empty()) md << "![acceleration against depth](plots/acceleration-depth.png)\n";
+  write_file_atomic((out / "report.md").string(), md.str());
+
+  json result{{"bed", {{"dir", o.bed_dir}, {"preset", rep.at("preset")}, {"stones", rep.at("stones")}, {"preload_cycles", rep.at("preload_cycles")},
+                       {"void_ratio_spheres", ac.at("void_ratio_spheres")}}},
+              {"load_scale", s},
+              {"frequency_Hz", o.frequency_Hz},
+              {"cycles", o.cycles},
+              {"pad_model", o.pad_model},
+              {"cases", json::array()},
+              {"findings", findings},
+              {"report", (out / "report.md").string()}};
+  for (const auto& r : rows)
+    result["cases"].push_back({{"name", case_name(r.p, r.usp)}, {"pressure_MPa", r.p}, {"usp", r.usp}, {"settlement_mm", r.settlement_mm},
+                               {"contacts_max", r.cmax}, {"contacts_mean", r.cmean}, {"sleeper_peak_acceleration_m_s2", r.sleeper_acc},
+                               {"point_peak_acceleration_m_s2", r.point_acc}});
+  write_file_atomic((out / "paper.json").string(), result.dump(2) + "\n");
+  return result;
+}
+
+}  // namespace bedtwin::paper

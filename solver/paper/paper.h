@@ -1,0 +1,48 @@
+#pragma once
+// The study's six cases on a saved bed and their report against the study (docs/paper.md):
+// oil pressures 15, 20, 25 MPa (the calibration table's axle loads as the actuator amplitude),
+// each without and with the under-sleeper pad, as coupled runs of the flexible sleeper on the
+// bed; Tables 3–4, settlement curves, ballast acceleration against depth, and the study's four
+// qualitative findings, each with our figures beside the study's.
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace bedtwin::paper {
+
+struct PaperOptions {
+  std::string bed_dir;  // a saved bed (bedtwin bed build --out)
+  std::string out_dir;  // cases/NAME/ (scene.json, series.csv, summary.json), report.md, plots/, paper.json
+  std::vector<double> pressures_MPa{15.0, 20.0, 25.0};
+  double frequency_Hz = 2.0;  // [paper]
+  double cycles = 10.0;       // [paper: 0–5 s at 2 Hz]
+  std::string pad_model = "springs";  // the study's joint (vertical springs); or hex8
+  double pad_stiffness = 80e6;        // N/m on the study's sleeper [paper: 80 kN/mm]
+  double pad_thickness = 0.011;       // m [paper]
+  int substeps = 1;                   // DEM steps per MFBD step
+  int mesh_along = 8;                 // elements along the (half) sleeper's length
+  double sample_hz = 1000;            // series sampling
+  int threads = 0;
+  bool fresh = false;  // run every case again (otherwise a finished case of the same scene is kept)
+  std::function<void(const std::string& name, int index, int count, double t, double duration)> on_progress;
+  std::function<bool()> should_stop;  // polled every step; a stopped case resumes on the next run
+};
+
+// The factor on the study's force and pad stiffness for this bed: the same mean stress under the
+// sleeper relative to the ballast's Young's modulus as the slice preset (the study's sleeper,
+// 0.5 GPa) at the study's loads: (sleeper base area / 2.6 × 0.30 m²) × (E / 0.5 GPa). 1 on the
+// slice preset.
+double load_scale(const nlohmann::json& bed_options);
+
+// The coupled scene of one case (docs/coupled-scene.md).
+nlohmann::json case_scene(const PaperOptions& o, const nlohmann::json& bed_options, double pressure_MPa, bool usp);
+
+// Runs the cases (those not yet finished), writes the report; returns paper.json's content.
+// Throws std::invalid_argument on bad options, and what the coupled runs throw.
+nlohmann::json run_paper(const PaperOptions& o);
+
+// The report from the cases' summaries and series already in `out_dir` (run_paper ends with it).
+nlohmann::json write_paper_report(const PaperOptions& o, const nlohmann::json& cases);
+
+}  // namespace bedtwin::paper
