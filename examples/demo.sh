@@ -114,6 +114,9 @@ print("  interface work DEM %.4g J, MFBD %.4g J; wall time DEM %.1f s, MFBD + co
     s["interface_work_dem_J"], s["interface_work_fe_J"], s["wall_split"]["dem_s"], 100 * s["wall_split"]["mfbd_and_coupling_fraction"]))' "$BJOB"
 echo "  ParaView: $DATA/runs/$FJOB/output/sleeper.pvd and particles.pvd"
 echo
+echo "-- the study's cases on that bed, shortened (bedtwin paper: 20 and 25 MPa, without and with the pad, one cycle at 10 Hz; docs/paper.md) --"
+"$BIN/bedtwin" paper --bed "$DATA/runs/$BJOB" --out "$DATA/paper" --pressures 20 25 --cycles 1 --frequency 10 --quiet | sed 's/^/  /'
+echo
 "$BIN/bedtwin" jobs | tail -n 7
 RUN_DIR="$DATA/runs/$JOB"
 if command -v chromium >/dev/null; then

@@ -16,8 +16,9 @@ add_executable(bedtwin_tests
   bed/test_stones.cpp
   bed/test_calibrate.cpp
   bed/test_builder.cpp
+  paper/test_paper.cpp
 )
-target_link_libraries(bedtwin_tests PRIVATE bedtwin_probes bedtwin_bed bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+target_link_libraries(bedtwin_tests PRIVATE bedtwin_paper bedtwin_probes bedtwin_bed bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 target_compile_definitions(bedtwin_tests PRIVATE BEDTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(bedtwin_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
