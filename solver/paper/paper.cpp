@@ -182,7 +182,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   struct Row {
     double p;
     bool usp;
-    double settlement_mm, cmax, cmean, sleeper_acc;
+    double settlement_mm, cmax, cmean, sleeper_acc, mismatch;
     std::map<std::string, double> point_acc, point_depth;
     std::map<std::string, std::vector<double>> series;
   };
@@ -190,7 +190,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   for (const auto& c : cases) {
     const json& sm = c.at("summary");
     Row r{c.at("pressure_MPa"), c.at("usp"), 1e3 * sm.at("final_settlement_m").get<double>(), sm.at("sleeper_contacts").at("max"),
-          sm.at("sleeper_contacts").at("mean"), sm.at("peak_acceleration_after_m_s2"), {}, {}, {}};
+          sm.at("sleeper_contacts").at("mean"), sm.at("peak_acceleration_after_m_s2"), sm.value("interface_work_mismatch", 0.0), {}, {}, {}};
     if (sm.contains("points") && sm["points"].is_array())
       for (const auto& pt : sm["points"]) {
         r.point_acc[pt.at("point")] = pt.at("peak_acceleration_m_s2");
@@ -369,6 +369,15 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     if (fd.contains("exponent")) figs = "S ∝ F^n, n = " + (fd["exponent"].is_null() ? std::string("–") : f(fd["exponent"].get<double>())) + " (study: ≈ 2.5)";
     md << "| " << fd.at("finding").get<std::string>() << " | " << (fd.at("reproduced").get<bool>() ? "yes" : "**no**") << " | " << figs << " |\n";
   }
+  // The exchange's soundness: the interface works of the two sides agree within a few per cent
+  // when the staggered exchange is stable; far apart, the case's figures are not to be trusted.
+  md << "\n## Soundness of each case\n\n| case | interface works apart |\n|---|---|\n";
+  bool sound = true;
+  for (const auto& r : rows) {
+    md << "| " << case_name(r.p, r.usp) << " | " << f(100 * r.mismatch, 2) << " %" << (r.mismatch > 0.05 ? " (**chatter: do not trust this case**)" : "") << " |\n";
+    sound = sound && r.mismatch <= 0.05;
+  }
+  md << "\n";
   md << "\n![settlement and contacts](plots/settlement.png)\n\n";
   if (!depth.series.empty()) md << "![acceleration against depth](plots/acceleration-depth.png)\n";
   write_file_atomic((out / "report.md").string(), md.str());
@@ -381,10 +390,12 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
               {"pad_model", o.pad_model},
               {"cases", json::array()},
               {"findings", findings},
+              {"sound", sound},
               {"report", (out / "report.md").string()}};
   for (const auto& r : rows)
     result["cases"].push_back({{"name", case_name(r.p, r.usp)}, {"pressure_MPa", r.p}, {"usp", r.usp}, {"settlement_mm", r.settlement_mm},
                                {"contacts_max", r.cmax}, {"contacts_mean", r.cmean}, {"sleeper_peak_acceleration_m_s2", r.sleeper_acc},
+                               {"interface_work_mismatch", r.mismatch},
                                {"point_peak_acceleration_m_s2", r.point_acc}});
   write_file_atomic((out / "paper.json").string(), result.dump(2) + "\n");
   return result;

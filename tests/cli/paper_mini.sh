@@ -33,12 +33,13 @@ for c in p['cases']:
     check(abs(peak - expected) < 0.002 * expected, f"{c['name']}: peak load {peak:.3f} N against {expected:.3f} N")
     check((s['points'] is not None) and len(s['points']) == 3 and s['interface_work_mismatch'] < 0.05,
           f"{c['name']}: points 2-4, interface works {100 * s['interface_work_mismatch']:.2f} % apart")
+check(p['sound'], 'every case sound (interface works within 5 %)')
 check(len(p['findings']) == 4 and all(isinstance(f['reproduced'], bool) for f in p['findings']), 'four findings, each decided')
 for f in p['findings']:
     print(f"     finding: {f['finding']}: {'reproduced' if f['reproduced'] else 'not reproduced'}")
 md = open(out + '/report.md').read()
 for h in ['## Settlement (the study\'s Table 4)', '## Sleeper–ballast contacts (the study\'s Table 3)',
-          '## Ballast acceleration against depth', '## The study\'s qualitative findings', 'plots/settlement.png']:
+          '## Ballast acceleration against depth', '## The study\'s qualitative findings', '## Soundness of each case', 'plots/settlement.png']:
     check(h in md, f'report has "{h}"')
 for png in ['settlement.png', 'acceleration-depth.png']:
     check(open(f'{out}/plots/{png}', 'rb').read(8) == b'\x89PNG\r\n\x1a\n', f'plots/{png} is a PNG')

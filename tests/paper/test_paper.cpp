@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "solver/bed/builder.h"
 #include "solver/paper/paper.h"
@@ -31,7 +32,7 @@ struct FakeCases {
     o.bed_dir = (root / "bed").string();
     o.out_dir = (root / "out").string();
   }
-  void add(double p, bool usp, double settlement_mm, double contacts_mean, std::array<double, 3> points) {
+  void add(double p, bool usp, double settlement_mm, double contacts_mean, std::array<double, 3> points, double mismatch = 0.01) {
     const fs::path dir = root / "out" / "cases" / (std::to_string(static_cast<int>(p)) + (usp ? "-usp" : "-none"));
     fs::create_directories(dir / "output");
     json pts = json::array();
@@ -39,7 +40,7 @@ struct FakeCases {
     const double depths[] = {0.05, 0.2, 0.35};
     for (int k = 0; k < 3; ++k) pts.push_back({{"point", names[k]}, {"depth_m", depths[k]}, {"peak_acceleration_m_s2", points[k]}});
     const json s{{"final_settlement_m", 1e-3 * settlement_mm}, {"sleeper_contacts", {{"max", contacts_mean + 5}, {"mean", contacts_mean}}},
-                 {"peak_acceleration_after_m_s2", 1.0}, {"points", pts}};
+                 {"peak_acceleration_after_m_s2", 1.0}, {"points", pts}, {"interface_work_mismatch", mismatch}};
     std::ofstream(dir / "output" / "summary.json") << s.dump();
     std::ofstream(dir / "output" / "series.csv") << "time_s,sleeper_settlement_m,sleeper_contacts\n0,0,0\n0.5," << 1e-3 * settlement_mm << ","
                                                  << contacts_mean << "\n";
@@ -47,6 +48,11 @@ struct FakeCases {
   }
   ~FakeCases() { fs::remove_all(root); }
 };
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
 
 double axle_weight(double p) { return 9.80665e3 * (p == 15 ? 18.8 : p == 20 ? 25.0 : 31.0); }
 
@@ -73,6 +79,7 @@ TEST(Paper, FindingsAreDecidedFromTheCasesFigures) {
   ASSERT_EQ(r["findings"].size(), 4u);
   for (const auto& f : r["findings"]) EXPECT_TRUE(f["reproduced"].get<bool>()) << f.dump();
   EXPECT_NEAR(r["findings"][3]["exponent"].get<double>(), 2.5, 1e-9);
+  EXPECT_TRUE(r["sound"].get<bool>());
   EXPECT_NEAR(r["findings"][0]["per_pressure"][1]["reduction_percent"].get<double>(), 20.0, 1e-9);
   EXPECT_TRUE(fs::exists(fs::path(fc.o.out_dir) / "plots" / "settlement.png"));
   EXPECT_TRUE(fs::exists(fs::path(fc.o.out_dir) / "report.md"));
@@ -81,13 +88,15 @@ TEST(Paper, FindingsAreDecidedFromTheCasesFigures) {
 TEST(Paper, AFindingThatFailsAnywhereIsNotReproduced) {
   FakeCases fc("fails");
   // Linear settlement, the pad raising it at one pressure, fewer contacts with the pad at one,
-  // and the deepest point moving most in one case.
+  // the deepest point moving most in one case, and the exchange chattering in one.
   for (double p : {15.0, 20.0, 25.0}) {
     const double s = axle_weight(p) / axle_weight(20);
     fc.add(p, false, s, 30, {3, 2, p == 25 ? 4.0 : 1.0});
-    fc.add(p, true, p == 20 ? 1.1 * s : 0.9 * s, p == 15 ? 29 : 31, {2.5, 1.5, 0.5});
+    fc.add(p, true, p == 20 ? 1.1 * s : 0.9 * s, p == 15 ? 29 : 31, {2.5, 1.5, 0.5}, p == 25 ? 0.3 : 0.01);
   }
   const json r = paper::write_paper_report(fc.o, fc.cases);
+  EXPECT_FALSE(r["sound"].get<bool>());  // the 25 MPa pad case chattered
+  EXPECT_NE(read_text(fs::path(fc.o.out_dir) / "report.md").find("25MPa-usp | 30 % (**chatter"), std::string::npos);
   for (const auto& f : r["findings"]) EXPECT_FALSE(f["reproduced"].get<bool>()) << f.dump();
   EXPECT_NEAR(r["findings"][3]["exponent"].get<double>(), 1.0, 1e-9);
 }
