@@ -331,7 +331,13 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       if (program->stages[i].type != "rest" && !program->stages[i].active[static_cast<std::size_t>(actuator)])
         fail("loading.stages[" + std::to_string(i) + "].actuators",
              "does not drive F" + std::to_string(number) + ", the actuator of the flexible sleeper " + std::to_string(number));
-    if (steps == 0) steps = std::max<std::int64_t>(1, std::llround(program->duration() / (bed_dt * co.substeps)));
+    if (steps == 0) {
+      const double n = program->duration() / (bed_dt * co.substeps);
+      if (!(n <= 1e9))
+        fail("loading", "the program lasts " + std::to_string(program->duration()) + " s: " + std::to_string(n) +
+                            " coupling steps, beyond the 1e9 a run may take");
+      steps = std::max<std::int64_t>(1, std::llround(n));
+    }
   }
   if (every == 0) every = std::max<std::int64_t>(1, steps / 20);
   const std::string dem_material_name = sj.contains("dem_material") ? sj["dem_material"].get<std::string>() : std::string("sleeper");
@@ -363,7 +369,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if (o.threads > 0) sys.set_threads(o.threads);
   // A saved state continues the phase it was saved in: the bed's settling, or the coupled steps.
   const json identity = from_saved ? json{{"scene", doc}, {"bed", bed_hash}} : doc;
-  dem::ResumeJournal journal(o.resume_dir, "bedtwin-coupled-resume", identity, "scene");
+  // Format 2: the loop state carries contact counts, peaks and the monitoring points.
+  dem::ResumeJournal journal(o.resume_dir, "bedtwin-coupled-resume-2", identity, "scene");
   const json resumed = journal.load();
   const bool resume_coupled = !resumed.is_null() && resumed.at("stage") == "coupled";
   std::int64_t settled = 0;
@@ -572,7 +579,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       point_amax = l.at("point_amax").get<std::vector<double>>();
       point_dmax = l.at("point_dmax").get<std::vector<double>>();
       if (point_vz.size() != point_z0.size() || point_amax.size() != point_z0.size() || point_dmax.size() != point_z0.size())
-        throw std::runtime_error("coupled resume: the saved monitoring points do not fit this bed");
+        throw std::runtime_error("coupled resume: the monitoring points saved in '" + o.resume_dir + "/resume.json' do not fit this bed");
     }
     frame_times = l.at("frame_times").get<std::vector<double>>();
     for (double t : frame_times) {

@@ -14,6 +14,7 @@
 #include "solver/common/atomic_file.h"
 #include "solver/coupling/scene.h"
 #include "solver/loading/loading.h"
+#include "solver/probes/probes.h"
 
 namespace bedtwin::paper {
 
@@ -74,6 +75,9 @@ std::map<std::string, std::vector<double>> read_series(const fs::path& file) {
   return cols;
 }
 
+// A figure for JSON: null where it is not a number.
+json figure(double v) { return std::isfinite(v) ? json(v) : json(); }
+
 // Least-squares slope of log y on log x (the exponent n of y ∝ x^n); NaN unless every y > 0.
 double log_slope(const std::vector<double>& x, const std::vector<double>& y) {
   if (x.size() < 2) return NAN;
@@ -129,8 +133,11 @@ json run_paper(const PaperOptions& o) {
   if (!(o.sample_hz > 0)) throw std::invalid_argument("paper: sample_hz must be positive");
   if (o.pad_model != "springs" && o.pad_model != "hex8") throw std::invalid_argument("paper: pad model '" + o.pad_model + "' (accepted: springs, hex8)");
   json bed_meta;
+  std::string bed_hash;
   try {
-    bed_meta = json::parse(read_file((fs::path(o.bed_dir) / "bed.json").string()));
+    const std::string text = read_file((fs::path(o.bed_dir) / "bed.json").string());
+    bed_hash = probes::fnv1a_hex(text);
+    bed_meta = json::parse(text);
   } catch (const std::exception& e) {
     throw std::invalid_argument("paper: '" + o.bed_dir + "' is not a saved bed: " + e.what());
   }
@@ -149,16 +156,26 @@ json run_paper(const PaperOptions& o) {
       scene["output"]["every"] = std::max<std::int64_t>(1, std::llround(1.0 / (o.sample_hz * dem_dt * o.substeps)));
       const std::string text = scene.dump(2) + "\n";
       const fs::path scene_file = dir / "scene.json", summary_file = dir / "output" / "summary.json";
-      const bool done = !o.fresh && fs::exists(summary_file) && fs::exists(scene_file) && read_file(scene_file.string()) == text;
+      // A finished case is kept when its scene and its bed (bed.json's hash) are the same.
+      const bool same_scene = fs::exists(scene_file) && read_file(scene_file.string()) == text;
+      bool done = !o.fresh && same_scene && fs::exists(summary_file);
+      if (done) {
+        const json old = json::parse(read_file(summary_file.string()));
+        done = old.contains("saved_bed") && old["saved_bed"].is_object() && old["saved_bed"].value("bed_json_hash", "") == bed_hash;
+      }
       if (!done) {
-        fs::create_directories(dir);
-        write_file_atomic(scene_file.string(), text);
         coupling::CoupledRunOptions co;
         co.out_dir = (dir / "output").string();
         co.resume_dir = (dir / "resume").string();
         co.threads = o.threads;
         co.should_stop = o.should_stop;
-        if (o.fresh) fs::remove_all(co.resume_dir);
+        // No figures of another scene or bed may stand for this case; a stopped run of another
+        // scene cannot continue (a stopped run of this scene on another bed is refused by its
+        // journal, which holds the bed's hash: start it over).
+        fs::remove(summary_file);
+        if (o.fresh || !same_scene) fs::remove_all(co.resume_dir);
+        fs::create_directories(dir);
+        write_file_atomic(scene_file.string(), text);
         co.on_progress = [&](std::int64_t, std::int64_t, double t, const char*) {
           if (o.on_progress) o.on_progress(name, index, count, t, o.cycles / o.frequency_Hz);
         };
@@ -202,8 +219,10 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   auto find = [&](double p, bool usp) -> const Row* {
     for (const auto& r : rows)
       if (std::abs(r.p - p) < 1e-9 && r.usp == usp) return &r;
-    return nullptr;
+    throw std::invalid_argument("paper: no case " + case_name(p, usp) + " among the cases");
   };
+  // Per cent change from a to b; NaN (null in JSON, "–" in the report) where a is zero.
+  auto change = [](double a, double b) { return std::abs(a) > 1e-12 ? 100.0 * (b - a) / std::abs(a) : NAN; };
 
   // The findings.
   json findings = json::array();
@@ -212,8 +231,8 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     json per = json::array();
     for (double p : o.pressures_MPa) {
       const Row *a = find(p, false), *b = find(p, true);
-      const double red = 100.0 * (a->settlement_mm - b->settlement_mm) / a->settlement_mm;
-      per.push_back({{"pressure_MPa", p}, {"reduction_percent", red}});
+      const double red = -change(a->settlement_mm, b->settlement_mm);
+      per.push_back({{"pressure_MPa", p}, {"reduction_percent", figure(red)}});
       all = all && b->settlement_mm < a->settlement_mm;
     }
     findings.push_back({{"finding", "USP lowers settlement"}, {"reproduced", all}, {"per_pressure", per}});
@@ -223,8 +242,8 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     json per = json::array();
     for (double p : o.pressures_MPa) {
       const Row *a = find(p, false), *b = find(p, true);
-      per.push_back({{"pressure_MPa", p}, {"max_change_percent", 100.0 * (b->cmax / a->cmax - 1)},
-                     {"mean_change_percent", 100.0 * (b->cmean / a->cmean - 1)}});
+      per.push_back({{"pressure_MPa", p}, {"max_change_percent", figure(change(a->cmax, b->cmax))},
+                     {"mean_change_percent", figure(change(a->cmean, b->cmean))}});
       all = all && b->cmean > a->cmean;
     }
     findings.push_back({{"finding", "USP raises the sleeper-ballast contact count (mean)"}, {"reproduced", all}, {"per_pressure", per}});
@@ -304,7 +323,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   for (double p : o.pressures_MPa) {
     const Row *a = find(p, false), *b = find(p, true);
     const StudyCase* st = study_case(p);
-    const double red = 100.0 * (a->settlement_mm - b->settlement_mm) / a->settlement_mm;
+    const double red = -change(a->settlement_mm, b->settlement_mm);
     md << "| " << f(p) << " MPa | " << f(a->settlement_mm) << " | " << f(b->settlement_mm) << " | " << pct(-red) << " | "
        << (st ? f(st->settlement_s4_mm) : "–") << " | " << (st ? "−" + f(st->usp_reduction_lo) + " to −" + f(st->usp_reduction_hi) + " %" : "–")
        << " | " << (st && std::isfinite(st->settlement_s4_mm) ? f(a->settlement_mm / st->settlement_s4_mm) : "–") << " |\n";
@@ -313,13 +332,15 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   for (double p : o.pressures_MPa) {
     const Row *a = find(p, false), *b = find(p, true);
     const StudyCase* st = study_case(p);
-    const double red = 100.0 * (a->settlement_mm - b->settlement_mm) / a->settlement_mm;
+    const double red = -change(a->settlement_mm, b->settlement_mm);
     md << "- " << f(p) << " MPa: ";
     if (!st) {
       md << "the study has no case at this pressure; the pad changes our settlement by " << pct(-red) << ".\n";
       continue;
     }
-    if (red > st->usp_reduction_hi)
+    if (!std::isfinite(red))
+      md << "no settlement without the pad to compare the pad's with";
+    else if (red > st->usp_reduction_hi)
       md << "the pad lowers our settlement more than the study's (" << f(red) << " % against at most " << f(st->usp_reduction_hi) << " %)";
     else if (red >= st->usp_reduction_lo)
       md << "the pad lowers our settlement by " << f(red) << " %, within the study's range";
@@ -327,7 +348,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       md << "the pad lowers our settlement less than the study's (" << f(red) << " % against " << f(st->usp_reduction_lo) << "–" << f(st->usp_reduction_hi) << " %)";
     else
       md << "the pad does not lower our settlement (" << pct(-red) << "), where the study's fell by " << f(st->usp_reduction_lo) << "–" << f(st->usp_reduction_hi) << " %";
-    if (std::isfinite(st->settlement_s4_mm))
+    if (std::isfinite(st->settlement_s4_mm) && std::isfinite(red))
       md << "; without the pad ours is " << f(a->settlement_mm / st->settlement_s4_mm) << "× the study's " << f(st->settlement_s4_mm)
          << " mm (this bed: " << rep.at("preload_cycles").get<double>() << " preload cycles against the study's 50, ballast of "
          << f(1e-9 * bed_options.ballast.youngs_modulus) << " GPa against near-real granite, the " << rep.at("preset").get<std::string>() << " preset)";
@@ -339,7 +360,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     const Row *a = find(p, false), *b = find(p, true);
     const StudyCase* st = study_case(p);
     md << "| " << f(p) << " MPa | " << f(a->cmax) << " / " << f(a->cmean, 4) << " | " << f(b->cmax) << " / " << f(b->cmean, 4) << " | "
-       << pct(100 * (b->cmax / a->cmax - 1)) << " / " << pct(100 * (b->cmean / a->cmean - 1)) << " | "
+       << pct(change(a->cmax, b->cmax)) << " / " << pct(change(a->cmean, b->cmean)) << " | "
        << (st ? pct(st->contacts_max_change) + " / " + pct(st->contacts_mean_change) : "–") << " |\n";
   }
   md << "\nOne contact per touched face, edge or vertex of the sleeper's (or pad's) surface mesh; the study counted EDEM's particle–geometry contacts, "
@@ -359,8 +380,9 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     if (fd.contains("per_pressure"))
       for (const auto& pp : fd["per_pressure"]) {
         figs += (figs.empty() ? "" : "; ") + f(pp.at("pressure_MPa").get<double>()) + " MPa: ";
-        if (pp.contains("reduction_percent")) figs += f(pp["reduction_percent"].get<double>()) + " % lower";
-        else figs += pct(pp["max_change_percent"].get<double>()) + " max, " + pct(pp["mean_change_percent"].get<double>()) + " mean";
+        auto v = [](const json& j) { return j.is_number() ? j.get<double>() : NAN; };
+        if (pp.contains("reduction_percent")) figs += "settlement " + pct(-v(pp["reduction_percent"])) + " with the pad";
+        else figs += pct(v(pp["max_change_percent"])) + " max, " + pct(v(pp["mean_change_percent"])) + " mean";
       }
     if (fd.contains("per_case"))
       for (const auto& pc : fd["per_case"])

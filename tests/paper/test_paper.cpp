@@ -100,3 +100,20 @@ TEST(Paper, AFindingThatFailsAnywhereIsNotReproduced) {
   for (const auto& f : r["findings"]) EXPECT_FALSE(f["reproduced"].get<bool>()) << f.dump();
   EXPECT_NEAR(r["findings"][3]["exponent"].get<double>(), 1.0, 1e-9);
 }
+
+TEST(Paper, AMissingCaseIsNamedAndAZeroBaseIsNoRatio) {
+  FakeCases fc("missing");
+  fc.o.pressures_MPa = {15.0};
+  fc.add(15, false, 0.0, 0, {3, 2, 1});
+  fc.add(15, true, 1.0, 31, {2.5, 1.5, 0.5});
+  const json r = paper::write_paper_report(fc.o, fc.cases);
+  EXPECT_TRUE(r["findings"][0]["per_pressure"][0]["reduction_percent"].is_null());
+  EXPECT_TRUE(r["findings"][1]["per_pressure"][0]["mean_change_percent"].is_null());
+  fc.o.pressures_MPa = {15.0, 20.0};
+  try {
+    paper::write_paper_report(fc.o, fc.cases);
+    FAIL() << "a missing case was not refused";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("no case 20MPa-none"), std::string::npos) << e.what();
+  }
+}
