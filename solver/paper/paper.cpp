@@ -108,8 +108,11 @@ json case_scene(const PaperOptions& o, const json& bed_options, double pressure_
   const loading::Calibration cal;
   const double A0 = s * cal.force_for_pressure(pressure_MPa, "pressures");
   const bed::BedBuildOptions bo = bed::bed_build_options_from_json(bed_options, "bed options");
-  // The sleeper's mesh: mesh_along elements along the (half) length, two across and two high.
-  json sleeper{{"mesh", {o.mesh_along, 2, 2}}, {"damping", {{"rayleigh_alpha", 20.0}, {"rayleigh_beta", 1e-5}}}, {"guided", true},
+  // The sleeper's mesh: along its whole length at least mesh_along elements and no longer than
+  // 0.1625 m (16 on the study's 2.6 m sleeper: a node within 0.1 m of each rail seat), an even
+  // number (a half-width bed cuts it at the centre); two across and two high.
+  const int along = std::max(o.mesh_along, 2 * static_cast<int>(std::ceil(bo.section.sleeper_length / 0.325 - 1e-9)));
+  json sleeper{{"mesh", {along + along % 2, 2, 2}}, {"damping", {{"rayleigh_alpha", 20.0}, {"rayleigh_beta", 1e-5}}}, {"guided", true},
                {"pad", {{"model", usp ? o.pad_model : std::string("none")}, {"stiffness", s * o.pad_stiffness}, {"thickness", o.pad_thickness}}}};
   return json{{"name", "paper case " + case_name(pressure_MPa, usp)},
               {"description", "The study's case at " + f(pressure_MPa) + " MPa " + (usp ? "with" : "without") +

@@ -21,7 +21,7 @@ struct PaperOptions {
   double pad_stiffness = 80e6;        // N/m on the study's sleeper [paper: 80 kN/mm]
   double pad_thickness = 0.011;       // m [paper]
   int substeps = 1;                   // DEM steps per MFBD step
-  int mesh_along = 8;                 // elements along the (half) sleeper's length
+  int mesh_along = 8;                 // at least this many elements along the whole sleeper (see case_scene)
   double sample_hz = 1000;            // series sampling
   int threads = 0;
   bool fresh = false;  // run every case again (otherwise a finished case of the same scene is kept)
