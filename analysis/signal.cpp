@@ -92,8 +92,10 @@ void butterworth_lowpass(std::vector<double>& x, double fs, double fc, int order
   }
 }
 
-void antialias(std::vector<double>& x, double fs, double rate) {
-  const double fc = std::min(0.4 * rate, 0.45 * fs);
+void antialias(std::vector<double>& x, double fs, double rate) { zero_phase_lowpass(x, fs, 0.4 * rate); }
+
+void zero_phase_lowpass(std::vector<double>& x, double fs, double fc) {
+  fc = std::min(fc, 0.45 * fs);
   butterworth_lowpass(x, fs, fc, 2);
   std::reverse(x.begin(), x.end());
   butterworth_lowpass(x, fs, fc, 2);

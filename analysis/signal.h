@@ -10,6 +10,10 @@ namespace bedtwin::analysis {
 // Causal Butterworth low-pass (order 2 per section; `order` even), as a DAQ's anti-alias filter.
 void butterworth_lowpass(std::vector<double>& x, double fs, double fc, int order = 4);
 
+// Zero-phase Butterworth low-pass at fc (clamped to 0.45·fs): second order run forward and
+// backward, fourth-order magnitude, −6 dB at fc.
+void zero_phase_lowpass(std::vector<double>& x, double fs, double fc);
+
 // The DAQ's anti-alias filter before sampling at `rate`: a zero-phase (delay-compensated, as
 // linear-phase decimation filters are) Butterworth low-pass at 0.4·rate, second order run
 // forward and backward (fourth-order magnitude).

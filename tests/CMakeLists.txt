@@ -142,6 +142,9 @@ set_tests_properties(cli_bed_build_mini PROPERTIES FIXTURES_SETUP mini_bed PASS_
 add_test(NAME cli_bed_build_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/bed_resume.sh $<TARGET_FILE:bedtwin>
          ${PROJECT_SOURCE_DIR}/tests/data/bed/mini-bed.json ${CMAKE_BINARY_DIR}/test-out/mini-bed ${CMAKE_BINARY_DIR}/test-out/mini-bed-resumed)
 set_tests_properties(cli_bed_build_resumes PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the same bed")
+add_test(NAME cli_bed_stiffen_mini COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/bed_stiffen.sh $<TARGET_FILE:bedtwin>
+         ${CMAKE_BINARY_DIR}/test-out/mini-bed ${CMAKE_BINARY_DIR}/test-out/mini-bed-stiff)
+set_tests_properties(cli_bed_stiffen_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the stiffened bed reloads at its new modulus")
 add_test(NAME cli_bed_info_mini COMMAND bedtwin bed info ${CMAKE_BINARY_DIR}/test-out/mini-bed)
 set_tests_properties(cli_bed_info_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "reloaded from the checkpoint: [0-9]+ stones")
 add_test(NAME paraview_reads_bed COMMAND ${PVPYTHON} ${PROJECT_SOURCE_DIR}/tests/paraview/load_bed.py ${CMAKE_BINARY_DIR}/test-out/mini-bed)

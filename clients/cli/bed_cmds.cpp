@@ -61,6 +61,7 @@ struct Options {
   bool inspect = false;
   CLI::App* build_cmd = nullptr;
   paper::PaperOptions paper;
+  bed::StiffenOptions stiffen;
   CLI::App* plan_cmd = nullptr;
 };
 
@@ -374,6 +375,27 @@ int run_bed_build(const Options& o) {
   return 0;
 }
 
+// Saves a changed bed to --out or over its folder: written beside, then swapped in (an
+// interrupted write leaves the old bed whole); prints the report.
+void save_bed_in_place(const Options& o, const bed::Bed& bed) {
+  namespace fs = std::filesystem;
+  const std::string dir = o.out.empty() ? o.bed_dir : o.out;
+  const std::string partial = dir + ".partial", old = dir + ".old";
+  fs::remove_all(partial);
+  bed::save_bed(bed, partial);
+  program::write_section_png(bed, partial + "/section.png");
+  fs::remove_all(old);
+  if (fs::exists(dir)) fs::rename(dir, old);
+  fs::rename(partial, dir);
+  fs::remove_all(old);  // with its compact-resume/
+  const json r = bed.report.to_json();
+  if (o.json_out) std::cout << r.dump(2) << "\n";
+  else {
+    print_bed(r);
+    fmt::print("  saved: {}\n", dir);
+  }
+}
+
 int run_bed_compact(const Options& o) {
   namespace fs = std::filesystem;
   auto bed = bed::load_bed(o.bed_dir, o.threads);
@@ -397,23 +419,26 @@ int run_bed_compact(const Options& o) {
     return rp.stage.empty() ? 4 : dem::kExitCheckpointed;
   }
   bed.options.should_stop = nullptr;
-  // Written beside, then swapped in: an interrupted write leaves the old bed whole.
-  const std::string dir = o.out.empty() ? o.bed_dir : o.out;
-  const std::string partial = dir + ".partial", old = dir + ".old";
-  fs::remove_all(partial);
-  bed::save_bed(bed, partial);
-  program::write_section_png(bed, partial + "/section.png");
-  fs::remove_all(old);
-  if (fs::exists(dir)) fs::rename(dir, old);
-  fs::rename(partial, dir);
-  fs::remove_all(old);  // with its compact-resume/
-  if (dir != o.bed_dir) fs::remove_all(resume_dir);
-  const json r = bed.report.to_json();
-  if (o.json_out) std::cout << r.dump(2) << "\n";
-  else {
-    print_bed(r);
-    fmt::print("  saved: {}\n", dir);
+  save_bed_in_place(o, bed);
+  if (!o.out.empty() && o.out != o.bed_dir) fs::remove_all(resume_dir);  // the old bed's went with it
+  return 0;
+}
+
+int run_bed_stiffen(const Options& o) {
+  auto bed = bed::load_bed(o.bed_dir, o.threads);
+  const auto progress = [&](const std::string& phase, double t, const std::string& detail) {
+    if (!o.quiet) fmt::print(stderr, "[bed] t = {:.4f} s  {}: {}\n", t, phase, detail);
+  };
+  for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop);
+  bed.options.should_stop = [] { return dem::stop_requested(); };
+  try {
+    bed::stiffen_bed(bed, o.stiffen, progress);
+  } catch (const bed::BuildStopped& e) {
+    fmt::print(stderr, "{}; the bed is unchanged\n", e.what());
+    return 4;
   }
+  bed.options.should_stop = nullptr;
+  save_bed_in_place(o, bed);
   return 0;
 }
 
@@ -583,6 +608,16 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   compact->add_flag("--fresh", o->fresh, "Start the cycles over even if DIR/compact-resume holds a stopped preload");
   compact->add_flag("--json", o->json_out, "Print the report as JSON");
   compact->add_flag("--quiet", o->quiet, "No progress lines");
+  auto* stiff = bedcmd->add_subcommand("stiffen", "Ramp a saved bed's stones to another Young's modulus (time step scaled with it), settle, and save it");
+  stiff->add_option("dir", o->bed_dir, "Bed folder")->required()->check(CLI::ExistingDirectory);
+  stiff->add_option("--modulus", o->stiffen.youngs_modulus, "The stones' new Young's modulus, Pa")->check(CLI::Range(1e6, 1e12))->capture_default_str();
+  stiff->add_option("--ramp", o->stiffen.ramp_s, "Ramp time, s (the modulus changes in equal ratios)")->check(CLI::Range(1e-4, 2.0))->capture_default_str();
+  stiff->add_option("--stages", o->stiffen.stages, "Steps of the ramp")->check(CLI::Range(1, 1000))->capture_default_str();
+  stiff->add_option("--settle", o->stiffen.settle_s, "Rest at the new modulus, s")->check(CLI::Range(0.0, 5.0))->capture_default_str();
+  stiff->add_option("--out", o->out, "Save here instead of in place");
+  stiff->add_option("--threads", o->threads, "Threads (0: all cores)")->check(CLI::Range(0, 1024));
+  stiff->add_flag("--json", o->json_out, "Print the report as JSON");
+  stiff->add_flag("--quiet", o->quiet, "No progress lines");
   auto* brun = bedcmd->add_subcommand("run", "Run a loading program on a saved bed (rigid sleepers) with the study's probes");
   brun->add_option("dir", o->bed_dir, "Bed folder")->required()->check(CLI::ExistingDirectory);
   brun->add_option("--program", o->program_file, "Bench program JSON (its \"loading\" object) or a loading object")->required()->check(CLI::ExistingFile);
@@ -604,6 +639,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   pap->add_option("--pad-model", o->paper.pad_model, "The USP: springs (the study's joint) or hex8 (bonded)")->check(CLI::IsMember({"springs", "hex8"}))->capture_default_str();
   pap->add_option("--substeps", o->paper.substeps, "DEM steps per MFBD step")->check(CLI::Range(1, 100))->capture_default_str();
   pap->add_option("--sample-hz", o->paper.sample_hz, "Series sampling rate")->check(CLI::Range(1.0, 1e6))->capture_default_str();
+  pap->add_option("--accel-lowpass", o->paper.accel_lowpass_Hz, "Low-pass (Hz) on the monitoring points' accelerations before their peaks; 0: unfiltered")->check(CLI::Range(0.0, 1e5))->capture_default_str();
   pap->add_option("--threads", o->threads, "DEM threads (0: all cores; results do not depend on it)")->check(CLI::Range(0, 1024));
   pap->add_flag("--fresh", o->fresh, "Run every case again (otherwise finished cases of the same scene are kept, stopped ones continue)");
   pap->add_flag("--json", o->json_out, "Print paper.json");
@@ -614,6 +650,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
     if (*build) return run_bed_build(*o);
     if (*info) return run_bed_info(*o);
     if (*compact) return run_bed_compact(*o);
+    if (*stiff) return run_bed_stiffen(*o);
     if (*brun) return run_bed_program(*o);
     if (*cal) return run_calibrate(*o);
     if (*stones) return run_stones(*o);

@@ -367,7 +367,8 @@ json BedReport::to_json() const {
           {"preload_cycles", preload_cycles},
           {"preload_start_bottom_m", preload_start_bottom},
           {"sleeper_settlement_mm", sleeper_settlement * 1e3},
-          {"sleeper_contacts", sleeper_contacts}};
+          {"sleeper_contacts", sleeper_contacts},
+          {"stiffening", stiffening}};
 }
 
 namespace {
@@ -657,6 +658,7 @@ BedReport report_from_json(const json& j) {
   r.preload_start_bottom = j.at("preload_start_bottom_m");
   r.sleeper_settlement = j.at("sleeper_settlement_mm").get<double>() / 1e3;
   r.sleeper_contacts = j.at("sleeper_contacts");
+  r.stiffening = j.value("stiffening", json::array());
   return r;
 }
 
@@ -979,6 +981,66 @@ void compact(Bed& bed, const CompactionOptions& c,
 }
 
 }  // namespace
+
+void stiffen_bed(Bed& bed, const StiffenOptions& s,
+                 const std::function<void(const std::string&, double, const std::string&)>& on_progress) {
+  if (!(s.youngs_modulus >= 1e6 && s.youngs_modulus <= 1e12)) throw std::invalid_argument("stiffen: youngs_modulus must be in [1e6, 1e12] Pa");
+  if (!(s.ramp_s > 0 && s.ramp_s <= 2)) throw std::invalid_argument("stiffen: ramp_s must be in (0, 2] s");
+  if (!(s.stages >= 1 && s.stages <= 1000)) throw std::invalid_argument("stiffen: stages must be 1–1000");
+  if (!(s.settle_s >= 0 && s.settle_s <= 5)) throw std::invalid_argument("stiffen: settle_s must be in [0, 5] s");
+  const double E0 = bed.options.ballast.youngs_modulus, E1 = s.youngs_modulus;
+  if (std::abs(E1 / E0 - 1.0) < 1e-12) throw std::invalid_argument("stiffen: the stones already have " + fmt_fixed(E0 / 1e9, 3) + " GPa");
+  if (bed.sleepers.empty()) throw std::invalid_argument("stiffen: the bed has no sleepers");
+  const auto t0 = std::chrono::steady_clock::now();
+  DemSystem& sys = *bed.sys;
+  const int mid = static_cast<int>(bed.sleepers.size() / 2);
+  const double dt0 = sys.settings().dt, dt1 = dt0 * std::sqrt(E0 / E1), dt_ramp = std::min(dt0, dt1);
+  const double bottom0 = mesh_bottom(sys, bed.sleepers[mid].mesh), sim0 = sys.time();
+  const VoidRatio before = void_ratio_in_box(sys, bed.control_volume, bed.report.before_compaction.cell, bed.stone_factor);
+  BedBuildOptions o = bed.options;
+  double steps = 0;
+  auto go = [&](double seconds) {
+    const auto n = static_cast<std::int64_t>(std::llround(seconds / sys.settings().dt));
+    run_with_sleepers(sys, bed.sleepers, n, {}, bed.options.should_stop);
+    steps += static_cast<double>(n);
+  };
+  for (int k = 1; k <= s.stages; ++k) {
+    o.ballast.youngs_modulus = E0 * std::pow(E1 / E0, static_cast<double>(k) / s.stages);
+    sys.set_materials(bed_materials(o), dt_ramp);
+    go(s.ramp_s / s.stages);
+    if (on_progress)
+      on_progress("stiffen", sys.time(), "stage " + std::to_string(k) + " of " + std::to_string(s.stages) + ": " +
+                                             fmt_fixed(o.ballast.youngs_modulus / 1e9, 3) + " GPa, sleeper " +
+                                             fmt_fixed(1e3 * (mesh_bottom(sys, bed.sleepers[mid].mesh) - bottom0), 3) + " mm");
+  }
+  o.ballast.youngs_modulus = E1;
+  sys.set_materials(bed_materials(o), dt1);
+  go(s.settle_s);
+  double kinetic = 0;
+  for (int b = 0; b < sys.body_count(); ++b) kinetic += 0.5 * sys.body_mass(b) * sys.body_velocity(b).squaredNorm();
+  kinetic /= std::max(1, sys.body_count());
+  bed.options.ballast.youngs_modulus = E1;
+  BedReport& r = bed.report;
+  r.time_step = dt1;
+  r.after_compaction = void_ratio_in_box(sys, bed.control_volume, r.before_compaction.cell, bed.stone_factor);
+  r.sleeper_contacts = sleeper_contacts(bed);
+  r.simulated_s += sys.time() - sim0;
+  r.sphere_steps += steps * sys.sphere_count();
+  const double wall = seconds_since(t0);
+  r.wall_s += wall;
+  r.stiffening.push_back({{"from_Pa", E0},
+                          {"to_Pa", E1},
+                          {"ramp_s", s.ramp_s},
+                          {"stages", s.stages},
+                          {"settle_s", s.settle_s},
+                          {"time_step_s", {dt0, dt1}},
+                          {"sleeper_rise_mm", 1e3 * (mesh_bottom(sys, bed.sleepers[mid].mesh) - bottom0)},
+                          {"void_ratio_spheres", {before.void_ratio_spheres, r.after_compaction.void_ratio_spheres}},
+                          {"void_ratio_stones", {before.void_ratio_stones, r.after_compaction.void_ratio_stones}},
+                          {"kinetic_J_per_stone", kinetic},
+                          {"wall_s", wall}});
+  if (on_progress) on_progress("stiffened", sys.time(), "kinetic energy " + fmt_fixed(kinetic, 9) + " J per stone");
+}
 
 namespace {
 

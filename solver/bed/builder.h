@@ -106,6 +106,7 @@ struct BedReport {
   double preload_start_bottom = 0;       // middle sleeper's bottom when the preload began, m
   double sleeper_settlement = 0;         // during the preload, m
   double sleeper_contacts = 0;           // ballast contacts on the middle sleeper at the end
+  nlohmann::json stiffening = nlohmann::json::array();  // stiffness changes of the saved bed (stiffen_bed)
   nlohmann::json to_json() const;
 };
 
@@ -145,6 +146,23 @@ using dem::read_resume_point;
 void compact_bed(Bed& bed, const CompactionOptions& c,
                  const std::function<void(const std::string& phase, double simulated_s, const std::string& detail)>& on_progress = {},
                  const std::string& resume_dir = {}, const nlohmann::json& identity = {});
+// A saved bed's stones made stiffer (or softer) in place: a bed packed with soft stones (cheap
+// time steps) carries a study-scale load with stones nearer granite's modulus.
+struct StiffenOptions {
+  double youngs_modulus = 5e9;  // Pa, the stones' new modulus (the profile walls' too)
+  double ramp_s = 0.05;         // geometric ramp from the old modulus, in `stages` steps
+  int stages = 20;
+  double settle_s = 0.1;        // then at rest under the sleepers' weight at the new modulus
+};
+// The modulus goes from the bed's to `s.youngs_modulus` in equal ratios over the ramp with the
+// sleepers free under their weight; the time step is scaled by √(E_old/E_new) (the Rayleigh step
+// at the same fraction) from the ramp's start when stiffening and after it when softening. The
+// contact history stays. Updates the options, the time step and the report (void ratio after
+// compaction, contacts, cost, and a `stiffening` record with the sleeper's rise and the kinetic
+// energy left). Stopped through bed.options.should_stop (BuildStopped) with the bed unchanged
+// on disk (the caller saves only on return).
+void stiffen_bed(Bed& bed, const StiffenOptions& s,
+                 const std::function<void(const std::string& phase, double simulated_s, const std::string& detail)>& on_progress = {});
 // The load on sleeper k of the model at time t (N, downward; a half-width model carries half).
 using SleeperLoad = std::function<double(double t, int sleeper)>;
 // Runs the bed `steps` steps with its sleepers free: each moves vertically under its weight,

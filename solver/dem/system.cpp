@@ -46,6 +46,30 @@ DemSystem::DemSystem(MaterialTable materials, Settings settings)
 
 void DemSystem::set_threads(int n) { settings_.threads = std::max(1, n); }
 
+void DemSystem::set_materials(MaterialTable materials, double dt) {
+  if (materials.size() != materials_.size())
+    throw std::invalid_argument("set_materials: " + std::to_string(materials.size()) + " materials for " + std::to_string(materials_.size()));
+  for (int a = 0; a < materials_.size(); ++a)
+    if (materials.material(a).name != materials_.material(a).name || materials.material(a).density != materials_.material(a).density)
+      throw std::invalid_argument("set_materials: material " + std::to_string(a) + " ('" + materials.material(a).name +
+                                  "') differs from '" + materials_.material(a).name + "' in name or density");
+  if (!(dt > 0.0)) throw std::invalid_argument("set_materials: dt must be > 0");
+  MaterialTable old = std::move(materials_);
+  const double old_dt = settings_.dt;
+  materials_ = std::move(materials);
+  settings_.dt = dt;
+  try {
+    check_time_step();
+  } catch (...) {
+    materials_ = std::move(old);
+    settings_.dt = old_dt;
+    throw;
+  }
+  // Time is the step count times dt: the count is rescaled so that the clock stays (within a step).
+  step_ = std::llround(static_cast<double>(step_) * old_dt / dt);
+  prepared_ = false;
+}
+
 int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3& v,
                           const Vec3& omega) {
   if (!(radius > 0.0)) throw std::invalid_argument("sphere radius must be > 0");

@@ -134,6 +134,12 @@ class DemSystem {
   // Changes gravity from the next step (a slowly tilted plate is a rotated gravity); the
   // gravitational energy is then measured in the new field.
   void set_gravity(const Vec3& g) { settings_.gravity = g; }
+  // Replaces the materials and the time step from the next step, keeping the state and the
+  // contact history (a stiffness ramp on a settled packing). The table must hold the same
+  // materials by name and density (the particles' masses stay); throws otherwise, or when dt
+  // exceeds the Rayleigh limit of the new materials. The clock stays within a step (the step
+  // count is rescaled).
+  void set_materials(MaterialTable materials, double dt);
 
   // --- state -------------------------------------------------------------------------------
   int body_count() const { return static_cast<int>(b_mass_.size()); }

@@ -1,5 +1,6 @@
 #include "solver/paper/paper.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -10,6 +11,7 @@
 #include <stdexcept>
 
 #include "analysis/plot.h"
+#include "analysis/signal.h"
 #include "solver/bed/builder.h"
 #include "solver/common/atomic_file.h"
 #include "solver/coupling/scene.h"
@@ -75,6 +77,17 @@ std::map<std::string, std::vector<double>> read_series(const fs::path& file) {
   return cols;
 }
 
+// The peak |a| of a uniformly sampled series from `after` on, low-passed first (zero phase) at
+// fc; NaN for a series too short to filter.
+double lowpass_peak(const std::vector<double>& t, std::vector<double> a, double after, double fc) {
+  if (t.size() < 8 || t.size() != a.size() || !(t.back() > t.front())) return NAN;
+  analysis::zero_phase_lowpass(a, static_cast<double>(t.size() - 1) / (t.back() - t.front()), fc);
+  double peak = 0;
+  for (std::size_t i = 0; i < t.size(); ++i)
+    if (t[i] >= after) peak = std::max(peak, std::abs(a[i]));
+  return peak;
+}
+
 // A figure for JSON: null where it is not a number.
 json figure(double v) { return std::isfinite(v) ? json(v) : json(); }
 
@@ -100,7 +113,7 @@ double load_scale(const json& bed_options) {
   const bed::BedBuildOptions o = bed::bed_build_options_from_json(bed_options, "bed options");
   const bed::CrossSection study;
   const double area = o.section.sleeper_length * o.section.sleeper_width / (study.sleeper_length * study.sleeper_width);
-  return area * o.ballast.youngs_modulus / 5e8;
+  return area * std::min(1.0, o.ballast.youngs_modulus / 5e8);
 }
 
 json case_scene(const PaperOptions& o, const json& bed_options, double pressure_MPa, bool usp) {
@@ -203,7 +216,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     double p;
     bool usp;
     double settlement_mm, cmax, cmean, sleeper_acc, mismatch;
-    std::map<std::string, double> point_acc, point_depth;
+    std::map<std::string, double> point_acc, point_acc_raw, point_depth;  // point_acc: low-passed (accel_lowpass_Hz > 0)
     std::map<std::string, std::vector<double>> series;
   };
   std::vector<Row> rows;
@@ -211,12 +224,16 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     const json& sm = c.at("summary");
     Row r{c.at("pressure_MPa"), c.at("usp"), 1e3 * sm.at("final_settlement_m").get<double>(), sm.at("sleeper_contacts").at("max"),
           sm.at("sleeper_contacts").at("mean"), sm.at("peak_acceleration_after_m_s2"), sm.value("interface_work_mismatch", 0.0), {}, {}, {}};
+    r.series = read_series(fs::path(c.at("dir").get<std::string>()) / "output" / "series.csv");
     if (sm.contains("points") && sm["points"].is_array())
       for (const auto& pt : sm["points"]) {
-        r.point_acc[pt.at("point")] = pt.at("peak_acceleration_m_s2");
-        r.point_depth[pt.at("point")] = pt.at("depth_m");
+        const std::string name = pt.at("point");
+        r.point_acc_raw[name] = r.point_acc[name] = pt.at("peak_acceleration_m_s2");
+        r.point_depth[name] = pt.at("depth_m");
+        const auto col = r.series.find("point" + name + "_acceleration_m/s^2");
+        if (o.accel_lowpass_Hz > 0 && col != r.series.end())
+          r.point_acc[name] = lowpass_peak(r.series.at("time_s"), col->second, sm.value("peaks_after_s", 0.0), o.accel_lowpass_Hz);
       }
-    r.series = read_series(fs::path(c.at("dir").get<std::string>()) / "output" / "series.csv");
     rows.push_back(std::move(r));
   }
   auto find = [&](double p, bool usp) -> const Row* {
@@ -273,6 +290,36 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     const double n = log_slope(F, S);
     findings.push_back({{"finding", "settlement grows faster than linearly with load"}, {"reproduced", std::isfinite(n) && n > 1.0},
                         {"exponent", std::isfinite(n) ? json(n) : json()}, {"study_exponent", 2.5}});
+  }
+  {  // 5. USP lowers the peak ballast acceleration at most points (points 2, 3, 4 at each pressure).
+    int lower = 0, pairs = 0;
+    json per = json::array();
+    for (double p : o.pressures_MPa) {
+      const Row *a = find(p, false), *b = find(p, true);
+      for (const auto& [pt, acc] : a->point_acc) {
+        if (!b->point_acc.count(pt)) continue;
+        ++pairs;
+        lower += b->point_acc.at(pt) < acc;
+        per.push_back({{"pressure_MPa", p}, {"point", pt}, {"change_percent", figure(change(acc, b->point_acc.at(pt)))}});
+      }
+    }
+    findings.push_back({{"finding", "USP lowers the peak ballast acceleration at most points"}, {"reproduced", pairs > 0 && 2 * lower > pairs},
+                        {"lower", lower}, {"of", pairs}, {"per_point", per}});
+  }
+  {  // 6. The peak ballast acceleration grows with load: at every point, without the pad, the
+     // highest pressure's peak above the lowest's.
+    const double plo = *std::min_element(o.pressures_MPa.begin(), o.pressures_MPa.end());
+    const double phi = *std::max_element(o.pressures_MPa.begin(), o.pressures_MPa.end());
+    const Row *a = find(plo, false), *b = find(phi, false);
+    bool all = phi > plo && !a->point_acc.empty();
+    json per = json::array();
+    for (const auto& [pt, acc] : a->point_acc) {
+      if (!b->point_acc.count(pt)) continue;
+      per.push_back({{"point", pt}, {"low_m_s2", acc}, {"high_m_s2", b->point_acc.at(pt)}});
+      all = all && b->point_acc.at(pt) > acc;
+    }
+    findings.push_back({{"finding", "peak ballast acceleration grows with load (without USP, every point)"}, {"reproduced", all},
+                        {"low_MPa", plo}, {"high_MPa", phi}, {"per_point", per}});
   }
 
   // Plots: settlement and contacts over time; peak acceleration against depth.
@@ -376,7 +423,20 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     md << " |\n";
   }
   md << "\nPeaks from 0.5 s on (the study's), over the whole of a shorter run; a point's acceleration is the change of its stones' "
-        "mass-weighted mean vertical velocity over a sample (1/" << f(o.sample_hz) << " s).\n\n";
+        "mass-weighted mean vertical velocity over a sample (1/" << f(o.sample_hz) << " s)";
+  if (o.accel_lowpass_Hz > 0) {
+    md << ", low-passed at " << f(o.accel_lowpass_Hz) << " Hz (zero-phase Butterworth, 4th-order magnitude) as an accelerometer's "
+          "conditioning would; the findings use these. Unfiltered, the single stones' knocks dominate:\n\n"
+       << "| case | point 2 raw | point 3 raw | point 4 raw |\n|---|---|---|---|\n";
+    for (const auto& r : rows) {
+      md << "| " << case_name(r.p, r.usp);
+      for (const char* pt : {"2", "3", "4"}) md << " | " << (r.point_acc_raw.count(pt) ? f(r.point_acc_raw.at(pt)) : "–");
+      md << " |\n";
+    }
+  } else {
+    md << ".\n";
+  }
+  md << "\n";
   md << "## The study's qualitative findings\n\n| finding | reproduced | figures |\n|---|---|---|\n";
   for (const auto& fd : findings) {
     std::string figs;
@@ -391,6 +451,11 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       for (const auto& pc : fd["per_case"])
         figs += (figs.empty() ? "" : "; ") + pc.at("case").get<std::string>() + ": " + f(pc["point2_m_s2"].get<double>()) + " > " +
                 f(pc["point3_m_s2"].get<double>()) + " > " + f(pc["point4_m_s2"].get<double>()) + " m/s²?";
+    if (fd.contains("lower")) figs = std::to_string(fd["lower"].get<int>()) + " of " + std::to_string(fd["of"].get<int>()) + " point peaks lower with the pad";
+    if (fd.contains("low_MPa"))
+      for (const auto& pp : fd["per_point"])
+        figs += (figs.empty() ? "" : "; ") + std::string("point ") + pp.at("point").get<std::string>() + ": " + f(pp.at("low_m_s2").get<double>()) +
+                " → " + f(pp.at("high_m_s2").get<double>()) + " m/s² (" + f(fd["low_MPa"].get<double>()) + " → " + f(fd["high_MPa"].get<double>()) + " MPa)";
     if (fd.contains("exponent")) figs = "S ∝ F^n, n = " + (fd["exponent"].is_null() ? std::string("–") : f(fd["exponent"].get<double>())) + " (study: ≈ 2.5)";
     md << "| " << fd.at("finding").get<std::string>() << " | " << (fd.at("reproduced").get<bool>() ? "yes" : "**no**") << " | " << figs << " |\n";
   }
@@ -413,6 +478,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
               {"frequency_Hz", o.frequency_Hz},
               {"cycles", o.cycles},
               {"pad_model", o.pad_model},
+              {"accel_lowpass_Hz", o.accel_lowpass_Hz},
               {"cases", json::array()},
               {"findings", findings},
               {"sound", sound},
@@ -421,7 +487,8 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     result["cases"].push_back({{"name", case_name(r.p, r.usp)}, {"pressure_MPa", r.p}, {"usp", r.usp}, {"settlement_mm", r.settlement_mm},
                                {"contacts_max", r.cmax}, {"contacts_mean", r.cmean}, {"sleeper_peak_acceleration_m_s2", r.sleeper_acc},
                                {"interface_work_mismatch", r.mismatch},
-                               {"point_peak_acceleration_m_s2", r.point_acc}});
+                               {"point_peak_acceleration_m_s2", r.point_acc},
+                               {"point_peak_acceleration_unfiltered_m_s2", r.point_acc_raw}});
   write_file_atomic((out / "paper.json").string(), result.dump(2) + "\n");
   return result;
 }

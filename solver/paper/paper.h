@@ -23,6 +23,9 @@ struct PaperOptions {
   int substeps = 1;                   // DEM steps per MFBD step
   int mesh_along = 8;                 // at least this many elements along the whole sleeper (see case_scene)
   double sample_hz = 1000;            // series sampling
+  // Point accelerations are low-passed here before their peaks are taken (0: not filtered): the
+  // mean of a few stones still carries single knocks far above the load's harmonics.
+  double accel_lowpass_Hz = 100;
   int threads = 0;
   bool fresh = false;  // run every case again (otherwise a finished case of the same scene is kept)
   std::function<void(const std::string& name, int index, int count, double t, double duration)> on_progress;
@@ -31,8 +34,8 @@ struct PaperOptions {
 
 // The factor on the study's force and pad stiffness for this bed: the same mean stress under the
 // sleeper relative to the ballast's Young's modulus as the slice preset (the study's sleeper,
-// 0.5 GPa) at the study's loads: (sleeper base area / 2.6 × 0.30 m²) × (E / 0.5 GPa). 1 on the
-// slice preset.
+// 0.5 GPa) at the study's loads, and no more than the study's load on stiffer stones:
+// (sleeper base area / 2.6 × 0.30 m²) × min(1, E / 0.5 GPa). 1 on the slice preset.
 double load_scale(const nlohmann::json& bed_options);
 
 // The coupled scene of one case (docs/coupled-scene.md).

@@ -10,14 +10,14 @@
 using namespace bedtwin::dem;
 
 namespace {
-MaterialTable granite() {
+MaterialTable granite(double E = 5e8) {
   PairProperties p;
   p.restitution = 0.6;
   p.sliding_friction = 0.861;
   p.rolling_friction = 0.03;
   MaterialTable t;
   t.set_default_pair(p);
-  t.add({"granite", 5e8, 0.25, 2700});
+  t.add({"granite", E, 0.25, 2700});
   return t;
 }
 
@@ -406,4 +406,40 @@ TEST(DemSystem, CheckpointsKeepWhichBodiesAreFrozen) {
       ASSERT_EQ(a.body_position(k), before[static_cast<std::size_t>(a.body_id(k))]) << "body " << k;
     }
   }
+}
+
+TEST(DemSystem, NewMaterialsMidRunTakeTheirHertzOverlapAndKeepTheClock) {
+  // A sphere at rest on the floor carries its weight on the Hertz overlap of the plane pair:
+  // m g = 4/3 E* √r δ^{3/2}, E* = E / (2 (1 − ν²)). Ten times the modulus mid-run, the same
+  // weight sits on δ × 10^{-2/3}; the step shrinks by √10 and the clock stays.
+  Settings s;
+  s.dt = 1e-6;
+  DemSystem sys(granite(), s);
+  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  const double r = 0.01;
+  const int b = sys.add_sphere(Vec3(0, 0, r + 1e-5), r, 0);
+  auto overlap = [&](double E) {
+    const double e_star = E / (2 * (1 - 0.25 * 0.25));
+    return std::pow(sys.body_mass(b) * 9.81 / (4.0 / 3.0 * e_star * std::sqrt(r)), 2.0 / 3.0);
+  };
+  sys.run(100000);
+  const double d0 = overlap(5e8);
+  EXPECT_LT(sys.body_velocity(b).norm(), 1e-6);
+  EXPECT_NEAR(sys.body_position(b).z(), r - d0, 0.01 * d0);
+  const double t0 = sys.time();
+  const MaterialTable stiff = granite(5e9);
+  // Refused: a step beyond the Rayleigh limit of the new stones, or another material; nothing changes.
+  EXPECT_THROW(sys.set_materials(stiff, 1e-4), std::invalid_argument);
+  MaterialTable other;
+  other.add({"basalt", 5e9, 0.25, 2700});
+  EXPECT_THROW(sys.set_materials(other, 1e-7), std::invalid_argument);
+  EXPECT_EQ(sys.materials().material(0).youngs_modulus, 5e8);
+  EXPECT_EQ(sys.settings().dt, 1e-6);
+  sys.set_materials(stiff, 1e-6 / std::sqrt(10.0));
+  EXPECT_NEAR(sys.time(), t0, sys.settings().dt);
+  sys.run(300000);
+  const double d1 = overlap(5e9);
+  EXPECT_NEAR(d1 / d0, std::pow(10.0, -2.0 / 3.0), 1e-12);
+  EXPECT_LT(sys.body_velocity(b).norm(), 1e-6);
+  EXPECT_NEAR(sys.body_position(b).z(), r - d1, 0.01 * d1) << "δ = " << d1;
 }

@@ -64,19 +64,22 @@ TEST(Paper, TheLoadFactorIsOneOnTheSlicePresetAndFollowsAreaAndStiffness) {
   o.section.sleeper_length = 1.3;
   o.ballast.youngs_modulus = 1e8;
   EXPECT_NEAR(paper::load_scale(bed::to_json(o)), 0.5 * 0.2, 1e-12);
+  // Stones stiffer than 0.5 GPa carry the study's load on the study's sleeper, no more.
+  o.ballast.youngs_modulus = 5e9;
+  EXPECT_NEAR(paper::load_scale(bed::to_json(o)), 0.5, 1e-12);
 }
 
 TEST(Paper, FindingsAreDecidedFromTheCasesFigures) {
   FakeCases fc("findings");
   // Settlement ∝ F^2.5 (the study's sensitivity), 20 % lower with the pad; more contacts with
-  // it; accelerations falling with depth.
+  // it; accelerations falling with depth, growing with load, lower with the pad.
   for (double p : {15.0, 20.0, 25.0}) {
-    const double s = 4.55 * std::pow(axle_weight(p) / axle_weight(20), 2.5);
-    fc.add(p, false, s, 30, {3, 2, 1});
-    fc.add(p, true, 0.8 * s, 31, {2.5, 1.5, 0.5});
+    const double s = 4.55 * std::pow(axle_weight(p) / axle_weight(20), 2.5), k = p / 20;
+    fc.add(p, false, s, 30, {3 * k, 2 * k, 1 * k});
+    fc.add(p, true, 0.8 * s, 31, {2.5 * k, 1.5 * k, 0.5 * k});
   }
   const json r = paper::write_paper_report(fc.o, fc.cases);
-  ASSERT_EQ(r["findings"].size(), 4u);
+  ASSERT_EQ(r["findings"].size(), 6u);
   for (const auto& f : r["findings"]) EXPECT_TRUE(f["reproduced"].get<bool>()) << f.dump();
   EXPECT_NEAR(r["findings"][3]["exponent"].get<double>(), 2.5, 1e-9);
   EXPECT_TRUE(r["sound"].get<bool>());
@@ -88,11 +91,12 @@ TEST(Paper, FindingsAreDecidedFromTheCasesFigures) {
 TEST(Paper, AFindingThatFailsAnywhereIsNotReproduced) {
   FakeCases fc("fails");
   // Linear settlement, the pad raising it at one pressure, fewer contacts with the pad at one,
-  // the deepest point moving most in one case, and the exchange chattering in one.
+  // the deepest point moving most in one case, the pad raising most point peaks, the peaks
+  // at 25 MPa below those at 15 MPa at point 2, and the exchange chattering in one.
   for (double p : {15.0, 20.0, 25.0}) {
     const double s = axle_weight(p) / axle_weight(20);
-    fc.add(p, false, s, 30, {3, 2, p == 25 ? 4.0 : 1.0});
-    fc.add(p, true, p == 20 ? 1.1 * s : 0.9 * s, p == 15 ? 29 : 31, {2.5, 1.5, 0.5}, p == 25 ? 0.3 : 0.01);
+    fc.add(p, false, s, 30, {p == 25 ? 2.9 : 3.0, 2, p == 25 ? 4.0 : 1.0});
+    fc.add(p, true, p == 20 ? 1.1 * s : 0.9 * s, p == 15 ? 29 : 31, {3.5, 1.5, 5.0}, p == 25 ? 0.3 : 0.01);
   }
   const json r = paper::write_paper_report(fc.o, fc.cases);
   EXPECT_FALSE(r["sound"].get<bool>());  // the 25 MPa pad case chattered
@@ -116,4 +120,36 @@ TEST(Paper, AMissingCaseIsNamedAndAZeroBaseIsNoRatio) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("no case 20MPa-none"), std::string::npos) << e.what();
   }
+}
+
+TEST(Paper, PointAccelerationsAreLowPassedBeforeTheirPeaks) {
+  // Each point's series: a 10 Hz response of 3, 2, 1 m/s² (falling with depth) under stone
+  // knocks at 400 Hz of 5, 7, 9 m/s² (rising with depth). Low-passed at 50 Hz (4th-order
+  // magnitude: 1/(1 + (f/fc)⁴)) the 10 Hz part keeps 99.8 % and the 400 Hz part 0.02 %, so the
+  // peaks are the response's to 1 %, and the depth finding follows them, not the knocks.
+  FakeCases fc("lowpass");
+  fc.o.pressures_MPa = {20.0};
+  fc.o.accel_lowpass_Hz = 50;
+  const double amp[] = {3, 2, 1}, knock[] = {5, 7, 9};
+  for (bool usp : {false, true}) {
+    fc.add(20, usp, 1.0, 30, {8, 9, 10});
+    fc.cases.back()["summary"]["peaks_after_s"] = 0.2;
+    std::ofstream csv(fs::path(fc.cases.back()["dir"].get<std::string>()) / "output" / "series.csv");
+    csv << "time_s,sleeper_settlement_m,sleeper_contacts,point2_acceleration_m/s^2,point3_acceleration_m/s^2,point4_acceleration_m/s^2\n";
+    for (int i = 0; i <= 1000; ++i) {
+      const double t = 1e-3 * i;
+      csv << t << ",0.001,30";
+      for (int k = 0; k < 3; ++k) csv << "," << amp[k] * std::sin(2 * M_PI * 10 * t) + knock[k] * std::sin(2 * M_PI * 400 * t);
+      csv << "\n";
+    }
+  }
+  const json r = paper::write_paper_report(fc.o, fc.cases);
+  const json& acc = r["cases"][0]["point_peak_acceleration_m_s2"];
+  EXPECT_NEAR(acc["2"].get<double>(), 3.0, 0.03);
+  EXPECT_NEAR(acc["3"].get<double>(), 2.0, 0.02);
+  EXPECT_NEAR(acc["4"].get<double>(), 1.0, 0.01);
+  EXPECT_EQ(r["cases"][0]["point_peak_acceleration_unfiltered_m_s2"]["4"].get<double>(), 10.0);
+  EXPECT_TRUE(r["findings"][2]["reproduced"].get<bool>()) << r["findings"][2].dump();
+  fc.o.accel_lowpass_Hz = 0;  // unfiltered: the knocks decide
+  EXPECT_FALSE(paper::write_paper_report(fc.o, fc.cases)["findings"][2]["reproduced"].get<bool>());
 }
