@@ -521,10 +521,15 @@ int run_paper(Options& o) {
   }
   fmt::print("the study's cases on {} (load factor {:.4g}, {} cycles at {} Hz)\n", o.bed_dir, r["load_scale"].get<double>(),
              r["cycles"].get<double>(), r["frequency_Hz"].get<double>());
-  for (const auto& c : r["cases"])
+  for (const auto& c : r["cases"]) {
+    if (c["error"].is_string()) {
+      fmt::print("  {:<12} FAILED: {}\n", c["name"].get<std::string>(), c["error"].get<std::string>());
+      continue;
+    }
     fmt::print("  {:<12} settlement {:.3f} mm, contacts max {} mean {:.1f}, sleeper peak acceleration {:.3g} m/s²\n", c["name"].get<std::string>(),
                c["settlement_mm"].get<double>(), c["contacts_max"].get<double>(), c["contacts_mean"].get<double>(),
                c["sleeper_peak_acceleration_m_s2"].get<double>());
+  }
   for (const auto& f : r["findings"]) fmt::print("  {}: {}\n", f["finding"].get<std::string>(), f["reproduced"].get<bool>() ? "reproduced" : "NOT reproduced");
   fmt::print("  report: {}\n", r["report"].get<std::string>());
   return 0;

@@ -2,6 +2,7 @@
 
 #include "solver/dem/resume_journal.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include "solver/common/atomic_file.h"
 #include "solver/bed/builder.h"
 #include "solver/coupling/coupled.h"
+#include "solver/dem/mesh.h"
 #include "solver/dem/scene.h"
 #include "solver/dem/vtk_writer.h"
 #include "solver/mfbd/pad.h"
@@ -86,6 +88,7 @@ json CoupledSummary::to_json() const {
               {"critical_mfbd_dt_s", critical_fe_dt},
               {"max_stable_substeps", max_stable_substeps},
               {"sleeper_bottom_start_z_m", placed_at},
+              {"stones_set_aside", stones_set_aside},
               {"wall_split", {{"dem_s", wall_dem}, {"mfbd_s", wall_fe}, {"coupling_s", wall_transfer},
                               {"mfbd_and_coupling_fraction", wall > 0 ? (wall_fe + wall_transfer) / wall : 0.0}}},
               {"saved_bed", saved_bed.empty() ? json() : json{{"folder", saved_bed}, {"bed_json_hash", saved_bed_hash}}},
@@ -490,6 +493,45 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     return F;
   });
 
+  // On a saved bed the sleeper (and a pad under it) takes the rigid sleeper's place. A pad raises
+  // the sleeper by its thickness, into stones beside the rigid sleeper's top (crib stones, the
+  // shoulder at its end). Stones with their centre above the rigid sleeper's bottom that the new
+  // surface overlaps by more than 2 % of a sphere's radius are taken out of the bed: frozen and
+  // set aside above it, where they touch nothing; the summary counts them. The stones under the
+  // sleeper are never moved.
+  if (from_saved && resume_coupled) sum.stones_set_aside = resumed.at("placement").value("set_aside", 0);
+  if (from_saved && !resume_coupled) {
+    const dem::TriangleMesh& dm = sys.mesh(body.dem_mesh());
+    dem::Vec3 lo = dm.vertices.front(), hi = lo;
+    for (const auto& v : dm.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+    std::vector<int> aside;
+    double zmax = -1e300;
+    for (int sp = 0; sp < sys.sphere_count(); ++sp) zmax = std::max(zmax, sys.sphere_position(sp).z() + sys.sphere_radius(sp));
+    for (int sp = 0; sp < sys.sphere_count(); ++sp) {
+      const dem::Vec3& x = sys.sphere_position(sp);
+      const double r = sys.sphere_radius(sp);
+      const int b = sys.sphere_body(sp);
+      if (x.z() <= top || (x.array() < lo.array() - r).any() || (x.array() > hi.array() + r).any()) continue;
+      if (!aside.empty() && aside.back() == b) continue;
+      for (const auto& tr : dm.triangles) {
+        const auto cp = dem::closest_point_on_triangle(x, dm.vertices[tr[0]], dm.vertices[tr[1]], dm.vertices[tr[2]]);
+        if (r - (x - cp.point).norm() > 0.02 * r) {
+          aside.push_back(b);
+          break;
+        }
+      }
+    }
+    std::sort(aside.begin(), aside.end());
+    aside.erase(std::unique(aside.begin(), aside.end()), aside.end());
+    // In rows 0.15 m apart, 0.3 m above the bed, inside its footprint across the track.
+    for (std::size_t k = 0; k < aside.size(); ++k) {
+      const double x = cx - 0.2 + 0.15 * static_cast<double>(k % 4), y = 0.1 + 0.15 * static_cast<double>((k / 4) % 8);
+      sys.set_body_position(aside[k], dem::Vec3(x, y, zmax + 0.3 + 0.15 * static_cast<double>(k / 32)));
+      sys.set_body_frozen(aside[k], true);
+    }
+    sum.stones_set_aside = static_cast<int>(aside.size());
+  }
+
   // Stability of the staggered exchange. The DEM forces reach the body one MFBD step late, so
   // a light surface node on stiff contacts is an explicit oscillator: stable only while
   // Δt_MFBD < 2/ω_c, ω_c = √(k_c / m_node). k_c: the tangent Hertz stiffness 2E*√(Rδ) at an
@@ -650,7 +692,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
               {"contacts_max", contacts_max}, {"contacts_sum", contacts_sum}, {"peak_after", peak_after}, {"last_t", last_t},
               {"point_vz", point_vz}, {"point_amax", point_amax}, {"point_dmax", point_dmax}};
     journal.save({{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
-                  {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}}}, {"body", body.state()},
+                  {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}, {"set_aside", sum.stones_set_aside}}}, {"body", body.state()},
                   {"loop", loop}},
                  sys);
   };

@@ -223,6 +223,15 @@ void DemSystem::set_body_velocity(int b, const Vec3& v) {
   update_spheres_of(b);
 }
 
+void DemSystem::set_body_position(int b, const Vec3& x) {
+  b_x_.at(b) = x;
+  b_v_[b] = Vec3::Zero();
+  b_w_[b] = Vec3::Zero();
+  b_l_[b] = Vec3::Zero();
+  update_spheres_of(b);
+  prepared_ = false;
+}
+
 void DemSystem::set_body_angular_velocity(int b, const Vec3& w) {
   const Eigen::Matrix3d r = b_q_.at(b).toRotationMatrix();
   b_w_[b] = w;

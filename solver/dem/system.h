@@ -162,6 +162,9 @@ class DemSystem {
   // Renumbers bodies and spheres in cell order (keeping contact history); see Settings.
   void sort_spatially();
   void set_body_velocity(int b, const Vec3& v);
+  // Moves a body (its spheres with it) and stops it, from the next step (for setting a stone
+  // aside: with set_body_frozen, a stone out of the bed where it touches nothing).
+  void set_body_position(int b, const Vec3& x);
   // A frozen body stands still (its velocities are set to zero) and the contacts between two
   // frozen bodies are not evaluated: they are held as they stand, history included, so that a
   // thawed body continues them. Its contacts with free bodies, walls and meshes act on those in

@@ -195,7 +195,18 @@ json run_paper(const PaperOptions& o) {
         co.on_progress = [&](std::int64_t, std::int64_t, double t, const char*) {
           if (o.on_progress) o.on_progress(name, index, count, t, o.cycles / o.frequency_Hz);
         };
-        coupling::run_coupled_scene(scene, "", co);
+        try {
+          coupling::run_coupled_scene(scene, "", co);
+        } catch (const coupling::CoupledRunStopped&) {
+          throw;  // stopped: the same command continues it
+        } catch (const std::exception& e) {
+          // A case that fails (a blow-up, an overlap beyond the guard) does not stop the others;
+          // the report marks it failed and the next run tries it again.
+          write_file_atomic((dir / "error.txt").string(), std::string(e.what()) + "\n");
+          cases.push_back({{"name", name}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()}, {"error", e.what()}});
+          continue;
+        }
+        fs::remove(dir / "error.txt");
       }
       cases.push_back({{"name", name}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()},
                        {"summary", json::parse(read_file(summary_file.string()))}});
@@ -218,12 +229,17 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     double settlement_mm, cmax, cmean, sleeper_acc, mismatch;
     std::map<std::string, double> point_acc, point_acc_raw, point_depth;  // point_acc: low-passed (accel_lowpass_Hz > 0)
     std::map<std::string, std::vector<double>> series;
+    std::string error;  // a case that failed: no figures (NaN), its error instead
   };
   std::vector<Row> rows;
   for (const auto& c : cases) {
+    if (c.contains("error")) {
+      rows.push_back({c.at("pressure_MPa"), c.at("usp"), NAN, NAN, NAN, NAN, NAN, {}, {}, {}, {}, c.at("error").get<std::string>()});
+      continue;
+    }
     const json& sm = c.at("summary");
     Row r{c.at("pressure_MPa"), c.at("usp"), 1e3 * sm.at("final_settlement_m").get<double>(), sm.at("sleeper_contacts").at("max"),
-          sm.at("sleeper_contacts").at("mean"), sm.at("peak_acceleration_after_m_s2"), sm.value("interface_work_mismatch", 0.0), {}, {}, {}};
+          sm.at("sleeper_contacts").at("mean"), sm.at("peak_acceleration_after_m_s2"), sm.value("interface_work_mismatch", 0.0), {}, {}, {}, {}, {}};
     r.series = read_series(fs::path(c.at("dir").get<std::string>()) / "output" / "series.csv");
     if (sm.contains("points") && sm["points"].is_array())
       for (const auto& pt : sm["points"]) {
@@ -332,6 +348,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   analysis::PlotPanel settle{"Sleeper 4 settlement", "time (s)", "settlement (mm)", false, false, false, {}, {}};
   analysis::PlotPanel contacts{"Sleeper 4 - ballast contacts", "time (s)", "contacts", false, false, false, {}, {}};
   for (const auto& r : rows) {
+    if (!r.error.empty()) continue;
     analysis::PlotSeries a{case_name(r.p, r.usp), r.series.at("time_s"), {}, colour(r.p), 1.4, r.usp};
     for (double v : r.series.at("sleeper_settlement_m")) a.y.push_back(1e3 * v);
     settle.series.push_back(a);
@@ -464,6 +481,11 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   md << "\n## Soundness of each case\n\n| case | interface works apart |\n|---|---|\n";
   bool sound = true;
   for (const auto& r : rows) {
+    if (!r.error.empty()) {
+      md << "| " << case_name(r.p, r.usp) << " | **failed**: " << r.error << " |\n";
+      sound = false;
+      continue;
+    }
     md << "| " << case_name(r.p, r.usp) << " | " << f(100 * r.mismatch, 2) << " %" << (r.mismatch > 0.05 ? " (**chatter: do not trust this case**)" : "") << " |\n";
     sound = sound && r.mismatch <= 0.05;
   }
@@ -484,11 +506,12 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
               {"sound", sound},
               {"report", (out / "report.md").string()}};
   for (const auto& r : rows)
-    result["cases"].push_back({{"name", case_name(r.p, r.usp)}, {"pressure_MPa", r.p}, {"usp", r.usp}, {"settlement_mm", r.settlement_mm},
-                               {"contacts_max", r.cmax}, {"contacts_mean", r.cmean}, {"sleeper_peak_acceleration_m_s2", r.sleeper_acc},
-                               {"interface_work_mismatch", r.mismatch},
+    result["cases"].push_back({{"name", case_name(r.p, r.usp)}, {"pressure_MPa", r.p}, {"usp", r.usp}, {"settlement_mm", figure(r.settlement_mm)},
+                               {"contacts_max", figure(r.cmax)}, {"contacts_mean", figure(r.cmean)},
+                               {"sleeper_peak_acceleration_m_s2", figure(r.sleeper_acc)}, {"interface_work_mismatch", figure(r.mismatch)},
                                {"point_peak_acceleration_m_s2", r.point_acc},
-                               {"point_peak_acceleration_unfiltered_m_s2", r.point_acc_raw}});
+                               {"point_peak_acceleration_unfiltered_m_s2", r.point_acc_raw},
+                               {"error", r.error.empty() ? json() : json(r.error)}});
   write_file_atomic((out / "paper.json").string(), result.dump(2) + "\n");
   return result;
 }

@@ -153,3 +153,26 @@ TEST(Paper, PointAccelerationsAreLowPassedBeforeTheirPeaks) {
   fc.o.accel_lowpass_Hz = 0;  // unfiltered: the knocks decide
   EXPECT_FALSE(paper::write_paper_report(fc.o, fc.cases)["findings"][2]["reproduced"].get<bool>());
 }
+
+TEST(Paper, AFailedCaseIsMarkedAndDecidesNothing) {
+  // The 25 MPa case without the pad failed (its run stopped at the overlap guard): the report
+  // names it and its error, the run is not sound, and the findings that need it are not
+  // reproduced, while the table keeps the other cases' figures.
+  FakeCases fc("failed");
+  for (double p : {15.0, 20.0, 25.0}) {
+    const double s = 4.55 * std::pow(axle_weight(p) / axle_weight(20), 2.5), k = p / 20;
+    if (p == 25) fc.cases.push_back({{"name", "25-none"}, {"pressure_MPa", p}, {"usp", false}, {"dir", (fc.root / "x").string()},
+                                     {"error", "overlap beyond max_overlap_fraction at step 12"}});
+    else fc.add(p, false, s, 30, {3 * k, 2 * k, 1 * k});
+    fc.add(p, true, 0.8 * s, 31, {2.5 * k, 1.5 * k, 0.5 * k});
+  }
+  const json r = paper::write_paper_report(fc.o, fc.cases);
+  EXPECT_FALSE(r["sound"].get<bool>());
+  EXPECT_FALSE(r["findings"][0]["reproduced"].get<bool>());  // USP lowers settlement: not at 25 MPa
+  EXPECT_FALSE(r["findings"][3]["reproduced"].get<bool>());  // the exponent needs all three
+  EXPECT_EQ(r["cases"][4]["error"], "overlap beyond max_overlap_fraction at step 12");
+  EXPECT_TRUE(r["cases"][4]["settlement_mm"].is_null());
+  EXPECT_NEAR(r["cases"][0]["settlement_mm"].get<double>(), 4.55 * std::pow(axle_weight(15) / axle_weight(20), 2.5), 1e-9);
+  const std::string md = read_text(fs::path(fc.o.out_dir) / "report.md");
+  EXPECT_NE(md.find("25MPa-none | **failed**: overlap beyond max_overlap_fraction at step 12"), std::string::npos);
+}
