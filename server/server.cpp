@@ -804,8 +804,8 @@ void Server::register_methods() {
   auto resolve = [this, bed_folder](const json& prog) {
     if (!prog.is_object() || !prog.contains("type") || !prog["type"].is_string()) return prog;
     const std::string type = prog["type"].get<std::string>();
-    if (type == "bed_run") {
-      // A loading program on a built bed names the bed by the job that built it.
+    if (type == "bed_run" || type == "paper") {
+      // A loading program (or the study's cases) on a built bed names the bed by the job that built it.
       if (prog.contains("bed_dir"))
         throw RpcError(code::kInvalidProgram, "invalid_program", "program.bed_dir: set by the server; name the bed by bed_job",
                        "program.bed_dir");

@@ -9,7 +9,9 @@
 #include "db/run_file.h"
 #include "solver/bed/builder.h"
 #include "solver/bed/deposit.h"
+#include "solver/coupling/scene.h"
 #include "solver/dem/scene.h"
+#include "solver/paper/paper.h"
 #include "solver/common/atomic_file.h"
 #include "solver/probes/probes.h"
 #include "solver/program/bed_figures.h"
@@ -23,6 +25,8 @@ namespace {
 
 const std::set<std::string> kBedKeys = {"type", "name", "description", "bed"};
 const std::set<std::string> kBedRunKeys = {"type", "name", "description", "bed_job", "bed_dir", "loading", "sample_hz"};
+const std::set<std::string> kPaperKeys = {"type",     "name",         "description", "bed_job",   "bed_dir",  "pressures_MPa",
+                                          "cycles",   "frequency_Hz", "pad_model",   "substeps",  "sample_hz", "accel_lowpass_Hz"};
 
 
 
@@ -61,6 +65,119 @@ double sample_rate(const json& p) {
   return p["sample_hz"].get<double>();
 }
 
+
+// The paper program's options (docs/programs.md "The study's cases"); each error names its field.
+paper::PaperOptions paper_options(const json& p) {
+  paper::PaperOptions po;
+  auto number = [&](const char* key, double& v, double lo, double hi, const char* what) {
+    if (!p.contains(key)) return;
+    if (!p[key].is_number() || !(p[key].get<double>() >= lo && p[key].get<double>() <= hi))
+      throw ProgramError(key, std::string("'") + key + "' must be " + what);
+    v = p[key].get<double>();
+  };
+  if (p.contains("pressures_MPa")) {
+    const json& pr = p["pressures_MPa"];
+    if (!pr.is_array() || pr.empty() || pr.size() > 6) throw ProgramError("pressures_MPa", "'pressures_MPa' must be a list of 1 to 6 oil pressures");
+    po.pressures_MPa.clear();
+    for (std::size_t i = 0; i < pr.size(); ++i) {
+      if (!pr[i].is_number() || !(pr[i].get<double>() > 0 && pr[i].get<double>() <= 100))
+        throw ProgramError("pressures_MPa[" + std::to_string(i) + "]", "an oil pressure must be a number in (0, 100] MPa");
+      for (double q : po.pressures_MPa)
+        if (q == pr[i].get<double>()) throw ProgramError("pressures_MPa[" + std::to_string(i) + "]", "the pressure " + pr[i].dump() + " MPa is listed twice");
+      po.pressures_MPa.push_back(pr[i].get<double>());
+    }
+    // Pressures outside the calibration table are refused here, not after hours of runs.
+    const loading::Calibration cal;
+    for (std::size_t i = 0; i < po.pressures_MPa.size(); ++i) {
+      try {
+        cal.force_for_pressure(po.pressures_MPa[i], "pressures_MPa[" + std::to_string(i) + "]");
+      } catch (const std::exception& e) {
+        throw ProgramError("pressures_MPa[" + std::to_string(i) + "]", e.what());
+      }
+    }
+  }
+  number("cycles", po.cycles, 0.01, 1000, "a number of load cycles in [0.01, 1000]");
+  number("frequency_Hz", po.frequency_Hz, 0.01, 30, "a frequency in [0.01, 30] Hz");
+  number("sample_hz", po.sample_hz, 10, 20000, "a number from 10 to 20000");
+  number("accel_lowpass_Hz", po.accel_lowpass_Hz, 0, 1e4, "a frequency in [0, 10000] Hz (0: unfiltered)");
+  if (p.contains("substeps")) {
+    if (!p["substeps"].is_number_integer() || p["substeps"].get<int>() < 1 || p["substeps"].get<int>() > 100)
+      throw ProgramError("substeps", "'substeps' must be an integer from 1 to 100");
+    po.substeps = p["substeps"].get<int>();
+  }
+  if (p.contains("pad_model")) {
+    if (!p["pad_model"].is_string() || (p["pad_model"] != "springs" && p["pad_model"] != "hex8"))
+      throw ProgramError("pad_model", "'pad_model' must be \"springs\" (the study's joint) or \"hex8\" (bonded)");
+    po.pad_model = p["pad_model"].get<std::string>();
+  }
+  return po;
+}
+
+// The study's cases on a built bed (solver/paper): each case a coupled run in DIR/paper/cases/,
+// the report in DIR/paper/. A stopped job continues its stopped case and keeps the finished
+// ones (DIR/paper is outside output/, which a fresh start clears).
+int run_paper_job(const json& p, const WorkerOptions& o, const ProgramInfo& info, const std::string& text, const fs::path& dir) {
+  paper::PaperOptions po = paper_options(p);
+  po.bed_dir = bed_dir_of(p, o.base_dir).string();
+  po.out_dir = (dir / "paper").string();
+  po.threads = o.threads;
+  po.fresh = o.fresh;
+  po.should_stop = [] { return dem::stop_requested(); };
+  ProgressEvents progress(o);
+  po.on_progress = [&](const std::string& name, int k, int n, double t, double d) {
+    const double done = (static_cast<double>(k - 1) + std::min(1.0, t / d)) / n;
+    progress(static_cast<std::int64_t>(std::llround(done * static_cast<double>(info.total_steps))), info.total_steps, t, name.c_str());
+  };
+  emit_started(o, info, fs::exists(dir / "paper" / "cases"));
+  json r;
+  try {
+    r = paper::run_paper(po);
+  } catch (const coupling::CoupledRunStopped& e) {
+    if (o.emit)
+      o.emit(json{{"event", "checkpointed"}, {"checkpoint", po.out_dir}, {"message", std::string(e.what()) + "; the job continues that case"}});
+    return kExitCheckpointed;
+  }
+  json summary = r;
+  summary["type"] = info.type;
+  summary["name"] = info.name;
+  summary["code_version"] = kVersion;
+  if (p.contains("bed_job")) summary["bed"]["job"] = p["bed_job"];
+  summary["files"] = {{"results", "results.h5"}, {"report", "paper/report.md"}, {"paper", "paper/paper.json"},
+                      {"settlement_plot", "paper/plots/settlement.png"}, {"acceleration_plot", "paper/plots/acceleration-depth.png"}};
+  // The cases' curves side by side on the first finished case's sample times (the cases share
+  // their program and sampling; a failed case's columns are NaN): settlement, contacts, load.
+  std::vector<db::Series> series;
+  const auto cols = coupling::coupled_series_columns();
+  for (const auto& c : r["cases"]) {
+    const fs::path csv = fs::path(po.out_dir) / "cases" / c["name"].get<std::string>() / "output" / "series.csv";
+    if (!c["error"].is_null() || !fs::exists(csv)) continue;
+    const auto s = read_series_csv(csv, cols);
+    series.push_back({"time", "s", s[0].values, {}});
+    break;
+  }
+  if (series.empty()) series.push_back({"time", "s", {}, {}});
+  const std::size_t rows = series[0].values.size();
+  for (const auto& c : r["cases"]) {
+    const std::string name = c["name"];
+    const fs::path csv = fs::path(po.out_dir) / "cases" / c["name"].get<std::string>() / "output" / "series.csv";
+    std::vector<db::Series> s;
+    if (c["error"].is_null() && fs::exists(csv)) s = read_series_csv(csv, cols);
+    for (const char* col : {"sleeper_settlement", "sleeper_contacts", "actuator_load"}) {
+      db::Series out{name + "_" + col, "", std::vector<double>(rows, NAN), {{"case", name}}};
+      for (std::size_t k = 0; k < cols.size(); ++k)
+        if (cols[k].first == col) {
+          out.unit = cols[k].second;
+          for (std::size_t i = 0; k < s.size() && i < rows && i < s[k].values.size(); ++i) out.values[i] = s[k].values[i];
+        }
+      series.push_back(std::move(out));
+    }
+  }
+  write_results(dir, text, summary, std::move(series));
+  progress(info.total_steps, info.total_steps, 0.0, "done");
+  write_file_atomic((dir / "summary.json").string(), summary.dump(2) + "\n");
+  if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
+  return kExitOk;
+}
 
 // Building: progress by phase (the work of a phase is not known before it ends): raining
 // 0–40 %, cribs 40–70 %, settling 70–75 %, compaction 75–100 % by cycles.
@@ -166,7 +283,7 @@ int run_on_bed(const json& p, const WorkerOptions& o, const ProgramInfo& info, c
 
 }  // namespace
 
-bool is_bed_type(const std::string& type) { return type == "bed" || type == "bed_run"; }
+bool is_bed_type(const std::string& type) { return type == "bed" || type == "bed_run" || type == "paper"; }
 
 ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
   ProgramInfo info;
@@ -179,10 +296,8 @@ ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
     info.total_steps = 1000;  // per mille of the build (phases, docs/programs.md)
     return info;
   }
-  only(p, kBedRunKeys);
+  only(p, info.type == "paper" ? kPaperKeys : kBedRunKeys);
   const fs::path bdir = bed_dir_of(p, base_dir);
-  const loading::LoadingProgram prog = loading_program(p);
-  sample_rate(p);
   // The bed's preset and step from its file (the checkpoint is read when the run starts).
   json doc;
   try {
@@ -190,6 +305,20 @@ ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
   } catch (const std::exception& e) {
     throw ProgramError("bed_job", std::string("the bed's bed.json is unreadable: ") + e.what());
   }
+  if (info.type == "paper") {
+    const paper::PaperOptions po = paper_options(p);
+    if (doc.at("preset").at("name") != "slice" && doc.at("preset").at("name") != "bench3" && doc.at("preset").at("name") != "full7")
+      throw ProgramError("bed_job", "the bed has no preset the study's cases know");
+    info.name = name_of(p, "the study's cases on bed " + doc.at("preset").at("name").get<std::string>());
+    info.dt = doc.at("time_step_s").get<double>() * po.substeps;
+    const double per_case = std::ceil(po.cycles / po.frequency_Hz / info.dt);
+    info.total_steps = static_cast<std::int64_t>(2 * po.pressures_MPa.size() * per_case);
+    info.spheres = doc.at("report").at("spheres").get<int>();
+    info.bodies = doc.at("report").at("stones").get<int>();
+    return info;
+  }
+  const loading::LoadingProgram prog = loading_program(p);
+  sample_rate(p);
   const bed::BedPreset preset = bed::bed_preset(doc.at("preset").at("name").get<std::string>());
   const auto numbers = probes::sleeper_numbers(preset);
   for (std::size_t i = 0; i < prog.stages.size(); ++i)
@@ -207,6 +336,7 @@ ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
 }
 
 int run_bed_program(const json& p, const WorkerOptions& o, const ProgramInfo& info, const std::string& text, const fs::path& dir) {
+  if (info.type == "paper") return run_paper_job(p, o, info, text, dir);
   return info.type == "bed" ? run_bed_build(p, o, info, text, dir) : run_on_bed(p, o, info, text, dir);
 }
 

@@ -52,7 +52,7 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
   if (!p.contains("type") || !p["type"].is_string()) throw ProgramError("type", "'type' must be a string (\"dem\")");
   const std::string type = p["type"].get<std::string>();
   if (type != "dem" && type != "coupled")
-    throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem, coupled, bench, comparison, diagnosis, bed, bed_run)");
+    throw ProgramError("type", "unknown program type '" + type + "' (accepted: dem, coupled, bench, comparison, diagnosis, bed, bed_run, paper)");
   if (p.contains("name") && (!p["name"].is_string() || p["name"].get<std::string>().size() > 200))
     throw ProgramError("name", "'name' must be a string of at most 200 characters");
   if (p.contains("description") && !p["description"].is_string())
@@ -91,6 +91,27 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
   return info;
 }
 
+namespace detail {
+
+std::vector<db::Series> read_series_csv(const std::filesystem::path& file, const std::vector<std::pair<std::string, std::string>>& columns) {
+  std::vector<db::Series> series;
+  for (const auto& [name, unit] : columns) series.push_back({name, unit, {}, {}});
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("cannot read '" + file.string() + "'");
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::istringstream is(line);
+    std::string cell;
+    std::size_t k = 0;
+    while (std::getline(is, cell, ',') && k < series.size()) series[k++].values.push_back(std::stod(cell));
+    if (k != series.size()) throw std::runtime_error("short row in '" + file.string() + "'");
+  }
+  return series;
+}
+
+}  // namespace detail
+
 namespace {
 
 // Holds an exclusive lock on the run folder: two workers never write one run.
@@ -121,23 +142,6 @@ using detail::fail;
 using detail::ProgressEvents;
 
 // Reads a CSV of time series written by the solvers (header, then numbers) into run-file series.
-std::vector<db::Series> read_series_csv(const fs::path& file, const std::vector<std::pair<std::string, std::string>>& columns) {
-  std::vector<db::Series> series;
-  for (const auto& [name, unit] : columns) series.push_back({name, unit, {}, {}});
-  std::ifstream in(file);
-  if (!in) throw std::runtime_error("cannot read '" + file.string() + "'");
-  std::string line;
-  std::getline(in, line);
-  while (std::getline(in, line)) {
-    std::istringstream is(line);
-    std::string cell;
-    std::size_t k = 0;
-    while (std::getline(is, cell, ',') && k < series.size()) series[k++].values.push_back(std::stod(cell));
-    if (k != series.size()) throw std::runtime_error("short row in '" + file.string() + "'");
-  }
-  return series;
-}
-
 db::Snapshot snapshot_of(const dem::DemSystem& sys) {
   db::Snapshot snap;
   const auto n = static_cast<std::size_t>(sys.sphere_count());
@@ -208,7 +212,7 @@ int run_coupled(const json& program, const WorkerOptions& o, const ProgramInfo& 
   rc.program_json = text;
   rc.code_version = kVersion;
   rc.summary_json = summary.dump();
-  rc.series = read_series_csv(output / "series.csv", cs.columns);
+  rc.series = detail::read_series_csv(output / "series.csv", cs.columns);
   rc.snapshot = std::move(snap);
   const fs::path h5 = dir / "results.h5";
   db::write_run_file(h5.string(), rc);
@@ -285,7 +289,7 @@ int run_worker(const json& program, const WorkerOptions& o) {
     rc.summary_json = summary.dump();
     std::vector<std::pair<std::string, std::string>> columns;
     for (const dem::SeriesColumn& c : dem::sample_columns()) columns.emplace_back(c.name, c.unit);
-    rc.series = read_series_csv(output / "energy.csv", columns);
+    rc.series = detail::read_series_csv(output / "energy.csv", columns);
     rc.snapshot = std::move(snap);
     const fs::path h5 = dir / "results.h5";
     db::write_run_file(h5.string(), rc);

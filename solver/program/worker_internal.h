@@ -58,6 +58,8 @@ int stopped_exit(const WorkerOptions& o, const std::string& why, const std::stri
 void only(const json& p, const std::set<std::string>& keys);
 // The program's "name" (at most 200 characters), or the fallback.
 std::string name_of(const json& p, const std::string& fallback);
+// The columns of a CSV series file (a header line, then rows of numbers) as run-file series.
+std::vector<db::Series> read_series_csv(const std::filesystem::path& file, const std::vector<std::pair<std::string, std::string>>& columns);
 // DIR/results.h5 with the program, the code version, the summary and the series.
 void write_results(const std::filesystem::path& dir, const std::string& text, const json& summary, std::vector<db::Series> series);
 // Bench, comparison and diagnosis programs (docs/programs.md).

@@ -6,7 +6,7 @@
 # the load plus the sleeper's weight within 1 %, without chatter (the median change from one
 # sample to the next under 0.5 % of the load; the bed still creeps and a stone may slip, which
 # the largest change shows) and the interface works agree within 5 %; a pad lets the sleeper
-# settle more.
+# settle more; the stones in a padded sleeper's way are set aside (none without a pad).
 set -euo pipefail
 BIN="$1" SCENE="$2" BEDS="$3" OUT="$4"
 rm -rf "$OUT"; mkdir -p "$OUT"
@@ -39,6 +39,14 @@ for model in ['none', 'hex8', 'springs']:
     print(f"{'ok  ' if good else 'FAIL'} pad {model}: reaction {mean:.3f} N vs load {load:.3f} N + weight {s['sleeper_mass_kg'] * 9.81:.3f} N "
           f"({100 * (mean - expected) / expected:+.3f} %), median change {100 * chatter:.3f} % (largest {100 * max(steps) / expected:.1f} %), works DEM {wd:.5g} J / MFBD {wf:.5g} J, "
           f"settlement {1e3 * settle[model]:.4f} mm")
+aside = {m: json.load(open(f'{out}/{m}.out'))['stones_set_aside'] for m in ['none', 'hex8', 'springs']}
+# The sleeper without a pad stands where the rigid one stood: no stone is in its way. A pad
+# raises it by 11 mm into the stones beside the rigid sleeper's top: a few are set aside (never
+# more than 1 % of the bed).
+bodies = json.load(open(f'{out}/none.out'))['bodies']
+good = aside['none'] == 0 and all(0 <= aside[m] <= 0.01 * bodies for m in ['hex8', 'springs'])
+ok = ok and good
+print(f"{'ok  ' if good else 'FAIL'} stones set aside: {aside} of {bodies}")
 for model in ['hex8', 'springs']:
     good = settle[model] > settle['none']
     ok = ok and good

@@ -1,7 +1,7 @@
 """Beds through the service: a bed is built as a job (progress by phase), a loading program runs
 on it as a second job that names the bed by the job that built it, its probes come back over the
 protocol and the run says which bed it used; a coupled run (a flexible sleeper in place of the
-rigid one) names the bed the same way; a bed_run that names a folder itself, a job that is not a
+rigid one) and the study's cases (a paper job) name the bed the same way; a bed_run that names a folder itself, a job that is not a
 bed, or an actuator the bed has no sleeper for is refused naming the field. A server killed
 in the middle of a build resumes it from its last resume point on restart, and the bed is the
 one an uninterrupted build makes, stone for stone."""
@@ -94,6 +94,38 @@ class BedServiceTest(unittest.TestCase):
             self.assertEqual(cs["bodies"], s["stones"])
             self.assertEqual(cs["coupling_steps"], 1500)
             self.assertGreater(cs["mean_bed_reaction_N"], 0.0)
+
+            # The study's cases on the same bed as one job (shortened: 20 MPa, one cycle at
+            # 10 Hz): the cases' table in the summary, their curves side by side as series.
+            paper = {"type": "paper", "name": "the study's cases, shortened", "bed_job": job["job_id"],
+                     "pressures_MPa": [20], "cycles": 1, "frequency_Hz": 10}
+            with self.assertRaises(RpcError) as e:
+                c.submit({**paper, "pressures_MPa": [20, 40]})  # beyond the calibration table
+            self.assertEqual(e.exception.data.get("field"), "program.pressures_MPa[1]")
+            with self.assertRaises(RpcError) as e:
+                c.submit({**paper, "bed_dir": "/etc"})
+            self.assertEqual(e.exception.data.get("field"), "program.bed_dir")
+            with self.assertRaises(RpcError) as e:
+                c.submit({**paper, "colour": "red"})
+            self.assertEqual(e.exception.data.get("field"), "program.colour")
+            pj = c.submit(paper)
+            done = c.wait(pj["job_id"], timeout=300)
+            self.assertEqual(done["state"], "succeeded", done)
+            names = ["20MPa-none_sleeper_settlement", "20MPa-usp_sleeper_settlement", "20MPa-usp_actuator_load"]
+            r = c.results(pj["job_id"], series=["time"] + names)
+            ps = r["summary"]
+            self.assertEqual([x["name"] for x in ps["cases"]], ["20MPa-none", "20MPa-usp"])
+            self.assertEqual(ps["bed"]["job"], job["job_id"])
+            self.assertEqual(len(ps["findings"]), 6)
+            t = r["series"]["time"]["values"]
+            self.assertAlmostEqual(t[-1], 0.1, delta=0.002)  # one cycle at 10 Hz
+            for n in names:
+                self.assertEqual(len(r["series"][n]["values"]), len(t), n)
+            # The case's end settlement is its curve's last value; the load peaks at mid-cycle.
+            self.assertAlmostEqual(r["series"]["20MPa-usp_sleeper_settlement"]["values"][-1] * 1e3, ps["cases"][1]["settlement_mm"], places=9)
+            load = r["series"]["20MPa-usp_actuator_load"]["values"]
+            self.assertAlmostEqual(t[load.index(max(load))], 0.05, delta=0.002)
+            self.assertTrue((self.srv.data / "runs" / str(pj["job_id"]) / "paper" / "report.md").is_file())
 
     def test_cancel_stops_a_build(self):
         # A bed build polls for the stop signal while it runs: cancelled within seconds, not at
