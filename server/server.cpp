@@ -592,7 +592,7 @@ HttpResponse Server::route(const HttpRequest& r) {
       if (!run || !run->complete) return http_error(404, "no complete run for job " + parts[3], "/api/v1/runs/{id}/summary");
       return json_response(200, json::parse(run->summary_json), "/api/v1/runs/{id}/summary");
     }
-    // The report of a comparison or diagnosis run: report.md and its plots, nothing else.
+    // The report of a comparison, diagnosis or paper run: report.md and its plots, nothing else.
     if (parts.size() >= 6 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "runs" && parts[4] == "report") {
       const char* route = "/api/v1/runs/{id}/report/{file}";
       const auto id = to_id(parts[3]);

@@ -113,13 +113,14 @@ paper::PaperOptions paper_options(const json& p) {
   return po;
 }
 
-// The study's cases on a built bed (solver/paper): each case a coupled run in DIR/paper/cases/,
-// the report in DIR/paper/. A stopped job continues its stopped case and keeps the finished
-// ones (DIR/paper is outside output/, which a fresh start clears).
+// The study's cases on a built bed (solver/paper): each case a coupled run in DIR/report/cases/,
+// the report in DIR/report/ (served by the server's report route). A stopped job continues its
+// stopped case and keeps the finished ones (DIR/report is outside output/, which a fresh start
+// clears).
 int run_paper_job(const json& p, const WorkerOptions& o, const ProgramInfo& info, const std::string& text, const fs::path& dir) {
   paper::PaperOptions po = paper_options(p);
   po.bed_dir = bed_dir_of(p, o.base_dir).string();
-  po.out_dir = (dir / "paper").string();
+  po.out_dir = (dir / "report").string();
   po.threads = o.threads;
   po.fresh = o.fresh;
   po.should_stop = [] { return dem::stop_requested(); };
@@ -128,7 +129,7 @@ int run_paper_job(const json& p, const WorkerOptions& o, const ProgramInfo& info
     const double done = (static_cast<double>(k - 1) + std::min(1.0, t / d)) / n;
     progress(static_cast<std::int64_t>(std::llround(done * static_cast<double>(info.total_steps))), info.total_steps, t, name.c_str());
   };
-  emit_started(o, info, fs::exists(dir / "paper" / "cases"));
+  emit_started(o, info, fs::exists(dir / "report" / "cases"));
   json r;
   try {
     r = paper::run_paper(po);
@@ -142,8 +143,8 @@ int run_paper_job(const json& p, const WorkerOptions& o, const ProgramInfo& info
   summary["name"] = info.name;
   summary["code_version"] = kVersion;
   if (p.contains("bed_job")) summary["bed"]["job"] = p["bed_job"];
-  summary["files"] = {{"results", "results.h5"}, {"report", "paper/report.md"}, {"paper", "paper/paper.json"},
-                      {"settlement_plot", "paper/plots/settlement.png"}, {"acceleration_plot", "paper/plots/acceleration-depth.png"}};
+  summary["files"] = {{"results", "results.h5"}, {"report", "report/report.md"}, {"paper", "report/paper.json"},
+                      {"settlement_plot", "report/plots/settlement.png"}, {"acceleration_plot", "report/plots/acceleration-depth.png"}};
   // The cases' curves side by side on the first finished case's sample times (the cases share
   // their program and sampling; a failed case's columns are NaN): settlement, contacts, load.
   std::vector<db::Series> series;

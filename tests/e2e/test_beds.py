@@ -7,6 +7,7 @@ in the middle of a build resumes it from its last resume point on restart, and t
 one an uninterrupted build makes, stone for stone."""
 
 import json
+import re
 import signal
 import subprocess
 import tempfile
@@ -15,6 +16,7 @@ import unittest
 from pathlib import Path
 
 from harness import BIN, SOURCE, RpcError, Server
+from test_dashboard import chromium
 
 DATA = SOURCE / "tests" / "data" / "bed"
 
@@ -125,7 +127,12 @@ class BedServiceTest(unittest.TestCase):
             self.assertAlmostEqual(r["series"]["20MPa-usp_sleeper_settlement"]["values"][-1] * 1e3, ps["cases"][1]["settlement_mm"], places=9)
             load = r["series"]["20MPa-usp_actuator_load"]["values"]
             self.assertAlmostEqual(t[load.index(max(load))], 0.05, delta=0.002)
-            self.assertTrue((self.srv.data / "runs" / str(pj["job_id"]) / "paper" / "report.md").is_file())
+            self.assertTrue((self.srv.data / "runs" / str(pj["job_id"]) / "report" / "report.md").is_file())
+            # The dashboard shows the findings, the cases and the report's plots of a paper job.
+            dom = chromium("--dump-dom", f"http://127.0.0.1:{self.srv.http_port}/?job={pj['job_id']}").stdout
+            self.assertEqual(len(re.findall(r'<tr data-finding="[^$]', dom)), 6, dom[-3000:])
+            self.assertIn("20MPa-usp", dom)
+            self.assertEqual(len(re.findall(r'<img alt="(settlement|acceleration-depth)"', dom)), 2, dom[-3000:])
 
     def test_cancel_stops_a_build(self):
         # A bed build polls for the stop signal while it runs: cancelled within seconds, not at
