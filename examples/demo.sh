@@ -114,10 +114,22 @@ print("  interface work DEM %.4g J, MFBD %.4g J; wall time DEM %.1f s, MFBD + co
     s["interface_work_dem_J"], s["interface_work_fe_J"], s["wall_split"]["dem_s"], 100 * s["wall_split"]["mfbd_and_coupling_fraction"]))' "$BJOB"
 echo "  ParaView: $DATA/runs/$FJOB/output/sleeper.pvd and particles.pvd"
 echo
-echo "-- the study's cases on that bed, shortened (bedtwin paper: 20 and 25 MPa, without and with the pad, one cycle at 10 Hz; docs/paper.md) --"
-"$BIN/bedtwin" paper --bed "$DATA/runs/$BJOB" --out "$DATA/paper" --pressures 20 25 --cycles 1 --frequency 10 --quiet | sed 's/^/  /'
+echo "-- the study's cases on that bed as one job, shortened (a paper program: 20 and 25 MPa, without and with the pad, one cycle at 10 Hz; docs/paper.md) --"
+/usr/bin/python3 -c 'import json, sys; json.dump({"type": "paper", "name": "the study'"'"'s cases on the demo bed, shortened", "bed_job": int(sys.argv[1]),
+  "pressures_MPa": [20, 25], "cycles": 1, "frequency_Hz": 10}, open(sys.argv[2], "w"))' "$BJOB" "$DATA/paper-$BJOB.json"
+PJOB_OUT="$("$BIN/bedtwin" submit "$DATA/paper-$BJOB.json" --watch)"
+PJOB="$(echo "$PJOB_OUT" | awk '/^job /{print $2; exit}')"
+"$BIN/bedtwin" results "$PJOB" --json | /usr/bin/python3 -c '
+import json, sys
+s = json.load(sys.stdin)["summary"]
+print("  load factor %.4g on bed job %s; %d cases" % (s["load_scale"], s["bed"]["job"], len(s["cases"])))
+for c in s["cases"]:
+    print("    %-12s " % c["name"] + ("FAILED: %s" % c["error"] if c["error"] else "settlement %.3f mm, contacts max %d mean %.1f" % (c["settlement_mm"], c["contacts_max"], c["contacts_mean"])))
+for f in s["findings"]:
+    print("    %s: %s" % (f["finding"], "reproduced" if f["reproduced"] else "NOT reproduced"))'
+echo "  report: $DATA/runs/$PJOB/report/report.md"
 echo
-"$BIN/bedtwin" jobs | tail -n 7
+"$BIN/bedtwin" jobs | tail -n 8
 RUN_DIR="$DATA/runs/$JOB"
 if command -v chromium >/dev/null; then
   chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,900 \
@@ -126,6 +138,9 @@ if command -v chromium >/dev/null; then
   chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,900 \
     --virtual-time-budget=6000 --screenshot="$DATA/diagnosis.png" "http://127.0.0.1:$HTTP_PORT/?job=$DJOB" \
     >/dev/null 2>&1 && echo "Dashboard screenshot (diagnosis, job $DJOB): $DATA/diagnosis.png"
+  chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,1400 \
+    --virtual-time-budget=6000 --screenshot="$DATA/paper.png" "http://127.0.0.1:$HTTP_PORT/?job=$PJOB" \
+    >/dev/null 2>&1 && echo "Dashboard screenshot (the study's cases, job $PJOB): $DATA/paper.png"
 fi
 echo
 echo "Open in ParaView: $RUN_DIR/output/particles.pvd (particles), $RUN_DIR/output/contacts.pvd"
