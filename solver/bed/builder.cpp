@@ -995,6 +995,9 @@ void stiffen_bed(Bed& bed, const StiffenOptions& s,
   DemSystem& sys = *bed.sys;
   const int mid = static_cast<int>(bed.sleepers.size() / 2);
   const double dt0 = sys.settings().dt, dt1 = dt0 * std::sqrt(E0 / E1), dt_ramp = std::min(dt0, dt1);
+  if (s.ramp_s / s.stages < 10 * dt_ramp)
+    throw std::invalid_argument("stiffen: " + std::to_string(s.stages) + " stages over " + fmt_fixed(s.ramp_s, 4) + " s are under 10 steps of " +
+                                fmt_fixed(dt_ramp * 1e6, 3) + " µs each; fewer stages or a longer ramp");
   const double bottom0 = mesh_bottom(sys, bed.sleepers[mid].mesh), sim0 = sys.time();
   const VoidRatio before = void_ratio_in_box(sys, bed.control_volume, bed.report.before_compaction.cell, bed.stone_factor);
   BedBuildOptions o = bed.options;

@@ -403,11 +403,30 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     top = resumed.at("placement").at("top");
     fastest = resumed.at("placement").at("fastest");
   }
+  // Per sphere with its centre above `above`, the deepest overlap with mesh m (0: none).
+  auto overlaps_with = [&sys](int m, double above) {
+    const dem::TriangleMesh& dm = sys.mesh(m);
+    dem::Vec3 lo = dm.vertices.front(), hi = lo;
+    for (const auto& v : dm.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+    std::vector<double> ov(static_cast<std::size_t>(sys.sphere_count()), 0.0);
+    for (int sp = 0; sp < sys.sphere_count(); ++sp) {
+      const dem::Vec3& x = sys.sphere_position(sp);
+      const double r = sys.sphere_radius(sp);
+      if (x.z() <= above || (x.array() < lo.array() - r).any() || (x.array() > hi.array() + r).any()) continue;
+      for (const auto& tr : dm.triangles) {
+        const auto cp = dem::closest_point_on_triangle(x, dm.vertices[tr[0]], dm.vertices[tr[1]], dm.vertices[tr[2]]);
+        ov[static_cast<std::size_t>(sp)] = std::max(ov[static_cast<std::size_t>(sp)], r - (x - cp.point).norm());
+      }
+    }
+    return ov;
+  };
+  std::vector<double> box_overlap;  // saved bed: each sphere's overlap with the rigid box it stood against
   if (from_saved) {  // where the rigid sleeper's bottom was (a pad's bottom goes there)
     const auto& rs = saved.sleepers[static_cast<std::size_t>(saved_sleeper)];
     top = 1e300;
     for (const auto& v : sys.mesh(rs.mesh).vertices) top = std::min(top, v.z());
     cx = rs.x_centre;
+    if (!resume_coupled) box_overlap = overlaps_with(rs.mesh, top);
     sys.retire_mesh(rs.mesh);
   }
   for (int s = 0; s < sys.sphere_count() && !resume_coupled && !from_saved; ++s) {
@@ -496,30 +515,27 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // On a saved bed the sleeper (and a pad under it) takes the rigid sleeper's place. A pad raises
   // the sleeper by its thickness, into stones beside the rigid sleeper's top (crib stones, the
   // shoulder at its end). Stones with their centre above the rigid sleeper's bottom that the new
-  // surface overlaps by more than 2 % of a sphere's radius are taken out of the bed: frozen and
-  // set aside above it, where they touch nothing; the summary counts them. The stones under the
+  // surface overlaps by more than 2 % of a sphere's radius beyond their overlap with the rigid
+  // box, or whose centre lies inside the new sleeper, are taken out of the bed: frozen and set
+  // aside above it, where they touch nothing; the summary counts them. The stones under the
   // sleeper are never moved.
   if (from_saved && resume_coupled) sum.stones_set_aside = resumed.at("placement").value("set_aside", 0);
   if (from_saved && !resume_coupled) {
     const dem::TriangleMesh& dm = sys.mesh(body.dem_mesh());
     dem::Vec3 lo = dm.vertices.front(), hi = lo;
     for (const auto& v : dm.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+    const std::vector<double> ov = overlaps_with(body.dem_mesh(), top);
     std::vector<int> aside;
     double zmax = -1e300;
     for (int sp = 0; sp < sys.sphere_count(); ++sp) zmax = std::max(zmax, sys.sphere_position(sp).z() + sys.sphere_radius(sp));
     for (int sp = 0; sp < sys.sphere_count(); ++sp) {
       const dem::Vec3& x = sys.sphere_position(sp);
-      const double r = sys.sphere_radius(sp);
-      const int b = sys.sphere_body(sp);
-      if (x.z() <= top || (x.array() < lo.array() - r).any() || (x.array() > hi.array() + r).any()) continue;
-      if (!aside.empty() && aside.back() == b) continue;
-      for (const auto& tr : dm.triangles) {
-        const auto cp = dem::closest_point_on_triangle(x, dm.vertices[tr[0]], dm.vertices[tr[1]], dm.vertices[tr[2]]);
-        if (r - (x - cp.point).norm() > 0.02 * r) {
-          aside.push_back(b);
-          break;
-        }
-      }
+      const auto k = static_cast<std::size_t>(sp);
+      // Deeper into the new surface than it stood against the box, or with its centre inside the
+      // new sleeper's volume (the DEM does not see its top faces).
+      const bool deeper = ov[k] - box_overlap[k] > 0.02 * sys.sphere_radius(sp);
+      const bool inside = x.z() > top && (x.array() > lo.array()).all() && (x.array() < hi.array()).all();
+      if (deeper || inside) aside.push_back(sys.sphere_body(sp));
     }
     std::sort(aside.begin(), aside.end());
     aside.erase(std::unique(aside.begin(), aside.end()), aside.end());

@@ -15,6 +15,7 @@
 #include "solver/bed/builder.h"
 #include "solver/common/atomic_file.h"
 #include "solver/coupling/scene.h"
+#include "solver/dem/system.h"
 #include "solver/loading/loading.h"
 #include "solver/probes/probes.h"
 
@@ -197,11 +198,10 @@ json run_paper(const PaperOptions& o) {
         };
         try {
           coupling::run_coupled_scene(scene, "", co);
-        } catch (const coupling::CoupledRunStopped&) {
-          throw;  // stopped: the same command continues it
-        } catch (const std::exception& e) {
-          // A case that fails (a blow-up, an overlap beyond the guard) does not stop the others;
-          // the report marks it failed and the next run tries it again.
+        } catch (const dem::BlowUpError& e) {
+          // A case whose run blows up (a body too fast, an overlap beyond the guard) does not
+          // stop the others; the report marks it failed and the next run tries it again. Any
+          // other error (the scene, the disk) stops the command.
           write_file_atomic((dir / "error.txt").string(), std::string(e.what()) + "\n");
           cases.push_back({{"name", name}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()}, {"error", e.what()}});
           continue;
@@ -211,6 +211,9 @@ json run_paper(const PaperOptions& o) {
       cases.push_back({{"name", name}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()},
                        {"summary", json::parse(read_file(summary_file.string()))}});
     }
+  bool any = false;
+  for (const auto& c : cases) any = any || !c.contains("error");
+  if (!any) throw std::runtime_error("paper: every case failed; the first: " + cases.front().at("error").get<std::string>());
   return write_paper_report(o, cases);
 }
 
@@ -288,6 +291,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     bool all = true, any = false;
     json per = json::array();
     for (const auto& r : rows) {
+      all = all && r.error.empty();  // a failed case decides nothing: not reproduced
       if (!r.point_acc.count("2") || !r.point_acc.count("3") || !r.point_acc.count("4")) continue;
       any = true;
       const double a2 = r.point_acc.at("2"), a3 = r.point_acc.at("3"), a4 = r.point_acc.at("4");
@@ -309,9 +313,11 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   }
   {  // 5. USP lowers the peak ballast acceleration at most points (points 2, 3, 4 at each pressure).
     int lower = 0, pairs = 0;
+    bool complete = true;
     json per = json::array();
     for (double p : o.pressures_MPa) {
       const Row *a = find(p, false), *b = find(p, true);
+      complete = complete && a->error.empty() && b->error.empty();
       for (const auto& [pt, acc] : a->point_acc) {
         if (!b->point_acc.count(pt)) continue;
         ++pairs;
@@ -319,7 +325,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
         per.push_back({{"pressure_MPa", p}, {"point", pt}, {"change_percent", figure(change(acc, b->point_acc.at(pt)))}});
       }
     }
-    findings.push_back({{"finding", "USP lowers the peak ballast acceleration at most points"}, {"reproduced", pairs > 0 && 2 * lower > pairs},
+    findings.push_back({{"finding", "USP lowers the peak ballast acceleration at most points"}, {"reproduced", complete && pairs > 0 && 2 * lower > pairs},
                         {"lower", lower}, {"of", pairs}, {"per_point", per}});
   }
   {  // 6. The peak ballast acceleration grows with load: at every point, without the pad, the
@@ -327,9 +333,10 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     const double plo = *std::min_element(o.pressures_MPa.begin(), o.pressures_MPa.end());
     const double phi = *std::max_element(o.pressures_MPa.begin(), o.pressures_MPa.end());
     const Row *a = find(plo, false), *b = find(phi, false);
-    bool all = phi > plo && !a->point_acc.empty();
+    bool all = phi > plo && a->error.empty() && b->error.empty() && !a->point_acc.empty();
     json per = json::array();
     for (const auto& [pt, acc] : a->point_acc) {
+      all = all && b->point_acc.count(pt);
       if (!b->point_acc.count(pt)) continue;
       per.push_back({{"point", pt}, {"low_m_s2", acc}, {"high_m_s2", b->point_acc.at(pt)}});
       all = all && b->point_acc.at(pt) > acc;
@@ -380,7 +387,8 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
      << f(s, 4) << "; with USP the `" << o.pad_model << "` pad of " << f(s * o.pad_stiffness * 1e-6, 4) << " kN/mm (the study's 80 kN/mm × the same factor), "
      << f(1e3 * o.pad_thickness) << " mm.\n\n"
      << "The factor keeps the mean stress under the sleeper relative to the ballast's Young's modulus as on the slice preset "
-        "(the study's sleeper, 0.5 GPa) at the study's load: (sleeper base area / 0.78 m²) × (E / 0.5 GPa); 1 on the slice. "
+        "(the study's sleeper, 0.5 GPa) at the study's load, and the study's load on stiffer stones: (sleeper base area / 0.78 m²) × "
+        "min(1, E / 0.5 GPa); 1 on the slice. "
         "How far this model is from the study's: the study had seven sleepers, a compacted bed (50 preload cycles, e = 0.332), "
         "20–40 spheres per stone and near-real granite stiffness (G ≈ 1e10 Pa); settlement figures at another scale are compared "
         "by their ratios and trends, not their millimetres.\n\n";

@@ -3,7 +3,8 @@
 # The saved bed reloads from its checkpoint at the new modulus; its step is the old one × √(1/10)
 # (the Rayleigh step at the same fraction); the packing dilates only slightly (the overlaps
 # shrink, the stones do not rearrange) and lifts the sleeper by a fraction of a millimetre;
-# the stones come to rest. The same modulus again is refused, naming it, with the bed untouched.
+# the stones come to rest. The same modulus again, or a ramp too short for its stages, is refused
+# with the reason and the bed untouched.
 set -uo pipefail
 BIN="$1" BED="$2" OUT="$3"
 rm -rf "$OUT"
@@ -41,5 +42,7 @@ PY
 before=$(sha256sum "$OUT/bed.json" | cut -d' ' -f1)
 "$BIN" bed stiffen "$OUT" --modulus 1e9 --threads 1 --quiet > "$OUT.again" 2>&1 && fail "the same modulus again was accepted"
 grep -q "already have 1.000 GPa" "$OUT.again" || fail "the refusal does not name the modulus: $(cat "$OUT.again")"
+"$BIN" bed stiffen "$OUT" --modulus 2e9 --ramp 1e-4 --stages 1000 --threads 1 --quiet > "$OUT.jump" 2>&1 && fail "a ramp of sub-step stages was accepted"
+grep -q "under 10 steps" "$OUT.jump" || fail "the refusal of a one-jump ramp does not say why: $(cat "$OUT.jump")"
 [ "$(sha256sum "$OUT/bed.json" | cut -d' ' -f1)" = "$before" ] || fail "a refused stiffening changed the bed"
 echo "the stiffened bed reloads at its new modulus"

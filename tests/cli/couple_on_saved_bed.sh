@@ -41,10 +41,10 @@ for model in ['none', 'hex8', 'springs']:
           f"settlement {1e3 * settle[model]:.4f} mm")
 aside = {m: json.load(open(f'{out}/{m}.out'))['stones_set_aside'] for m in ['none', 'hex8', 'springs']}
 # The sleeper without a pad stands where the rigid one stood: no stone is in its way. A pad
-# raises it by 11 mm into the stones beside the rigid sleeper's top: a few are set aside (never
-# more than 1 % of the bed).
+# raises it by 11 mm into the stones beside the rigid sleeper's top: some are set aside (on
+# this bed at least one, never more than 1 % of the bed).
 bodies = json.load(open(f'{out}/none.out'))['bodies']
-good = aside['none'] == 0 and all(0 <= aside[m] <= 0.01 * bodies for m in ['hex8', 'springs'])
+good = aside['none'] == 0 and all(1 <= aside[m] <= 0.01 * bodies for m in ['hex8', 'springs'])
 ok = ok and good
 print(f"{'ok  ' if good else 'FAIL'} stones set aside: {aside} of {bodies}")
 for model in ['hex8', 'springs']:

@@ -170,6 +170,10 @@ TEST(Paper, AFailedCaseIsMarkedAndDecidesNothing) {
   EXPECT_FALSE(r["sound"].get<bool>());
   EXPECT_FALSE(r["findings"][0]["reproduced"].get<bool>());  // USP lowers settlement: not at 25 MPa
   EXPECT_FALSE(r["findings"][3]["reproduced"].get<bool>());  // the exponent needs all three
+  // The acceleration findings hold in the cases that ran, but a failed case decides them false.
+  EXPECT_FALSE(r["findings"][2]["reproduced"].get<bool>());
+  EXPECT_FALSE(r["findings"][4]["reproduced"].get<bool>());
+  EXPECT_FALSE(r["findings"][5]["reproduced"].get<bool>());
   EXPECT_EQ(r["cases"][4]["error"], "overlap beyond max_overlap_fraction at step 12");
   EXPECT_TRUE(r["cases"][4]["settlement_mm"].is_null());
   EXPECT_NEAR(r["cases"][0]["settlement_mm"].get<double>(), 4.55 * std::pow(axle_weight(15) / axle_weight(20), 2.5), 1e-9);
