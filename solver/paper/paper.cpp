@@ -382,7 +382,12 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   md << "# The study's cases on this bed\n\n"
      << "Bed `" << o.bed_dir << "` (" << rep.at("preset").get<std::string>() << " preset, " << rep.at("stones") << " stones, "
      << rep.at("spheres") << " spheres, " << rep.at("preload_cycles") << " preload cycles, void ratio (spheres) "
-     << f(ac.at("void_ratio_spheres").get<double>()) << " against the study's 0.332). Each case: the flexible sleeper 4 on the bed, F4 = ½A0[sin(2πft − π/2) + 1] at "
+     << f(ac.at("void_ratio_spheres").get<double>()) << " against the study's 0.332; stones of " << f(bed_options.ballast.youngs_modulus / 1e9)
+     << " GPa";
+  for (const auto& st : rep.value("stiffening", json::array()))
+    md << ", stiffened from " << f(st.at("from_Pa").get<double>() / 1e9) << " GPa after packing (the sleeper rose "
+       << f(st.at("sleeper_rise_mm").get<double>()) << " mm)";
+  md << "). Each case: the flexible sleeper 4 on the bed, F4 = ½A0[sin(2πft − π/2) + 1] at "
      << f(o.frequency_Hz) << " Hz for " << f(o.cycles) << " cycles; A0 the calibration table's axle weight (15/20/25 MPa → 18.8/25/31 t) × "
      << f(s, 4) << "; with USP the `" << o.pad_model << "` pad of " << f(s * o.pad_stiffness * 1e-6, 4) << " kN/mm (the study's 80 kN/mm × the same factor), "
      << f(1e3 * o.pad_thickness) << " mm.\n\n"
