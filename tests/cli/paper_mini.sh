@@ -3,7 +3,8 @@
 # coupled cases, the report with its tables, plots and findings. The load factor is the bed's
 # (0.2 × 0.06 m sleeper base over 2.6 × 0.30 m, times 0.1 over 0.5 GPa); each case's load
 # peaks at its half sleeper's share of A0 (within 0.2 %: the 1 ms sampling) with A0 = the factor × the calibration table's axle weight;
-# the same command again keeps the finished cases and writes the same paper.json.
+# the same command again keeps the finished cases and writes the same paper.json. The pad lowers
+# the settlement and the peak acceleration falls with depth on this bed, as in the study.
 set -euo pipefail
 BIN="$1" BED="$2" OUT="$3"
 rm -rf "$OUT"
@@ -37,6 +38,16 @@ check(p['sound'], 'every case sound (interface works within 5 %)')
 check(len(p['findings']) == 6 and all(isinstance(f['reproduced'], bool) for f in p['findings']), 'six findings, each decided')
 for f in p['findings']:
     print(f"     finding: {f['finding']}: {'reproduced' if f['reproduced'] else 'not reproduced'}")
+# Two of the study's four findings hold on this bed in one cycle, and are required here: the
+# pad lowers the settlement at both pressures (by 13 % and 24 %; the study: 15–28 %), and the
+# low-passed peak acceleration falls with depth (points 2 > 3 > 4) in every case. The pad's
+# higher contact count and the superlinear settlement do not hold on this bed (the report says so).
+f = {x['finding']: x for x in p['findings']}
+red = [x['reduction_percent'] for x in f['USP lowers settlement']['per_pressure']]
+check(f['USP lowers settlement']['reproduced'] and all(r > 5 for r in red), f'USP lowers settlement: by {red} %')
+depth = f['peak ballast acceleration falls with depth (points 2 > 3 > 4)']
+check(depth['reproduced'] and len(depth['per_case']) == 4,
+      'peak acceleration falls with depth: ' + '; '.join(f"{c['case']} {c['point2_m_s2']:.3g} > {c['point3_m_s2']:.3g} > {c['point4_m_s2']:.3g}" for c in depth['per_case']))
 md = open(out + '/report.md').read()
 for h in ['## Settlement (the study\'s Table 4)', '## Sleeper–ballast contacts (the study\'s Table 3)',
           '## Ballast acceleration against depth', '## The study\'s qualitative findings', '## Soundness of each case', 'plots/settlement.png']:
