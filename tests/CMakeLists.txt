@@ -16,6 +16,7 @@ add_executable(bedtwin_tests
   bed/test_stones.cpp
   bed/test_calibrate.cpp
   bed/test_builder.cpp
+  bed/test_probes.cpp
   paper/test_paper.cpp
 )
 target_link_libraries(bedtwin_tests PRIVATE bedtwin_paper bedtwin_probes bedtwin_bed bedtwin_coupling bedtwin_verify bedtwin_mfbd bedtwin_dem bedtwin_protocol bedtwin_db bedtwin_analysis GTest::gtest_main nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)

@@ -98,6 +98,7 @@ json CoupledSummary::to_json() const {
               {"peak_acceleration_after_m_s2", peak_acceleration_after},
               {"program", program},
               {"points", points},
+              {"forces_by_depth_at_peak_load", forces_at_peak},
               {"files", files}};
 }
 
@@ -608,6 +609,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // Peaks from 0.5 s on, as the study reports accelerations; over the whole of a shorter run.
   const double peaks_after = static_cast<double>(steps) * fe_dt > 0.5 ? 0.5 : 0.0;
   double contacts_max = 0, contacts_sum = 0, peak_after = 0, last_t = 0;
+  double force_peak_load = -1e300;  // the load at which forces_at_peak was taken
 
   // Rows go out as they are sampled, so a run stopped early keeps what it computed; a resumed
   // run cuts the file back to the rows of its saved state and goes on.
@@ -632,6 +634,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     contacts_sum = l.at("contacts_sum");
     peak_after = l.at("peak_after");
     last_t = l.at("last_t");
+    if (l.contains("forces_at_peak")) {
+      sum.forces_at_peak = l.at("forces_at_peak");
+      force_peak_load = l.at("force_peak_load");
+    }
     if (tracker) {
       point_vz = l.at("point_vz").get<std::vector<double>>();
       point_amax = l.at("point_amax").get<std::vector<double>>();
@@ -682,6 +688,14 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     sum.final_settlement = settle;
     sum.peak_acceleration = std::max(sum.peak_acceleration, std::abs(acc));
     if (t >= peaks_after) peak_after = std::max(peak_after, std::abs(acc));
+    if (from_saved && load > force_peak_load) {  // the force network under the sleeper at the largest load so far
+      force_peak_load = load;
+      const auto& sec = saved.options.section;
+      const double xc = saved.sleepers[static_cast<std::size_t>(saved_sleeper)].x_centre, hl = 0.5 * sec.sleeper_length;
+      sum.forces_at_peak = {{"time_s", t}, {"load_N", load},
+                            {"layers", probes::to_json(probes::forces_by_depth(sys, xc - 0.5 * sec.sleeper_width, xc + 0.5 * sec.sleeper_width,
+                                                                                half ? 0.0 : -hl, hl, top, sec.depth_below_sleeper, 7))}};
+    }
     contacts_max = std::max(contacts_max, contacts);
     contacts_sum += contacts;
     reaction_sum += reaction;
@@ -706,6 +720,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
               {"final_settlement", sum.final_settlement}, {"peak_acceleration", sum.peak_acceleration},
               {"frame_times", frame_times}, {"csv_bytes", static_cast<std::uintmax_t>(csv.tellp())},
               {"contacts_max", contacts_max}, {"contacts_sum", contacts_sum}, {"peak_after", peak_after}, {"last_t", last_t},
+              {"forces_at_peak", sum.forces_at_peak}, {"force_peak_load", force_peak_load},
               {"point_vz", point_vz}, {"point_amax", point_amax}, {"point_dmax", point_dmax}};
     journal.save({{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
                   {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}, {"set_aside", sum.stones_set_aside}}}, {"body", body.state()},

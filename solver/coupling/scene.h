@@ -64,6 +64,9 @@ struct CoupledSummary {
   // points of a saved bed (peak acceleration, displacement).
   double contacts_max = 0, contacts_mean = 0, peaks_after = 0, peak_acceleration_after = 0;
   nlohmann::json program, points;
+  // A saved bed: the stone–stone contact forces under the sleeper by depth (probes::
+  // forces_by_depth, 7 layers down to the base) at the sample of the largest load.
+  nlohmann::json forces_at_peak;
   std::vector<std::pair<std::string, std::string>> columns;  // of series.csv (name, unit)
   std::vector<std::string> files;
   nlohmann::json to_json() const;

@@ -233,16 +233,18 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     std::map<std::string, double> point_acc, point_acc_raw, point_depth;  // point_acc: low-passed (accel_lowpass_Hz > 0)
     std::map<std::string, std::vector<double>> series;
     std::string error;  // a case that failed: no figures (NaN), its error instead
+    std::vector<double> layer_mean;  // mean stone–stone contact force by depth under the sleeper at peak load, N
+    std::vector<std::array<double, 2>> layer_depth;  // mm
   };
   std::vector<Row> rows;
   for (const auto& c : cases) {
     if (c.contains("error")) {
-      rows.push_back({c.at("pressure_MPa"), c.at("usp"), NAN, NAN, NAN, NAN, NAN, {}, {}, {}, {}, c.at("error").get<std::string>()});
+      rows.push_back({c.at("pressure_MPa"), c.at("usp"), NAN, NAN, NAN, NAN, NAN, {}, {}, {}, {}, c.at("error").get<std::string>(), {}, {}});
       continue;
     }
     const json& sm = c.at("summary");
     Row r{c.at("pressure_MPa"), c.at("usp"), 1e3 * sm.at("final_settlement_m").get<double>(), sm.at("sleeper_contacts").at("max"),
-          sm.at("sleeper_contacts").at("mean"), sm.at("peak_acceleration_after_m_s2"), sm.value("interface_work_mismatch", 0.0), {}, {}, {}, {}, {}};
+          sm.at("sleeper_contacts").at("mean"), sm.at("peak_acceleration_after_m_s2"), sm.value("interface_work_mismatch", 0.0), {}, {}, {}, {}, {}, {}, {}};
     r.series = read_series(fs::path(c.at("dir").get<std::string>()) / "output" / "series.csv");
     if (sm.contains("points") && sm["points"].is_array())
       for (const auto& pt : sm["points"]) {
@@ -252,6 +254,11 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
         const auto col = r.series.find("point" + name + "_acceleration_m/s^2");
         if (o.accel_lowpass_Hz > 0 && col != r.series.end())
           r.point_acc[name] = lowpass_peak(r.series.at("time_s"), col->second, sm.value("peaks_after_s", 0.0), o.accel_lowpass_Hz);
+      }
+    if (sm.contains("forces_by_depth_at_peak_load") && sm["forces_by_depth_at_peak_load"].is_object())
+      for (const auto& l : sm["forces_by_depth_at_peak_load"].at("layers")) {
+        r.layer_mean.push_back(l.at("mean_N"));
+        r.layer_depth.push_back({l.at("depth_mm")[0].get<double>(), l.at("depth_mm")[1].get<double>()});
       }
     rows.push_back(std::move(r));
   }
@@ -343,6 +350,32 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     }
     findings.push_back({{"finding", "peak ballast acceleration grows with load (without USP, every point)"}, {"reproduced", all},
                         {"low_MPa", plo}, {"high_MPa", phi}, {"per_point", per}});
+  }
+  {  // 7. The contact forces under the sleeper decay with depth: at peak load the mean force of the
+     // top layer above the deepest layer's, every case.
+    bool all = true, any = false;
+    json per = json::array();
+    for (const auto& r : rows) {
+      all = all && r.error.empty();
+      if (r.layer_mean.size() < 2) continue;
+      any = true;
+      per.push_back({{"case", case_name(r.p, r.usp)}, {"top_N", r.layer_mean.front()}, {"bottom_N", r.layer_mean.back()}});
+      all = all && r.layer_mean.front() > r.layer_mean.back();
+    }
+    findings.push_back({{"finding", "contact forces under the sleeper decay with depth (top layer > deepest, at peak load)"},
+                        {"reproduced", any && all}, {"per_case", per}});
+  }
+  {  // 8. USP lowers the contact forces under the sleeper: the top layer's mean at peak load, every pressure.
+    bool all = true;
+    json per = json::array();
+    for (double p : o.pressures_MPa) {
+      const Row *a = find(p, false), *b = find(p, true);
+      const bool have = !a->layer_mean.empty() && !b->layer_mean.empty();
+      per.push_back({{"pressure_MPa", p}, {"change_percent", have ? figure(change(a->layer_mean.front(), b->layer_mean.front())) : json()}});
+      all = all && have && b->layer_mean.front() < a->layer_mean.front();
+    }
+    findings.push_back({{"finding", "USP lowers the contact forces under the sleeper (top layer, at peak load)"}, {"reproduced", all},
+                        {"per_pressure_force", per}});
   }
 
   // Plots: settlement and contacts over time; peak acceleration against depth.
@@ -467,6 +500,25 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     md << ".\n";
   }
   md << "\n";
+  {  // The force network under the sleeper by depth at peak load.
+    const Row* any = nullptr;
+    for (const auto& r : rows)
+      if (!r.layer_depth.empty()) any = &r;
+    if (any) {
+      md << "## Contact forces under sleeper 4 by depth (at peak load)\n\nMean stone–stone contact force (N) in layers below the sleeper's "
+            "bottom, under its footprint, at the sample of the largest load:\n\n| case |";
+      for (const auto& d : any->layer_depth) md << " " << f(d[0]) << "–" << f(d[1]) << " mm |";
+      md << "\n|---|";
+      for (std::size_t k = 0; k < any->layer_depth.size(); ++k) md << "---|";
+      md << "\n";
+      for (const auto& r : rows) {
+        md << "| " << case_name(r.p, r.usp) << " |";
+        for (std::size_t k = 0; k < any->layer_depth.size(); ++k) md << " " << (k < r.layer_mean.size() ? f(r.layer_mean[k]) : "–") << " |";
+        md << "\n";
+      }
+      md << "\n";
+    }
+  }
   md << "## The study's qualitative findings\n\n| finding | reproduced | figures |\n|---|---|---|\n";
   for (const auto& fd : findings) {
     std::string figs;
@@ -478,9 +530,21 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
         else figs += pct(v(pp["max_change_percent"])) + " max, " + pct(v(pp["mean_change_percent"])) + " mean";
       }
     if (fd.contains("per_case"))
-      for (const auto& pc : fd["per_case"])
+      for (const auto& pc : fd["per_case"]) {
+        if (!pc.contains("point2_m_s2")) continue;
         figs += (figs.empty() ? "" : "; ") + pc.at("case").get<std::string>() + ": " + f(pc["point2_m_s2"].get<double>()) + " > " +
                 f(pc["point3_m_s2"].get<double>()) + " > " + f(pc["point4_m_s2"].get<double>()) + " m/s²?";
+      }
+    if (fd.contains("per_pressure_force"))
+      for (const auto& pp : fd["per_pressure_force"])
+        figs += (figs.empty() ? "" : "; ") + f(pp.at("pressure_MPa").get<double>()) + " MPa: " +
+                pct(pp["change_percent"].is_number() ? pp["change_percent"].get<double>() : NAN) + " with the pad";
+    if (fd.contains("per_case") && !fd["per_case"].empty() && fd["per_case"][0].contains("top_N")) {
+      figs.clear();
+      for (const auto& pc : fd["per_case"])
+        figs += (figs.empty() ? "" : "; ") + pc.at("case").get<std::string>() + ": " + f(pc["top_N"].get<double>()) + " N > " +
+                f(pc["bottom_N"].get<double>()) + " N?";
+    }
     if (fd.contains("lower")) figs = std::to_string(fd["lower"].get<int>()) + " of " + std::to_string(fd["of"].get<int>()) + " point peaks lower with the pad";
     if (fd.contains("low_MPa"))
       for (const auto& pp : fd["per_point"])
@@ -524,6 +588,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
                                {"sleeper_peak_acceleration_m_s2", figure(r.sleeper_acc)}, {"interface_work_mismatch", figure(r.mismatch)},
                                {"point_peak_acceleration_m_s2", r.point_acc},
                                {"point_peak_acceleration_unfiltered_m_s2", r.point_acc_raw},
+                               {"contact_force_by_depth_N", r.layer_mean},
                                {"error", r.error.empty() ? json() : json(r.error)}});
   write_file_atomic((out / "paper.json").string(), result.dump(2) + "\n");
   return result;

@@ -68,6 +68,36 @@ std::vector<MonitoringPoint> study_points(const bed::Bed& bed) {
 
 double point_radius(const bed::CrossSection& section) { return 0.06 * section.depth_below_sleeper / 0.35; }
 
+std::vector<ForceLayer> forces_by_depth(const dem::DemSystem& sys, double x_lo, double x_hi, double y_lo, double y_hi, double z_top,
+                                        double depth, int bins) {
+  if (!(depth > 0) || bins < 1) throw std::invalid_argument("forces_by_depth: depth and bins must be positive");
+  std::vector<ForceLayer> out(static_cast<std::size_t>(bins));
+  const double h = depth / bins;
+  for (int k = 0; k < bins; ++k) out[static_cast<std::size_t>(k)].depth_lo = k * h, out[static_cast<std::size_t>(k)].depth_hi = (k + 1) * h;
+  std::vector<double> sum(out.size(), 0.0);
+  for (const auto& c : sys.contacts()) {
+    if (c.j < 0) continue;  // walls and meshes: not the stones' network
+    const Vec3& x = c.point;
+    if (x.x() < x_lo || x.x() > x_hi || x.y() < y_lo || x.y() > y_hi) continue;
+    const double d = z_top - x.z();
+    if (d < 0 || d >= depth) continue;
+    const auto k = static_cast<std::size_t>(std::min(bins - 1, static_cast<int>(d / h)));
+    const double f = c.force.norm();
+    ++out[k].contacts;
+    sum[k] += f;
+    out[k].max_N = std::max(out[k].max_N, f);
+  }
+  for (std::size_t k = 0; k < out.size(); ++k) out[k].mean_N = out[k].contacts ? sum[k] / out[k].contacts : 0.0;
+  return out;
+}
+
+nlohmann::json to_json(const std::vector<ForceLayer>& layers) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const auto& l : layers)
+    a.push_back({{"depth_mm", {1e3 * l.depth_lo, 1e3 * l.depth_hi}}, {"contacts", l.contacts}, {"mean_N", l.mean_N}, {"max_N", l.max_N}});
+  return a;
+}
+
 PointTracker::PointTracker(const dem::DemSystem& sys, std::vector<MonitoringPoint> points, double radius)
     : points_(std::move(points)), members_(points_.size()) {
   for (std::size_t p = 0; p < points_.size(); ++p) {

@@ -51,6 +51,19 @@ class PointTracker {
 // mean stones of the TB/T 2140 grade), in proportion on others.
 double point_radius(const bed::CrossSection& section);
 
+// The contact forces under a sleeper by depth [the study: they fan out from under the sleeper
+// and decay with depth]: the stone–stone contacts whose contact point lies in the box
+// x ∈ [x_lo, x_hi], y ∈ [y_lo, y_hi], in `bins` equal layers from z_top down to z_top − depth;
+// per layer its depth range below z_top, the contacts and the mean and largest force magnitude.
+struct ForceLayer {
+  double depth_lo = 0, depth_hi = 0;  // m below z_top
+  int contacts = 0;
+  double mean_N = 0, max_N = 0;
+};
+std::vector<ForceLayer> forces_by_depth(const dem::DemSystem& sys, double x_lo, double x_hi, double y_lo, double y_hi, double z_top,
+                                        double depth, int bins);
+nlohmann::json to_json(const std::vector<ForceLayer>& layers);
+
 struct BedRunOptions {
   double sample_hz = 1000;          // series sampling
   // m: stones whose centroid lies this close to a point stand for it (at least the 3 nearest);

@@ -35,7 +35,7 @@ for c in p['cases']:
     check((s['points'] is not None) and len(s['points']) == 3 and s['interface_work_mismatch'] < 0.05,
           f"{c['name']}: points 2-4, interface works {100 * s['interface_work_mismatch']:.2f} % apart")
 check(p['sound'], 'every case sound (interface works within 5 %)')
-check(len(p['findings']) == 6 and all(isinstance(f['reproduced'], bool) for f in p['findings']), 'six findings, each decided')
+check(len(p['findings']) == 8 and all(isinstance(f['reproduced'], bool) for f in p['findings']), 'eight findings, each decided')
 for f in p['findings']:
     print(f"     finding: {f['finding']}: {'reproduced' if f['reproduced'] else 'not reproduced'}")
 # Two of the study's four findings hold on this bed in one cycle, and are required here: the

@@ -118,7 +118,7 @@ class BedServiceTest(unittest.TestCase):
             ps = r["summary"]
             self.assertEqual([x["name"] for x in ps["cases"]], ["20MPa-none", "20MPa-usp"])
             self.assertEqual(ps["bed"]["job"], job["job_id"])
-            self.assertEqual(len(ps["findings"]), 6)
+            self.assertEqual(len(ps["findings"]), 8)
             t = r["series"]["time"]["values"]
             self.assertAlmostEqual(t[-1], 0.1, delta=0.002)  # one cycle at 10 Hz
             for n in names:
@@ -130,7 +130,7 @@ class BedServiceTest(unittest.TestCase):
             self.assertTrue((self.srv.data / "runs" / str(pj["job_id"]) / "report" / "report.md").is_file())
             # The dashboard shows the findings, the cases and the report's plots of a paper job.
             dom = chromium("--dump-dom", f"http://127.0.0.1:{self.srv.http_port}/?job={pj['job_id']}").stdout
-            self.assertEqual(len(re.findall(r'<tr data-finding="[^$]', dom)), 6, dom[-3000:])
+            self.assertEqual(len(re.findall(r'<tr data-finding="[^$]', dom)), 8, dom[-3000:])
             self.assertIn("20MPa-usp", dom)
             self.assertEqual(len(re.findall(r'<img alt="(settlement|acceleration-depth)"', dom)), 2, dom[-3000:])
 

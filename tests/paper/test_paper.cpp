@@ -32,15 +32,21 @@ struct FakeCases {
     o.bed_dir = (root / "bed").string();
     o.out_dir = (root / "out").string();
   }
-  void add(double p, bool usp, double settlement_mm, double contacts_mean, std::array<double, 3> points, double mismatch = 0.01) {
+  void add(double p, bool usp, double settlement_mm, double contacts_mean, std::array<double, 3> points, double mismatch = 0.01,
+           std::vector<double> layers = {}) {
     const fs::path dir = root / "out" / "cases" / (std::to_string(static_cast<int>(p)) + (usp ? "-usp" : "-none"));
     fs::create_directories(dir / "output");
     json pts = json::array();
     const char* names[] = {"2", "3", "4"};
     const double depths[] = {0.05, 0.2, 0.35};
     for (int k = 0; k < 3; ++k) pts.push_back({{"point", names[k]}, {"depth_m", depths[k]}, {"peak_acceleration_m_s2", points[k]}});
-    const json s{{"final_settlement_m", 1e-3 * settlement_mm}, {"sleeper_contacts", {{"max", contacts_mean + 5}, {"mean", contacts_mean}}},
-                 {"peak_acceleration_after_m_s2", 1.0}, {"points", pts}, {"interface_work_mismatch", mismatch}};
+    json s{{"final_settlement_m", 1e-3 * settlement_mm}, {"sleeper_contacts", {{"max", contacts_mean + 5}, {"mean", contacts_mean}}},
+           {"peak_acceleration_after_m_s2", 1.0}, {"points", pts}, {"interface_work_mismatch", mismatch}};
+    if (!layers.empty()) {
+      json ls = json::array();
+      for (std::size_t k = 0; k < layers.size(); ++k) ls.push_back({{"depth_mm", {50.0 * k, 50.0 * (k + 1)}}, {"contacts", 10}, {"mean_N", layers[k]}, {"max_N", 2 * layers[k]}});
+      s["forces_by_depth_at_peak_load"] = {{"time_s", 0.05}, {"load_N", 1e5}, {"layers", ls}};
+    }
     std::ofstream(dir / "output" / "summary.json") << s.dump();
     std::ofstream(dir / "output" / "series.csv") << "time_s,sleeper_settlement_m,sleeper_contacts\n0,0,0\n0.5," << 1e-3 * settlement_mm << ","
                                                  << contacts_mean << "\n";
@@ -72,14 +78,17 @@ TEST(Paper, TheLoadFactorIsOneOnTheSlicePresetAndFollowsAreaAndStiffness) {
 TEST(Paper, FindingsAreDecidedFromTheCasesFigures) {
   FakeCases fc("findings");
   // Settlement ∝ F^2.5 (the study's sensitivity), 20 % lower with the pad; more contacts with
-  // it; accelerations falling with depth, growing with load, lower with the pad.
+  // it; accelerations falling with depth, growing with load, lower with the pad; contact forces
+  // under the sleeper falling with depth and lower with the pad.
   for (double p : {15.0, 20.0, 25.0}) {
     const double s = 4.55 * std::pow(axle_weight(p) / axle_weight(20), 2.5), k = p / 20;
-    fc.add(p, false, s, 30, {3 * k, 2 * k, 1 * k});
-    fc.add(p, true, 0.8 * s, 31, {2.5 * k, 1.5 * k, 0.5 * k});
+    fc.add(p, false, s, 30, {3 * k, 2 * k, 1 * k}, 0.01, {900 * k, 500 * k, 300 * k});
+    fc.add(p, true, 0.8 * s, 31, {2.5 * k, 1.5 * k, 0.5 * k}, 0.01, {700 * k, 450 * k, 300 * k});
   }
   const json r = paper::write_paper_report(fc.o, fc.cases);
-  ASSERT_EQ(r["findings"].size(), 6u);
+  ASSERT_EQ(r["findings"].size(), 8u);
+  EXPECT_NEAR(r["findings"][7]["per_pressure_force"][1]["change_percent"].get<double>(), -100.0 * 2 / 9, 1e-9);
+  EXPECT_NE(read_text(fs::path(fc.o.out_dir) / "report.md").find("## Contact forces under sleeper 4 by depth"), std::string::npos);
   for (const auto& f : r["findings"]) EXPECT_TRUE(f["reproduced"].get<bool>()) << f.dump();
   EXPECT_NEAR(r["findings"][3]["exponent"].get<double>(), 2.5, 1e-9);
   EXPECT_TRUE(r["sound"].get<bool>());
