@@ -530,7 +530,11 @@ int run_paper(Options& o) {
                c["settlement_mm"].get<double>(), c["contacts_max"].get<double>(), c["contacts_mean"].get<double>(),
                c["sleeper_peak_acceleration_m_s2"].get<double>());
   }
-  for (const auto& f : r["findings"]) fmt::print("  {}: {}\n", f["finding"].get<std::string>(), f["reproduced"].get<bool>() ? "reproduced" : "NOT reproduced");
+  for (const auto& f : r["findings"])
+    fmt::print("  {}: {}\n", f["finding"].get<std::string>(),
+               f.contains("recorded") && !f["recorded"].get<bool>() ? "not recorded in these cases"
+               : f["reproduced"].get<bool>()                         ? "reproduced"
+                                                                     : "NOT reproduced");
   fmt::print("  report: {}\n", r["report"].get<std::string>());
   return 0;
 }

@@ -363,7 +363,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       all = all && r.layer_mean.front() > r.layer_mean.back();
     }
     findings.push_back({{"finding", "contact forces under the sleeper decay with depth (top layer > deepest, at peak load)"},
-                        {"reproduced", any && all}, {"per_case", per}});
+                        {"reproduced", any && all}, {"per_case", per}, {"recorded", any}});
   }
   {  // 8. USP lowers the contact forces under the sleeper: the top layer's mean at peak load, every pressure.
     bool all = true;
@@ -374,8 +374,10 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       per.push_back({{"pressure_MPa", p}, {"change_percent", have ? figure(change(a->layer_mean.front(), b->layer_mean.front())) : json()}});
       all = all && have && b->layer_mean.front() < a->layer_mean.front();
     }
+    bool recorded = false;
+    for (const auto& r : rows) recorded = recorded || !r.layer_mean.empty();
     findings.push_back({{"finding", "USP lowers the contact forces under the sleeper (top layer, at peak load)"}, {"reproduced", all},
-                        {"per_pressure_force", per}});
+                        {"per_pressure_force", per}, {"recorded", recorded}});
   }
 
   // Plots: settlement and contacts over time; peak acceleration against depth.
@@ -545,6 +547,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
         figs += (figs.empty() ? "" : "; ") + pc.at("case").get<std::string>() + ": " + f(pc["top_N"].get<double>()) + " N > " +
                 f(pc["bottom_N"].get<double>()) + " N?";
     }
+    if (fd.contains("recorded") && !fd["recorded"].get<bool>()) figs = "not recorded in these cases (they ran before the force layers were)";
     if (fd.contains("lower")) figs = std::to_string(fd["lower"].get<int>()) + " of " + std::to_string(fd["of"].get<int>()) + " point peaks lower with the pad";
     if (fd.contains("low_MPa"))
       for (const auto& pp : fd["per_point"])
