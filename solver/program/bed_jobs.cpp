@@ -147,22 +147,19 @@ int run_paper_job(const json& p, const WorkerOptions& o, const ProgramInfo& info
                       {"settlement_plot", "report/plots/settlement.png"}, {"acceleration_plot", "report/plots/acceleration-depth.png"}};
   // The cases' curves side by side on the first finished case's sample times (the cases share
   // their program and sampling; a failed case's columns are NaN): settlement, contacts, load.
-  std::vector<db::Series> series;
   const auto cols = coupling::coupled_series_columns();
+  std::vector<std::vector<db::Series>> per_case;  // each case's columns (none for a failed case)
+  std::vector<db::Series> series;
   for (const auto& c : r["cases"]) {
     const fs::path csv = fs::path(po.out_dir) / "cases" / c["name"].get<std::string>() / "output" / "series.csv";
-    if (!c["error"].is_null() || !fs::exists(csv)) continue;
-    const auto s = read_series_csv(csv, cols);
-    series.push_back({"time", "s", s[0].values, {}});
-    break;
+    per_case.push_back(c["error"].is_null() && fs::exists(csv) ? read_series_csv(csv, cols) : std::vector<db::Series>{});
+    if (series.empty() && !per_case.back().empty()) series.push_back({"time", "s", per_case.back()[0].values, {}});
   }
   if (series.empty()) series.push_back({"time", "s", {}, {}});
   const std::size_t rows = series[0].values.size();
-  for (const auto& c : r["cases"]) {
-    const std::string name = c["name"];
-    const fs::path csv = fs::path(po.out_dir) / "cases" / c["name"].get<std::string>() / "output" / "series.csv";
-    std::vector<db::Series> s;
-    if (c["error"].is_null() && fs::exists(csv)) s = read_series_csv(csv, cols);
+  for (std::size_t n = 0; n < per_case.size(); ++n) {
+    const std::string name = r["cases"][n]["name"];
+    const auto& s = per_case[n];
     for (const char* col : {"sleeper_settlement", "sleeper_contacts", "actuator_load"}) {
       db::Series out{name + "_" + col, "", std::vector<double>(rows, NAN), {{"case", name}}};
       for (std::size_t k = 0; k < cols.size(); ++k)
