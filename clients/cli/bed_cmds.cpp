@@ -55,6 +55,7 @@ struct Options {
   std::string config, bed_dir, program_file;
   double sample_hz = 1000;
   double cycles = -1;
+  double deposit_modulus = -1, layer_height = -1;
   int threads = 0;
   bool quiet = false;
   bool fresh = false;
@@ -288,6 +289,9 @@ void print_bed(const json& r) {
              r["sleeper_settlement_mm"].get<double>(), r["preload_cycles"].get<double>(), r["sleeper_contacts"].get<double>());
   fmt::print("  {:.3g} s simulated at dt {:.3g} s, {:.3g} sphere-steps, {:.0f} s wall\n", r["simulated_s"].get<double>(),
              r["time_step_s"].get<double>(), r["sphere_steps"].get<double>(), r["wall_s"].get<double>());
+  for (const auto& p : r.value("phases", json::array()))
+    fmt::print("    {:<36} {:8.0f} s wall  {:7.3f} s simulated\n", p["phase"].get<std::string>(), p["wall_s"].get<double>(),
+               p["simulated_s"].get<double>());
 }
 
 extern "C" void on_stop(int) { dem::request_stop(); }
@@ -339,6 +343,8 @@ int run_bed_build(const Options& o) {
   if (b->count("--seed")) bo.seed = o.seed;
   if (o.cycles >= 0) bo.compaction.cycles = o.cycles;
   if (!o.params_file.empty()) bo.ballast = bed::calibration_params_from_json(read_json_file(o.params_file), o.params_file);
+  if (o.deposit_modulus >= 0) bo.deposit_modulus = o.deposit_modulus;
+  if (o.layer_height >= 0) bo.layer_height = o.layer_height;
   bo.threads = o.threads;
   // SIGINT/SIGTERM stop the build; its resume points (after every layer, phase and preload
   // cycle) stay in OUT/resume, and the same command continues from the last.
@@ -603,6 +609,10 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   build->add_option("--seed", o->seed, "Random seed");
   build->add_option("--params", o->params_file, "Ballast parameters (a `calibrate search --out` file)")->check(CLI::ExistingFile);
   build->add_option("--threads", o->threads, "Threads (0: all cores; the bed does not depend on it)")->check(CLI::Range(0, 1024));
+  build->add_option("--deposit-modulus", o->deposit_modulus,
+                    "Rain and settle with stones of this Young's modulus (Pa), then ramp them to their own before the preload (0: their own)")
+      ->check(CLI::Range(0.0, 1e12));
+  build->add_option("--layer-height", o->layer_height, "Rise of the heap per rained layer, m (default 0.12)")->check(CLI::Range(0.01, 1.0));
   build->add_option("--out", o->out, "Folder for bed.json, bed.ckpt, bed.vtu")->required();
   build->add_flag("--fresh", o->fresh, "Start over even if OUT/resume holds a stopped build");
   build->add_flag("--inspect", o->inspect, "Do not build: write the last resume point in OUT/resume as snapshot.vtu and say where the heap still moves");

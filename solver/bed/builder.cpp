@@ -368,7 +368,14 @@ json BedReport::to_json() const {
           {"preload_start_bottom_m", preload_start_bottom},
           {"sleeper_settlement_mm", sleeper_settlement * 1e3},
           {"sleeper_contacts", sleeper_contacts},
-          {"stiffening", stiffening}};
+          {"stiffening", stiffening},
+          {"phases", phases}};
+}
+
+void BedReport::mark_phase(const std::string& name, double simulated_total) {
+  double wall = 0, sim = 0;
+  for (const auto& p : phases) wall += p.at("wall_s").get<double>(), sim += p.at("simulated_s").get<double>();
+  phases.push_back({{"phase", name}, {"wall_s", std::max(0.0, wall_s - wall)}, {"simulated_s", std::max(0.0, simulated_total - sim)}});
 }
 
 namespace {
@@ -659,6 +666,7 @@ BedReport report_from_json(const json& j) {
   r.sleeper_settlement = j.at("sleeper_settlement_mm").get<double>() / 1e3;
   r.sleeper_contacts = j.at("sleeper_contacts");
   r.stiffening = j.value("stiffening", json::array());
+  r.phases = j.value("phases", json::array());
   return r;
 }
 
@@ -688,8 +696,15 @@ Bed build_bed(const BedBuildOptions& o) {
   if (!(o.layer_height > 0.01 && o.layer_height < 1.0)) throw std::invalid_argument("bed.layer_height_m: must be 0.01–1");
   if (!(o.layer_settle_s > 0 && o.layer_settle_s < 5) || !(o.settle_s > 0 && o.settle_s < 10))
     throw std::invalid_argument("bed.layer_settle_s / settle_s: must be positive (below 5 s and 10 s)");
+  if (o.deposit_modulus != 0 && !(o.deposit_modulus >= 1e6 && o.deposit_modulus < o.ballast.youngs_modulus))
+    throw std::invalid_argument("bed.deposit_youngs_modulus_Pa: must be 0 (the stones' own) or from 1e6 Pa to below the stones' " +
+                                fmt_fixed(o.ballast.youngs_modulus, 0) + " Pa");
+  // Deposited soft: the rain, the cribs and the settling run with these options' stones.
+  const bool soft = o.deposit_modulus > 0;
+  BedBuildOptions od = o;
+  if (soft) od.ballast.youngs_modulus = o.deposit_modulus;
 
-  Build b(o, make_geometry(bed_preset(o.preset), o.section), bed_materials(o));
+  Build b(od, make_geometry(bed_preset(o.preset), o.section), bed_materials(od));
   const Geometry& g = b.g;
   const double width_share = g.preset.half_width ? 0.5 : 1.0;
 
@@ -713,7 +728,7 @@ Bed build_bed(const BedBuildOptions& o) {
   for (const auto& d : draws) dsum += d.sieve_size;
   const double dmean = dsum / static_cast<double>(draws.size());
   b.cell = std::clamp(0.25 * dmean, 0.003, 0.02);
-  b.set = bed_settings(o, rmin);
+  b.set = bed_settings(od, rmin);
   Bed bed;
   bed.options = o;
   bed.options.on_progress = nullptr;
@@ -737,6 +752,10 @@ Bed build_bed(const BedBuildOptions& o) {
     add_walls(*b.sys, g, true);
   } else {
     stage = resumed.at("stage");
+    if (stage >= 5) {  // stiffened to the stones' modulus: their materials and step
+      b.mt = bed_materials(o);
+      b.set.dt = report_from_state(resumed.at("report")).time_step;
+    }
     b.restore(resumed, journal.checkpoint(resumed), stage < 2);
     bed.report = report_from_state(resumed.at("report"));
     wall_before = bed.report.wall_s;
@@ -763,6 +782,10 @@ Bed build_bed(const BedBuildOptions& o) {
     return !resumed.is_null() && resumed_stage == at && resumed.contains("rain") ? resumed["rain"] : json();
   };
   const double sb = o.section.sleeper_bottom();
+  auto mark = [&](const std::string& phase) {
+    bed.report.wall_s = wall_before + seconds_since(t0);
+    bed.report.mark_phase(phase, b.simulated);
+  };
 
   if (stage == 0) {
     // 1. The layer under the sleepers, rained over the whole footprint inside the profile until
@@ -788,6 +811,7 @@ Bed build_bed(const BedBuildOptions& o) {
     const auto ids = add_sleepers(*b.sys, g, {});
     for (std::size_t k = 0; k < ids.size(); ++k) b.sleepers.push_back({ids[k], g.sleeper_x[k], o.sleeper_mass * width_share, sb, 0.0});
     b.progress("levelled", std::to_string(static_cast<int>(bed.report.levelled_out)) + " stones removed above the sleeper bottom");
+    mark("under-sleeper layer, levelled");
     stage = 1;
     save(1, "levelled, sleepers placed", {});
   }
@@ -818,6 +842,7 @@ Bed build_bed(const BedBuildOptions& o) {
     b.rebuild([&](int body) { const Vec3& x = b.sys->body_position(body); return x.z() <= o.section.surface(x.y()); }, false);
     bed.report.trimmed_out = before_trim - b.sys->body_count();
     b.progress("trimmed", std::to_string(static_cast<int>(bed.report.trimmed_out)) + " stones above the profile removed");
+    mark("cribs and shoulders, trimmed");
     stage = 2;
     save(2, "trimmed", {});
   }
@@ -844,6 +869,7 @@ Bed build_bed(const BedBuildOptions& o) {
     bed.report.simulated_s = b.simulated;
     bed.report.sphere_steps = b.sphere_steps;
     bed.report.after_compaction = bed.report.before_compaction;
+    mark("settled");
     stage = 4;
     save(4, "settled, void ratio measured", {});
   }
@@ -857,18 +883,35 @@ Bed build_bed(const BedBuildOptions& o) {
   bed.sleepers = b.sleepers;
   bed.sys = std::move(b.sys);
   bed.report.sleeper_contacts = sleeper_contacts(bed);
+  const json build_state = b.state();
+  auto journal_save = [&](int at, const std::string& detail, double simulated, json extra) {
+    bed.report.wall_s = wall_before + seconds_since(t0);
+    json st{{"stage", at}, {"detail", detail}, {"simulated_s", simulated}, {"build", build_state}, {"report", report_state(bed.report)}};
+    st["build"]["sleepers"] = sleepers_json(bed.sleepers);
+    for (auto& [k, v] : extra.items()) st[k] = std::move(v);
+    journal.save(std::move(st), *bed.sys);
+  };
+  if (soft && stage == 4) {
+    // Deposited soft: the stones ramped to their own modulus with the sleepers free; the void
+    // ratio before compaction is the one at that modulus (the soft one is in the record).
+    bed.options.ballast.youngs_modulus = o.deposit_modulus;
+    bed.options.should_stop = o.should_stop;
+    StiffenOptions so;
+    so.youngs_modulus = o.ballast.youngs_modulus;
+    stiffen_bed(bed, so, o.on_progress);
+    bed.options.should_stop = nullptr;
+    bed.report.before_compaction = bed.report.after_compaction;
+    stage = 5;
+    if (journal.active()) journal_save(5, "stiffened to the stones' modulus", bed.report.simulated_s, json::object());
+  }
   // 5. Compaction preload on the built bed (the same step as `bedtwin bed compact` on a saved
   //    one), with a resume point after the ramp and every cycle.
-  const json build_state = b.state();
   CompactionJournal cj;
   cj.resume = !resumed.is_null() && resumed.contains("compaction") ? resumed["compaction"] : json();
   if (journal.active())
     cj.save = [&](const json& c) {
-      bed.report.wall_s = wall_before + seconds_since(t0);
-      json st{{"stage", 4}, {"detail", "compaction, " + std::to_string(bed.report.cycle_settlement.size()) + " cycles"}, {"simulated_s", bed.report.simulated_s + c.at("steps_run").get<double>() * bed.sys->settings().dt},
-              {"build", build_state}, {"report", report_state(bed.report)}, {"compaction", c}};
-      st["build"]["sleepers"] = sleepers_json(bed.sleepers);
-      journal.save(std::move(st), *bed.sys);
+      journal_save(soft ? 5 : 4, "compaction, " + std::to_string(bed.report.cycle_settlement.size()) + " cycles",
+                   bed.report.simulated_s + c.at("steps_run").get<double>() * bed.sys->settings().dt, {{"compaction", c}});
     };
   bed.options.should_stop = o.should_stop;
   compact(bed, o.compaction, o.on_progress, cj);
@@ -978,6 +1021,7 @@ void compact(Bed& bed, const CompactionOptions& c,
   bed.report.simulated_s += steps_run * dt;
   bed.report.sphere_steps += steps_run * sys.sphere_count();
   bed.report.wall_s += seconds_since(t0);
+  bed.report.mark_phase("compaction, " + fmt_fixed(c.cycles, 0) + " cycles", bed.report.simulated_s);
 }
 
 }  // namespace
@@ -1042,6 +1086,7 @@ void stiffen_bed(Bed& bed, const StiffenOptions& s,
                           {"void_ratio_stones", {before.void_ratio_stones, r.after_compaction.void_ratio_stones}},
                           {"kinetic_J_per_stone", kinetic},
                           {"wall_s", wall}});
+  r.mark_phase("stiffened to " + fmt_fixed(E1 / 1e9, 3) + " GPa", r.simulated_s);
   if (on_progress) on_progress("stiffened", sys.time(), "kinetic energy " + fmt_fixed(kinetic, 9) + " J per stone");
 }
 
@@ -1090,7 +1135,7 @@ void read_numbers(const json& j, const std::string& where, const std::vector<std
 }  // namespace
 
 json to_json(const BedBuildOptions& o) {
-  return {{"preset", o.preset},
+  json j{{"preset", o.preset},
           {"section", section_json(o.section)},
           {"curve", curve_json(o.curve)},
           {"ballast", to_json(o.ballast)},
@@ -1111,6 +1156,8 @@ json to_json(const BedBuildOptions& o) {
             {"min_force_kN", o.compaction.min_force * 1e-3},
             {"max_force_kN", o.compaction.max_force * 1e-3}}},
           {"seed", o.seed}};
+  if (o.deposit_modulus > 0) j["deposit_youngs_modulus_Pa"] = o.deposit_modulus;
+  return j;
 }
 
 BedBuildOptions bed_build_options_from_json(const json& j, const std::string& where) {
@@ -1128,6 +1175,7 @@ BedBuildOptions bed_build_options_from_json(const json& j, const std::string& wh
                 {"layer_settle_s", &o.layer_settle_s, 1.0},
                 {"freeze_depth_m", &o.freeze_depth, 1.0},
                 {"settle_s", &o.settle_s, 1.0},
+                {"deposit_youngs_modulus_Pa", &o.deposit_modulus, 1.0},
                 {"seed", &seed, 1.0}},
                [&](const std::string& k, const json& v) {
                  if (k == "preset") {

@@ -49,6 +49,12 @@ struct BedBuildOptions {
   // (not integrated, their mutual contacts held) and thawed when the rain ends; 0: never.
   double freeze_depth = 0.1;        // m
   double settle_s = 0.25;           // s after levelling, trimming and compaction
+  // Rain, levelling, cribs and settling with stones of this Young's modulus (Pa; 0: the stones'
+  // own), then a ramp to the stones' modulus before the void ratio and the preload: the step of
+  // the deposition grows by √(E/E_deposit). Gravity packing is insensitive to the modulus while
+  // the overlaps stay small (Lommen et al. 2014, Particuology 12:107); the ramp is recorded in
+  // the report's `stiffening`.
+  double deposit_modulus = 0;
   CompactionOptions compaction;
   std::uint64_t seed = 1;
   int threads = 0;                  // 0: all cores; the bed does not depend on it
@@ -107,6 +113,11 @@ struct BedReport {
   double sleeper_settlement = 0;         // during the preload, m
   double sleeper_contacts = 0;           // ballast contacts on the middle sleeper at the end
   nlohmann::json stiffening = nlohmann::json::array();  // stiffness changes of the saved bed (stiffen_bed)
+  // The build's phases in order, each {"phase", "wall_s", "simulated_s"} (wall time summed over
+  // the sessions a resumed build ran in; a later `bed compact` or `bed stiffen` adds its own).
+  nlohmann::json phases = nlohmann::json::array();
+  // Appends a phase: its wall time is the report's wall_s less the phases already listed.
+  void mark_phase(const std::string& name, double simulated);
   nlohmann::json to_json() const;
 };
 

@@ -32,6 +32,18 @@ nlohmann::json mini_config() {
   std::ifstream f(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/bed/mini-bed.json");
   return nlohmann::json::parse(f);
 }
+
+// A smaller bed than the mini one: 14–20 mm stones, a shorter sleeper and bay, one preload cycle.
+nlohmann::json small_config() {
+  auto j = mini_config();
+  j["curve"] = {{"name", "14-20 mm"}, {"sieves_mm", {14, 20}}, {"passing_percent", {0, 100}}};
+  j["section"]["sleeper_length_m"] = 0.1;
+  j["section"]["top_width_m"] = 0.1;
+  j["section"]["spacing_m"] = 0.1;
+  j["section"]["sleeper_width_m"] = 0.05;
+  j["compaction"]["cycles"] = 1;
+  return j;
+}
 }  // namespace
 
 TEST(VoidRatio, SimpleCubicLatticeGivesSixOverPiMinusOne) {
@@ -241,16 +253,9 @@ TEST(BedBuilder, SmallBedFillsItsProfileCarriesItsSleeperAndReloads) {
 }
 
 TEST(BedBuilder, SameBedForOneAndTwoThreadsAndAfterStops) {
-  // A smaller bed than the one above (14–20 mm stones, a shorter sleeper and bay), built on one
-  // and on two threads: every stone at the same place, bit for bit.
-  auto j = mini_config();
-  j["curve"] = {{"name", "14-20 mm"}, {"sieves_mm", {14, 20}}, {"passing_percent", {0, 100}}};
-  j["section"]["sleeper_length_m"] = 0.1;
-  j["section"]["top_width_m"] = 0.1;
-  j["section"]["spacing_m"] = 0.1;
-  j["section"]["sleeper_width_m"] = 0.05;
-  j["compaction"]["cycles"] = 1;
-  auto o = bb::bed_build_options_from_json(j, "small");
+  // A smaller bed than the one above, built on one and on two threads: every stone at the same
+  // place, bit for bit.
+  auto o = bb::bed_build_options_from_json(small_config(), "small");
   o.threads = 1;
   const auto one = bb::build_bed(o);
   o.threads = 2;
@@ -335,4 +340,86 @@ TEST(BedBuilder, ShippedBedProgramsRead) {
   EXPECT_EQ(o.preset, "slice");
   EXPECT_NEAR(o.ballast.rolling_friction, 0.470, 0.01);  // the calibrated ballast, not the study's 0.03
   EXPECT_EQ(o.compaction.cycles, 50);
+}
+
+TEST(BedBuilder, SoftDepositionEndsAtTheStonesModulusPacksAlikeAndResumes) {
+  // The small bed deposited with stones ten times softer than its own (the step √10 longer),
+  // ramped to their modulus before the preload, against the same bed deposited stiff.
+  auto o = bb::bed_build_options_from_json(small_config(), "small");
+  o.threads = 1;
+  const auto stiff = bb::build_bed(o);
+  const double E = o.ballast.youngs_modulus;
+  o.deposit_modulus = 0.1 * E;
+  const auto soft = bb::build_bed(o);
+  // The saved bed is one of the stones' own modulus and step (the Rayleigh step ∝ 1/√E).
+  EXPECT_EQ(soft.options.ballast.youngs_modulus, E);
+  EXPECT_NEAR(soft.report.time_step / stiff.report.time_step, 1.0, 1e-12);
+  EXPECT_EQ(soft.sys->settings().dt, soft.report.time_step);
+  ASSERT_EQ(soft.report.stiffening.size(), 1u);
+  EXPECT_EQ(soft.report.stiffening[0]["from_Pa"].get<double>(), 0.1 * E);
+  EXPECT_EQ(soft.report.stiffening[0]["to_Pa"].get<double>(), E);
+  // The phases in order; their simulated times add up to the report's.
+  std::vector<std::string> names;
+  double sim = 0, wall = 0;
+  for (const auto& p : soft.report.phases) {
+    names.push_back(p["phase"]);
+    sim += p["simulated_s"].get<double>();
+    wall += p["wall_s"].get<double>();
+  }
+  const std::vector<std::string> expected{"under-sleeper layer, levelled", "cribs and shoulders, trimmed", "settled",
+                                          "stiffened to 0.100 GPa", "compaction, 1 cycles"};
+  EXPECT_EQ(names, expected);
+  EXPECT_NEAR(sim, soft.report.simulated_s, 1e-9 * sim);
+  EXPECT_LE(wall, soft.report.wall_s + 1e-9);
+  // Cheaper: the deposition (every phase before the ramp) took fewer sphere-steps by nearly
+  // the ratio of the steps, √10 (the heap's settling is judged in seconds, not steps).
+  EXPECT_LT(soft.report.sphere_steps, 0.65 * stiff.report.sphere_steps);  // measured 0.50–0.55 over three seeds
+  // Packs within the spread of the stiff deposition: three seeds gave sphere-model void ratios
+  // of 0.64, 0.74 and 0.77 after the preload stiff, 0.82, 0.77 and 0.79 deposited soft (this
+  // bed's control volume holds a few stones; the slice's figures are in docs/bed.md).
+  EXPECT_NEAR(soft.report.after_compaction.void_ratio_spheres, stiff.report.after_compaction.void_ratio_spheres, 0.2);
+
+  // Stopped in the ramp (it resumes from the settled soft bed and ramps again) and in the
+  // preload after it (it resumes at the stones' modulus and step): the same bed, bit for bit.
+  const auto dir = std::filesystem::temp_directory_path() / "bedtwin-test-soft-resume";
+  std::filesystem::remove_all(dir);
+  o.resume_dir = dir.string();
+  std::optional<bb::Bed> resumed;
+  std::vector<std::string> points;
+  for (int attempt = 0; attempt < 3 && !resumed; ++attempt) {
+    bool ramping = false, stiffened = false;
+    int polls_after = 0;
+    o.on_progress = [&](const std::string& phase, double, const std::string& detail) {
+      if (phase == "stiffen" && detail.rfind("stage 10 ", 0) == 0) ramping = true;
+      if (phase == "stiffened") stiffened = true;
+    };
+    o.should_stop = [&, attempt] {
+      if (attempt == 0) return ramping;
+      if (attempt == 1 && stiffened) return ++polls_after >= 30;
+      return false;
+    };
+    try {
+      resumed = bb::build_bed(o);
+    } catch (const bb::BuildStopped&) {
+      points.push_back(bb::read_resume_point(dir.string()).detail);
+    }
+  }
+  ASSERT_TRUE(resumed);
+  const std::vector<std::string> expected_points{"settled, void ratio measured", "compaction, 0 cycles"};
+  EXPECT_EQ(points, expected_points);
+  ASSERT_EQ(resumed->sys->body_count(), soft.sys->body_count());
+  for (int b = 0; b < soft.sys->body_count(); ++b) ASSERT_EQ(resumed->sys->body_position(b), soft.sys->body_position(b)) << "body " << b;
+  EXPECT_EQ(resumed->report.cycle_settlement, soft.report.cycle_settlement);
+  EXPECT_EQ(resumed->report.stiffening[0]["void_ratio_spheres"], soft.report.stiffening[0]["void_ratio_spheres"]);
+  EXPECT_EQ(resumed->sys->settings().dt, soft.sys->settings().dt);
+  std::filesystem::remove_all(dir);
+  // A deposit modulus at or above the stones' is refused, naming the field.
+  o.resume_dir.clear();
+  o.deposit_modulus = E;
+  try {
+    bb::build_bed(o);
+    FAIL() << "a deposit modulus equal to the stones' was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bed.deposit_youngs_modulus_Pa"), std::string::npos) << e.what();
+  }
 }
