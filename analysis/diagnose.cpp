@@ -37,7 +37,24 @@ struct Context {
   ModelParameters p;
   SimOptions so;
   double n_eff_train = 1, n_eff_held = 1;
-  double aic(double J, std::size_t k) const { return n_eff_held * std::log(std::max(J, 1e-300)) + 2.0 * static_cast<double>(k); }
+  // Per channel, the NRMSE its noise alone gives (the level a discrepancy must exceed).
+  std::map<std::string, double> noise_level;
+  // The fit's cost: the geometric mean over channels of NRMSE² + level². Its log is −2/n times
+  // the likelihood with one residual variance per channel, bounded below by the channel's
+  // noise: every channel's relative improvement counts alike whatever its scale (the arithmetic
+  // mean of NRMSE² lets a channel with a large residual outvote one with a small sharp one),
+  // and a channel already within its noise adds nothing.
+  // A channel the run could not score (not finite) counts as NRMSE 1e3.
+  double G(const std::map<std::string, double>& nrmse) const {
+    double l = 0;
+    for (const auto& [ch, f] : noise_level) {
+      const auto it = nrmse.find(ch);
+      const double v = it == nrmse.end() ? 1e3 : it->second;
+      l += std::log(std::max(v * v + f * f, 1e-300));
+    }
+    return noise_level.empty() ? 1.0 : std::exp(l / static_cast<double>(noise_level.size()));
+  }
+  double aic(double G, std::size_t k) const { return n_eff_held * std::log(std::max(G, 1e-300)) + 2.0 * static_cast<double>(k); }
 };
 
 Extensions without_sensors(Extensions e) {
@@ -69,7 +86,7 @@ CauseFit fit_cause(const Context& ctx, const Cause& c, const Extensions& base, c
   };
   auto J_train = [&](const std::vector<double>& u, const std::string& variant) {
     try {
-      return ctx.cmp->score(run(build(u, variant))).J_train;
+      return ctx.G(ctx.cmp->score(run(build(u, variant))).train);
     } catch (const std::exception&) {
       return 1e6;
     }
@@ -142,7 +159,7 @@ CauseFit fit_cause(const Context& ctx, const Cause& c, const Extensions& base, c
   fit.name = c.name, fit.variant = best.variant;
   for (const auto& cp : c.parameters) fit.parameter_names.push_back(cp.name), fit.units.push_back(cp.unit);
   for (std::size_t i = 0; i < np; ++i) fit.values.push_back(to_value(c.parameters[i], best.u[i]));
-  // Uncertainty: Laplace approximation of the training cost, cov = 2J/n_eff · H⁻¹ (in u).
+  // Uncertainty: Laplace approximation of the training likelihood (n_eff/2)·log G, cov = 2G/n_eff · H⁻¹ (in u).
   {
     const double h = 0.01;
     Eigen::MatrixXd H(static_cast<Eigen::Index>(np), static_cast<Eigen::Index>(np));
@@ -172,7 +189,8 @@ CauseFit fit_cause(const Context& ctx, const Cause& c, const Extensions& base, c
   }
   const Comparator::Score sc = ctx.cmp->score(run(build(best.u, best.variant)));
   fit.J_train = sc.J_train, fit.J_held = sc.J_held, fit.held_nrmse = sc.held;
-  fit.aic = ctx.aic(sc.J_held, base_params + np);
+  fit.G_train = ctx.G(sc.train), fit.G_held = ctx.G(sc.held);
+  fit.aic = ctx.aic(fit.G_held, base_params + np);
   fit.evaluations = evals;
   return fit;
 }
@@ -260,7 +278,7 @@ json Diagnosis::to_json() const {
   json cands = json::array();
   for (const auto& c : ranked) {
     json e = c.parameters_json();
-    cands.push_back({{"name", c.name}, {"parameters", e["parameters"]}, {"uncertainty", e["uncertainty"]}, {"train_cost", c.J_train},
+    cands.push_back({{"name", c.name}, {"parameters", e["parameters"]}, {"uncertainty", e["uncertainty"]}, {"train_cost", c.J_train}, {"train_G", c.G_train}, {"heldout_G", c.G_held},
                      {"heldout_cost", c.J_held}, {"aic", c.aic}, {"delta_aic", c.delta_aic}, {"evaluations", c.evaluations}});
   }
   json per = json::object();
@@ -326,7 +344,26 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
         d.noise_floor[m.name] = den > 0 ? std::sqrt(num / den) : 0.0;
       }
   }
-  const double aic_base = ctx.aic(base.J_held, 0);
+  // A discrepancy exists only where some channel's residual stands above its noise: for a
+  // deterministic channel 3× its sensor-noise NRMSE + 0.02, for a spectral one (whose floor is
+  // itself the spread between two realisations of the excitation) 2× that floor + 0.05.
+  std::set<std::string> spectral;
+  for (const auto& m : cmp.channels())
+    if (m.spectral) spectral.insert(m.name);
+  for (const auto& m : cmp.channels()) {
+    const double floor = d.noise_floor.count(m.name) ? d.noise_floor.at(m.name) : 0.0;
+    ctx.noise_level[m.name] = m.spectral ? 2.0 * floor + 0.05 : 3.0 * floor + 0.02;
+  }
+  auto above_noise = [&](const std::map<std::string, double>& held) {
+    std::vector<std::string> above;
+    for (const auto& [ch, v] : held) {
+      const auto it = ctx.noise_level.find(ch);
+      if (v > (it == ctx.noise_level.end() ? 0.02 : it->second)) above.push_back(ch);
+    }
+    return above;
+  };
+  d.base_G_held = ctx.G(base.held);
+  const double aic_base = ctx.aic(d.base_G_held, 0);
   say("base model: held-out NRMSE " + fmt_num(overall(base.J_held)));
 
   int fits_done = 0;
@@ -358,20 +395,6 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
     for (const auto& f : fits) find_cause(f.name)->apply(e, f.values, f.variant);
     e.drift_t0 = cmp.log_start();
     return e;
-  };
-  // A discrepancy exists only where some channel's residual stands above its noise: for a
-  // deterministic channel 3× its sensor-noise NRMSE + 0.02, for a spectral one (whose floor is
-  // itself the spread between two realisations of the excitation) 2× that floor + 0.05.
-  std::set<std::string> spectral;
-  for (const auto& m : cmp.channels())
-    if (m.spectral) spectral.insert(m.name);
-  auto above_noise = [&](const std::map<std::string, double>& held) {
-    std::vector<std::string> above;
-    for (const auto& [ch, v] : held) {
-      const double floor = d.noise_floor.count(ch) ? d.noise_floor.at(ch) : 0.0;
-      if (v > (spectral.count(ch) ? 2.0 * floor + 0.05 : 3.0 * floor + 0.02)) above.push_back(ch);
-    }
-    return above;
   };
   const CauseFit& best = d.ranked.front();
   if (best.delta_aic > o.significance && !above_noise(d.base_held).empty()) {
@@ -438,7 +461,7 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
       names += ")";
     }
     d.summary = (d.verdict == "ambiguous" ? "ambiguous: " : "cause: ") + names + "; held-out NRMSE " + fmt_num(before) + " → " +
-                fmt_num(after) + " (" + fmt_num(100.0 * (1.0 - after / before), 3) + " % lower)";
+                fmt_num(after) + " (" + fmt_num(100.0 * std::abs(1.0 - after / before), 3) + (after <= before ? " % lower)" : " % higher)");
     if (d.verdict == "ambiguous") d.summary += "; to tell them apart: " + d.separating_measurement;
   } else if (d.verdict == "none") {
     d.summary = "no significant discrepancy: held-out NRMSE " + fmt_num(before) + ", every channel within its noise; no cause improves it (best: " +

@@ -6,8 +6,10 @@
 // applicable cause of the library, fit its parameters on the training window (the first part of
 // the main loading, NLopt BOBYQA from the best points of a coarse grid) and score it on the
 // held-out window (the later cycles). Candidates are ranked by an information criterion on the
-// held-out cost, AIC = n_eff·ln J + 2p (J: mean NRMSE² over channels, n_eff: independent
-// samples — one per channel per half load cycle), against the base model. The verdict is the
+// held-out cost, AIC = n_eff·ln G + 2p (G: geometric mean over channels of NRMSE² plus the
+// channel's noise level squared — the likelihood with one residual variance per channel; n_eff:
+// independent samples — one per channel per half load cycle), against the base model. The
+// held-out NRMSE reported is √J, J the arithmetic mean of NRMSE² over channels. The verdict is the
 // best cause when it beats the base by ΔAIC > 10; "ambiguous" when a different cause is within
 // ΔAIC < 3 of it (with the measurement that would separate them); "none" when nothing beats the
 // base and every channel is within its noise; "unexplained" when nothing beats the base but
@@ -44,6 +46,7 @@ struct CauseFit {
   std::vector<std::string> parameter_names, units;
   std::vector<double> values, uncertainty;  // in the cause's units; uncertainty: 1σ
   double J_train = 0, J_held = 0, aic = 0, delta_aic = 0;  // delta: base AIC − this AIC
+  double G_train = 0, G_held = 0;  // the fit's cost and its held-out score (per-channel likelihood)
   std::map<std::string, double> held_nrmse;
   int evaluations = 0;
   json parameters_json() const;
@@ -55,7 +58,7 @@ struct Diagnosis {
   std::vector<CauseFit> ranked;       // every candidate, best first
   std::vector<CauseFit> chosen;       // the named cause(s)
   std::map<std::string, double> base_held, final_held, noise_floor;
-  double base_J_held = 0, final_J_held = 0, n_eff = 0, shift = 0, wall_s = 0;
+  double base_J_held = 0, final_J_held = 0, base_G_held = 0, n_eff = 0, shift = 0, wall_s = 0;
   std::string separating_measurement;  // ambiguous: what would tell the causes apart
   json comparison_before, comparison_after;  // held-out metrics
   Extensions extensions;               // the fitted extension(s)

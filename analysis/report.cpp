@@ -188,14 +188,16 @@ std::string write_diagnosis_report(const std::string& dir, const BenchLog& log, 
   md += "## Gain on the held-out window\n\n" + nrmse_table(d.base_held, d.final_held, d.noise_floor, true);
   md += "\nOverall held-out NRMSE: " + num(j["gain"]["heldout_nrmse_before"].get<double>()) + " → " +
         num(j["gain"]["heldout_nrmse_after"].get<double>()) + " (" + num(100.0 * j["gain"]["reduction"].get<double>(), 3) + " % lower).\n\n";
-  md += "## Candidates\n\nEach fitted on the training window, scored on the held-out window; AIC = n_eff·ln J + 2p with n_eff = " +
-        num(d.n_eff, 4) + ".\n\n| cause | parameters | held-out cost J | ΔAIC |\n|---|---|---|---|\n";
-  md += "| (base model) | | " + num(d.base_J_held, 4) + " | 0 |\n";
+  md += "## Candidates\n\nEach fitted on the training window, scored on the held-out window; AIC = n_eff·ln G + 2p with n_eff = " +
+        num(d.n_eff, 4) +
+        " (G: geometric mean over channels of NRMSE² + the channel's noise level², the likelihood with one residual variance per "
+        "channel; J: mean NRMSE², the overall held-out NRMSE²).\n\n| cause | parameters | held-out G | held-out J | ΔAIC |\n|---|---|---|---|---|\n";
+  md += "| (base model) | | " + num(d.base_G_held, 4) + " | " + num(d.base_J_held, 4) + " | 0 |\n";
   for (const auto& c : d.ranked) {
     std::string ps;
     for (std::size_t k = 0; k < c.values.size(); ++k) ps += (k ? ", " : "") + c.parameter_names[k] + " " + num(c.values[k]) + " " + c.units[k];
     if (!c.variant.empty()) ps += ", " + c.variant;
-    md += "| " + c.name + " | " + ps + " | " + num(c.J_held, 4) + " | " + num(c.delta_aic, 4) + " |\n";
+    md += "| " + c.name + " | " + ps + " | " + num(c.G_held, 4) + " | " + num(c.J_held, 4) + " | " + num(c.delta_aic, 4) + " |\n";
   }
   md += "\n## Channels\n\n" + channel_plots(dir, cmp, models);
   const std::string path = (fs::path(dir) / "report.md").string();

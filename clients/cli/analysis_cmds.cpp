@@ -2,6 +2,7 @@
 
 #include <fmt/core.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -157,14 +158,15 @@ int run_diagnose(const Options& o) {
     }
     fmt::print("          signature: {}\n", c["evidence"]["signature"].get<std::string>());
   }
-  fmt::print("gain      held-out NRMSE {:.3f} → {:.3f} ({:.1f} % lower)\n", j["gain"]["heldout_nrmse_before"].get<double>(),
-             j["gain"]["heldout_nrmse_after"].get<double>(), 100.0 * j["gain"]["reduction"].get<double>());
+  const double reduction = j["gain"]["reduction"].get<double>();
+  fmt::print("gain      held-out NRMSE {:.3f} → {:.3f} ({:.1f} % {})\n", j["gain"]["heldout_nrmse_before"].get<double>(),
+             j["gain"]["heldout_nrmse_after"].get<double>(), 100.0 * std::abs(reduction), reduction >= 0 ? "lower" : "higher");
   for (const auto& [ch, g] : j["gain"]["channels"].items())
     fmt::print("          {:<8} {:.3f} → {:.3f}\n", ch, g["heldout_nrmse_before"].get<double>(), g["heldout_nrmse_after"].get<double>());
   fmt::print("candidates (best first, ΔAIC against the base model):\n");
   for (const auto& c : j["candidates"])
-    fmt::print("          {:<20} ΔAIC {:>9.1f}  held-out cost {:.4f}\n", c["name"].get<std::string>(), c["delta_aic"].get<double>(),
-               c["heldout_cost"].get<double>());
+    fmt::print("          {:<20} ΔAIC {:>9.1f}  held-out G {:.4f}, J {:.4f}\n", c["name"].get<std::string>(), c["delta_aic"].get<double>(),
+               c["heldout_G"].get<double>(), c["heldout_cost"].get<double>());
   fmt::print("report    {}\nwall      {:.1f} s\n", report, r.wall_s);
   return kOk;
 }

@@ -612,7 +612,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   build->add_option("--deposit-modulus", o->deposit_modulus,
                     "Rain and settle with stones of this Young's modulus (Pa), then ramp them to their own before the preload (0: their own)")
       ->check(CLI::Range(0.0, 1e12));
-  build->add_option("--layer-height", o->layer_height, "Rise of the heap per rained layer, m (default 0.12)")->check(CLI::Range(0.01, 1.0));
+  build->add_option("--layer-height", o->layer_height, "Rise of the heap per rained layer, m, above 0.01 and below 1 (default 0.12)");
   build->add_option("--out", o->out, "Folder for bed.json, bed.ckpt, bed.vtu")->required();
   build->add_flag("--fresh", o->fresh, "Start over even if OUT/resume holds a stopped build");
   build->add_flag("--inspect", o->inspect, "Do not build: write the last resume point in OUT/resume as snapshot.vtu and say where the heap still moves");

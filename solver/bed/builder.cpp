@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <numeric>
+#include <sstream>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -32,6 +33,12 @@ std::string fmt_fixed(double v, int digits) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.*f", digits, v);
   return buf;
+}
+
+std::string fmt_number(double v) {  // shortest form: 50, 2.5
+  std::ostringstream s;
+  s << v;
+  return s.str();
 }
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -370,6 +377,10 @@ json BedReport::to_json() const {
           {"sleeper_contacts", sleeper_contacts},
           {"stiffening", stiffening},
           {"phases", phases}};
+}
+
+void BedReport::itemise_earlier() {
+  if (phases.empty() && wall_s > 0) mark_phase("earlier (not itemised)", simulated_s);
 }
 
 void BedReport::mark_phase(const std::string& name, double simulated_total) {
@@ -742,7 +753,9 @@ Bed build_bed(const BedBuildOptions& o) {
   const AxisBox cv = control_volume(g.preset, o.section, dmax);
 
   // Resume points: 0 raining under the sleepers, 1 sleepers placed (raining cribs), 2 trimmed,
-  // 3 settled with the sleepers held, 4 settled free and measured (then the preload's cycles).
+  // 3 settled with the sleepers held, 4 settled free and measured (then the preload's cycles;
+  // deposited soft: the ramp to the stones' modulus follows), 5 a soft deposition ramped to the
+  // stones' modulus (then the preload's cycles at it).
   dem::ResumeJournal journal(o.resume_dir, "bedtwin-bed-resume", to_json(bed.options), "bed options");
   const json resumed = journal.load();
   int stage = 0;
@@ -885,8 +898,9 @@ Bed build_bed(const BedBuildOptions& o) {
   bed.report.sleeper_contacts = sleeper_contacts(bed);
   const json build_state = b.state();
   auto journal_save = [&](int at, const std::string& detail, double simulated, json extra) {
-    bed.report.wall_s = wall_before + seconds_since(t0);
-    json st{{"stage", at}, {"detail", detail}, {"simulated_s", simulated}, {"build", build_state}, {"report", report_state(bed.report)}};
+    BedReport r = bed.report;  // as it stands, with the wall time so far (the report itself keeps its own count)
+    r.wall_s = wall_before + seconds_since(t0);
+    json st{{"stage", at}, {"detail", detail}, {"simulated_s", simulated}, {"build", build_state}, {"report", report_state(r)}};
     st["build"]["sleepers"] = sleepers_json(bed.sleepers);
     for (auto& [k, v] : extra.items()) st[k] = std::move(v);
     journal.save(std::move(st), *bed.sys);
@@ -901,6 +915,8 @@ Bed build_bed(const BedBuildOptions& o) {
     stiffen_bed(bed, so, o.on_progress);
     bed.options.should_stop = nullptr;
     bed.report.before_compaction = bed.report.after_compaction;
+    // The preload's settlement counts from the sleeper where the ramp left it (it rose).
+    bed.report.preload_start_bottom = mesh_bottom(*bed.sys, bed.sleepers[g.sleeper_x.size() / 2].mesh);
     stage = 5;
     if (journal.active()) journal_save(5, "stiffened to the stones' modulus", bed.report.simulated_s, json::object());
   }
@@ -968,6 +984,8 @@ void compact(Bed& bed, const CompactionOptions& c,
     throw std::invalid_argument("bed.compaction: need 0 ≤ min_force_kN ≤ max_force_kN < 1000");
   if (c.cycles <= 0 || bed.sleepers.empty()) return;
   const auto t0 = std::chrono::steady_clock::now();
+  bed.report.itemise_earlier();
+  const double wall0 = bed.report.wall_s;
   DemSystem& sys = *bed.sys;
   const double dt = sys.settings().dt;
   const double share = bed.preset.half_width ? 0.5 : 1.0;
@@ -1020,8 +1038,8 @@ void compact(Bed& bed, const CompactionOptions& c,
   bed.report.sleeper_contacts = sleeper_contacts(bed);
   bed.report.simulated_s += steps_run * dt;
   bed.report.sphere_steps += steps_run * sys.sphere_count();
-  bed.report.wall_s += seconds_since(t0);
-  bed.report.mark_phase("compaction, " + fmt_fixed(c.cycles, 0) + " cycles", bed.report.simulated_s);
+  bed.report.wall_s = wall0 + seconds_since(t0);
+  bed.report.mark_phase("compaction, " + fmt_number(c.cycles) + " cycles", bed.report.simulated_s);
 }
 
 }  // namespace
@@ -1036,6 +1054,7 @@ void stiffen_bed(Bed& bed, const StiffenOptions& s,
   if (std::abs(E1 / E0 - 1.0) < 1e-12) throw std::invalid_argument("stiffen: the stones already have " + fmt_fixed(E0 / 1e9, 3) + " GPa");
   if (bed.sleepers.empty()) throw std::invalid_argument("stiffen: the bed has no sleepers");
   const auto t0 = std::chrono::steady_clock::now();
+  bed.report.itemise_earlier();
   DemSystem& sys = *bed.sys;
   const int mid = static_cast<int>(bed.sleepers.size() / 2);
   const double dt0 = sys.settings().dt, dt1 = dt0 * std::sqrt(E0 / E1), dt_ramp = std::min(dt0, dt1);

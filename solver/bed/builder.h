@@ -116,8 +116,11 @@ struct BedReport {
   // The build's phases in order, each {"phase", "wall_s", "simulated_s"} (wall time summed over
   // the sessions a resumed build ran in; a later `bed compact` or `bed stiffen` adds its own).
   nlohmann::json phases = nlohmann::json::array();
-  // Appends a phase: its wall time is the report's wall_s less the phases already listed.
-  void mark_phase(const std::string& name, double simulated);
+  // Appends a phase: its wall time is the report's wall_s less the phases already listed, its
+  // simulated time `simulated_total` less theirs.
+  void mark_phase(const std::string& name, double simulated_total);
+  // A bed saved before phases were listed: its history so far as one phase (before adding one).
+  void itemise_earlier();
   nlohmann::json to_json() const;
 };
 
@@ -143,7 +146,8 @@ Bed build_bed(const BedBuildOptions& o);
 
 // What a build's resume folder holds (dem::read_resume_point): stage "0" raining under the
 // sleepers, "1" the cribs, "2" trimmed, "3" settled with the sleepers held, "4" settled and
-// measured or in the preload; its detail says more.
+// measured or in the preload, "5" (deposited soft) ramped to the stones' modulus or in the
+// preload after it; its detail says more.
 using dem::ResumePoint;
 using dem::read_resume_point;
 

@@ -90,6 +90,26 @@ TEST(BlindDiagnosisCoupled, ReportsWhatTheReducedModelCannotRepresent) {
   EXPECT_EQ(d.summary.find("F4 ("), std::string::npos) << d.summary;  // the force is reproduced
 }
 
+// The coupled run whose actuator delivered 1.2× the commanded force (tests/data/blind/
+// coupled-run-b.truth.json). The reduced model's settlement law (F^2.5) cannot follow what the
+// coupled bed did with the larger load (1.27× the settlement, not 1.58×), so the gain worsens
+// the settlement channel while it removes the force channel's residual. Scored by the mean of
+// NRMSE² the settlement outvoted the force and the right cause lost 39 in AIC; scored per
+// channel (each its own residual variance, floored at its noise) the gain is recovered and
+// improves the held-out likelihood. (The verdict still names another cause: docs/diagnosis.md.)
+TEST(BlindDiagnosisCoupled, TheForceChannelCountsForTheLoadGain) {
+  const std::string src = BEDTWIN_SOURCE_DIR;
+  DiagnoseOptions o;
+  o.model = read_model_file(json::parse(bedtwin::read_file(src + "/examples/models/reduced-from-coupled.json")));
+  const Diagnosis d = diagnose(read_bench_log(src + "/examples/bench-logs/coupled-run-b"), json(), o);
+  const CauseFit* gain = nullptr;
+  for (const auto& c : d.ranked)
+    if (c.name == "load_calibration") gain = &c;
+  ASSERT_NE(gain, nullptr);
+  EXPECT_NEAR(gain->values.at(0), 1.2, 0.03 * 1.2) << d.summary;
+  EXPECT_GT(gain->delta_aic, 0.0) << d.summary;
+}
+
 // A discrepancy no cause of the library makes — a 7.3 Hz disturbance of 60 µm on one settlement
 // transducer — is reported as unexplained, naming the channel and the residual's frequency.
 TEST(BlindDiagnosis, NamesAnUnexplainedResidual) {

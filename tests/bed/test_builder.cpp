@@ -358,6 +358,10 @@ TEST(BedBuilder, SoftDepositionEndsAtTheStonesModulusPacksAlikeAndResumes) {
   ASSERT_EQ(soft.report.stiffening.size(), 1u);
   EXPECT_EQ(soft.report.stiffening[0]["from_Pa"].get<double>(), 0.1 * E);
   EXPECT_EQ(soft.report.stiffening[0]["to_Pa"].get<double>(), E);
+  // The ramp lifts the sleeper; the preload's settlement counts from where it left it, and the
+  // preload pushes it down.
+  EXPECT_GT(soft.report.stiffening[0]["sleeper_rise_mm"].get<double>(), 0.0);
+  EXPECT_GT(soft.report.sleeper_settlement, 0.0);
   // The phases in order; their simulated times add up to the report's.
   std::vector<std::string> names;
   double sim = 0, wall = 0;
@@ -412,6 +416,13 @@ TEST(BedBuilder, SoftDepositionEndsAtTheStonesModulusPacksAlikeAndResumes) {
   EXPECT_EQ(resumed->report.cycle_settlement, soft.report.cycle_settlement);
   EXPECT_EQ(resumed->report.stiffening[0]["void_ratio_spheres"], soft.report.stiffening[0]["void_ratio_spheres"]);
   EXPECT_EQ(resumed->sys->settings().dt, soft.sys->settings().dt);
+  // The resumed build's phases: the same names, simulated times adding up, wall times no more
+  // than the build's (summed over the three attempts).
+  double rsim = 0, rwall = 0;
+  for (const auto& p : resumed->report.phases) rsim += p["simulated_s"].get<double>(), rwall += p["wall_s"].get<double>();
+  EXPECT_EQ(resumed->report.phases.size(), expected.size());
+  EXPECT_NEAR(rsim, resumed->report.simulated_s, 1e-9 * rsim);
+  EXPECT_LE(rwall, resumed->report.wall_s + 1e-9);
   std::filesystem::remove_all(dir);
   // A deposit modulus at or above the stones' is refused, naming the field.
   o.resume_dir.clear();
