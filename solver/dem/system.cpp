@@ -294,12 +294,15 @@ void DemSystem::update_spheres_of(int b) {
     return;
   }
   const Eigen::Matrix3d r = b_q_[b].toRotationMatrix();
+  // Every sphere of a clump turns with it: one unit angular velocity for all.
+  const double w2 = b_w_[b].squaredNorm();
+  const Vec3 wu = w2 > 0.0 ? Vec3(b_w_[b] / std::sqrt(w2)) : Vec3::Zero();
   for (int s = first; s < first + b_nsph_[b]; ++s) {
     const Vec3 arm = r * s_offset_[s];
     s_x_[s] = b_x_[b] + arm;
     s_v_[s] = b_v_[b] + b_w_[b].cross(arm);
     s_w_[s] = b_w_[b];
-    update_unit_omega(s);
+    s_wu_[s] = wu;
   }
 }
 
@@ -445,19 +448,29 @@ void DemSystem::rebuild_neighbours() {
             }
           }
     };
+    // One visit of the cells: each chunk of spheres collects its candidates in sphere order,
+    // then the chunks are laid out one after the other (the list does not depend on the split).
+    struct Chunk {
+      int lo = 0, hi = 0;
+      std::vector<int> j;
+    };
+    std::vector<Chunk> chunks(static_cast<std::size_t>(std::max(1, nt)));
     parallel_range(n, nt, [&](int lo_, int hi_) {
+      Chunk& ch = chunks[static_cast<std::size_t>(omp_get_thread_num())];
+      ch.lo = lo_, ch.hi = hi_;
       for (int i = lo_; i < hi_; ++i) {
-        int cnt = 0;
-        visit(i, [&](int) { ++cnt; });
-        new_first[i + 1] = cnt;
+        const std::size_t before = ch.j.size();
+        visit(i, [&](int j) { ch.j.push_back(j); });
+        new_first[i + 1] = static_cast<int>(ch.j.size() - before);
       }
     });
     for (int i = 0; i < n; ++i) new_first[i + 1] += new_first[i];
     new_pairs.resize(new_first[n]);
+    for (const Chunk& ch : chunks)
+      for (std::size_t k = 0; k < ch.j.size(); ++k)
+        new_pairs[static_cast<std::size_t>(new_first[ch.lo]) + k] = PairHistory{ch.j[k], Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
     parallel_range(n, nt, [&](int lo_, int hi_) {
       for (int i = lo_; i < hi_; ++i) {
-        int at = new_first[i];
-        visit(i, [&](int j) { new_pairs[at++] = PairHistory{j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0}; });
         std::sort(new_pairs.begin() + new_first[i], new_pairs.begin() + new_first[i + 1],
                   [](const PairHistory& a, const PairHistory& b) { return a.j < b.j; });
         // Carry contact history over from the previous list (both sorted by j); spheres added

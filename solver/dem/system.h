@@ -329,9 +329,15 @@ class DemSystem {
   bool periodic_[3] = {false, false, false};
   bool any_periodic_ = false;
   Vec3 period_lo_ = Vec3::Zero(), period_len_ = Vec3::Zero();
+  // The nearest periodic image of a separation. Separations within 1.5 periods (all of them:
+  // bodies are wrapped into the period) take one branch per axis, not a division and a rounding.
   Vec3 min_image(Vec3 d) const {
     for (int a = 0; a < 3; ++a)
-      if (periodic_[a]) d[a] -= period_len_[a] * std::nearbyint(d[a] / period_len_[a]);
+      if (periodic_[a]) {
+        const double L = period_len_[a];
+        if (d[a] > 0.5 * L) d[a] -= d[a] < 1.5 * L ? L : L * std::nearbyint(d[a] / L);
+        else if (d[a] < -0.5 * L) d[a] += d[a] > -1.5 * L ? L : -L * std::nearbyint(d[a] / L);
+      }
     return d;
   }
   void wrap_bodies();
