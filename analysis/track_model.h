@@ -88,6 +88,9 @@ struct Extensions {
   double hanging_gap = 0.0;  // m
   bool calibration = false;
   double calibration_gain = 1.0;  // delivered force / table force
+  // The settlement law's load exponent under the recalibrated load (< 0: the model's settle_n).
+  // One load level cannot identify it, so a gain that changes the load fits it alongside.
+  double calibration_load_exponent = -1.0;
 
   json to_json() const;  // only the extensions that are on
 };

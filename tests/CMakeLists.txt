@@ -11,6 +11,7 @@ add_executable(bedtwin_tests
   analysis/test_loading.cpp
   analysis/test_track_model.cpp
   analysis/test_diagnosis_blind.cpp
+  analysis/test_confirm.cpp
   mfbd/test_hex8.cpp
   coupling/test_coupling.cpp
   bed/test_stones.cpp

@@ -2,7 +2,9 @@
 
 #include <fmt/core.h>
 
+#include <chrono>
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -11,12 +13,15 @@
 
 #include "analysis/benchlog.h"
 #include "analysis/blind.h"
+#include "analysis/confirm.h"
 #include "analysis/diagnose.h"
 #include "analysis/reduce.h"
 #include "analysis/report.h"
 #include "analysis/synth.h"
 #include "clients/cli/remote.h"
 #include "solver/common/atomic_file.h"
+#include "solver/coupling/scene.h"
+#include "solver/dem/scene.h"
 #include "solver/loading/loading.h"
 
 namespace bedtwin::cli {
@@ -52,7 +57,12 @@ struct Options {
   // compare / diagnose
   std::string log, model, report;
   bool json_out = false, quiet = false;
+  // confirm
+  std::string scene, base_run;
+  int threads = 0;
 };
+
+extern "C" void on_confirm_stop(int) { dem::request_stop(); }
 
 int run_synth(const Options& o) {
   if (!o.from_coupled.empty()) {
@@ -171,6 +181,66 @@ int run_diagnose(const Options& o) {
   return kOk;
 }
 
+// Diagnoses the log on the reduced model, then re-runs the coupled scene with the named cause
+// (analysis/confirm.h) and reports the held-out NRMSE of the coupled model before and after.
+int run_confirm(const Options& o) {
+  const analysis::BenchLog log = analysis::read_bench_log(o.log);
+  const json scene = read_json_file(o.scene, "scene file");
+  analysis::DiagnoseOptions d;
+  d.model = model_from(o.model);
+  if (!o.quiet) d.progress = [](const std::string& s) { std::cerr << "  " << s << "\n"; };
+  const json program = program_of(o);
+  const analysis::Diagnosis r = analysis::diagnose(log, program, d);
+  if (!o.quiet) std::cerr << "\n" << r.summary << "\n\n";
+  if (r.chosen.empty()) {
+    std::cerr << "bedtwin: nothing to confirm: the diagnosis named no cause (verdict " << r.verdict << ")\n";
+    return 1;
+  }
+  analysis::ConfirmOptions co;
+  co.out_dir = o.out;
+  co.base_run = o.base_run;
+  co.threads = o.threads;
+  // SIGTERM, SIGINT and SIGUSR1 save the coupled run's state and stop with exit status 3; the
+  // same command continues it.
+  for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_confirm_stop);
+  co.should_stop = [] { return dem::stop_requested(); };
+  auto last = std::chrono::steady_clock::now() - std::chrono::hours(1);
+  if (!o.quiet)
+    co.on_progress = [&](const std::string& run, std::int64_t k, std::int64_t n, double t, const char* phase) {
+      const auto now = std::chrono::steady_clock::now();
+      if (k < n && now - last < std::chrono::seconds(10)) return;
+      last = now;
+      std::cerr << fmt::format("  {} run: {} {}/{} ({:.1f} %), t = {:.4g} s\n", run, phase, k, n, 100.0 * k / n, t);
+    };
+  analysis::ConfirmResult c;
+  try {
+    c = analysis::confirm_in_coupled_model(log, program, r.extensions, scene, ".", co);
+  } catch (const coupling::CoupledRunStopped& e) {
+    std::cerr << "bedtwin: " << e.what() << "; run the same command again to continue\n";
+    return dem::kExitCheckpointed;
+  } catch (const coupling::CoupledSceneError& e) {
+    throw std::invalid_argument(std::string("scene file '") + o.scene + "': " + e.what());
+  }
+  json j = c.to_json();
+  j["diagnosis"] = {{"verdict", r.verdict}, {"summary", r.summary}, {"extension", r.extensions.to_json()},
+                    {"reduced_model_gain", {{"heldout_nrmse_before", std::sqrt(r.base_J_held)}, {"heldout_nrmse_after", std::sqrt(r.final_J_held)}}}};
+  if (o.json_out) {
+    std::cout << j.dump(2) << "\n";
+    return kOk;
+  }
+  fmt::print("verdict     {} ({})\n", r.verdict, r.extensions.to_json().dump());
+  for (const auto& [k, v] : c.scene_changes.items()) fmt::print("scene       {}: {} → {}\n", k, v["from"].dump(), v["to"].dump());
+  for (const auto& [k, v] : c.sensor_effects.items()) fmt::print("readings    {} {}\n", k, v.dump());
+  fmt::print("runs        base {}, extended {}{}\n", c.base_run, c.extended_run, c.reran ? "" : " (the readings only)");
+  fmt::print("coupled     held-out NRMSE {:.3f} → {:.3f} ({:.1f} % {})\n", std::sqrt(c.J_before), std::sqrt(c.J_after),
+             100.0 * std::abs(c.reduction()), c.reduction() >= 0 ? "lower" : "higher");
+  for (const auto& [ch, g] : j["channels"].items())
+    fmt::print("            {:<8} {:.3f} → {:.3f}\n", ch, g["heldout_nrmse_before"].get<double>(), g["heldout_nrmse_after"].get<double>());
+  fmt::print("reduced     held-out NRMSE {:.3f} → {:.3f}\n", std::sqrt(r.base_J_held), std::sqrt(r.final_J_held));
+  fmt::print("written     {}\n", (fs::path(o.out) / "confirm.json").string());
+  return kOk;
+}
+
 int run_blind(const Options& o) {
   const json r = analysis::blind_benchmark(o.cases, o.seed, o.work, [&](const analysis::BlindCase& c, int i) {
     if (!o.quiet)
@@ -241,6 +311,17 @@ std::function<int()> add_analysis_commands(CLI::App& app) {
   diag->add_flag("--json", o->json_out, "Print one JSON object (verdict, causes, gain, report)");
   diag->add_flag("--quiet", o->quiet, "No progress lines");
 
+  auto* confirm = app.add_subcommand("confirm", "Diagnose a log, then re-run the coupled scene with the named cause and measure the gain");
+  confirm->add_option("log", o->log, "Bench log folder")->required();
+  confirm->add_option("--scene", o->scene, "The coupled scene the model of the log is (bedtwin couple SCENE)")->required()->check(CLI::ExistingFile);
+  confirm->add_option("--model", o->model, "Reduced-model parameters for the diagnosis (JSON; default: the built-in ones)");
+  confirm->add_option("--program", o->program, "Bench program (default: the one in log.json)");
+  confirm->add_option("--base-run", o->base_run, "A finished run of the scene as it is (default: run it in OUT/base)");
+  confirm->add_option("--out", o->out, "Output folder (OUT/base, OUT/extended, OUT/confirm.json)")->required();
+  confirm->add_option("--threads", o->threads, "DEM threads (default: the scene's)")->check(CLI::Range(1, 1024));
+  confirm->add_flag("--json", o->json_out, "Print one JSON object");
+  confirm->add_flag("--quiet", o->quiet, "No progress lines");
+
   auto* reduce = app.add_subcommand("reduce", "Identify the reduced bench model from a log without discrepancy (a clean coupled run)");
   reduce->add_option("log", o->log, "Bench log folder")->required();
   reduce->add_option("--program", o->program, "Bench program (default: the one in log.json)");
@@ -264,6 +345,7 @@ std::function<int()> add_analysis_commands(CLI::App& app) {
       if (*synth) return run_synth(*o);
       if (*compare) return run_compare(*o);
       if (*diag) return run_diagnose(*o);
+      if (*confirm) return run_confirm(*o);
       if (*reduce) return run_reduce(*o);
     } catch (const analysis::BenchLogError& e) {
       std::cerr << "bedtwin: invalid bench log: " << e.what() << "\n";

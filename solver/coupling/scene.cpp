@@ -213,20 +213,23 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   const json lj = doc.contains("load") ? doc["load"] : json::object();
   std::optional<loading::LoadingProgram> program;
   if (doc.contains("loading")) {
-    allow(lj, "load", {"plate_half_length"});  // the program gives the force
+    allow(lj, "load", {"plate_half_length", "gain"});  // the program gives the force
     try {
       program = loading::parse_loading(doc["loading"], "loading");
     } catch (const loading::LoadingError& e) {
       throw CoupledSceneError(e.what());
     }
   } else {
-    allow(lj, "load", {"A0", "frequency", "phase", "ramp", "plate_half_length"});
+    allow(lj, "load", {"A0", "frequency", "phase", "ramp", "plate_half_length", "gain"});
   }
   const double A0 = program ? 0.0 : num(lj, "load", "A0", 0, 0.0, 1e7, true);
   const double freq = program ? 0.0 : num(lj, "load", "frequency", 0, 1e-3, 1e3, true);
   const double phase = num(lj, "load", "phase", 0.0, -10.0, 10.0);
   const double ramp = num(lj, "load", "ramp", 0.0, 0.0, 100.0);
   const double plate = num(lj, "load", "plate_half_length", 0.1, 0.01, 0.5);
+  // The actuator delivers `gain` times the commanded force (a pressure-to-force calibration off
+  // by that factor: the diagnosis's load_calibration, docs/diagnosis.md).
+  const double load_gain = num(lj, "load", "gain", 1.0, 0.1, 10.0);
 
   const json& cj = doc["coupling"];
   allow(cj, "coupling", {"substeps", "steps", "integrator", "alpha", "rho_inf", "implicit_interface", "stability_check"});
@@ -501,9 +504,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if ((!half && plate_nodes[0].empty()) || plate_nodes[1].empty())
     fail("load.plate_half_length", "no top nodes under the loading plates; refine the mesh");
   auto load_at = [&](double t) {
-    if (program) return program->force(t)[static_cast<std::size_t>(actuator)];
+    if (program) return load_gain * program->force(t)[static_cast<std::size_t>(actuator)];
     const double r = ramp > 0 ? std::min(1.0, t / ramp) : 1.0;
-    return r * 0.5 * A0 * (std::sin(2 * M_PI * freq * t + phase) + 1.0);
+    return load_gain * r * 0.5 * A0 * (std::sin(2 * M_PI * freq * t + phase) + 1.0);
   };
   body.set_load([&](double t) {
     Vec F = Vec::Zero(n);

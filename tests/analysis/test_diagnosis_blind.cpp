@@ -91,23 +91,25 @@ TEST(BlindDiagnosisCoupled, ReportsWhatTheReducedModelCannotRepresent) {
 }
 
 // The coupled run whose actuator delivered 1.2× the commanded force (tests/data/blind/
-// coupled-run-b.truth.json). The reduced model's settlement law (F^2.5) cannot follow what the
-// coupled bed did with the larger load (1.27× the settlement, not 1.58×), so the gain worsens
-// the settlement channel while it removes the force channel's residual. Scored by the mean of
-// NRMSE² the settlement outvoted the force and the right cause lost 39 in AIC; scored per
-// channel (each its own residual variance, floored at its noise) the gain is recovered and
-// improves the held-out likelihood. (The verdict still names another cause: docs/diagnosis.md.)
-TEST(BlindDiagnosisCoupled, TheForceChannelCountsForTheLoadGain) {
+// coupled-run-b.truth.json), diagnosed with the reduced model identified from the clean coupled
+// run. That model's settlement law has the study's load exponent (2.5); the coupled bed settled
+// 1.27× under the larger load, not 1.2^2.5 = 1.58×. With the exponent fixed, the gain worsened
+// the settlement channel and a 2.3 mm gap under the sleeper was named instead (docs/
+// diagnosis.md); fitted with the gain, the exponent lets the right cause win. Required: the
+// verdict names load_calibration alone, the gain within the blind tolerance (3 %), the force
+// channel's residual removed, and the held-out NRMSE reduced by at least 30 %.
+TEST(BlindDiagnosisCoupled, NamesTheLoadGainOfACoupledRun) {
   const std::string src = BEDTWIN_SOURCE_DIR;
   DiagnoseOptions o;
   o.model = read_model_file(json::parse(bedtwin::read_file(src + "/examples/models/reduced-from-coupled.json")));
   const Diagnosis d = diagnose(read_bench_log(src + "/examples/bench-logs/coupled-run-b"), json(), o);
-  const CauseFit* gain = nullptr;
-  for (const auto& c : d.ranked)
-    if (c.name == "load_calibration") gain = &c;
-  ASSERT_NE(gain, nullptr);
-  EXPECT_NEAR(gain->values.at(0), 1.2, 0.03 * 1.2) << d.summary;
-  EXPECT_GT(gain->delta_aic, 0.0) << d.summary;
+  ASSERT_EQ(d.verdict, "cause") << d.summary;
+  ASSERT_EQ(d.chosen.size(), 1u) << d.summary;
+  const CauseFit& gain = d.chosen.front();
+  ASSERT_EQ(gain.name, "load_calibration") << d.summary;
+  EXPECT_NEAR(gain.values.at(0), 1.2, blind_tolerance("load_calibration")->relative * 1.2) << d.summary;
+  EXPECT_LT(gain.held_nrmse.at("F4"), 0.05) << d.summary;  // 0.28 with the base model
+  EXPECT_LT(std::sqrt(d.final_J_held), 0.7 * std::sqrt(d.base_J_held)) << d.summary;
 }
 
 // A discrepancy no cause of the library makes — a 7.3 Hz disturbance of 60 µm on one settlement

@@ -1,0 +1,137 @@
+#include "analysis/confirm.h"
+
+#include <cmath>
+#include <filesystem>
+#include <stdexcept>
+
+#include "analysis/compare.h"
+#include "analysis/diagnose.h"
+#include "analysis/synth.h"
+#include "solver/common/atomic_file.h"
+#include "solver/coupling/scene.h"
+#include "solver/dem/resume_journal.h"
+
+namespace bedtwin::analysis {
+namespace fs = std::filesystem;
+
+double ConfirmResult::reduction() const { return J_before > 0 ? 1.0 - std::sqrt(J_after / J_before) : 0.0; }
+
+json ConfirmResult::to_json() const {
+  json b = json::object(), a = json::object(), ch = json::object();
+  for (const auto& [k, v] : before) b[k] = v;
+  for (const auto& [k, v] : after) a[k] = v;
+  for (const auto& [k, v] : before) {
+    const auto it = after.find(k);
+    if (it != after.end()) ch[k] = {{"heldout_nrmse_before", v}, {"heldout_nrmse_after", it->second}, {"reduction", v > 0 ? 1.0 - it->second / v : 0.0}};
+  }
+  return {{"scene_changes", scene_changes}, {"sensor_effects", sensor_effects}, {"base_run", base_run}, {"extended_run", extended_run},
+          {"reran", reran}, {"heldout_nrmse_before", std::sqrt(J_before)}, {"heldout_nrmse_after", std::sqrt(J_after)},
+          {"reduction", reduction()}, {"channels", ch}};
+}
+
+json scene_with_extension(const json& scene, const Extensions& e, Extensions& sensors, json& changes) {
+  auto refuse = [](const std::string& cause, const std::string& why) {
+    throw std::invalid_argument("the coupled scene cannot carry " + cause + " yet (" + why +
+                                "): confirm it on the reduced model (bedtwin diagnose) or in the bench scenario");
+  };
+  if (e.subgrade) refuse("subgrade", "its bed stands on a rigid base");
+  if (e.breakage) refuse("breakage", "its stones do not break");
+  if (e.usp_viscoelastic) refuse("usp_viscoelastic", "its pad is linear elastic");
+  if (e.actuator) refuse("actuator_dynamics", "its actuator delivers the command without lag");
+  if (e.hanging) refuse("hanging_sleeper", "its sleeper is placed on the bed and settles onto it");
+  json s = scene;
+  changes = json::object();
+  if (e.calibration) {
+    if (!s.contains("load")) s["load"] = json::object();
+    const double g0 = s["load"].value("gain", 1.0);
+    s["load"]["gain"] = g0 * e.calibration_gain;
+    changes["load.gain"] = {{"from", g0}, {"to", g0 * e.calibration_gain}, {"cause", "load_calibration"}};
+  }
+  sensors = Extensions{};
+  sensors.mount = e.mount, sensors.mount_f = e.mount_f, sensors.mount_zeta = e.mount_zeta;
+  sensors.drift = e.drift, sensors.drift_channel = e.drift_channel, sensors.drift_rate = e.drift_rate, sensors.drift_t0 = e.drift_t0;
+  return s;
+}
+
+namespace {
+
+// A finished coupled run of `scene` in `dir`: its summary.json is written last, and the scene it
+// ran is kept beside it (scene.json) so a changed scene is never mistaken for it.
+bool finished_run_of(const std::string& dir, const json& scene) {
+  const fs::path d(dir);
+  if (!fs::exists(d / "summary.json") || !fs::exists(d / "series.csv") || !fs::exists(d / "scene.json")) return false;
+  try {
+    return json::parse(read_file((d / "scene.json").string())) == scene;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+void run_scene(const std::string& which, const json& scene, const std::string& scene_dir, const std::string& dir, const ConfirmOptions& o) {
+  if (finished_run_of(dir, scene)) return;
+  fs::create_directories(dir);
+  // A resume point of another scene would be refused by the run; a fresh scene starts over.
+  const fs::path kept = fs::path(dir) / "scene.json";
+  bool same = false;
+  if (fs::exists(kept)) try {
+      same = json::parse(read_file(kept.string())) == scene;
+    } catch (const std::exception&) {
+    }
+  if (!same) {
+    dem::clear_resume_points(dir);
+    fs::remove(fs::path(dir) / "summary.json");
+    write_file_atomic(kept.string(), scene.dump(2) + "\n");
+  }
+  coupling::CoupledRunOptions co;
+  co.out_dir = dir;
+  co.threads = o.threads;
+  co.resume_dir = dir;
+  co.should_stop = o.should_stop;
+  if (o.on_progress) co.on_progress = [&](std::int64_t k, std::int64_t n, double t, const char* phase) { o.on_progress(which, k, n, t, phase); };
+  coupling::run_coupled_scene(scene, scene_dir, co);
+}
+
+}  // namespace
+
+ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program, const Extensions& e, const json& scene,
+                                       const std::string& scene_dir, const ConfirmOptions& o) {
+  if (o.out_dir.empty()) throw std::invalid_argument("confirm: an output folder is needed");
+  ConfirmResult r;
+  Extensions sensors;
+  const json extended = scene_with_extension(scene, e, sensors, r.scene_changes);
+  r.sensor_effects = sensors.to_json();
+  if (r.scene_changes.empty() && r.sensor_effects.empty())
+    throw std::invalid_argument("confirm: the diagnosis named no cause to confirm (verdict none or unexplained)");
+  const LogSetup setup = setup_for_log(log, program, {});
+  const Comparator cmp(log, setup.program);
+
+  if (o.base_run.empty()) {
+    r.base_run = (fs::path(o.out_dir) / "base").string();
+    run_scene("base", scene, scene_dir, r.base_run, o);
+  } else {
+    r.base_run = o.base_run;
+    if (!fs::exists(fs::path(o.base_run) / "summary.json") || !fs::exists(fs::path(o.base_run) / "series.csv"))
+      throw std::invalid_argument("confirm: '" + o.base_run + "' is not a finished coupled run (no summary.json or series.csv)");
+    const json sum = json::parse(read_file((fs::path(o.base_run) / "summary.json").string()));
+    if (sum.value("name", std::string()) != scene.value("name", std::string()))
+      throw std::invalid_argument("confirm: the base run '" + o.base_run + "' is of scene '" + sum.value("name", std::string()) +
+                                  "', not '" + scene.value("name", std::string()) + "'");
+  }
+  if (r.scene_changes.empty()) {
+    r.extended_run = r.base_run;
+  } else {
+    r.extended_run = (fs::path(o.out_dir) / "extended").string();
+    r.reran = true;
+    run_scene("extended", extended, scene_dir, r.extended_run, o);
+  }
+  const SimResult base = coupled_run_channels((fs::path(r.base_run) / "series.csv").string(), setup.program);
+  SimResult ext = coupled_run_channels((fs::path(r.extended_run) / "series.csv").string(), setup.program);
+  apply_sensor_effects(ext, sensors);
+  const Comparator::Score sb = cmp.score(base), se = cmp.score(ext);
+  r.before = sb.held, r.after = se.held;
+  r.J_before = sb.J_held, r.J_after = se.J_held;
+  write_file_atomic((fs::path(o.out_dir) / "confirm.json").string(), r.to_json().dump(2) + "\n");
+  return r;
+}
+
+}  // namespace bedtwin::analysis

@@ -1,0 +1,141 @@
+// The confirming re-run in the coupled model (analysis/confirm.h): which causes the coupled scene
+// carries and how, the scene's actuator gain, and the refusals that protect a confirmation from
+// a run of another scene.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "analysis/benchlog.h"
+#include "analysis/confirm.h"
+#include "solver/common/atomic_file.h"
+#include "solver/coupling/scene.h"
+
+namespace bedtwin::analysis {
+namespace {
+
+namespace fs = std::filesystem;
+
+json tiny_scene() { return json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json")); }
+
+// The scene's load.gain multiplies the actuator force the sleeper receives: every sample of the
+// actuator load equals gain · ½A0[sin(2πft + φ) + 1] · min(1, t/ramp) (Eq. 11) to rounding.
+TEST(Confirm, SceneLoadGainScalesTheDeliveredForce) {
+  json scene = tiny_scene();
+  scene["load"]["gain"] = 1.25;
+  scene["coupling"]["steps"] = 600;
+  scene["output"] = {{"every", 50}, {"vtu", false}};
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-gain-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  coupling::CoupledRunOptions o;
+  o.out_dir = dir.string();
+  coupling::run_coupled_scene(scene, BEDTWIN_SOURCE_DIR, o);
+  std::ifstream in(dir / "series.csv");
+  std::string line;
+  std::getline(in, line);
+  ASSERT_EQ(line.rfind("time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N", 0), 0u) << line;
+  const json& l = scene["load"];
+  const double A0 = l["A0"], f = l["frequency"], phase = l["phase"], ramp = l["ramp"];
+  int rows = 0;
+  double max_load = 0;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string c;
+    std::vector<double> v;
+    while (std::getline(ss, c, ',')) v.push_back(std::stod(c));
+    const double t = v[0];
+    const double expected = 1.25 * std::min(1.0, t / ramp) * 0.5 * A0 * (std::sin(2 * M_PI * f * t + phase) + 1.0);
+    EXPECT_NEAR(v[3], expected, 1e-9 * A0) << "t = " << t;
+    max_load = std::max(max_load, v[3]);
+    ++rows;
+  }
+  EXPECT_GE(rows, 12);
+  EXPECT_GT(max_load, 0.0);
+  fs::remove_all(dir);
+  // Out of range or not a number: refused, naming the key.
+  for (const json bad : {json(0.0), json(-1.0), json("1.2")}) {
+    json s = tiny_scene();
+    s["load"]["gain"] = bad;
+    coupling::CoupledRunOptions dry;
+    dry.dry_run = true;
+    try {
+      coupling::run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
+      ADD_FAILURE() << "gain " << bad.dump() << " accepted";
+    } catch (const coupling::CoupledSceneError& e) {
+      EXPECT_NE(std::string(e.what()).find("load.gain"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// A calibration gain goes into the scene (on top of a gain it has), the sensor-side causes go to
+// the readings, and a cause the coupled scene cannot carry is refused by name.
+TEST(Confirm, TheSceneCarriesWhatItCanAndRefusesTheRest) {
+  json scene = tiny_scene();
+  scene["load"]["gain"] = 1.1;
+  Extensions e;
+  e.calibration = true, e.calibration_gain = 1.2, e.calibration_load_exponent = 1.3;
+  e.mount = true, e.mount_f = 300.0, e.mount_zeta = 0.05;
+  Extensions sensors;
+  json changes;
+  const json s = scene_with_extension(scene, e, sensors, changes);
+  EXPECT_NEAR(s["load"]["gain"].get<double>(), 1.32, 1e-12);
+  EXPECT_NEAR(changes["load.gain"]["from"].get<double>(), 1.1, 1e-12);
+  EXPECT_TRUE(sensors.mount);
+  EXPECT_EQ(sensors.mount_f, 300.0);
+  EXPECT_FALSE(sensors.calibration);  // the gain acts in the scene, not again on the readings
+  EXPECT_EQ(s["bed"], scene["bed"]);   // nothing else changed
+  EXPECT_EQ(s["sleeper"], scene["sleeper"]);
+  for (const char* cause : {"subgrade", "breakage", "usp_viscoelastic", "actuator_dynamics", "hanging_sleeper"}) {
+    Extensions x;
+    x.subgrade = std::string(cause) == "subgrade";
+    x.breakage = std::string(cause) == "breakage";
+    x.usp_viscoelastic = std::string(cause) == "usp_viscoelastic";
+    x.actuator = std::string(cause) == "actuator_dynamics";
+    x.hanging = std::string(cause) == "hanging_sleeper";
+    try {
+      scene_with_extension(scene, x, sensors, changes);
+      ADD_FAILURE() << cause << " accepted";
+    } catch (const std::invalid_argument& err) {
+      EXPECT_NE(std::string(err.what()).find(cause), std::string::npos) << err.what();
+    }
+  }
+}
+
+// Nothing to confirm, or a base run of another scene: refused before anything runs, naming why;
+// the given base run is left as it was.
+TEST(Confirm, RefusesABaseRunOfAnotherSceneAndAnEmptyExtension) {
+  const BenchLog log = read_bench_log(std::string(BEDTWIN_SOURCE_DIR) + "/examples/bench-logs/coupled-run-b");
+  const json scene = tiny_scene();
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-refuse-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  ConfirmOptions o;
+  o.out_dir = (dir / "out").string();
+  try {
+    confirm_in_coupled_model(log, json(), Extensions{}, scene, BEDTWIN_SOURCE_DIR, o);
+    ADD_FAILURE() << "an empty extension was confirmed";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("no cause"), std::string::npos) << e.what();
+  }
+  const fs::path other = dir / "other";
+  fs::create_directories(other);
+  write_file_atomic((other / "summary.json").string(), json{{"name", "another-scene"}}.dump());
+  write_file_atomic((other / "series.csv").string(), "time_s\n");
+  o.base_run = other.string();
+  Extensions e;
+  e.calibration = true, e.calibration_gain = 1.2;
+  try {
+    confirm_in_coupled_model(log, json(), e, scene, BEDTWIN_SOURCE_DIR, o);
+    ADD_FAILURE() << "a base run of another scene was used";
+  } catch (const std::invalid_argument& err) {
+    EXPECT_NE(std::string(err.what()).find("another-scene"), std::string::npos) << err.what();
+  }
+  EXPECT_EQ(read_file((other / "series.csv").string()), "time_s\n");
+  EXPECT_FALSE(fs::exists(dir / "out" / "extended"));
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace bedtwin::analysis
