@@ -91,12 +91,46 @@ void run_scene(const std::string& which, const json& scene, const std::string& s
   coupling::run_coupled_scene(scene, scene_dir, co);
 }
 
+// A base run given by the user: finished, and of this scene. A run made by confirm keeps the
+// scene it ran (scene.json), which must be this one; a run of `bedtwin couple` is checked by what
+// its summary says (the scene's name, its coupling steps and settle steps when the scene gives
+// them).
+void check_base_run(const std::string& dir, const json& scene) {
+  const fs::path d(dir);
+  if (!fs::exists(d / "summary.json") || !fs::exists(d / "series.csv"))
+    throw std::invalid_argument("confirm: '" + dir + "' is not a finished coupled run (no summary.json or series.csv)");
+  json sum;
+  try {
+    sum = json::parse(read_file((d / "summary.json").string()));
+  } catch (const json::exception& e) {
+    throw std::invalid_argument("confirm: '" + dir + "/summary.json' is not readable: " + e.what());
+  }
+  if (fs::exists(d / "scene.json")) {
+    json kept;
+    try {
+      kept = json::parse(read_file((d / "scene.json").string()));
+    } catch (const json::exception&) {
+    }
+    if (kept != scene) throw std::invalid_argument("confirm: the base run '" + dir + "' ran another scene (its scene.json differs)");
+    return;
+  }
+  const std::string name = scene.value("name", std::string("coupled")), ran = sum.value("name", std::string("coupled"));
+  if (ran != name) throw std::invalid_argument("confirm: the base run '" + dir + "' is of scene '" + ran + "', not '" + name + "'");
+  if (scene.contains("load") && scene["load"].value("gain", 1.0) != 1.0)
+    throw std::invalid_argument("confirm: give the base run as confirm makes it (without --base-run): the scene has a load gain");
+  if (scene.contains("coupling") && scene["coupling"].contains("steps") && sum.contains("coupling_steps") &&
+      sum["coupling_steps"] != scene["coupling"]["steps"])
+    throw std::invalid_argument("confirm: the base run '" + dir + "' made " + sum["coupling_steps"].dump() + " coupling steps, the scene " +
+                                scene["coupling"]["steps"].dump());
+}
+
 }  // namespace
 
 ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program, const Extensions& e, const json& scene,
                                        const std::string& scene_dir, const ConfirmOptions& o) {
   if (o.out_dir.empty()) throw std::invalid_argument("confirm: an output folder is needed");
   ConfirmResult r;
+  fs::create_directories(o.out_dir);
   Extensions sensors;
   const json extended = scene_with_extension(scene, e, sensors, r.scene_changes);
   r.sensor_effects = sensors.to_json();
@@ -110,12 +144,7 @@ ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program,
     run_scene("base", scene, scene_dir, r.base_run, o);
   } else {
     r.base_run = o.base_run;
-    if (!fs::exists(fs::path(o.base_run) / "summary.json") || !fs::exists(fs::path(o.base_run) / "series.csv"))
-      throw std::invalid_argument("confirm: '" + o.base_run + "' is not a finished coupled run (no summary.json or series.csv)");
-    const json sum = json::parse(read_file((fs::path(o.base_run) / "summary.json").string()));
-    if (sum.value("name", std::string()) != scene.value("name", std::string()))
-      throw std::invalid_argument("confirm: the base run '" + o.base_run + "' is of scene '" + sum.value("name", std::string()) +
-                                  "', not '" + scene.value("name", std::string()) + "'");
+    check_base_run(o.base_run, scene);
   }
   if (r.scene_changes.empty()) {
     r.extended_run = r.base_run;

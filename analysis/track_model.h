@@ -72,7 +72,7 @@ struct Extensions {
   bool subgrade = false;
   double subgrade_k = 155e6, subgrade_c = 62.3e3, subgrade_mass = 620.0;  // per sleeper
   bool breakage = false;
-  double breakage_rate = 0.0;  // m per cycle at P_ref, ∝ (P/P_ref)^settle_n
+  double breakage_rate = 0.0;  // m per cycle at P_ref, ∝ (P/P_ref)^settle_n (and gain^n of a calibration)
   bool usp_viscoelastic = false;
   double usp_dynamic_ratio = 1.5, usp_loss_factor = 0.15;  // at the main loading frequency
   bool actuator = false;
@@ -88,8 +88,9 @@ struct Extensions {
   double hanging_gap = 0.0;  // m
   bool calibration = false;
   double calibration_gain = 1.0;  // delivered force / table force
-  // The settlement law's load exponent under the recalibrated load (< 0: the model's settle_n).
-  // One load level cannot identify it, so a gain that changes the load fits it alongside.
+  // The settlement law's load exponent n for the gain (< 0: the model's settle_n): the gain
+  // scales the settlement by gain^n while the law's shape at gain 1 stays the model's. One load
+  // level cannot identify n, so a gain that changes the load fits it alongside.
   double calibration_load_exponent = -1.0;
 
   json to_json() const;  // only the extensions that are on

@@ -192,8 +192,9 @@ int run_confirm(const Options& o) {
   const json program = program_of(o);
   const analysis::Diagnosis r = analysis::diagnose(log, program, d);
   if (!o.quiet) std::cerr << "\n" << r.summary << "\n\n";
-  if (r.chosen.empty()) {
-    std::cerr << "bedtwin: nothing to confirm: the diagnosis named no cause (verdict " << r.verdict << ")\n";
+  if (r.verdict != "cause" || r.chosen.empty()) {
+    std::cerr << "bedtwin: nothing to confirm: the diagnosis named no cause (verdict " << r.verdict
+              << (r.verdict == "ambiguous" ? "; " + r.separating_measurement + " would tell the candidates apart" : std::string()) << ")\n";
     return 1;
   }
   analysis::ConfirmOptions co;
@@ -219,7 +220,7 @@ int run_confirm(const Options& o) {
     std::cerr << "bedtwin: " << e.what() << "; run the same command again to continue\n";
     return dem::kExitCheckpointed;
   } catch (const coupling::CoupledSceneError& e) {
-    throw std::invalid_argument(std::string("scene file '") + o.scene + "': " + e.what());
+    throw std::invalid_argument(std::string("scene file '") + o.scene + "' with the named cause: " + e.what());
   }
   json j = c.to_json();
   j["diagnosis"] = {{"verdict", r.verdict}, {"summary", r.summary}, {"extension", r.extensions.to_json()},

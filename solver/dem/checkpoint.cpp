@@ -183,6 +183,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
     throw std::runtime_error("checkpoint '" + path + "' was written with other materials or settings (dt, gravity, skin, limits)");
   const auto user = r.pod<std::uint64_t>();
   prepared_ = r.pod<std::uint8_t>() != 0;
+  bounds_stale_ = true;  // the frozen set may differ from the one the bounds were made for
   step_ = r.pod<std::int64_t>();
   rebuilds_ = r.pod<std::int64_t>();
   skin_ = r.pod<double>();

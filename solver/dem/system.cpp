@@ -44,7 +44,10 @@ DemSystem::DemSystem(MaterialTable materials, Settings settings)
   nmat_ = materials_.size();
 }
 
-void DemSystem::set_threads(int n) { settings_.threads = std::max(1, n); }
+void DemSystem::set_threads(int n) {
+  settings_.threads = std::max(1, n);
+  bounds_stale_ = true;
+}
 
 void DemSystem::set_materials(MaterialTable materials, double dt) {
   if (materials.size() != materials_.size())
@@ -241,6 +244,7 @@ void DemSystem::set_body_angular_velocity(int b, const Vec3& w) {
 
 void DemSystem::set_body_frozen(int b, bool frozen) {
   if (b < 0 || b >= body_count()) throw std::out_of_range("set_body_frozen: no body " + std::to_string(b));
+  if ((b_frozen_[b] != 0) != frozen) bounds_stale_ = true;
   b_frozen_[b] = frozen ? 1 : 0;
   for (int s = b_first_[b]; s < b_first_[b] + b_nsph_[b]; ++s) s_frozen_[s] = b_frozen_[b];
   if (frozen) {
@@ -544,6 +548,40 @@ void DemSystem::rebuild_neighbours() {
   s_xref_ = s_x_;
   plane_ref_.clear();
   for (const Plane& pl : planes_) plane_ref_.push_back(pl.point);
+  bounds_stale_ = true;
+}
+
+// Work estimates in units of about one skipped pair: a pair evaluated costs the contact kernel
+// (frozen–frozen pairs only the test), a wall or mesh candidate a plane or triangle test, a free
+// body its integration, sphere update and gather.
+void DemSystem::balance_threads() {
+  bounds_stale_ = false;
+  const int nt = settings_.threads;
+  if (nt <= 1 || !settings_.balance_threads) {
+    sphere_bounds_.clear(), body_bounds_.clear();
+    return;
+  }
+  const int n = sphere_count(), nb = body_count();
+  std::vector<std::int64_t> ws(static_cast<std::size_t>(n)), wb(static_cast<std::size_t>(nb));
+  const bool meshes = !meshes_.empty() && static_cast<int>(mesh_cand_first_.size()) == n + 1;
+  for (int i = 0; i < n; ++i) {
+    std::int64_t w = 2;
+    const bool fi = s_frozen_[i] != 0;
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) w += fi && s_frozen_[pair_j_[p]] ? 1 : 8;
+    w += 4 * (wall_first_[i + 1] - wall_first_[i]);
+    if (meshes) w += 8 * (mesh_cand_first_[i + 1] - mesh_cand_first_[i]);
+    ws[static_cast<std::size_t>(i)] = w;
+  }
+  for (int b = 0; b < nb; ++b) {
+    std::int64_t w = 1;
+    if (!b_frozen_[b]) {
+      w += 8;
+      for (int s = b_first_[b]; s < b_first_[b] + b_nsph_[b]; ++s) w += 3 + (second_first_[s + 1] - second_first_[s]);
+    }
+    wb[static_cast<std::size_t>(b)] = w;
+  }
+  sphere_bounds_ = balanced_bounds(ws, nt);
+  body_bounds_ = balanced_bounds(wb, nt);
 }
 
 DemSystem::PairConst DemSystem::make_const(double r_star, double m_star, const PairLaw& law) const {
@@ -565,7 +603,8 @@ void DemSystem::compute_forces() {
   const int nt = settings_.threads;
   const double lim = settings_.max_overlap_fraction;
   std::atomic<int> too_deep{0};
-  parallel_range(n, nt, [&, lim](int lo_, int hi_) {
+  if (bounds_stale_) balance_threads();
+  parallel_bounds(n, sphere_bounds_, nt, [&, lim](int lo_, int hi_) {
     int deep_here = 0;
     for (int i = lo_; i < hi_; ++i) {
       const Vec3 xi = s_x_[i];
@@ -655,7 +694,7 @@ void DemSystem::compute_forces() {
   // Gather per sphere in a fixed order, then per body.
   const int nb = body_count();
   const Vec3 g = settings_.gravity;
-  parallel_range(nb, nt, [&, g](int lo_, int hi_) {
+  parallel_bounds(nb, body_bounds_, nt, [&, g](int lo_, int hi_) {
     for (int b = lo_; b < hi_; ++b) {
       const int first = b_first_[b], last = first + b_nsph_[b];
       // Its pairs with other frozen bodies were not evaluated: it keeps the forces of its last
@@ -728,7 +767,7 @@ void DemSystem::kick(double h) {
   const int nb = body_count();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   std::atomic<int> bad{0};
-  parallel_range(nb, settings_.threads, [&, h, vmax2](int lo_, int hi_) {
+  parallel_bounds(nb, body_bounds_, settings_.threads, [&, h, vmax2](int lo_, int hi_) {
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
       if (b_frozen_[b]) continue;
@@ -769,7 +808,7 @@ void DemSystem::check_state() {
 
 void DemSystem::drift(double h) {
   const int nb = body_count();
-  parallel_range(nb, settings_.threads, [&, h](int lo_, int hi_) {
+  parallel_bounds(nb, body_bounds_, settings_.threads, [&, h](int lo_, int hi_) {
     for (int b = lo_; b < hi_; ++b) {
       if (b_frozen_[b]) continue;
       b_x_[b] += h * b_v_[b];

@@ -33,6 +33,9 @@ struct Settings {
   // neighbours sit close in memory (0: never). Body slots then change; `body_id` keeps the
   // number a body was created with.
   int sort_every_rebuilds = 0;
+  // Thread chunks of about equal work (frozen bodies count little) instead of equal length;
+  // results are the same either way (the benchmarks compare the two).
+  bool balance_threads = true;
 };
 
 // Raised when a run becomes unphysical; the message names the body or contact.
@@ -204,8 +207,9 @@ class DemSystem {
   // The complete dynamic state: bodies, spheres, walls, neighbour lists with contact history
   // and their reference positions, step counter, energy accumulators and a caller value (for
   // example an RNG state). Reading it into a system built with the same materials and
-  // settings (checked by fingerprint; thread count and sort_every_rebuilds excluded: they
-  // change only the order of sums) continues bitwise identically when they match too.
+  // settings (checked by fingerprint; thread count and balance_threads excluded: they split
+  // the work, not change a result; sort_every_rebuilds excluded: it changes only the order of
+  // sums) continues bitwise identically when that matches too.
   void write_checkpoint(const std::string& path, std::uint64_t user_value = 0) const;
   std::uint64_t read_checkpoint(const std::string& path);
   std::uint64_t fingerprint() const;  // of materials, pair laws and settings
@@ -321,6 +325,12 @@ class DemSystem {
   std::vector<MeshCandidate> mesh_cand_;
   std::vector<std::vector<MeshContact>> mesh_contacts_;  // per sphere
   double external_work_ = 0.0;
+  // Thread chunks of equal work (parallel_bounds): frozen stones are cheap, and a heap rained in
+  // layers holds them at the low indices, so an even split leaves one thread idle. Recomputed
+  // at every rebuild and when a body freezes or thaws; they never change a result.
+  std::vector<int> sphere_bounds_, body_bounds_;
+  bool bounds_stale_ = true;
+  void balance_threads();
   void update_unit_omega(int s) {
     const double w2 = s_w_[s].squaredNorm();
     s_wu_[s] = w2 > 0.0 ? Vec3(s_w_[s] / std::sqrt(w2)) : Vec3::Zero();

@@ -137,5 +137,51 @@ TEST(Confirm, RefusesABaseRunOfAnotherSceneAndAnEmptyExtension) {
   fs::remove_all(dir);
 }
 
+// The confirmation of examples/bench-logs/coupled-run-b (the coupled run whose actuator
+// delivered 1.2× the command) from its two coupled runs as `bedtwin confirm` made them
+// (tests/data/confirm: the scene as it is, and with load.gain = the fitted 1.2010): found
+// finished, they are not run again, and the coupled model's held-out NRMSE is scored before
+// and after. Measured: the force channel's residual goes (0.279 → 0.009) and the overall
+// held-out NRMSE falls by 19 %; the settlement and acceleration channels keep what today's
+// coupled model does differently from the run the log was made with (docs/diagnosis.md).
+TEST(Confirm, TheCoupledRunWithTheFittedGainRemovesTheForceResidual) {
+  const std::string src = BEDTWIN_SOURCE_DIR;
+  const BenchLog log = read_bench_log(src + "/examples/bench-logs/coupled-run-b");
+  const json scene = json::parse(read_file(src + "/examples/coupled/sleeper-on-clumps-8-cycles.json"));
+  const fs::path out = fs::temp_directory_path() / ("bedtwin-confirm-b-" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  fs::create_directories(out);
+  fs::copy(src + "/tests/data/confirm", out, fs::copy_options::recursive);
+  const json ext_scene = json::parse(read_file((out / "extended" / "scene.json").string()));
+  Extensions e;
+  e.calibration = true, e.calibration_gain = ext_scene["load"]["gain"].get<double>(), e.calibration_load_exponent = 0.7;
+  ConfirmOptions o;
+  o.out_dir = out.string();
+  o.on_progress = [](const std::string& run, std::int64_t, std::int64_t, double, const char*) { FAIL() << "the " << run << " run ran again"; };
+  const ConfirmResult r = confirm_in_coupled_model(log, json(), e, scene, src, o);
+  EXPECT_TRUE(r.reran);
+  EXPECT_GT(r.before.at("F4"), 0.2);
+  EXPECT_LT(r.after.at("F4"), 0.03);
+  EXPECT_GT(r.reduction(), 0.15);
+  EXPECT_TRUE(fs::exists(out / "confirm.json"));
+
+  // A sensor-side cause on a given base run: no new run, the readings changed, OUT made.
+  Extensions d;
+  d.drift = true, d.drift_channel = "set_s4", d.drift_rate = 20e-6, d.drift_t0 = 0.0;
+  ConfirmOptions od;
+  od.out_dir = (out / "drift").string();
+  od.base_run = (out / "base").string();
+  const ConfirmResult rd = confirm_in_coupled_model(log, json(), d, scene, src, od);
+  EXPECT_FALSE(rd.reran);
+  EXPECT_EQ(rd.extended_run, rd.base_run);
+  EXPECT_EQ(rd.before.at("F4"), rd.after.at("F4"));
+  EXPECT_NE(rd.before.at("set_s4"), rd.after.at("set_s4"));
+  EXPECT_TRUE(fs::exists(out / "drift" / "confirm.json"));
+  // The extended run is not a base run of the scene as it is.
+  od.base_run = (out / "extended").string();
+  EXPECT_THROW(confirm_in_coupled_model(log, json(), d, scene, src, od), std::invalid_argument);
+  fs::remove_all(out);
+}
+
 }  // namespace
 }  // namespace bedtwin::analysis

@@ -29,8 +29,9 @@ Settings pile_settings(int threads) {
   return s;
 }
 
-DemSystem pile(int threads, bool clumps) {
-  const Settings s = pile_settings(threads);
+DemSystem pile(int threads, bool clumps, bool balance = true) {
+  Settings s = pile_settings(threads);
+  s.balance_threads = balance;
   DemSystem sys(granite(), s);
   sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
   sys.add_plane(Vec3::Zero(), Vec3(1, 0, 0), 0);
@@ -61,6 +62,30 @@ TEST(DemSystem, BitwiseIdenticalForOneAndTwoThreads) {
     }
     EXPECT_EQ(a.energy().dissipated, b.energy().dissipated);
     EXPECT_GT(a.neighbour_rebuilds(), 1);
+  }
+}
+
+// With frozen bodies the two threads get chunks of equal work, not equal length (Settings::
+// balance_threads); the result is the same to the bit as with one thread and with equal-length
+// chunks, through rebuilds and renumbering.
+TEST(DemSystem, ThreadChunksOfEqualWorkChangeNoResult) {
+  auto run = [](int threads, bool balance) {
+    DemSystem sys = pile(threads, true, balance);
+    sys.run(1500);
+    for (int b = 0; b < sys.body_count() / 2; ++b) sys.set_body_frozen(b, true);
+    sys.run(1500);
+    return sys;
+  };
+  const DemSystem one = run(1, true), two = run(2, true), even = run(2, false);
+  ASSERT_GT(one.frozen_count(), 0);
+  for (const DemSystem* x : {&two, &even}) {
+    ASSERT_EQ(one.body_count(), x->body_count());
+    for (int k = 0; k < one.body_count(); ++k) {
+      ASSERT_EQ(one.body_position(k), x->body_position(k)) << "body " << k;
+      ASSERT_EQ(one.body_velocity(k), x->body_velocity(k)) << "body " << k;
+      ASSERT_EQ(one.body_angular_momentum(k), x->body_angular_momentum(k)) << "body " << k;
+    }
+    EXPECT_EQ(one.energy().dissipated, x->energy().dissipated);
   }
 }
 
