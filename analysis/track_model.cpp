@@ -264,11 +264,12 @@ SimResult simulate(const ModelParameters& p, const Extensions& e, const loading:
   std::array<double, 3> hyd{0, 0, 0}, ripple{0, 0, 0};
   const double lag = e.actuator && e.actuator_tau > 0 ? 1.0 - std::exp(-dt / e.actuator_tau) : 1.0;
   const double gain = e.calibration ? e.calibration_gain : 1.0;
-  // A recalibrated load changes the settlement by gain^n with the fitted exponent n, not the
-  // model's: the law keeps its shape and P_ref, and only the gain's share is re-weighted.
-  const double settle_gain_factor = e.calibration && e.calibration_load_exponent > 0
-                                        ? std::pow(e.calibration_gain, e.calibration_load_exponent - p.settle_n)
-                                        : 1.0;
+  // Under a recalibrated load the settlement law takes the fitted exponent n in place of the
+  // model's: the gain scales the settlement by gain^n. (Where the cycles' peak P differs from
+  // P_ref the exponent also shapes the law at gain 1; applying n to the gain's share alone,
+  // gain^(n − n_model), left the blind load_calibration case at a 5.8 % gain error in the fit's
+  // 40 evaluations: docs/diagnosis.md.)
+  const double settle_n = e.calibration && e.calibration_load_exponent > 0 ? e.calibration_load_exponent : p.settle_n;
   const auto* main = prog.main_stage();
   const double pa_per_N = main ? prog.pressure_for_force(main->amplitude_N) * 1e6 / main->amplitude_N : 0.0;
   hyd = prog.force(o.t_start);  // the hydraulics start settled on the command
@@ -356,7 +357,7 @@ SimResult simulate(const ModelParameters& p, const Extensions& e, const loading:
       cycle_peak[i] = std::max(cycle_peak[i], smooth[i]);
       peak[i] = std::max(peak[i], smooth[i]);
       const double P = peak_count[i] > 0 ? peak_sum[i] / peak_count[i] : cycle_peak[i];
-      const double load = settle_gain_factor * std::pow(std::max(P, 0.0) / p.settle_P_ref, p.settle_n);
+      const double load = std::pow(std::max(P, 0.0) / p.settle_P_ref, settle_n);
       S[i] = load * (p.settle_s1 * (1.0 - std::exp(-N / p.settle_N1)) + p.settle_s2 * std::log1p(N / p.settle_N2));
       if (e.breakage) S[i] += load * e.breakage_rate * N;
     }

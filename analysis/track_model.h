@@ -88,9 +88,9 @@ struct Extensions {
   double hanging_gap = 0.0;  // m
   bool calibration = false;
   double calibration_gain = 1.0;  // delivered force / table force
-  // The settlement law's load exponent n for the gain (< 0: the model's settle_n): the gain
-  // scales the settlement by gain^n while the law's shape at gain 1 stays the model's. One load
-  // level cannot identify n, so a gain that changes the load fits it alongside.
+  // The settlement law's load exponent n under the recalibrated load (< 0: the model's
+  // settle_n), in place of the model's: the gain scales the settlement by gain^n. One load level
+  // cannot identify n, so a gain that changes the load fits it alongside.
   double calibration_load_exponent = -1.0;
 
   json to_json() const;  // only the extensions that are on
