@@ -55,32 +55,31 @@ json scene_with_extension(const json& scene, const Extensions& e, Extensions& se
 
 namespace {
 
+// Whether `dir` keeps `scene` as the scene it ran (its scene.json; unreadable: no).
+bool keeps_scene(const fs::path& dir, const json& scene) {
+  if (!fs::exists(dir / "scene.json")) return false;
+  try {
+    return json::parse(read_file((dir / "scene.json").string())) == scene;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 // A finished coupled run of `scene` in `dir`: its summary.json is written last, and the scene it
 // ran is kept beside it (scene.json) so a changed scene is never mistaken for it.
 bool finished_run_of(const std::string& dir, const json& scene) {
   const fs::path d(dir);
-  if (!fs::exists(d / "summary.json") || !fs::exists(d / "series.csv") || !fs::exists(d / "scene.json")) return false;
-  try {
-    return json::parse(read_file((d / "scene.json").string())) == scene;
-  } catch (const std::exception&) {
-    return false;
-  }
+  return fs::exists(d / "summary.json") && fs::exists(d / "series.csv") && keeps_scene(d, scene);
 }
 
 void run_scene(const std::string& which, const json& scene, const std::string& scene_dir, const std::string& dir, const ConfirmOptions& o) {
   if (finished_run_of(dir, scene)) return;
   fs::create_directories(dir);
   // A resume point of another scene would be refused by the run; a fresh scene starts over.
-  const fs::path kept = fs::path(dir) / "scene.json";
-  bool same = false;
-  if (fs::exists(kept)) try {
-      same = json::parse(read_file(kept.string())) == scene;
-    } catch (const std::exception&) {
-    }
-  if (!same) {
+  if (!keeps_scene(dir, scene)) {
     dem::clear_resume_points(dir);
     fs::remove(fs::path(dir) / "summary.json");
-    write_file_atomic(kept.string(), scene.dump(2) + "\n");
+    write_file_atomic((fs::path(dir) / "scene.json").string(), scene.dump(2) + "\n");
   }
   coupling::CoupledRunOptions co;
   co.out_dir = dir;
@@ -106,12 +105,7 @@ void check_base_run(const std::string& dir, const json& scene) {
     throw std::invalid_argument("confirm: '" + dir + "/summary.json' is not readable: " + e.what());
   }
   if (fs::exists(d / "scene.json")) {
-    json kept;
-    try {
-      kept = json::parse(read_file((d / "scene.json").string()));
-    } catch (const json::exception&) {
-    }
-    if (kept != scene) throw std::invalid_argument("confirm: the base run '" + dir + "' ran another scene (its scene.json differs)");
+    if (!keeps_scene(d, scene)) throw std::invalid_argument("confirm: the base run '" + dir + "' ran another scene (its scene.json differs)");
     return;
   }
   const std::string name = scene.value("name", std::string("coupled")), ran = sum.value("name", std::string("coupled"));
