@@ -26,7 +26,7 @@ json ConfirmResult::to_json() const {
   }
   return {{"scene_changes", scene_changes}, {"sensor_effects", sensor_effects}, {"base_run", base_run}, {"extended_run", extended_run},
           {"reran", reran}, {"heldout_nrmse_before", std::sqrt(J_before)}, {"heldout_nrmse_after", std::sqrt(J_after)},
-          {"reduction", reduction()}, {"channels", ch}};
+          {"reduction", reduction()}, {"channels", ch}, {"warnings", warnings}};
 }
 
 json scene_with_extension(const json& scene, const Extensions& e, Extensions& sensors, json& changes) {
@@ -147,6 +147,16 @@ ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program,
     r.reran = true;
     run_scene("extended", extended, scene_dir, r.extended_run, o);
   }
+  auto warn_of = [&](const char* which, const std::string& dir) {
+    try {
+      for (const auto& w : coupling::summary_warnings(json::parse(read_file((fs::path(dir) / "summary.json").string()))))
+        r.warnings.push_back(std::string(which) + " run: " + w);
+    } catch (const json::exception& e) {
+      r.warnings.push_back(std::string(which) + " run: its summary.json is not readable (" + e.what() + ")");
+    }
+  };
+  warn_of("base", r.base_run);
+  if (r.extended_run != r.base_run) warn_of("extended", r.extended_run);
   const SimResult base = coupled_run_channels((fs::path(r.base_run) / "series.csv").string(), setup.program);
   SimResult ext = coupled_run_channels((fs::path(r.extended_run) / "series.csv").string(), setup.program);
   apply_sensor_effects(ext, sensors);

@@ -13,6 +13,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "analysis/benchlog.h"
 #include "analysis/track_model.h"
@@ -35,6 +36,9 @@ struct ConfirmResult {
   bool reran = false;                    // a new coupled run was made
   std::map<std::string, double> before, after;  // held-out NRMSE per channel
   double J_before = 0, J_after = 0;             // mean of NRMSE² over channels
+  // What the runs' summaries warn of (a chattering exchange: its channels are not the model's),
+  // each prefixed by the run ("base run: ", "extended run: ").
+  std::vector<std::string> warnings;
   double reduction() const;                     // 1 − √J_after/√J_before
   json to_json() const;
 };

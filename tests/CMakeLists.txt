@@ -12,6 +12,7 @@ add_executable(bedtwin_tests
   analysis/test_track_model.cpp
   analysis/test_diagnosis_blind.cpp
   analysis/test_confirm.cpp
+  common/test_folder_lock.cpp
   mfbd/test_hex8.cpp
   coupling/test_coupling.cpp
   bed/test_stones.cpp
@@ -87,6 +88,11 @@ set_tests_properties(cli_paper_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_R
 add_test(NAME cli_couple_refuses_unstable COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/coupled_refuses_unstable.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/coupled-unstable)
 set_tests_properties(cli_couple_refuses_unstable PROPERTIES PASS_REGULAR_EXPRESSION "refused as expected")
+
+# A run into a folder another process writes is refused naming it, the folder untouched.
+add_test(NAME cli_refuses_a_held_folder COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/folder_lock.sh $<TARGET_FILE:bedtwin>
+         ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/folder-lock)
+set_tests_properties(cli_refuses_a_held_folder PROPERTIES PASS_REGULAR_EXPRESSION "refused a held folder")
 
 # A coupled run stopped twice by SIGTERM and continued equals the uninterrupted run.
 add_test(NAME cli_couple_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume.sh $<TARGET_FILE:bedtwin>

@@ -20,6 +20,7 @@
 #include "analysis/synth.h"
 #include "clients/cli/remote.h"
 #include "solver/common/atomic_file.h"
+#include "solver/common/folder_lock.h"
 #include "solver/coupling/scene.h"
 #include "solver/dem/scene.h"
 #include "solver/loading/loading.h"
@@ -199,6 +200,7 @@ int run_confirm(const Options& o) {
   }
   analysis::ConfirmOptions co;
   co.out_dir = o.out;
+  const FolderLock lock(o.out);  // two confirmations never write one folder
   co.base_run = o.base_run;
   co.threads = o.threads;
   // SIGTERM, SIGINT and SIGUSR1 save the coupled run's state and stop with exit status 3; the
@@ -238,6 +240,7 @@ int run_confirm(const Options& o) {
   for (const auto& [ch, g] : j["channels"].items())
     fmt::print("            {:<8} {:.3f} → {:.3f}\n", ch, g["heldout_nrmse_before"].get<double>(), g["heldout_nrmse_after"].get<double>());
   fmt::print("reduced     held-out NRMSE {:.3f} → {:.3f}\n", std::sqrt(r.base_J_held), std::sqrt(r.final_J_held));
+  for (const auto& w : c.warnings) fmt::print("warning     {}\n", w);
   fmt::print("written     {}\n", (fs::path(o.out) / "confirm.json").string());
   return kOk;
 }

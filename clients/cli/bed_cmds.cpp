@@ -5,6 +5,7 @@
 #include <csignal>
 #include <map>
 #include <filesystem>
+#include <optional>
 #include <fmt/core.h>
 #include <fstream>
 #include <iostream>
@@ -13,6 +14,7 @@
 
 #include "solver/bed/builder.h"
 #include "solver/common/atomic_file.h"
+#include "solver/common/folder_lock.h"
 #include "solver/bed/deposit.h"
 #include "solver/dem/scene.h"
 #include "solver/dem/vtk_writer.h"
@@ -351,6 +353,7 @@ int run_bed_build(const Options& o) {
   for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop);
   bo.should_stop = [] { return dem::stop_requested(); };
   bo.resume_dir = o.out + "/resume";
+  const FolderLock lock(o.out);  // two builds never write one folder
   if (o.inspect) {
     if (o.fresh) throw std::invalid_argument("--inspect looks at the resume point --fresh would remove: give one of them");
     return inspect_build(bo);
@@ -381,6 +384,16 @@ int run_bed_build(const Options& o) {
   return 0;
 }
 
+// A bed changed in place (compact, stiffen): its folder is locked, and --out too when it is
+// another, so no other process writes either meanwhile.
+struct BedLocks {
+  explicit BedLocks(const Options& o) : bed(o.bed_dir) {
+    if (!o.out.empty() && o.out != o.bed_dir) out.emplace(o.out);
+  }
+  FolderLock bed;
+  std::optional<FolderLock> out;
+};
+
 // Saves a changed bed to --out or over its folder: written beside, then swapped in (an
 // interrupted write leaves the old bed whole); prints the report.
 void save_bed_in_place(const Options& o, const bed::Bed& bed) {
@@ -404,6 +417,7 @@ void save_bed_in_place(const Options& o, const bed::Bed& bed) {
 
 int run_bed_compact(const Options& o) {
   namespace fs = std::filesystem;
+  const BedLocks locks(o);
   auto bed = bed::load_bed(o.bed_dir, o.threads);
   bed::CompactionOptions c = bed.options.compaction;
   c.cycles = o.cycles >= 0 ? o.cycles : c.cycles;
@@ -431,6 +445,7 @@ int run_bed_compact(const Options& o) {
 }
 
 int run_bed_stiffen(const Options& o) {
+  const BedLocks locks(o);
   auto bed = bed::load_bed(o.bed_dir, o.threads);
   const auto progress = [&](const std::string& phase, double t, const std::string& detail) {
     if (!o.quiet) fmt::print(stderr, "[bed] t = {:.4f} s  {}: {}\n", t, phase, detail);
@@ -470,6 +485,7 @@ int run_bed_program(const Options& o) {
       }
     };
   probes::BedRun run;
+  const FolderLock lock(o.out);
   try {
     run = probes::run_program_on_bed(bed, program, o.bed_dir, ro);
   } catch (const loading::LoadingError& e) {
@@ -502,6 +518,7 @@ int run_paper(Options& o) {
   po.out_dir = o.out;
   po.threads = o.threads;
   po.fresh = o.fresh;
+  const FolderLock lock(o.out);  // two reports never write one folder
   for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop);
   po.should_stop = [] { return dem::stop_requested(); };
   double last = -1;

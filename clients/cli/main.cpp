@@ -18,6 +18,7 @@
 #include "clients/cli/remote.h"
 #include "solver/program/program.h"
 #include "solver/coupling/scene.h"
+#include "solver/common/folder_lock.h"
 #include "solver/dem/resume_journal.h"
 #include "solver/dem/bench_cases.h"
 #include "solver/dem/scene.h"
@@ -124,6 +125,7 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
   for (int sig : {SIGTERM, SIGINT, SIGUSR1}) std::signal(sig, on_stop_signal);
   o.should_stop = [] { return bedtwin::dem::stop_requested(); };
   o.resume_dir = out;
+  const bedtwin::FolderLock lock(out);  // two runs never write one folder
   if (fresh) bedtwin::dem::clear_resume_points(out);
   const bool tty = isatty(STDERR_FILENO) != 0;
   auto last = std::chrono::steady_clock::now();
@@ -144,6 +146,7 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
     fmt::print(stderr, "\n{}; {}\n", e.what(), rp.stage.empty() ? "nothing saved" : "saved (" + rp.detail + "): run the same command again to continue");
     return rp.stage.empty() ? 4 : bedtwin::dem::kExitCheckpointed;
   }
+  for (const auto& w : s.warnings()) fmt::print(stderr, "bedtwin: warning: {}\n", w);
   if (as_json) {
     std::cout << s.to_json().dump(2) << "\n";
     return 0;

@@ -59,6 +59,33 @@ std::string fmt17(double v) {
 
 }  // namespace
 
+double CoupledSummary::interface_mismatch() const {
+  const double big = std::max(std::abs(work_dem), std::abs(work_fe));
+  return big > 0 ? std::abs(work_dem - work_fe) / big : 0.0;
+}
+
+namespace {
+std::vector<std::string> mismatch_warnings(double mismatch, double work_dem, double work_fe) {
+  if (!(mismatch > kSoundInterfaceMismatch)) return {};
+  std::ostringstream os;
+  os.precision(3);
+  os << "the interface works are " << 100 * mismatch << " % apart (DEM side " << work_dem << " J, MFBD side " << work_fe
+     << " J; sound: within " << 100 * kSoundInterfaceMismatch
+     << " %): the exchange chatters and the sleeper's acceleration and settlement are not the model's; "
+        "use sleeper.pad.model \"springs\", a larger pad loss factor or fewer DEM steps per MFBD step (docs/coupled-scene.md)";
+  return {os.str()};
+}
+}  // namespace
+
+std::vector<std::string> CoupledSummary::warnings() const { return mismatch_warnings(interface_mismatch(), work_dem, work_fe); }
+
+std::vector<std::string> summary_warnings(const json& s) {
+  if (s.contains("warnings") && s["warnings"].is_array()) return s["warnings"].get<std::vector<std::string>>();
+  const double wd = s.value("interface_work_dem_J", 0.0), wf = s.value("interface_work_fe_J", 0.0);
+  const double big = std::max(std::abs(wd), std::abs(wf));
+  return mismatch_warnings(big > 0 ? std::abs(wd - wf) / big : 0.0, wd, wf);
+}
+
 json CoupledSummary::to_json() const {
   const double wall = wall_dem + wall_fe + wall_transfer;
   return json{{"name", name},
@@ -81,8 +108,8 @@ json CoupledSummary::to_json() const {
               {"interface_work_fe_J", work_fe},
               // |W_dem − W_fe| over the larger: the two sides of the staggered exchange should agree
               // (a few per cent); far apart, the exchange is unstable (chatter) at this ratio.
-              {"interface_work_mismatch", std::max(std::abs(work_dem), std::abs(work_fe)) > 0
-                                              ? std::abs(work_dem - work_fe) / std::max(std::abs(work_dem), std::abs(work_fe)) : 0.0},
+              {"interface_work_mismatch", interface_mismatch()},
+              {"warnings", warnings()},
               {"wall_settle_s", wall_settle},
               {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
               {"critical_mfbd_dt_s", critical_fe_dt},

@@ -69,8 +69,21 @@ struct CoupledSummary {
   nlohmann::json forces_at_peak;
   std::vector<std::pair<std::string, std::string>> columns;  // of series.csv (name, unit)
   std::vector<std::string> files;
+  // |W_dem − W_fe| over the larger of the two interface works (0 when no work was exchanged).
+  double interface_mismatch() const;
+  // Empty when the two sides agree within kSoundInterfaceMismatch; else what it means and what to
+  // change. Also in to_json() as "warnings".
+  std::vector<std::string> warnings() const;
   nlohmann::json to_json() const;
 };
+
+// The interface works of a sound staggered exchange agree to a few per cent (docs/mfbd.md); above
+// this fraction the exchange chatters and the run's channels are not the model's.
+inline constexpr double kSoundInterfaceMismatch = 0.05;
+
+// The warnings of a run's summary.json (its "warnings", or made from its interface works when an
+// older summary lacks them).
+std::vector<std::string> summary_warnings(const nlohmann::json& summary);
 
 CoupledSummary run_coupled_scene(const nlohmann::json& doc, const std::string& base_dir, const CoupledRunOptions& o);
 

@@ -566,8 +566,8 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       sound = false;
       continue;
     }
-    md << "| " << case_name(r.p, r.usp) << " | " << f(100 * r.mismatch, 2) << " %" << (r.mismatch > 0.05 ? " (**chatter: do not trust this case**)" : "") << " |\n";
-    sound = sound && r.mismatch <= 0.05;
+    md << "| " << case_name(r.p, r.usp) << " | " << f(100 * r.mismatch, 2) << " %" << (r.mismatch > coupling::kSoundInterfaceMismatch ? " (**chatter: do not trust this case**)" : "") << " |\n";
+    sound = sound && r.mismatch <= coupling::kSoundInterfaceMismatch;
   }
   md << "\n";
   md << "\n![settlement and contacts](plots/settlement.png)\n\n";

@@ -1,18 +1,16 @@
 #include "solver/program/program.h"
 
-#include <fcntl.h>
-#include <sys/file.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
+#include <optional>
 #include <fstream>
 #include <sstream>
-#include <thread>
 
 #include "bedtwin/version.h"
 #include "db/run_file.h"
 #include "solver/common/atomic_file.h"
+#include "solver/common/folder_lock.h"
 #include "solver/coupling/scene.h"
 #include "solver/dem/scene.h"
 #include "solver/program/worker_internal.h"
@@ -114,29 +112,6 @@ std::vector<db::Series> read_series_csv(const std::filesystem::path& file, const
 
 namespace {
 
-// Holds an exclusive lock on the run folder: two workers never write one run.
-class FolderLock {
- public:
-  explicit FolderLock(const fs::path& dir) {
-    fd_ = ::open((dir / ".lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd_ < 0) throw ProgramError("", "cannot create the lock file in '" + dir.string() + "'");
-    // A worker of a killed server may still be writing its checkpoint: wait for it.
-    for (int k = 0; k < 600; ++k) {
-      if (::flock(fd_, LOCK_EX | LOCK_NB) == 0) return;
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    }
-    ::close(fd_);
-    fd_ = -1;
-    throw ProgramError("", "another worker holds '" + dir.string() + "' (waited 60 s)");
-  }
-  ~FolderLock() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-
- private:
-  int fd_ = -1;
-};
-
 using detail::emit_started;
 using detail::fail;
 using detail::ProgressEvents;
@@ -231,7 +206,14 @@ int run_worker(const json& program, const WorkerOptions& o) {
   try {
     const ProgramInfo info = validate_program(program, o.base_dir);
     fs::create_directories(dir);
-    FolderLock lock(dir);
+    // Two workers never write one run; a worker of a killed server may still be writing its
+    // checkpoint, so wait for it a while.
+    std::optional<FolderLock> lock;
+    try {
+      lock.emplace(dir.string(), std::chrono::seconds(60));
+    } catch (const std::runtime_error& e) {
+      throw ProgramError("", e.what());
+    }
     const std::string text = canonical_text(program);
     const fs::path program_file = dir / "program.json";
     const fs::path output = dir / "output";
