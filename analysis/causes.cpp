@@ -66,7 +66,7 @@ const std::vector<Cause>& cause_library() {
                  "matches the program; settlement scales by the factor to the power of the bed's load exponent",
                  // The load exponent of the settlement law is fitted with the gain: one load level does not
                  // fix it, and a bed's own differs from the study's 2.5 [derived] (the coupled DEM bed of
-                 // examples/bench-logs/coupled-run-b: 1.27× the settlement for 1.2× the load, n ≈ 1.3).
+                 // examples/bench-logs/coupled-run-b: 0.89× the settlement for 0.85× the load, n ≈ 0.7).
                  {{"gain", "", 0.5, 2.0, 1.08, 1.25, false, true}, {"load_exponent", "", 0.3, 5.0, 1.2, 3.0, false}}, {}, false,
                  [](Extensions& e, const std::vector<double>& x, const std::string&) {
                    e.calibration = true, e.calibration_gain = x[0], e.calibration_load_exponent = x[1];

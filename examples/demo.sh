@@ -50,7 +50,7 @@ echo
 echo
 echo "-- submit examples/programs/sleeper-on-spheres.json (flexible sleeper + pad on a bed, coupled DEM-MFBD) --"
 CJOB_OUT="$("$BIN/bedtwin" submit examples/programs/sleeper-on-spheres.json --watch)"
-echo "$CJOB_OUT" | grep -E "^job |state|progress|final_settlement|mean_bed_reaction|mean_load|sleeper_mass|peak_acc"
+echo "$CJOB_OUT" | grep -E "^job |state|progress|final_settlement|mean_bed_reaction|mean_load|sleeper_mass|peak_acc|interface_work_mismatch|warning"
 CJOB="$(echo "$CJOB_OUT" | awk '/^job /{print $2; exit}')"
 echo
 echo "-- sleeper settlement of job $CJOB over the protocol (positive down, decimated to 8 points) --"

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <csignal>
 #include <map>
+#include <algorithm>
 #include <filesystem>
 #include <optional>
 #include <fmt/core.h>
@@ -525,7 +526,7 @@ int run_paper(Options& o) {
   std::string last_case;
   if (!o.quiet)
     po.on_progress = [&](const std::string& name, int k, int n, double t, double d) {
-      if (name != last_case || t - last >= 0.25 || t >= d) {
+      if (name != last_case || t - last >= std::min(0.25, d / 10) || t >= d) {  // a tenth of a short case
         fmt::print(stderr, "[paper] case {}/{} {}: {:.2f} of {:.2f} s\n", k, n, name, t, d);
         last = t;
         last_case = name;

@@ -137,6 +137,8 @@ int watch(Client& c, std::int64_t id, bool as_json) {
       fmt::print("  results    {}/results.h5 ({} series)\n", r["run_dir"].get<std::string>(), r["available"].size());
       for (const auto& [k, v] : r["summary"].items())
         if (v.is_number() || v.is_string()) fmt::print("    {:<22} {}\n", k, v.dump());
+      if (r["summary"].contains("warnings") && r["summary"]["warnings"].is_array())
+        for (const auto& w : r["summary"]["warnings"]) fmt::print("    warning                {}\n", w.is_string() ? w.get<std::string>() : w.dump());
     }
   }
   return state_exit(state);

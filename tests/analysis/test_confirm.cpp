@@ -56,7 +56,7 @@ TEST(Confirm, SceneLoadGainScalesTheDeliveredForce) {
   EXPECT_GT(max_load, 0.0);
   fs::remove_all(dir);
   // Out of range or not a number: refused, naming the key.
-  for (const json bad : {json(0.0), json(-1.0), json("1.2")}) {
+  for (const json& bad : {json(0.0), json(-1.0), json("1.2")}) {
     json s = tiny_scene();
     s["load"]["gain"] = bad;
     coupling::CoupledRunOptions dry;
@@ -138,12 +138,13 @@ TEST(Confirm, RefusesABaseRunOfAnotherSceneAndAnEmptyExtension) {
 }
 
 // The confirmation of examples/bench-logs/coupled-run-b (the coupled run whose actuator
-// delivered 1.2× the command) from its two coupled runs as `bedtwin confirm` made them
-// (tests/data/confirm: the scene as it is, and with load.gain = the fitted 1.2010): found
-// finished, they are not run again, and the coupled model's held-out NRMSE is scored before
-// and after. Measured: the force channel's residual goes (0.279 → 0.009) and the overall
-// held-out NRMSE falls by 19 %; the settlement and acceleration channels keep what today's
-// coupled model does differently from the run the log was made with (docs/diagnosis.md).
+// delivered 0.85× the command) from its two coupled runs (tests/data/confirm: the scene as it is,
+// the clean log's own run, and with load.gain = the fitted 0.8492, as `bedtwin confirm` made it):
+// found finished, they are not run again, and the coupled model's held-out NRMSE is scored before
+// and after. Measured: the force channel's residual goes (0.296 → 0.013), the acceleration's too
+// (4.20 → 0.46), the overall held-out NRMSE falls by 82 %; the settlement does not improve (0.51 →
+// 0.63): at nearly the same load the two coupled runs settled 17.8 and 19.3 mm, the scatter of
+// the granular bed itself (docs/diagnosis.md).
 TEST(Confirm, TheCoupledRunWithTheFittedGainRemovesTheForceResidual) {
   const std::string src = BEDTWIN_SOURCE_DIR;
   const BenchLog log = read_bench_log(src + "/examples/bench-logs/coupled-run-b");
@@ -154,15 +155,24 @@ TEST(Confirm, TheCoupledRunWithTheFittedGainRemovesTheForceResidual) {
   fs::copy(src + "/tests/data/confirm", out, fs::copy_options::recursive);
   const json ext_scene = json::parse(read_file((out / "extended" / "scene.json").string()));
   Extensions e;
-  e.calibration = true, e.calibration_gain = ext_scene["load"]["gain"].get<double>(), e.calibration_load_exponent = 0.7;
+  e.calibration = true, e.calibration_gain = ext_scene["load"]["gain"].get<double>(), e.calibration_load_exponent = 0.3;
   ConfirmOptions o;
   o.out_dir = out.string();
-  o.on_progress = [](const std::string& run, std::int64_t, std::int64_t, double, const char*) { FAIL() << "the " << run << " run ran again"; };
-  const ConfirmResult r = confirm_in_coupled_model(log, json(), e, scene, src, o);
+  // A run that starts again is a failure; it is stopped at once rather than run for half an hour.
+  bool ran = false;
+  o.on_progress = [&](const std::string& run, std::int64_t, std::int64_t, double, const char*) {
+    if (!ran) ADD_FAILURE() << "the " << run << " run ran again";
+    ran = true;
+  };
+  o.should_stop = [&] { return ran; };
+  ConfirmResult r;
+  ASSERT_NO_THROW(r = confirm_in_coupled_model(log, json(), e, scene, src, o));
   EXPECT_TRUE(r.reran);
   EXPECT_GT(r.before.at("F4"), 0.2);
   EXPECT_LT(r.after.at("F4"), 0.03);
-  EXPECT_GT(r.reduction(), 0.15);
+  EXPECT_LT(r.after.at("acc_s4"), 0.5 * r.before.at("acc_s4"));
+  EXPECT_GT(r.reduction(), 0.5);
+  EXPECT_TRUE(r.warnings.empty()) << r.warnings.front();  // the sprung pad's exchange is sound
   EXPECT_TRUE(fs::exists(out / "confirm.json"));
 
   // A sensor-side cause on a given base run: no new run, the readings changed, OUT made.
@@ -181,6 +191,34 @@ TEST(Confirm, TheCoupledRunWithTheFittedGainRemovesTheForceResidual) {
   od.base_run = (out / "extended").string();
   EXPECT_THROW(confirm_in_coupled_model(log, json(), d, scene, src, od), std::invalid_argument);
   fs::remove_all(out);
+}
+
+// A coupled run whose two interface works are far apart (the exchange chattered: the bonded hex8
+// pad on this bed, works −2 612 J and −755 J) is still scored, but the result says so, naming the
+// run and the figure; a summary written before summaries carried warnings is judged by its works.
+TEST(Confirm, WarnsOfARunWhoseExchangeChattered) {
+  const std::string src = BEDTWIN_SOURCE_DIR;
+  const BenchLog log = read_bench_log(src + "/examples/bench-logs/coupled-run-b");
+  const json scene = json::parse(read_file(src + "/examples/coupled/sleeper-on-clumps-8-cycles.json"));
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-warn-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  fs::copy(src + "/tests/data/confirm/base", dir / "base", fs::copy_options::recursive);
+  json sum = json::parse(read_file((dir / "base" / "summary.json").string()));
+  EXPECT_TRUE(coupling::summary_warnings(sum).empty()) << sum.dump();
+  sum.erase("warnings");
+  sum["interface_work_dem_J"] = -2612.3, sum["interface_work_fe_J"] = -754.9;
+  write_file_atomic((dir / "base" / "summary.json").string(), sum.dump());
+  Extensions d;
+  d.drift = true, d.drift_channel = "set_s4", d.drift_rate = 20e-6, d.drift_t0 = 0.0;
+  ConfirmOptions o;
+  o.out_dir = (dir / "out").string();
+  o.base_run = (dir / "base").string();
+  const ConfirmResult r = confirm_in_coupled_model(log, json(), d, scene, src, o);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_EQ(r.warnings[0].rfind("base run: the interface works are 71.1 % apart", 0), 0u) << r.warnings[0];
+  EXPECT_EQ(json::parse(read_file((dir / "out" / "confirm.json").string()))["warnings"].size(), 1u);
+  fs::remove_all(dir);
 }
 
 }  // namespace
