@@ -185,6 +185,7 @@ int run_diagnose(const Options& o) {
 // Diagnoses the log on the reduced model, then re-runs the coupled scene with the named cause
 // (analysis/confirm.h) and reports the held-out NRMSE of the coupled model before and after.
 int run_confirm(const Options& o) {
+  const FolderLock lock(o.out);  // two confirmations never write one folder (taken before the diagnosis)
   const analysis::BenchLog log = analysis::read_bench_log(o.log);
   const json scene = read_json_file(o.scene, "scene file");
   analysis::DiagnoseOptions d;
@@ -200,7 +201,6 @@ int run_confirm(const Options& o) {
   }
   analysis::ConfirmOptions co;
   co.out_dir = o.out;
-  const FolderLock lock(o.out);  // two confirmations never write one folder
   co.base_run = o.base_run;
   co.threads = o.threads;
   // SIGTERM, SIGINT and SIGUSR1 save the coupled run's state and stop with exit status 3; the

@@ -385,22 +385,35 @@ int run_bed_build(const Options& o) {
   return 0;
 }
 
-// A bed changed in place (compact, stiffen): its folder is locked, and --out too when it is
-// another, so no other process writes either meanwhile.
+// A saved bed is written beside and swapped in whole, so its lock lies beside it
+// (PARENT/.NAME.lock). `compact` locks the bed it reads (its resume points go there) and --out
+// when that is another folder; `stiffen` locks the folder it writes.
+bool same_folder(const std::string& a, const std::string& b) {
+  std::error_code e1, e2;
+  const auto ca = fs::weakly_canonical(a, e1), cb = fs::weakly_canonical(b, e2);
+  return !e1 && !e2 ? ca == cb : a == b;
+}
+
 struct BedLocks {
-  explicit BedLocks(const Options& o) : bed(o.bed_dir) {
-    if (!o.out.empty() && o.out != o.bed_dir) out.emplace(o.out);
+  BedLocks(const Options& o, bool lock_source) {
+    const bool in_place = o.out.empty() || same_folder(o.out, o.bed_dir);
+    if ((lock_source || in_place) && fs::exists(o.bed_dir)) bed.emplace(FolderLock::beside(o.bed_dir));
+    if (!in_place) {
+      const fs::path parent = fs::path(o.out).lexically_normal().parent_path();
+      if (!parent.empty()) fs::create_directories(parent);
+      out.emplace(FolderLock::beside(o.out));
+    }
   }
-  FolderLock bed;
-  std::optional<FolderLock> out;
+  std::optional<FolderLock> bed, out;
 };
 
 // Saves a changed bed to --out or over its folder: written beside, then swapped in (an
 // interrupted write leaves the old bed whole); prints the report.
 void save_bed_in_place(const Options& o, const bed::Bed& bed) {
   namespace fs = std::filesystem;
-  const std::string dir = o.out.empty() ? o.bed_dir : o.out;
-  const std::string partial = dir + ".partial", old = dir + ".old";
+  fs::path d = fs::path(o.out.empty() ? o.bed_dir : o.out).lexically_normal();
+  if (d.filename().empty()) d = d.parent_path();  // "beds/b/": the swap goes beside beds/b
+  const std::string dir = d.string(), partial = dir + ".partial", old = dir + ".old";
   fs::remove_all(partial);
   bed::save_bed(bed, partial);
   program::write_section_png(bed, partial + "/section.png");
@@ -418,7 +431,7 @@ void save_bed_in_place(const Options& o, const bed::Bed& bed) {
 
 int run_bed_compact(const Options& o) {
   namespace fs = std::filesystem;
-  const BedLocks locks(o);
+  const BedLocks locks(o, true);
   auto bed = bed::load_bed(o.bed_dir, o.threads);
   bed::CompactionOptions c = bed.options.compaction;
   c.cycles = o.cycles >= 0 ? o.cycles : c.cycles;
@@ -441,12 +454,12 @@ int run_bed_compact(const Options& o) {
   }
   bed.options.should_stop = nullptr;
   save_bed_in_place(o, bed);
-  if (!o.out.empty() && o.out != o.bed_dir) fs::remove_all(resume_dir);  // the old bed's went with it
+  if (!o.out.empty() && !same_folder(o.out, o.bed_dir)) fs::remove_all(resume_dir);  // the old bed's went with it
   return 0;
 }
 
 int run_bed_stiffen(const Options& o) {
-  const BedLocks locks(o);
+  const BedLocks locks(o, false);
   auto bed = bed::load_bed(o.bed_dir, o.threads);
   const auto progress = [&](const std::string& phase, double t, const std::string& detail) {
     if (!o.quiet) fmt::print(stderr, "[bed] t = {:.4f} s  {}: {}\n", t, phase, detail);
@@ -465,6 +478,7 @@ int run_bed_stiffen(const Options& o) {
 }
 
 int run_bed_program(const Options& o) {
+  const FolderLock lock(o.out);
   auto bed = bed::load_bed(o.bed_dir, o.threads);
   const json doc = read_json_file(o.program_file);
   if (doc.contains("type") && !doc.contains("loading"))
@@ -486,7 +500,6 @@ int run_bed_program(const Options& o) {
       }
     };
   probes::BedRun run;
-  const FolderLock lock(o.out);
   try {
     run = probes::run_program_on_bed(bed, program, o.bed_dir, ro);
   } catch (const loading::LoadingError& e) {
@@ -557,6 +570,7 @@ int run_paper(Options& o) {
   for (const auto& f : r["findings"])
     fmt::print("  {}: {}\n", f["finding"].get<std::string>(),
                f.contains("recorded") && !f["recorded"].get<bool>() ? "not recorded in these cases"
+               : !f.value("tested", true)                            ? "not tested (one load level)"
                : f["reproduced"].get<bool>()                         ? "reproduced"
                                                                      : "NOT reproduced");
   fmt::print("  report: {}\n", r["report"].get<std::string>());

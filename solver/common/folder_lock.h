@@ -18,11 +18,16 @@ class FolderLock {
   // throws FolderBusy naming the folder when it is still held, std::runtime_error when the lock
   // file cannot be made.
   explicit FolderLock(const std::string& dir, std::chrono::milliseconds wait = std::chrono::milliseconds(0));
+  // The lock of a folder that is replaced whole while held (a saved bed written beside and swapped
+  // in): its lock file lies beside it, PARENT/.NAME.lock, and the folder is not created.
+  static FolderLock beside(const std::string& dir);
   ~FolderLock();
+  FolderLock(FolderLock&& o) noexcept;
   FolderLock(const FolderLock&) = delete;
   FolderLock& operator=(const FolderLock&) = delete;
 
  private:
+  FolderLock(const std::string& file, const std::string& dir, std::chrono::milliseconds wait);
   int fd_ = -1;
 };
 

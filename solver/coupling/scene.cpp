@@ -65,25 +65,48 @@ double CoupledSummary::interface_mismatch() const {
 }
 
 namespace {
-std::vector<std::string> mismatch_warnings(double mismatch, double work_dem, double work_fe) {
-  if (!(mismatch > kSoundInterfaceMismatch)) return {};
+double exchange_error(double work_dem, double work_fe, double exchanged) {
+  if (!std::isfinite(work_dem) || !std::isfinite(work_fe) || !std::isfinite(exchanged)) return std::nan("");
+  const double scale = std::max({std::abs(work_dem), std::abs(work_fe), exchanged});
+  return scale > 0 ? std::abs(work_dem - work_fe) / scale : 0.0;
+}
+
+// The warning for an exchange error `err`; `detail` says what it was measured from.
+std::vector<std::string> error_warnings(double err, const std::string& detail) {
+  if (!std::isfinite(err)) return {"the interface works are not finite (" + detail + "): the run is not to be trusted"};
+  if (!(err > kChatterExchangeError)) return {};
   std::ostringstream os;
   os.precision(3);
-  os << "the interface works are " << 100 * mismatch << " % apart (DEM side " << work_dem << " J, MFBD side " << work_fe
-     << " J; sound: within " << 100 * kSoundInterfaceMismatch
+  os << "the interface works are " << 100 * err << " % apart (" << detail << "; sound: within " << 100 * kChatterExchangeError
      << " %): the exchange chatters and the sleeper's acceleration and settlement are not the model's; "
         "use sleeper.pad.model \"springs\", a larger pad loss factor or fewer DEM steps per MFBD step (docs/coupled-scene.md)";
   return {os.str()};
 }
+
+std::vector<std::string> exchange_warnings(double work_dem, double work_fe, double exchanged) {
+  std::ostringstream os;
+  os.precision(3);
+  os << "DEM side " << work_dem << " J, MFBD side " << work_fe << " J";
+  if (exchanged > 0) os << ", of " << exchanged << " J exchanged";
+  return error_warnings(exchange_error(work_dem, work_fe, exchanged), os.str());
+}
 }  // namespace
 
-std::vector<std::string> CoupledSummary::warnings() const { return mismatch_warnings(interface_mismatch(), work_dem, work_fe); }
+double CoupledSummary::interface_exchange_error() const { return exchange_error(work_dem, work_fe, work_exchanged); }
+
+std::vector<std::string> CoupledSummary::warnings() const { return exchange_warnings(work_dem, work_fe, work_exchanged); }
 
 std::vector<std::string> summary_warnings(const json& s) {
   if (s.contains("warnings") && s["warnings"].is_array()) return s["warnings"].get<std::vector<std::string>>();
-  const double wd = s.value("interface_work_dem_J", 0.0), wf = s.value("interface_work_fe_J", 0.0);
-  const double big = std::max(std::abs(wd), std::abs(wf));
-  return mismatch_warnings(big > 0 ? std::abs(wd - wf) / big : 0.0, wd, wf);
+  // A number, or NaN for a missing or null one (a non-finite work is written as null).
+  auto num = [&](const char* k) { return s.contains(k) && s[k].is_number() ? s[k].get<double>() : std::nan(""); };
+  const double wd = num("interface_work_dem_J"), wf = num("interface_work_fe_J"), ex = num("interface_work_exchanged_J");
+  if (!s.contains("interface_work_dem_J") && !s.contains("interface_work_fe_J")) {
+    // A trimmed summary with the net mismatch only.
+    if (!s.contains("interface_work_mismatch")) return {};
+    return error_warnings(num("interface_work_mismatch"), "the net works' mismatch");
+  }
+  return exchange_warnings(wd, wf, std::isfinite(ex) ? ex : 0.0);
 }
 
 json CoupledSummary::to_json() const {
@@ -109,6 +132,8 @@ json CoupledSummary::to_json() const {
               // |W_dem − W_fe| over the larger: the two sides of the staggered exchange should agree
               // (a few per cent); far apart, the exchange is unstable (chatter) at this ratio.
               {"interface_work_mismatch", interface_mismatch()},
+              {"interface_work_exchanged_J", work_exchanged},
+              {"interface_exchange_error", interface_exchange_error()},
               {"warnings", warnings()},
               {"wall_settle_s", wall_settle},
               {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
@@ -639,6 +664,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // Peaks from 0.5 s on, as the study reports accelerations; over the whole of a shorter run.
   const double peaks_after = static_cast<double>(steps) * fe_dt > 0.5 ? 0.5 : 0.0;
   double contacts_max = 0, contacts_sum = 0, peak_after = 0, last_t = 0;
+  // The work exchanged at the interface in both directions (the cumulative works' total
+  // variation over the samples): the scale a net mismatch is judged against.
+  double exchanged_dem = 0, exchanged_fe = 0, last_work_dem = 0, last_work_fe = 0;
   double force_peak_load = -1e300;  // the load at which forces_at_peak was taken
 
   // Rows go out as they are sampled, so a run stopped early keeps what it computed; a resumed
@@ -664,6 +692,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     contacts_sum = l.at("contacts_sum");
     peak_after = l.at("peak_after");
     last_t = l.at("last_t");
+    exchanged_dem = l.value("exchanged_dem", 0.0), exchanged_fe = l.value("exchanged_fe", 0.0);
+    last_work_dem = l.value("last_work_dem", 0.0), last_work_fe = l.value("last_work_fe", 0.0);
     if (l.contains("forces_at_peak")) {
       sum.forces_at_peak = l.at("forces_at_peak");
       force_peak_load = l.at("force_peak_load");
@@ -728,6 +758,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     }
     contacts_max = std::max(contacts_max, contacts);
     contacts_sum += contacts;
+    exchanged_dem += std::abs(body.work_dem() - last_work_dem), exchanged_fe += std::abs(body.work_fe() - last_work_fe);
+    last_work_dem = body.work_dem(), last_work_fe = body.work_fe();
     reaction_sum += reaction;
     load_sum += load;
     ++samples;
@@ -750,6 +782,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
               {"final_settlement", sum.final_settlement}, {"peak_acceleration", sum.peak_acceleration},
               {"frame_times", frame_times}, {"csv_bytes", static_cast<std::uintmax_t>(csv.tellp())},
               {"contacts_max", contacts_max}, {"contacts_sum", contacts_sum}, {"peak_after", peak_after}, {"last_t", last_t},
+              {"exchanged_dem", exchanged_dem}, {"exchanged_fe", exchanged_fe}, {"last_work_dem", last_work_dem}, {"last_work_fe", last_work_fe},
               {"forces_at_peak", sum.forces_at_peak}, {"force_peak_load", force_peak_load},
               {"point_vz", point_vz}, {"point_amax", point_amax}, {"point_dmax", point_dmax}};
     journal.save({{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
@@ -789,6 +822,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   sum.work_dem = body.work_dem();
   sum.work_fe = body.work_fe();
+  sum.work_exchanged = std::max(exchanged_dem, exchanged_fe);
   sum.wall_dem = body.wall_dem_s();
   sum.wall_fe = body.wall_fe_s();
   sum.wall_transfer = body.wall_transfer_s();

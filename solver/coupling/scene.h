@@ -69,17 +69,24 @@ struct CoupledSummary {
   nlohmann::json forces_at_peak;
   std::vector<std::pair<std::string, std::string>> columns;  // of series.csv (name, unit)
   std::vector<std::string> files;
-  // |W_dem − W_fe| over the larger of the two interface works (0 when no work was exchanged).
+  // The work exchanged at the interface both ways over the run (the larger side's total variation
+  // of its cumulative work over the samples): loading and unloading cancel in the net works.
+  double work_exchanged = 0;
+  // |W_dem − W_fe| over the larger of the two net interface works (0 when no work was exchanged).
   double interface_mismatch() const;
-  // Empty when the two sides agree within kSoundInterfaceMismatch; else what it means and what to
+  // |W_dem − W_fe| over the largest of the net works and the work exchanged.
+  double interface_exchange_error() const;
+  // Empty when the exchange error is within kChatterExchangeError; else what it means and what to
   // change. Also in to_json() as "warnings".
   std::vector<std::string> warnings() const;
   nlohmann::json to_json() const;
 };
 
-// The interface works of a sound staggered exchange agree to a few per cent (docs/mfbd.md); above
-// this fraction the exchange chatters and the run's channels are not the model's.
+// The net interface works of a sound staggered exchange agree to a few per cent (docs/mfbd.md).
 inline constexpr double kSoundInterfaceMismatch = 0.05;
+// Above this exchange error the exchange chatters and the run's channels are not the model's
+// (measured, docs/mfbd.md: chattering runs 55–73 %, sound ones 0.4–5.5 %).
+inline constexpr double kChatterExchangeError = 0.10;
 
 // The warnings of a run's summary.json (its "warnings", or made from its interface works when an
 // older summary lacks them).

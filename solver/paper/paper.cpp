@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <map>
+#include <set>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -307,6 +308,8 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     }
     findings.push_back({{"finding", "peak ballast acceleration falls with depth (points 2 > 3 > 4)"}, {"reproduced", any && all}, {"per_case", per}});
   }
+  // Findings about the load need two load levels at least.
+  const int levels = static_cast<int>(std::set<double>(o.pressures_MPa.begin(), o.pressures_MPa.end()).size());
   {  // 4. Settlement grows faster than linearly with load (without USP): exponent of S ∝ F^n.
     std::vector<double> F, S;
     const loading::Calibration cal;
@@ -317,6 +320,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     const double n = log_slope(F, S);
     findings.push_back({{"finding", "settlement grows faster than linearly with load"}, {"reproduced", std::isfinite(n) && n > 1.0},
                         {"exponent", std::isfinite(n) ? json(n) : json()}, {"study_exponent", 2.5}});
+    if (levels < 2) findings.back()["tested"] = false;  // one load level: no exponent
   }
   {  // 5. USP lowers the peak ballast acceleration at most points (points 2, 3, 4 at each pressure).
     int lower = 0, pairs = 0;
@@ -350,6 +354,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     }
     findings.push_back({{"finding", "peak ballast acceleration grows with load (without USP, every point)"}, {"reproduced", all},
                         {"low_MPa", plo}, {"high_MPa", phi}, {"per_point", per}});
+    if (levels < 2) findings.back()["tested"] = false;
   }
   {  // 7. The contact forces under the sleeper decay with depth: at peak load the mean force of the
      // top layer above the deepest layer's, every case.
@@ -535,7 +540,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       for (const auto& pc : fd["per_case"]) {
         if (!pc.contains("point2_m_s2")) continue;
         figs += (figs.empty() ? "" : "; ") + pc.at("case").get<std::string>() + ": " + f(pc["point2_m_s2"].get<double>()) + " > " +
-                f(pc["point3_m_s2"].get<double>()) + " > " + f(pc["point4_m_s2"].get<double>()) + " m/s²?";
+                f(pc["point3_m_s2"].get<double>()) + " > " + f(pc["point4_m_s2"].get<double>()) + " m/s²";
       }
     if (fd.contains("per_pressure_force"))
       for (const auto& pp : fd["per_pressure_force"])
@@ -545,7 +550,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       figs.clear();
       for (const auto& pc : fd["per_case"])
         figs += (figs.empty() ? "" : "; ") + pc.at("case").get<std::string>() + ": " + f(pc["top_N"].get<double>()) + " N > " +
-                f(pc["bottom_N"].get<double>()) + " N?";
+                f(pc["bottom_N"].get<double>()) + " N";
     }
     if (fd.contains("recorded") && !fd["recorded"].get<bool>()) figs = "not recorded in these cases (they ran before the force layers were)";
     if (fd.contains("lower")) figs = std::to_string(fd["lower"].get<int>()) + " of " + std::to_string(fd["of"].get<int>()) + " point peaks lower with the pad";
@@ -554,7 +559,9 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
         figs += (figs.empty() ? "" : "; ") + std::string("point ") + pp.at("point").get<std::string>() + ": " + f(pp.at("low_m_s2").get<double>()) +
                 " → " + f(pp.at("high_m_s2").get<double>()) + " m/s² (" + f(fd["low_MPa"].get<double>()) + " → " + f(fd["high_MPa"].get<double>()) + " MPa)";
     if (fd.contains("exponent")) figs = "S ∝ F^n, n = " + (fd["exponent"].is_null() ? std::string("–") : f(fd["exponent"].get<double>())) + " (study: ≈ 2.5)";
-    md << "| " << fd.at("finding").get<std::string>() << " | " << (fd.at("reproduced").get<bool>() ? "yes" : "**no**") << " | " << figs << " |\n";
+    const bool tested = fd.value("tested", true);
+    if (!tested) figs = "one load level in these cases (give two pressures or more)";
+    md << "| " << fd.at("finding").get<std::string>() << " | " << (!tested ? "not tested" : fd.at("reproduced").get<bool>() ? "yes" : "**no**") << " | " << figs << " |\n";
   }
   // The exchange's soundness: the interface works of the two sides agree within a few per cent
   // when the staggered exchange is stable; far apart, the case's figures are not to be trusted.

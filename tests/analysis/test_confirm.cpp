@@ -216,9 +216,32 @@ TEST(Confirm, WarnsOfARunWhoseExchangeChattered) {
   o.base_run = (dir / "base").string();
   const ConfirmResult r = confirm_in_coupled_model(log, json(), d, scene, src, o);
   ASSERT_EQ(r.warnings.size(), 1u);
-  EXPECT_EQ(r.warnings[0].rfind("base run: the interface works are 71.1 % apart", 0), 0u) << r.warnings[0];
+  EXPECT_EQ(r.warnings[0].rfind("base run: the interface works are 71.1 % apart", 0), 0u) << r.warnings[0];  // no exchanged work stored: net
   EXPECT_EQ(json::parse(read_file((dir / "out" / "confirm.json").string()))["warnings"].size(), 1u);
   fs::remove_all(dir);
+}
+
+// The warning is judged against the work exchanged both ways, not the net works alone, which
+// loading and unloading cancel: measured, the bonded pad on the 900-clump bed (net −2 612 J and
+// −755 J of 3 400 J exchanged: chatter) warns; the demo's small bed (−0.276 J and −0.336 J of
+// 1.09 J exchanged, 18 % apart net, the same settlement and acceleration with either pad) does
+// not. A stored list is taken as it is; a trimmed summary with the net mismatch only is judged by
+// it; a work that is not finite (null in JSON) warns.
+TEST(Confirm, AChatteringExchangeIsJudgedByTheWorkExchanged) {
+  coupling::CoupledSummary s;
+  s.work_dem = -2612.3, s.work_fe = -754.9, s.work_exchanged = 3400.0;
+  ASSERT_EQ(s.warnings().size(), 1u);
+  EXPECT_NEAR(s.interface_exchange_error(), 1857.4 / 3400.0, 1e-12);
+  EXPECT_NE(s.warnings()[0].find("54.6 % apart"), std::string::npos) << s.warnings()[0];
+  EXPECT_EQ(s.to_json()["warnings"].size(), 1u);
+  s.work_dem = -0.276, s.work_fe = -0.336, s.work_exchanged = 1.09;
+  EXPECT_GT(s.interface_mismatch(), 0.15);
+  EXPECT_TRUE(s.warnings().empty());
+  EXPECT_TRUE(s.to_json()["warnings"].empty());
+  EXPECT_EQ(coupling::summary_warnings(json{{"warnings", {"stored"}}, {"interface_work_mismatch", 0.0}}), std::vector<std::string>{"stored"});
+  EXPECT_EQ(coupling::summary_warnings(json{{"interface_work_mismatch", 0.711}}).size(), 1u);
+  EXPECT_TRUE(coupling::summary_warnings(json{{"interface_work_mismatch", 0.02}}).empty());
+  EXPECT_EQ(coupling::summary_warnings(json{{"interface_work_dem_J", nullptr}, {"interface_work_fe_J", -1.0}}).size(), 1u);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -36,6 +37,30 @@ TEST(FolderLock, OneHolderAtATime) {
   release.join();
   EXPECT_NO_THROW(FolderLock again(dir.string()));
   fs::remove_all(dir.parent_path());
+}
+
+// The lock of a folder swapped whole (a saved bed): beside it, the folder not made, a trailing
+// separator naming the same lock; a wait that runs out ends in FolderBusy.
+TEST(FolderLock, BesideAFolderThatIsSwapped) {
+  const fs::path root = fs::temp_directory_path() / ("bedtwin-lock-beside-" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  fs::create_directories(root);
+  const fs::path bed = root / "bed";
+  {
+    FolderLock held = FolderLock::beside(bed.string());
+    EXPECT_FALSE(fs::exists(bed));
+    EXPECT_TRUE(fs::exists(root / ".bed.lock"));
+    EXPECT_THROW(FolderLock::beside(bed.string() + "/"), FolderBusy);
+    const auto t0 = std::chrono::steady_clock::now();
+    fs::create_directories(bed);
+    EXPECT_NO_THROW(FolderLock inside(bed.string()));  // another file: the folder's own lock
+    std::optional<FolderLock> first;
+    first.emplace(bed.string());
+    EXPECT_THROW(FolderLock(bed.string(), std::chrono::milliseconds(300)), FolderBusy);
+    EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(300));
+  }
+  EXPECT_NO_THROW(FolderLock::beside(bed.string()));
+  fs::remove_all(root);
 }
 
 }  // namespace

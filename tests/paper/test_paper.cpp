@@ -7,6 +7,7 @@
 #include <iterator>
 
 #include "solver/bed/builder.h"
+#include "solver/common/atomic_file.h"
 #include "solver/paper/paper.h"
 
 namespace fs = std::filesystem;
@@ -159,6 +160,13 @@ TEST(Paper, PointAccelerationsAreLowPassedBeforeTheirPeaks) {
   EXPECT_NEAR(acc["4"].get<double>(), 1.0, 0.01);
   EXPECT_EQ(r["cases"][0]["point_peak_acceleration_unfiltered_m_s2"]["4"].get<double>(), 10.0);
   EXPECT_TRUE(r["findings"][2]["reproduced"].get<bool>()) << r["findings"][2].dump();
+  // One load level: the findings about the load are not tested (not "not reproduced"), and the
+  // report says so; the others are decided.
+  EXPECT_FALSE(r["findings"][3].value("tested", true)) << r["findings"][3].dump();
+  EXPECT_FALSE(r["findings"][5].value("tested", true)) << r["findings"][5].dump();
+  EXPECT_TRUE(r["findings"][2].value("tested", true));
+  const std::string md = read_file(r["report"].get<std::string>());
+  EXPECT_NE(md.find("| settlement grows faster than linearly with load | not tested | one load level"), std::string::npos) << md;
   fc.o.accel_lowpass_Hz = 0;  // unfiltered: the knocks decide
   EXPECT_FALSE(paper::write_paper_report(fc.o, fc.cases)["findings"][2]["reproduced"].get<bool>());
 }
