@@ -20,6 +20,7 @@
 #include "server/jobs.h"
 #include "server/metrics.h"
 #include "solver/common/atomic_file.h"
+#include "solver/coupling/scene.h"
 #include "solver/program/program.h"
 
 namespace bedtwin::server {
@@ -33,6 +34,14 @@ using protocol::RpcError;
 namespace code = protocol::code;
 
 namespace {
+
+// A stored run summary as clients get it: a coupled run's summary stored before summaries
+// carried warnings gets them from its interface works (coupling::summary_warnings).
+json client_summary(const std::string& text) {
+  json j = json::parse(text);
+  if (j.is_object() && !j.contains("warnings") && j.contains("interface_work_dem_J")) j["warnings"] = coupling::summary_warnings(j);
+  return j;
+}
 
 using Clock = std::chrono::steady_clock;
 
@@ -470,7 +479,7 @@ json Server::results(const json& p) {
     series[n] = {{"unit", sl.unit}, {"time", std::move(sl.time)}, {"values", std::move(sl.values)}, {"length", sl.length}};
   }
   json out{{"job_id", id}, {"available", avail}, {"series", series}, {"decimation", "min-max per bucket"}};
-  if (with_summary) out["summary"] = json::parse(run->summary_json);
+  if (with_summary) out["summary"] = client_summary(run->summary_json);
   json artifacts = json::array();
   const fs::path dir = j->run_dir;
   std::error_code ec;
@@ -590,7 +599,7 @@ HttpResponse Server::route(const HttpRequest& r) {
       const auto id = to_id(parts[3]);
       auto run = id ? store_.run_of_job(*id) : std::nullopt;
       if (!run || !run->complete) return http_error(404, "no complete run for job " + parts[3], "/api/v1/runs/{id}/summary");
-      return json_response(200, json::parse(run->summary_json), "/api/v1/runs/{id}/summary");
+      return json_response(200, client_summary(run->summary_json), "/api/v1/runs/{id}/summary");
     }
     // The report of a comparison, diagnosis or paper run: report.md and its plots, nothing else.
     if (parts.size() >= 6 && parts[0] == "api" && parts[1] == "v1" && parts[2] == "runs" && parts[4] == "report") {

@@ -123,6 +123,13 @@ class ServiceTest(unittest.TestCase):
             self.assertGreater(max(res["series"]["bed_reaction"]["values"]), 0.0)
             self.assertIn("output/sleeper.pvd", [a["path"] for a in res["artifacts"]])
             self.assertLessEqual(res["summary"]["wall_split"]["mfbd_and_coupling_fraction"], 1.0)
+            # The exchange's soundness reaches the client: a warning exactly when the exchange
+            # error is above 10 % (docs/coupled-scene.md).
+            sm = res["summary"]
+            self.assertIsInstance(sm["warnings"], list)
+            self.assertEqual(bool(sm["warnings"]), sm["interface_exchange_error"] > 0.10, sm["warnings"])
+            # both ways is at least the net: the total variation of a work that starts at 0
+            self.assertGreaterEqual(sm["interface_work_exchanged_J"], max(abs(sm["interface_work_dem_J"]), abs(sm["interface_work_fe_J"])) * (1 - 1e-9))
 
     def test_idempotency(self):
         prog = load_program("tiny.json")
