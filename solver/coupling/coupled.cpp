@@ -31,7 +31,10 @@ void CoupledBody::start() {
   C_ = mfbd::rayleigh(asm_.M, asm_.K, o_.rayleigh_alpha, o_.rayleigh_beta);
   if (extra_c_.rows() > 0) C_ += extra_c_;
   kc_used_ = Vec::Zero(n);
+  kc_last_ = Vec::Zero(n);
   kc_sum_ = Vec::Zero(n);
+  cc_sum_ = Vec::Zero(n);
+  vel_ = Vec::Zero(n);
   fe_ = std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, asm_.K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);
   const Vec F0 = f_gravity_ + (load_ ? load_(0.0) : Vec::Zero(n));
   fe_->set_state(Vec::Zero(n), Vec::Zero(n), F0);
@@ -44,11 +47,14 @@ std::unique_ptr<mfbd::LinearDynamics> CoupledBody::dynamics(const Vec& kc) const
   return std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);
 }
 
+Vec CoupledBody::effective_stiffness(const Vec& kc, const Vec& cc) const {
+  return o_.implicit_damping ? Vec(kc + cc / (dem_.settings().dt * o_.substeps)) : kc;
+}
+
 void CoupledBody::factorise(const Vec& kc) {
   // The same state, a new effective matrix with the interface stiffness on its diagonal.
   auto next = dynamics(kc);
-  // The stored load of the last step carries K_c u_n of the old K_c: rebase it on the new one.
-  next->set_raw_state(fe_->u(), fe_->v(), fe_->a(), fe_->last_load() + (kc - kc_used_).cwiseProduct(fe_->u()), fe_->time());
+  next->set_raw_state(fe_->u(), fe_->v(), fe_->a(), fe_->last_load(), fe_->time());
   fe_ = std::move(next);
   kc_used_ = kc;
   ++refactorisations_;
@@ -70,7 +76,9 @@ nlohmann::json CoupledBody::state() const {
   return {{"started", true},       {"u", vec_json(fe_->u())},        {"v", vec_json(fe_->v())},
           {"a", vec_json(fe_->a())}, {"F", vec_json(fe_->last_load())}, {"t", fe_->time()},
           {"f_dem", vec_json(f_dem_)}, {"kc_sum", vec_json(kc_sum_)},   {"kc_used", vec_json(kc_used_)},
-          {"w_dem", w_dem_},         {"w_fe", w_fe_},                   {"refactorisations", refactorisations_}};
+          {"cc_sum", vec_json(cc_sum_)}, {"kc_last", vec_json(kc_last_)}, {"mesh_velocity", vec_json(vel_)},
+          {"w_dem", w_dem_},         {"w_fe", w_fe_},                   {"refactorisations", refactorisations_}, {"solver_iterations", iterations_},
+          {"last_iterations", last_iterations_}};
 }
 
 void CoupledBody::restore(const nlohmann::json& st) {
@@ -80,11 +88,18 @@ void CoupledBody::restore(const nlohmann::json& st) {
   kc_used_ = json_vec(st, n, "kc_used");
   kc_sum_ = json_vec(st, n, "kc_sum");
   f_dem_ = json_vec(st, n, "f_dem");
+  // States saved before the dashpots were part of the interface have none (zero), and their
+  // last step used the factorised stiffness.
+  kc_last_ = st.contains("kc_last") ? json_vec(st, n, "kc_last") : kc_used_;
+  for (auto [v, key] : {std::pair{&cc_sum_, "cc_sum"}, {&vel_, "mesh_velocity"}})
+    if (st.contains(key)) *v = json_vec(st, n, key);
   if (kc_used_.cwiseAbs().maxCoeff() > 0) fe_ = dynamics(kc_used_);
   fe_->set_raw_state(json_vec(st, n, "u"), json_vec(st, n, "v"), json_vec(st, n, "a"), json_vec(st, n, "F"), st.at("t").get<double>());
   w_dem_ = st.at("w_dem");
   w_fe_ = st.at("w_fe");
   refactorisations_ = st.at("refactorisations");
+  iterations_ = st.value("solver_iterations", std::int64_t{0});
+  last_iterations_ = st.value("last_iterations", 0);
 }
 
 const Vec& CoupledBody::u() const { return fe_ ? fe_->u() : zero_; }
@@ -107,24 +122,51 @@ void CoupledBody::step() {
   if (!fe_) start();
   const int n = static_cast<int>(asm_.K.rows());
   auto t0 = Clock::now();
+  // The interface's tangent of the last sub-cycle: stiffness K_c and dashpots C_c, in the
+  // matrix as K_c + C_c/Δt. The factorised one is kept while it is within the tolerance; the
+  // step then solves with the exact one (conjugate gradients on the factorisation).
+  Vec kc = Vec::Zero(n), cc = Vec::Zero(n);
   if (o_.implicit_interface) {
-    const Vec kc = kc_sum_ / o_.substeps;
+    if (o_.implicit_damping) cc = cc_sum_ / o_.substeps;
+    kc = effective_stiffness(kc_sum_ / o_.substeps, cc);
     const double ref = std::max(kc.norm(), kc_used_.norm());
-    if (ref > 0 && (kc - kc_used_).norm() > o_.refactor_tolerance * ref) factorise(kc);
+    if (ref > 0 && (last_iterations_ > o_.refactor_iterations || (kc - kc_used_).norm() > o_.refactor_tolerance * ref))
+      factorise(kc);
   }
-  // 1. MFBD first, under its loads and the DEM forces of the last sub-cycle (predicted over the
-  //    step with the interface stiffness: F̄ − K_c (u − u_n); K_c u is in the matrix).
+  // 1. MFBD first, under its loads and the DEM forces of the last sub-cycle, predicted over the
+  //    step as F̄ − K_c Δu − C_c (Δu/Δt − v_n) = F̄ + C_c v_n − (K_c + C_c/Δt) Δu; the last term's
+  //    u_{n+1} part is in the matrix. The stored load at t_n carries the last step's K_c u_{n−1}:
+  //    shifted by the change of K_c, it stays the force predicted for t_n.
   const Vec u0 = fe_->u();
+  if (kc != kc_last_) fe_->shift_last_load((kc - kc_last_).cwiseProduct(u0));
+  kc_last_ = kc;
   const double t1 = fe_->time() + fe_->dt();
-  const Vec F = f_gravity_ + f_dem_ + kc_used_.cwiseProduct(u0) + (load_ ? load_(t1) : Vec::Zero(n));
-  fe_->step(F);
+  const Vec f_interface = f_dem_ + cc.cwiseProduct(vel_);
+  const Vec F = f_gravity_ + f_interface + kc.cwiseProduct(u0) + (load_ ? load_(t1) : Vec::Zero(n));
+  last_iterations_ = 0;
+  if (kc == kc_used_)
+    fe_->step(F);
+  else {
+    try {
+      fe_->step(F, kc - kc_used_);
+      last_iterations_ = fe_->last_iterations();
+      iterations_ += last_iterations_;
+    } catch (const std::runtime_error&) {
+      // The factorised matrix is too far from the current one to precondition it: factorise
+      // the current one (the stored load is already shifted to it) and take the plain step.
+      factorise(kc);
+      fe_->step(F);
+    }
+  }
   const Vec du = fe_->u() - u0;
-  w_fe_ += (f_dem_ - kc_used_.cwiseProduct(du)).dot(du);  // the interface force the MFBD side felt
+  w_fe_ += (f_interface - kc.cwiseProduct(du)).dot(du);  // the interface force the MFBD side felt
   wall_fe_ += since(t0);
   // 2. The DEM sub-cycles with the mesh moving linearly from u0 to u1.
-  const Vec vel = du / fe_->dt();
+  vel_ = du / fe_->dt();
+  const Vec& vel = vel_;
   Vec sum = Vec::Zero(n);
   kc_sum_.setZero(n);
+  cc_sum_.setZero(n);
   std::vector<dem::Vec3> x, xv;
   for (int k = 1; k <= o_.substeps; ++k) {
     t0 = Clock::now();
@@ -137,9 +179,12 @@ void CoupledBody::step() {
     dem_.step();
     wall_dem_ += since(t0);
     t0 = Clock::now();
-    const auto loads = dem_.mesh_loads(mesh_id_);
-    Vec fk = Vec::Zero(n), none;
-    transfer(mesh_, surface_, uk, loads, fk, o_.implicit_interface ? kc_sum_ : none);
+    auto loads = dem_.mesh_loads(mesh_id_);
+    if (!o_.implicit_damping)
+      for (auto& l : loads) l.tangent_stiffness = 0.0;
+    Vec fk = Vec::Zero(n), none, none2;
+    transfer(mesh_, surface_, uk, loads, fk, o_.implicit_interface ? kc_sum_ : none,
+             o_.implicit_interface && o_.implicit_damping ? cc_sum_ : none2);
     // DEM-side work: contact forces times the velocity of the material point under them
     // (Σ F·Σ N_i v_i = Σ (N_i F)·v_i, so the nodal forces give it exactly).
     w_dem_ += fk.dot(vel) * dem_.settings().dt;

@@ -7,7 +7,9 @@
 //
 // The interface energy is audited: the work of the contact forces on the DEM side,
 // Σ_DEM steps Σ_contacts F·v_point Δt_DEM, against the work of the nodal forces on the MFBD side,
-// Σ_coupling steps F̄ᵀ Δu. They differ by the scheme's one-step lag; the ratio is reported.
+// Σ_coupling steps F_Iᵀ Δu with F_I the interface force the MFBD step used at its end (F̄, or its
+// prediction with the implicit interface). They differ by the scheme's lag; the ratio is reported.
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -25,10 +27,19 @@ struct CouplingOptions {
   int dem_material = 0;
   // Implicit interface: the bed's contact stiffness (measured over the last sub-cycle) is added
   // to the MFBD matrix and the DEM force is predicted as F̄ − K_c (u − u_n) over the step, which
-  // keeps the exchange stable with light surface nodes (a pad). The matrix is refactorised when
-  // K_c has changed by more than `refactor_tolerance` (relative) since the last factorisation.
+  // keeps the exchange stable with light surface nodes (a pad). Each step solves with the
+  // current K_c (conjugate gradients preconditioned with the last factorisation); the matrix is
+  // refactorised when a step needed more than `refactor_iterations` iterations or K_c has moved
+  // by more than `refactor_tolerance` (relative) from the factorised one. Both only trade
+  // refactorisations (a few milliseconds each on a sleeper) for iterations (a back-substitution).
+  // With `implicit_damping` the contacts' tangential springs and both dashpots are part of it:
+  // a dashpot c answers the mesh's velocity du/Δt, so it enters the matrix as c/Δt, and the
+  // predicted force is F̄ − K_c Δu − C_c (Δu/Δt − v_n) (v_n: the mesh velocity F̄ was measured
+  // at). Without it only S_n n nᵀ is (the scheme before; kept for comparisons).
   bool implicit_interface = true;
-  double refactor_tolerance = 0.1;
+  bool implicit_damping = true;
+  double refactor_tolerance = 0.5;
+  int refactor_iterations = 8;
 };
 
 class CoupledBody {
@@ -73,10 +84,12 @@ class CoupledBody {
   double wall_dem_s() const { return wall_dem_; }
   double wall_transfer_s() const { return wall_transfer_; }
   int refactorisations() const { return refactorisations_; }
+  std::int64_t solver_iterations() const { return iterations_; }  // conjugate-gradient iterations, all steps
 
  private:
   void start();
   void factorise(const Vec& kc);
+  Vec effective_stiffness(const Vec& kc, const Vec& cc) const;  // K_c + C_c/Δt
   std::unique_ptr<mfbd::LinearDynamics> dynamics(const Vec& kc) const;  // K + diag(kc)
   dem::DemSystem& dem_;
   HexMesh mesh_;
@@ -89,9 +102,13 @@ class CoupledBody {
   std::unique_ptr<mfbd::LinearDynamics> fe_;
   std::function<Vec(double)> load_;
   Vec f_gravity_, f_dem_, zero_;  // zero_: the state before the first step
-  Vec kc_sum_, kc_used_;          // interface stiffness: sum over the sub-cycle, and the one factorised
+  // Interface stiffness and dashpots summed over the sub-cycle; the effective stiffness
+  // K_c + C_c/Δt of the factorised matrix and of the last step; the mesh velocity of the last step.
+  Vec kc_sum_, cc_sum_, kc_used_, kc_last_, vel_;
   mfbd::SpMat C_;
   int refactorisations_ = 0;
+  std::int64_t iterations_ = 0;
+  int last_iterations_ = 0;
   double w_dem_ = 0, w_fe_ = 0, wall_fe_ = 0, wall_dem_ = 0, wall_transfer_ = 0;
 };
 

@@ -105,28 +105,35 @@ std::array<double, 8> contact_weights(const HexMesh& mesh, const Surface& s, con
 }  // namespace
 
 void transfer(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads, Vec& F,
-              Vec& k) {
+              Vec& k, Vec& c) {
   for (const auto& l : loads) {
     int e = 0;
     const auto N = contact_weights(mesh, s, u, l, e);
-    const dem::Vec3 nn = l.normal.cwiseProduct(l.normal) * std::max(0.0, l.stiffness);
+    // Diagonals of a n nᵀ + b (I − n nᵀ).
+    const dem::Vec3 nn = l.normal.cwiseProduct(l.normal);
+    const auto along_and_across = [&nn](double a, double b) {
+      return dem::Vec3(std::max(0.0, a) * nn + std::max(0.0, b) * (dem::Vec3::Ones() - nn));
+    };
+    const dem::Vec3 kl = along_and_across(l.stiffness, l.tangent_stiffness);
+    const dem::Vec3 cl = along_and_across(l.damping, l.tangent_damping);
     for (int i = 0; i < 8; ++i) {
       const int node = mesh.elements[e][i];
       if (F.size()) F.segment<3>(3 * node) += N[i] * l.force;
-      if (k.size()) k.segment<3>(3 * node) += N[i] * nn;
+      if (k.size()) k.segment<3>(3 * node) += N[i] * kl;
+      if (c.size()) c.segment<3>(3 * node) += N[i] * cl;
     }
   }
 }
 
 Vec nodal_forces(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads) {
-  Vec F = Vec::Zero(3 * static_cast<int>(mesh.nodes.size())), none;
-  transfer(mesh, s, u, loads, F, none);
+  Vec F = Vec::Zero(3 * static_cast<int>(mesh.nodes.size())), none, none2;
+  transfer(mesh, s, u, loads, F, none, none2);
   return F;
 }
 
 Vec interface_stiffness(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads) {
-  Vec k = Vec::Zero(3 * static_cast<int>(mesh.nodes.size())), none;
-  transfer(mesh, s, u, loads, none, k);
+  Vec k = Vec::Zero(3 * static_cast<int>(mesh.nodes.size())), none, none2;
+  transfer(mesh, s, u, loads, none, k, none2);
   return k;
 }
 

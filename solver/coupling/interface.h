@@ -33,12 +33,15 @@ void surface_state(const HexMesh& mesh, const Surface& s, const Vec& u, const Ve
 // displacement the surface was at when the loads were computed.
 Vec nodal_forces(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads);
 
-// The contacts' tangent normal stiffness S_n n nᵀ lumped on the nodes with the same shape
-// functions (its diagonal, 3 per node): the stiffness the MFBD side feels from the bed.
+// The contacts' tangent stiffness, S_n n nᵀ + S_t (I − n nᵀ) (S_t of sticking contacts), lumped
+// on the nodes with the same shape functions (its diagonal, 3 per node): the stiffness the MFBD
+// side feels from the bed.
 Vec interface_stiffness(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads);
 
-// Both at once (one inverse map per contact): adds the nodal forces to F and the stiffness to k.
+// All at once (one inverse map per contact): adds the nodal forces to F, the stiffness to k and
+// the contacts' dashpots (the same lumping of their normal and tangential coefficients) to c;
+// an empty vector is skipped.
 void transfer(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads, Vec& F,
-              Vec& k);
+              Vec& k, Vec& c);
 
 }  // namespace bedtwin::coupling

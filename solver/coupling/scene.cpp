@@ -134,6 +134,8 @@ json CoupledSummary::to_json() const {
               {"interface_work_mismatch", interface_mismatch()},
               {"interface_work_exchanged_J", work_exchanged},
               {"interface_exchange_error", interface_exchange_error()},
+              {"interface_refactorisations", refactorisations},
+              {"interface_solver_iterations_per_step", solver_iterations},
               {"warnings", warnings()},
               {"wall_settle_s", wall_settle},
               {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
@@ -284,10 +286,14 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   const double load_gain = num(lj, "load", "gain", 1.0, 0.1, 10.0);
 
   const json& cj = doc["coupling"];
-  allow(cj, "coupling", {"substeps", "steps", "integrator", "alpha", "rho_inf", "implicit_interface", "stability_check"});
-  for (const char* k : {"implicit_interface", "stability_check"})
+  allow(cj, "coupling",
+        {"substeps", "steps", "integrator", "alpha", "rho_inf", "implicit_interface", "implicit_damping", "refactor_tolerance",
+                         "stability_check"});
+  for (const char* k : {"implicit_interface", "implicit_damping", "stability_check"})
     if (cj.contains(k) && !cj[k].is_boolean()) fail(std::string("coupling.") + k, "expected true or false");
   co.implicit_interface = cj.value("implicit_interface", true);
+  co.implicit_damping = cj.value("implicit_damping", true);
+  co.refactor_tolerance = num(cj, "coupling", "refactor_tolerance", co.refactor_tolerance, 0.0, 1.0);
   const bool stability_check = cj.value("stability_check", true);
   co.substeps = static_cast<int>(num(cj, "coupling", "substeps", 10, 1, 1000));
   // With a loading program the steps may be left out: the program's length (known once the
@@ -822,6 +828,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   sum.work_dem = body.work_dem();
   sum.work_fe = body.work_fe();
+  sum.refactorisations = body.refactorisations();
+  {
+    const double steps = std::round(body.time() / fe_dt);
+    sum.solver_iterations = steps > 0 ? static_cast<double>(body.solver_iterations()) / steps : 0.0;
+  }
   sum.work_exchanged = std::max(exchanged_dem, exchanged_fe);
   sum.wall_dem = body.wall_dem_s();
   sum.wall_fe = body.wall_fe_s();

@@ -72,6 +72,8 @@ struct CoupledSummary {
   // The work exchanged at the interface both ways over the run (the larger side's total variation
   // of its cumulative work over the samples): loading and unloading cancel in the net works.
   double work_exchanged = 0;
+  int refactorisations = 0;  // of the MFBD matrix with the interface stiffness (implicit interface)
+  double solver_iterations = 0;  // conjugate-gradient iterations per MFBD step (implicit interface)
   // |W_dem − W_fe| over the larger of the two net interface works (0 when no work was exchanged).
   double interface_mismatch() const;
   // |W_dem − W_fe| over the largest of the net works and the work exchanged.

@@ -155,10 +155,10 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
   w.vec(mesh_cand_);
   {
     std::vector<std::uint32_t> counts;
-    std::vector<MeshContact> flat;
+    std::vector<StoredMeshContact> flat;
     for (const auto& v : mesh_contacts_) {
       counts.push_back(static_cast<std::uint32_t>(v.size()));
-      flat.insert(flat.end(), v.begin(), v.end());
+      for (const MeshContact& c : v) flat.push_back({c.mesh, c.tri, c.point, c.bary, c.force, c.h, c.normal, c.stiffness});
     }
     w.vec(counts);
     w.vec(flat);
@@ -237,14 +237,20 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   r.vec(mesh_cand_);
   {
     std::vector<std::uint32_t> counts;
-    std::vector<MeshContact> flat;
+    std::vector<StoredMeshContact> flat;
     r.vec(counts);
     r.vec(flat);
     std::size_t at = 0;
     mesh_contacts_.assign(counts.size(), {});
     for (std::size_t k = 0; k < counts.size(); ++k) {
       if (flat.size() - at < counts[k]) r.corrupt("mesh contacts");
-      mesh_contacts_[k].assign(flat.begin() + at, flat.begin() + at + counts[k]);
+      for (std::size_t j = at; j < at + counts[k]; ++j) {
+        const StoredMeshContact& c = flat[j];
+        MeshContact mc{c.mesh, c.tri, c.point, c.bary, c.force, c.h};
+        mc.normal = c.normal;
+        mc.stiffness = c.stiffness;
+        mesh_contacts_[k].push_back(mc);
+      }
       at += counts[k];
     }
     for (const MeshCandidate& c : mesh_cand_)

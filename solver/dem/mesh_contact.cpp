@@ -235,12 +235,22 @@ void DemSystem::mesh_contacts_of(int i, double& diss, double& mwork, Vec3& fsum,
                     mc.bary.z() * mesh.vertex_velocities[tr[2]];
     const double arm = r - 0.5 * overlap;
     const Vec3 vrel = s_v_[i] - vw - arm * s_w_[i].cross(n);
-    const PairConst c = make_const(r, s_mass_[i], materials_.law(s_mat_[i], mesh.material));
+    const PairLaw& law = materials_.law(s_mat_[i], mesh.material);
+    const PairConst c = make_const(r, s_mass_[i], law);
     Vec3 ti, tunused;
-    contact_kernel<false>(n, overlap, c, arm, 0.0, vrel, i, i, s_inertia_[i], 0.0,
-                          materials_.law(s_mat_[i], mesh.material), mc.h, diss, mwork, mc.force, ti, tunused);
+    contact_kernel<false>(n, overlap, c, arm, 0.0, vrel, i, i, s_inertia_[i], 0.0, law, mc.h, diss, mwork, mc.force, ti,
+                          tunused);
     mc.normal = n;
-    mc.stiffness = c.kn * std::sqrt(overlap);  // S_n = 2E*√(R*δ): the tangent normal stiffness
+    // The force's tangent against the mesh's motion, for an implicit coupling: S_n = 2E*√(R*δ)
+    // and the dashpot gn δ^{1/4} along n; S_t and its dashpot across n while the contact sticks
+    // (a sliding contact's force is μ_s F_n whatever the tangential motion).
+    const double sqrt_d = std::sqrt(overlap);
+    mc.stiffness = c.kn * sqrt_d;
+    mc.damping = c.gn * std::sqrt(sqrt_d);
+    const double fn = mc.force.dot(n);
+    const bool sliding = (mc.force - fn * n).norm() >= (1.0 - 1e-9) * law.mu_s * std::max(fn, 0.0);
+    mc.tangent_stiffness = sliding ? 0.0 : mc.stiffness * law.st_over_sn;
+    mc.tangent_damping = sliding ? 0.0 : mc.damping * law.sqrt_st_over_sn;
     fsum += mc.force;
     tsum += ti;
   }

@@ -965,7 +965,8 @@ std::vector<DemSystem::MeshLoad> DemSystem::mesh_loads(int m) const {
   std::vector<MeshLoad> out;
   for (const auto& list : mesh_contacts_)
     for (const MeshContact& mc : list)
-      if (mc.mesh == m) out.push_back({mc.tri, mc.point, -mc.force, mc.bary, mc.normal, mc.stiffness});
+      if (mc.mesh == m) out.push_back({mc.tri, mc.point, -mc.force, mc.bary, mc.normal, mc.stiffness, mc.damping, mc.tangent_stiffness,
+                      mc.tangent_damping});
   return out;
 }
 

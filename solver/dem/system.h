@@ -124,6 +124,10 @@ class DemSystem {
     Vec3 bary = Vec3::Zero();  // barycentric weights of the point on the triangle
     Vec3 normal = Vec3::Zero();  // contact normal, from the mesh towards the particle
     double stiffness = 0.0;      // tangent normal stiffness S_n = dF_n/dδ (N/m)
+    double damping = 0.0;        // normal dashpot −dF_n/dv_n (N s/m)
+    // Tangential spring S_t and dashpot of a sticking contact (zero while it slides): the
+    // tangent of the force against the mesh's motion in the contact plane.
+    double tangent_stiffness = 0.0, tangent_damping = 0.0;
   };
   std::vector<MeshLoad> mesh_loads(int m) const;
 
@@ -245,6 +249,20 @@ class DemSystem {
     PairHistory h;
     Vec3 normal = Vec3::Zero();  // from the mesh to the sphere
     double stiffness = 0.0;      // tangent normal stiffness S_n at the current overlap
+    double damping = 0.0;        // normal dashpot coefficient at the current overlap
+    double tangent_stiffness = 0.0, tangent_damping = 0.0;  // while sticking, else zero
+  };
+  // A MeshContact as checkpoints hold it (format 2): the tangents after `stiffness` are outputs
+  // of each step's force evaluation, so they are not stored and older files still read.
+  struct StoredMeshContact {
+    int mesh;
+    int tri;
+    Vec3 point;
+    Vec3 bary;
+    Vec3 force;
+    PairHistory h;
+    Vec3 normal;
+    double stiffness;
   };
   struct MeshCandidate {
     int mesh;

@@ -129,8 +129,8 @@ LinearDynamics::LinearDynamics(const SpMat& M, const SpMat& C, const SpMat& K, s
   C_ = C.size() ? restrict_matrix(C, free_, n_full_) : SpMat(M_.rows(), M_.cols());
   K_ = restrict_matrix(K, free_, n_full_);
   const double af = p_.alpha_f;
-  const SpMat S = (1 - p_.alpha_m) * M_ + ((1 - af) * p_.gamma * dt_) * C_ + ((1 - af) * p_.beta * dt_ * dt_) * K_;
-  solver_.compute(S);
+  S_ = (1 - p_.alpha_m) * M_ + ((1 - af) * p_.gamma * dt_) * C_ + ((1 - af) * p_.beta * dt_ * dt_) * K_;
+  solver_.compute(S_);
   if (solver_.info() != Eigen::Success) throw std::runtime_error("cannot factorise the effective matrix");
   const int nf = static_cast<int>(free_.size());
   uf_ = vf_ = af_ = Ff_ = Vec::Zero(nf);
@@ -181,7 +181,49 @@ void LinearDynamics::step(const Vec& F_next) {
   const Vec rhs = ((1 - af) * Fn + af * Ff_) - am * (M_ * af_) -
                   C_ * ((1 - af) * (vf_ + (1 - g) * h * af_) + af * vf_) -
                   K_ * ((1 - af) * (uf_ + h * vf_ + (0.5 - b) * h * h * af_) + af * uf_);
-  const Vec a1 = solver_.solve(rhs);
+  iterations_ = 0;
+  advance(F_next, Fn, solver_.solve(rhs));
+}
+
+void LinearDynamics::step(const Vec& F_next, const Vec& dk) {
+  const double am = p_.alpha_m, af = p_.alpha_f, b = p_.beta, g = p_.gamma, h = dt_;
+  const Vec Fn = restrict(F_next);
+  const Vec d = restrict(dk);
+  const Vec u_alpha = (1 - af) * (uf_ + h * vf_ + (0.5 - b) * h * h * af_) + af * uf_;
+  const Vec rhs = ((1 - af) * Fn + af * Ff_) - am * (M_ * af_) -
+                  C_ * ((1 - af) * (vf_ + (1 - g) * h * af_) + af * vf_) - K_ * u_alpha - d.cwiseProduct(u_alpha);
+  const Vec ds = ((1 - af) * b * h * h) * d;  // the change of the effective matrix's diagonal
+  auto apply = [&](const Vec& x) { return Vec(S_ * x + ds.cwiseProduct(x)); };
+  // Preconditioned conjugate gradients from the factorised matrix's answer.
+  Vec x = solver_.solve(rhs);
+  Vec r = rhs - apply(x);
+  const double goal = 1e-9 * rhs.norm();
+  iterations_ = 0;
+  if (r.norm() > goal) {
+    Vec z = solver_.solve(r), p = z;
+    double rz = r.dot(z);
+    for (;;) {
+      if (++iterations_ > 200)
+        throw std::runtime_error("conjugate gradients with a stiffness change: no convergence in 200 iterations");
+      const Vec q = apply(p);
+      const double pq = p.dot(q);
+      if (!(pq > 0.0) || !std::isfinite(rz))
+        throw std::runtime_error("conjugate gradients with a stiffness change: the changed matrix is not positive definite");
+      const double alpha = rz / pq;
+      x += alpha * p;
+      r -= alpha * q;
+      if (r.norm() <= goal) break;
+      z = solver_.solve(r);
+      const double rz_next = r.dot(z);
+      p = z + (rz_next / rz) * p;
+      rz = rz_next;
+    }
+  }
+  advance(F_next, Fn, x);
+}
+
+void LinearDynamics::advance(const Vec& F_next, const Vec& Fn, const Vec& a1) {
+  const double b = p_.beta, g = p_.gamma, h = dt_;
   uf_ += h * vf_ + h * h * ((0.5 - b) * af_ + b * a1);
   vf_ += h * ((1 - g) * af_ + g * a1);
   af_ = a1;
@@ -191,6 +233,11 @@ void LinearDynamics::step(const Vec& F_next) {
   v_ = expand(vf_);
   a_ = expand(af_);
   F_ = F_next;
+}
+
+void LinearDynamics::shift_last_load(const Vec& delta) {
+  F_ += delta;
+  Ff_ += restrict(delta);
 }
 
 double LinearDynamics::kinetic_energy() const { return 0.5 * vf_.dot(M_ * vf_); }

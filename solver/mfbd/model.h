@@ -60,6 +60,16 @@ class LinearDynamics {
   void set_raw_state(const Vec& u, const Vec& v, const Vec& a, const Vec& F, double t);
   // Advances one step to t + dt under the load F at t + dt (linear in time over the step).
   void step(const Vec& F_next);
+  // The same with K + diag(dk) in place of K for this step (dk on the full DOFs, K + diag(dk)
+  // positive definite): the effective system is solved by conjugate gradients preconditioned
+  // with the factorisation of K's, so a stiffness that moves a little every step (a contact
+  // interface) is exact without a refactorisation. Throws, with the state unchanged, if it does
+  // not converge in 200 iterations or meets a matrix that is not positive definite.
+  void step(const Vec& F_next, const Vec& dk);
+  int last_iterations() const { return iterations_; }  // of the last step(F, dk); 0 otherwise
+  // Adds delta to the stored last load (a load that carries K_x u_n of a stiffness K_x that
+  // changes: the load at t_n stays the same force once K_x moves).
+  void shift_last_load(const Vec& delta);
 
   const Vec& u() const { return u_; }
   const Vec& v() const { return v_; }
@@ -79,6 +89,9 @@ class LinearDynamics {
   double dt_, t_ = 0.0;
   AlphaParameters p_;
   Eigen::SimplicialLDLT<SpMat> solver_;
+  SpMat S_;  // the factorised effective matrix
+  int iterations_ = 0;
+  void advance(const Vec& F_next, const Vec& Fn, const Vec& a1);
   Vec u_, v_, a_, F_;  // full-size state; F_ is the last load
   Vec uf_, vf_, af_, Ff_;  // free DOFs
 };

@@ -13,9 +13,9 @@
 using namespace bedtwin::dem;
 
 namespace {
-MaterialTable rock(double mu = 0.5, double mur = 0.0) {
+MaterialTable rock(double mu = 0.5, double mur = 0.0, double restitution = 0.5) {
   PairProperties p;
-  p.restitution = 0.5;
+  p.restitution = restitution;
   p.sliding_friction = mu;
   p.rolling_friction = mur;
   MaterialTable t;
@@ -115,6 +115,61 @@ TEST(Mesh, SlidingAcrossTrianglesMatchesThePlane) {
   EXPECT_GT((plane.body_position(0) - Vec3(0.001, 0.002, 0.00999)).norm(), 0.05);  // crossed many triangles
   EXPECT_NEAR((plane.body_velocity(0) - mesh.body_velocity(0)).norm(), 0.0, 1e-7);
   EXPECT_NEAR(plane.energy().dissipated, mesh.energy().dissipated, 1e-9 * plane.energy().dissipated);
+}
+
+// The tangents a mesh load reports (for an implicit coupling) against finite differences of
+// the force on the mesh: a sphere pressed 0.1 mm into a floor takes one step at rest, then one
+// more with the floor shifted or moving a little. Along the normal dF/du = −S_n and
+// dF/dv = −c_n; across it, while sticking, dF/dv = −(S_t Δt + c_t) (the spring grows by the
+// step's slip; checked with e = 1, no dashpot, and with e = 0.5); a sliding contact reports none,
+// and its force does not answer the motion.
+TEST(Mesh, LoadTangentsMatchFiniteDifferences) {
+  Settings s;
+  s.dt = 1e-6;
+  s.gravity = Vec3::Zero();
+  const double r = 0.01, depth = 1e-4;
+  auto force = [&](const MaterialTable& mt, double shift, const Vec3& v, DemSystem::MeshLoad* out = nullptr) {
+    DemSystem sys(mt, s);
+    sys.add_sphere(Vec3(0.0011, 0.0023, r - depth), r, 0);
+    const TriangleMesh g = make_grid_mesh(-0.05, 0.05, -0.05, 0.05, 0, 10, 10);
+    const int m = sys.add_mesh(g, 0);
+    sys.step();  // at rest: the same first step for every variant
+    std::vector<Vec3> x = g.vertices, xv(g.vertices.size(), v);
+    for (auto& p : x) p.z() += shift;
+    sys.set_mesh_vertices(m, x, xv);
+    sys.step();
+    const auto loads = sys.mesh_loads(m);
+    EXPECT_EQ(loads.size(), 1u);
+    if (out && !loads.empty()) *out = loads[0];
+    return loads.empty() ? Vec3(Vec3::Zero()) : loads[0].force;
+  };
+  const double h = 1e-8, dv = 1e-3;
+  for (const double e : {0.5, 1.0}) {
+    const MaterialTable mt = rock(0.5, 0.0, e);
+    DemSystem::MeshLoad l;
+    const Vec3 f0 = force(mt, 0.0, Vec3::Zero(), &l);
+    ASSERT_GT(l.stiffness, 0.0);
+    const double kz = -(force(mt, h, Vec3::Zero()).z() - f0.z()) / h;
+    EXPECT_NEAR(kz, l.stiffness, 1e-3 * l.stiffness) << "e = " << e;
+    const double cz = -(force(mt, 0.0, Vec3(0, 0, dv)).z() - f0.z()) / dv;
+    EXPECT_NEAR(cz, l.damping, 1e-3 * l.damping + 1e-9) << "e = " << e;
+    ASSERT_GT(l.tangent_stiffness, 0.0);
+    const double ct = -(force(mt, 0.0, Vec3(dv, 0, 0)).x() - f0.x()) / dv;
+    const double expect_t = l.tangent_stiffness * s.dt + l.tangent_damping;
+    EXPECT_NEAR(ct, expect_t, 1e-3 * expect_t) << "e = " << e;
+    if (e == 1.0) {
+      EXPECT_EQ(l.tangent_damping, 0.0);
+    }
+  }
+  // Sliding: pushed sideways fast enough to pass μ_s F_n at once.
+  const MaterialTable slippery = rock(0.05);
+  DemSystem::MeshLoad slide;
+  const Vec3 fs = force(slippery, 0.0, Vec3(1.0, 0, 0), &slide);
+  EXPECT_EQ(slide.tangent_stiffness, 0.0);
+  EXPECT_EQ(slide.tangent_damping, 0.0);
+  EXPECT_NEAR(std::abs(fs.x()), 0.05 * std::abs(fs.z()), 1e-9 * std::abs(fs.z()));
+  const double cs = -(force(slippery, 0.0, Vec3(1.0 + dv, 0, 0)).x() - fs.x()) / dv;
+  EXPECT_LT(std::abs(cs), 1e-3);
 }
 
 TEST(Mesh, MovingMeshPushesAndRestartsBitwise) {

@@ -1,6 +1,7 @@
 // Element-level properties of the hex8 and the assembled body.
 #include <gtest/gtest.h>
 
+#include <random>
 #include <set>
 
 #include "solver/mfbd/model.h"
@@ -141,6 +142,55 @@ TEST(Pad, SprungPadIsALayerOfItsOwnJoinedBySpringsOfThePadsStiffness) {
   // A mesh without pad elements is refused.
   HexMesh bare = sleeper_mesh(SleeperGeometry{});
   EXPECT_THROW(split_pad(bare, SleeperGeometry{}, p), std::invalid_argument);
+}
+
+// A step with a stiffness change dk on the diagonal (conjugate gradients on the old
+// factorisation) follows the body whose matrix was factorised with K + diag(dk): a sleeper on
+// ground springs of 10–100 MN/m under its bottom nodes, the springs 30 % stiffer than those
+// factorised, 200 generalized-α steps under a random load.
+TEST(Dynamics, AStepWithAStiffnessChangeFollowsTheRefactorisedBody) {
+  SleeperGeometry g;
+  g.nx = 12;
+  g.ny = 3;
+  g.nz = 2;
+  const HexMesh m = sleeper_mesh(g);
+  const Assembled a = assemble(m, {kC60});
+  const int n = static_cast<int>(a.K.rows());
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> ks(1e7, 1e8), f(-1e3, 1e3);
+  Vec springs = Vec::Zero(n), load(n);
+  for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i)
+    if (m.nodes[i].z() < 1e-9)
+      for (int d = 0; d < 3; ++d) springs(3 * i + d) = ks(rng);
+  for (int i = 0; i < n; ++i) load(i) = f(rng);
+  auto with = [&](const Vec& k) {
+    SpMat K = a.K;
+    for (int i = 0; i < n; ++i)
+      if (k(i) != 0) K.coeffRef(i, i) += k(i);
+    return K;
+  };
+  const auto p = AlphaParameters::from_rho_inf(0.5);
+  const double dt = 1e-5;
+  const SpMat C = rayleigh(a.M, a.K, 20.0, 1e-5);
+  LinearDynamics exact(a.M, C, with(springs), {}, dt, p), iterated(a.M, C, with(springs / 1.3), {}, dt, p);
+  exact.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+  iterated.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+  int iterations = 0;
+  for (int k = 0; k < 200; ++k) {
+    exact.step(load);
+    iterated.step(load, springs - springs / 1.3);
+    iterations = std::max(iterations, iterated.last_iterations());
+  }
+  EXPECT_GT(exact.u().norm(), 0.0);
+  EXPECT_LT((iterated.u() - exact.u()).norm(), 1e-9 * exact.u().norm());
+  EXPECT_LT((iterated.v() - exact.v()).norm(), 1e-8 * exact.v().norm());
+  EXPECT_GT(iterations, 0);
+  EXPECT_LT(iterations, 30);
+  // The same step on the factorised body without the change is not the same body.
+  LinearDynamics plain(a.M, C, with(springs / 1.3), {}, dt, p);
+  plain.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+  for (int k = 0; k < 200; ++k) plain.step(load);
+  EXPECT_GT((plain.u() - exact.u()).norm(), 1e-3 * exact.u().norm());
 }
 
 }  // namespace
