@@ -91,7 +91,8 @@ set_tests_properties(cli_couple_refuses_unstable PROPERTIES PASS_REGULAR_EXPRESS
 
 # A run into a folder another process writes is refused naming it, the folder untouched.
 add_test(NAME cli_refuses_a_held_folder COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/folder_lock.sh $<TARGET_FILE:bedtwin>
-         ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/folder-lock)
+         ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/folder-lock
+         ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json)
 set_tests_properties(cli_refuses_a_held_folder PROPERTIES PASS_REGULAR_EXPRESSION "refused a held folder")
 
 # A coupled run stopped twice by SIGTERM and continued equals the uninterrupted run.

@@ -231,6 +231,7 @@ int run_calibrate(Options o) {
     bed::ReposeOptions ro;
     ro.stones = o.repose_stones;
     ro.spheres = o.repose_spheres;
+    ro.seed = o.seed;
     results.push_back(bed::repose_test(o.cal, ro));
   }
   bool ok = true;
@@ -620,6 +621,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   cal->add_option("--drops", o->drops, "Drops in the drop test")->check(CLI::Range(1, 1000))->capture_default_str();
   cal->add_option("--repose-stones", o->repose_stones, "Stones in the repose cylinder")->check(CLI::Range(20, 5000))->capture_default_str();
   cal->add_option("--repose-spheres", o->repose_spheres, "Spheres per stone in the repose test")->check(CLI::Range(1, 200))->capture_default_str();
+  cal->add_option("--seed", o->seed, "Random seed of the repose test's stones (sizes, templates, orientations)")->capture_default_str();
   cal->add_option("--threads", o->cal.threads, "Threads (trials run in parallel; results do not depend on it)")->check(CLI::Range(0, 1024));
   cal->add_option("--params", o->params_file, "Parameters from a JSON file (e.g. one written by search --out); flags given override it")->check(CLI::ExistingFile);
   cal->add_option("--out", o->params_out, "search: write the calibrated parameters and the tests' results here");
