@@ -91,6 +91,10 @@ std::uint64_t DemSystem::fingerprint() const {
         mix(v);
     }
   }
+  for (const MeshSpin& sp : mesh_spin_)  // only rotating meshes: fingerprints from before stay valid
+    if (sp.on)
+      for (double v : {sp.omega.x(), sp.omega.y(), sp.omega.z(), sp.centre.x(), sp.centre.y(), sp.centre.z(), sp.t0})
+        mix(v);
   for (int a = 0; a < 3; ++a) {
     mix(periodic_[a] ? 1.0 : 0.0);
     mix(period_lo_[a]);

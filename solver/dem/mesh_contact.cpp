@@ -39,6 +39,7 @@ int DemSystem::add_mesh(TriangleMesh m, int material) {
   if (m.vertex_velocities.size() != m.vertices.size()) m.vertex_velocities.assign(m.vertices.size(), Vec3::Zero());
   meshes_.push_back(std::move(m));
   mesh_velocity_.push_back(Vec3::Zero());
+  mesh_spin_.emplace_back();
   mesh_ref_.push_back(meshes_.back().vertices);
   mesh_vertex_forces_.emplace_back(meshes_.back().vertices.size(), Vec3::Zero());
   prepared_ = false;
@@ -55,6 +56,7 @@ void DemSystem::retire_mesh(int m) {
   mesh.vertex_edges.clear();
   mesh.vertex_rep.clear();
   mesh_velocity_[m] = Vec3::Zero();
+  mesh_spin_[m] = MeshSpin{};
   std::fill(mesh.vertex_velocities.begin(), mesh.vertex_velocities.end(), Vec3::Zero());
   // Its contacts find no triangle at the next force evaluation and end there, as contacts that
   // open do (their stored spring energy counted as dissipated).
@@ -62,8 +64,45 @@ void DemSystem::retire_mesh(int m) {
 }
 
 void DemSystem::set_mesh_velocity(int m, const Vec3& v) {
+  if (mesh_spin_.at(m).on) {
+    // The rotation goes on about the centre where it is now, which moves at the new velocity.
+    MeshSpin& sp = mesh_spin_[m];
+    const double t = time();
+    sp.centre += (t - sp.t0) * mesh_velocity_[m];
+    sp.x0 = meshes_[m].vertices;
+    sp.t0 = t;
+    mesh_velocity_[m] = v;
+    place_spinning_mesh(m, t);
+    return;
+  }
   mesh_velocity_.at(m) = v;
   std::fill(meshes_[m].vertex_velocities.begin(), meshes_[m].vertex_velocities.end(), v);
+}
+
+void DemSystem::set_mesh_rotation(int m, const Vec3& omega, const Vec3& centre) {
+  if (!omega.allFinite() || !centre.allFinite())
+    throw std::invalid_argument("mesh '" + meshes_.at(m).name + "': angular velocity and centre must be finite");
+  MeshSpin& sp = mesh_spin_.at(m);
+  sp.on = omega.squaredNorm() > 0.0;
+  sp.omega = omega;
+  sp.centre = centre;
+  sp.t0 = time();
+  sp.x0 = meshes_[m].vertices;
+  if (sp.on) place_spinning_mesh(m, sp.t0);
+  else std::fill(meshes_[m].vertex_velocities.begin(), meshes_[m].vertex_velocities.end(), mesh_velocity_[m]);
+}
+
+void DemSystem::place_spinning_mesh(int m, double t) {
+  const MeshSpin& sp = mesh_spin_[m];
+  TriangleMesh& mesh = meshes_[m];
+  const double tau = t - sp.t0;
+  const Vec3 c = sp.centre + tau * mesh_velocity_[m];
+  const double rate = sp.omega.norm();
+  const Eigen::Matrix3d rot = Eigen::AngleAxisd(rate * tau, sp.omega / rate).toRotationMatrix();
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+    mesh.vertices[v] = c + rot * (sp.x0[v] - sp.centre);
+    mesh.vertex_velocities[v] = mesh_velocity_[m] + sp.omega.cross(mesh.vertices[v] - c);
+  }
 }
 
 void DemSystem::set_mesh_vertices(int m, const std::vector<Vec3>& x, const std::vector<Vec3>& v) {
@@ -74,6 +113,7 @@ void DemSystem::set_mesh_vertices(int m, const std::vector<Vec3>& x, const std::
   mesh.vertices = x;
   mesh.vertex_velocities = v;
   mesh_velocity_[m] = Vec3::Zero();
+  mesh_spin_[m] = MeshSpin{};
 }
 
 Vec3 DemSystem::mesh_force(int m) const {

@@ -273,7 +273,7 @@ void populate(const Scene& s, DemSystem& sys, Rng& rng) {
       const json& j = d["walls"][k];
       const std::string type = text(j, w, "type", "plane");
       if (type == "mesh") {
-        allow_keys(j, w, {"type", "file", "material", "velocity", "scale", "translate"});
+        allow_keys(j, w, {"type", "file", "material", "velocity", "angular_velocity", "centre", "scale", "translate"});
         TriangleMesh mesh;
         try {
           mesh = read_mesh_file((s.base / text(j, w, "file", "", true)).string());
@@ -283,8 +283,15 @@ void populate(const Scene& s, DemSystem& sys, Rng& rng) {
         const double scale = number(j, w, "scale", 1.0, 1e-12, 1e12);
         const Vec3 shift = vec3(j, w, "translate", Vec3::Zero());
         for (Vec3& v : mesh.vertices) v = scale * v + shift;
+        Vec3 centroid = Vec3::Zero();
+        for (const Vec3& v : mesh.vertices) centroid += v;
+        centroid /= static_cast<double>(std::max<std::size_t>(1, mesh.vertices.size()));
         const int id = sys.add_mesh(std::move(mesh), material_index(s, j, w));
         sys.set_mesh_velocity(id, vec3(j, w, "velocity", Vec3::Zero()));
+        const Vec3 omega = vec3(j, w, "angular_velocity", Vec3::Zero());
+        if (j.contains("centre") && omega.squaredNorm() == 0.0)
+          fail(at(w, "centre"), "is the centre of a rotation: give angular_velocity too");
+        sys.set_mesh_rotation(id, omega, vec3(j, w, "centre", centroid));
         continue;
       }
       allow_keys(j, w, {"type", "point", "normal", "material", "velocity"});

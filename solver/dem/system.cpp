@@ -840,7 +840,9 @@ void DemSystem::step() {
   drift(dt);
   for (Plane& pl : planes_) pl.point += dt * pl.velocity;
   for (int m = 0; m < mesh_count(); ++m)
-    if (mesh_velocity_[m].squaredNorm() > 0.0)
+    if (mesh_spin_[m].on)
+      place_spinning_mesh(m, static_cast<double>(step_ + 1) * dt);
+    else if (mesh_velocity_[m].squaredNorm() > 0.0)
       for (Vec3& v : meshes_[m].vertices) v += dt * mesh_velocity_[m];
   if (needs_rebuild()) {
     if (settings_.sort_every_rebuilds > 0 && (rebuilds_ + 1) % settings_.sort_every_rebuilds == 0)

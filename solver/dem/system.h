@@ -107,6 +107,13 @@ class DemSystem {
   void retire_mesh(int mesh);
   // Rigid translation of a mesh at a prescribed velocity (vertices move every step).
   void set_mesh_velocity(int mesh, const Vec3& v);
+  // Rigid rotation of a mesh at a prescribed angular velocity `omega` (rad/s) about an axis
+  // through `centre`, from now on; the centre itself moves at the mesh's velocity
+  // (set_mesh_velocity). Vertices are placed from their positions at this call and the elapsed
+  // time by the exact rotation (no drift over many steps); vertex velocities v + ω × (x − c)
+  // enter the contacts' relative velocity. Part of the fingerprint: a checkpoint continues only
+  // a system given the same motion.
+  void set_mesh_rotation(int mesh, const Vec3& omega, const Vec3& centre);
   // Vertices set from outside (for example a flexible sleeper), with their velocities.
   void set_mesh_vertices(int mesh, const std::vector<Vec3>& positions, const std::vector<Vec3>& velocities);
   const TriangleMesh& mesh(int m) const { return meshes_.at(m); }
@@ -337,6 +344,14 @@ class DemSystem {
   std::vector<Vec3> plane_ref_;  // plane points at the last rebuild
   std::vector<TriangleMesh> meshes_;
   std::vector<Vec3> mesh_velocity_;                 // rigid translation per mesh
+  struct MeshSpin {
+    bool on = false;
+    Vec3 omega = Vec3::Zero(), centre = Vec3::Zero();  // centre at t0
+    double t0 = 0.0;
+    std::vector<Vec3> x0;  // vertices at t0
+  };
+  std::vector<MeshSpin> mesh_spin_;  // rigid rotation per mesh
+  void place_spinning_mesh(int mesh, double t);
   std::vector<std::vector<Vec3>> mesh_ref_;         // vertices at the last rebuild
   std::vector<std::vector<Vec3>> mesh_vertex_forces_;
   std::vector<int> mesh_cand_first_;

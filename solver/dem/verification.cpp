@@ -20,6 +20,14 @@ MaterialTable one_material(double e_mod, double nu, double rho, const PairProper
   return t;
 }
 
+PairProperties pair_properties(double e, double mu_s, double mu_r) {
+  PairProperties p;
+  p.restitution = e;
+  p.sliding_friction = mu_s;
+  p.rolling_friction = mu_r;
+  return p;
+}
+
 PairProperties frictionless(double e) {
   PairProperties p;
   p.restitution = e;
@@ -316,13 +324,9 @@ std::vector<Result> elastic_gas() {
 std::vector<Result> energy_balance() {
   // Spheres poured onto a floor with damping, sliding and rolling friction: the energy the
   // bookkeeping says was dissipated closes the balance.
-  PairProperties p;
-  p.restitution = 0.5;
-  p.sliding_friction = 0.5;
-  p.rolling_friction = 0.05;
   Settings s;
   s.dt = 1e-5;
-  DemSystem sys(one_material(1e7, 0.25, 2600, p), s);
+  DemSystem sys(one_material(1e7, 0.25, 2600, pair_properties(0.5, 0.5, 0.05)), s);
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
   for (int i = 0; i < 6; ++i)
@@ -394,6 +398,36 @@ std::vector<Result> clump_mesh_vs_plane() {
                            worst, 1e-9, "m")};
 }
 
+std::vector<Result> rotating_plate() {
+  // A three-sphere stone (it cannot roll) set at rest 0.1 m off the axis of a triangulated plate
+  // turning at 2 rad/s about z: friction (μ 0.5) drags it until it sticks; ω²r = 0.4 m/s² is far
+  // below μg, so it then turns with the plate (v = ω × r, its own spin ω), and the plate's work
+  // is what the stone gained plus what the slip dissipated.
+  Settings s;
+  s.dt = 1e-5;
+  const double a = 0.015, w = 2.0;
+  const ClumpShape tri = make_clump_shape(
+      "tripod", {Vec3(a, 0, 0), Vec3(-0.5 * a, 0.866 * a, 0), Vec3(-0.5 * a, -0.866 * a, 0)}, {0.01, 0.01, 0.01});
+  DemSystem sys(one_material(1e8, 0.25, 2700, pair_properties(0.5, 0.5, 0.0)), s);
+  const int m = sys.add_mesh(make_grid_mesh(-0.2, 0.2, -0.2, 0.2, 0, 8, 8), 0);
+  sys.set_mesh_rotation(m, Vec3(0, 0, w), Vec3::Zero());
+  sys.add_clump(tri, 0, Vec3(0.1, 0, 0.0101), Quat(tri.to_input));
+  const double e0 = sys.energy().total();
+  sys.run(100000);  // 1 s
+  const Vec3 x = sys.body_position(0);
+  const double r = std::hypot(x.x(), x.y());
+  const Vec3 along = Vec3(0, 0, w).cross(Vec3(x.x(), x.y(), 0));
+  const EnergyReport e = sys.energy();
+  const std::string src = "stone sticking on a plate turning at 2 rad/s (rigid rotation)";
+  return {verify::relative("dem/rotating_plate/speed", src + ": |v| = ω r", w * r, sys.body_velocity(0).norm(), 0.01, "m/s"),
+          verify::absolute("dem/rotating_plate/velocity_direction", src + ": direction of v against that of ω × r, |v̂ − (ω × r)/|ω × r||", 0.0,
+                           (sys.body_velocity(0).normalized() - along.normalized()).norm(), 0.01),
+          verify::relative("dem/rotating_plate/spin", src + ": its own spin = ω", w, sys.body_angular_velocity(0).z(), 0.01, "rad/s"),
+          verify::absolute("dem/rotating_plate/energy_balance",
+                           "change of total energy / work of the plate (kinetic + slip = work)", 0.0,
+                           (e.total() - e0) / e.external_work, 0.02)};
+}
+
 }  // namespace
 
 std::vector<verify::Case> verification_cases() {
@@ -410,6 +444,7 @@ std::vector<verify::Case> verification_cases() {
       {"dem/energy_balance", energy_balance},
       {"dem/clump_mesh_vs_plane", clump_mesh_vs_plane},
       {"dem/periodic_impact", periodic_impact},
+      {"dem/rotating_plate", rotating_plate},
   };
 }
 

@@ -261,3 +261,43 @@ TEST(Mesh, ASeamOfCoincidentVerticesActsAsOneSurface) {
     EXPECT_NEAR(mesh.body_force(0).x(), 0.0, 1e-9 * plane.body_force(0).z()) << "at x = " << x;
   }
 }
+
+TEST(Mesh, ARotatingMeshFollowsTheExactRotationAndRestartsBitwise) {
+  // The stone on the turning plate of the verification case dem/rotating_plate (which checks its
+  // physics): the vertices are the exact rotation of where they started, a checkpoint continues
+  // bit for bit, and a system given another rotation refuses it.
+  Settings s;
+  s.dt = 1e-5;
+  const double a = 0.015;
+  const ClumpShape tri = make_clump_shape(
+      "tripod", {Vec3(a, 0, 0), Vec3(-0.5 * a, 0.866 * a, 0), Vec3(-0.5 * a, -0.866 * a, 0)}, {0.01, 0.01, 0.01});
+  auto build = [&](const Vec3& w) {
+    auto sys = std::make_unique<DemSystem>(rock(0.5), s);
+    const int m = sys->add_mesh(make_grid_mesh(-0.2, 0.2, -0.2, 0.2, 0, 8, 8), 0);
+    sys->set_mesh_rotation(m, w, Vec3(0.01, 0, 0));
+    sys->add_clump(tri, 0, Vec3(0.1, 0, 0.0101), Quat(tri.to_input));
+    return sys;
+  };
+  const Vec3 omega(0, 0, 2.0);
+  auto full = build(omega);
+  const Vec3 v0 = full->mesh(0).vertices[5];
+  full->run(50000);
+  const double t = full->time();
+  const Vec3 c(0.01, 0, 0);
+  const Vec3 expect = c + Eigen::AngleAxisd(2.0 * t, Vec3::UnitZ()) * (v0 - c);
+  EXPECT_LT((full->mesh(0).vertices[5] - expect).norm(), 1e-12);
+  EXPECT_LT((full->mesh(0).vertex_velocities[5] - omega.cross(expect - c)).norm(), 1e-12);
+  EXPECT_GT(full->body_velocity(0).norm(), 0.1);  // carried round
+  auto part = build(omega);
+  part->run(20000);
+  const std::string path = tmp("spin.ckpt");
+  part->write_checkpoint(path);
+  auto resumed = build(omega);
+  resumed->read_checkpoint(path);
+  resumed->run(30000);
+  EXPECT_EQ(resumed->body_position(0), full->body_position(0));
+  EXPECT_EQ(resumed->body_velocity(0), full->body_velocity(0));
+  EXPECT_EQ(resumed->mesh(0).vertices[5], full->mesh(0).vertices[5]);
+  auto other = build(Vec3(0, 0, 2.5));
+  EXPECT_THROW(other->read_checkpoint(path), std::runtime_error);
+}

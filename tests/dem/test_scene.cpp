@@ -188,6 +188,21 @@ TEST(Scene, BadMeshFileIsNamed) {
   EXPECT_NE(e.find("broken.stl:4"), std::string::npos) << e;
 }
 
+TEST(Scene, AMeshRotationIsChecked) {
+  json j = base_scene();
+  fs::create_directories(test_dir());
+  std::ofstream(test_dir() / "plate.stl") << "solid p\n"
+      " facet normal 0 0 1\n  outer loop\n   vertex -1 -1 -0.2\n   vertex 1 -1 -0.2\n   vertex 1 1 -0.2\n  endloop\n endfacet\n"
+      " facet normal 0 0 1\n  outer loop\n   vertex -1 -1 -0.2\n   vertex 1 1 -0.2\n   vertex -1 1 -0.2\n  endloop\n endfacet\n"
+      "endsolid p\n";
+  j["walls"].push_back({{"type", "mesh"}, {"file", "plate.stl"}, {"material", "granite"}, {"centre", {0, 0, 0}}});
+  EXPECT_NE(error_of(j).find("walls[1].centre"), std::string::npos) << error_of(j);
+  j["walls"][1]["angular_velocity"] = "fast";
+  EXPECT_NE(error_of(j).find("walls[1].angular_velocity"), std::string::npos) << error_of(j);
+  j["walls"][1]["angular_velocity"] = {0, 0, 1.5};
+  EXPECT_EQ(error_of(j), "");
+}
+
 TEST(Scene, PeriodicSettingsAreChecked) {
   json j = base_scene();
   j["periodic"] = json::array({{{"axis", "w"}, {"lo", 0}, {"hi", 1}}});
