@@ -91,10 +91,13 @@ std::uint64_t DemSystem::fingerprint() const {
         mix(v);
     }
   }
-  for (const MeshSpin& sp : mesh_spin_)  // only rotating meshes: fingerprints from before stay valid
+  for (std::size_t m = 0; m < mesh_spin_.size(); ++m) {  // only rotating meshes: fingerprints from before stay valid
+    const MeshSpin& sp = mesh_spin_[m];
     if (sp.on)
-      for (double v : {sp.omega.x(), sp.omega.y(), sp.omega.z(), sp.centre.x(), sp.centre.y(), sp.centre.z(), sp.t0})
+      for (double v : {static_cast<double>(m), sp.omega.x(), sp.omega.y(), sp.omega.z(), sp.centre.x(),
+                       sp.centre.y(), sp.centre.z(), sp.t0})
         mix(v);
+  }
   for (int a = 0; a < 3; ++a) {
     mix(periodic_[a] ? 1.0 : 0.0);
     mix(period_lo_[a]);
@@ -184,7 +187,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
     throw std::runtime_error("checkpoint '" + path + "' has format version " + std::to_string(version) +
                              "; this build reads version " + std::to_string(kVersion));
   if (r.pod<std::uint64_t>() != fingerprint())
-    throw std::runtime_error("checkpoint '" + path + "' was written with other materials or settings (dt, gravity, skin, limits)");
+    throw std::runtime_error("checkpoint '" + path + "' was written with other materials or settings (dt, gravity, skin, limits, mesh rotations)");
   const auto user = r.pod<std::uint64_t>();
   prepared_ = r.pod<std::uint8_t>() != 0;
   bounds_stale_ = true;  // the frozen set may differ from the one the bounds were made for

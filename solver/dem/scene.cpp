@@ -9,7 +9,6 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <optional>
 #include <set>
 #include <sstream>
 
@@ -581,13 +580,10 @@ SceneSummary run(Scene s, const SceneRunOptions& opts) {
   const FolderLock out_lock(out.string());  // two runs never write one folder (creates it)
   sum.out_dir = out.string();
   const std::string ckpt = opts.checkpoint.empty() ? (out / "checkpoint.bin").string() : opts.checkpoint;
-  // A checkpoint file elsewhere is held too (PARENT/.NAME.lock), so that two runs told to write
-  // the same file do not interleave their checkpoints.
-  std::optional<FolderLock> ckpt_lock;
-  if (!opts.checkpoint.empty() && fs::absolute(ckpt).parent_path().lexically_normal() != fs::absolute(out).lexically_normal()) {
-    fs::create_directories(fs::absolute(ckpt).parent_path());
-    ckpt_lock.emplace(FolderLock::beside(ckpt));
-  }
+  // The checkpoint file is held too (PARENT/.NAME.lock, wherever it lies), so that two runs told
+  // to write one file, through --out or --checkpoint, never interleave their checkpoints.
+  fs::create_directories(fs::absolute(ckpt).parent_path());
+  const FolderLock ckpt_lock = FolderLock::beside(ckpt);
   PvdCollection pvd_p((out / "particles.pvd").string()), pvd_c((out / "contacts.pvd").string());
   std::vector<PvdCollection> pvd_m;
   for (int m = 0; m < sys.mesh_count(); ++m) pvd_m.emplace_back((out / ("mesh" + std::to_string(m) + ".pvd")).string());

@@ -30,6 +30,14 @@ cat "$OUT/err-ckpt.txt"
 [ $rc -ne 0 ] || { echo "FAIL: dem wrote a held checkpoint"; exit 1; }
 grep -q "another bedtwin process is writing to '$OUT/ckpt/shared.bin'" "$OUT/err-ckpt.txt" || { echo "FAIL: checkpoint message"; exit 1; }
 [ "$(cat "$OUT/ckpt/shared.bin")" = "kept" ] || { echo "FAIL: the held checkpoint was changed"; exit 1; }
+# A run writing its default checkpoint (OUT/checkpoint.bin) holds that file too, so that a run
+# told to write it from elsewhere (--checkpoint) is refused, and the other way round.
+mkdir -p "$OUT/dem-3"
+flock "$OUT/dem-3/.checkpoint.bin.lock" "$BIN" dem "$DEM_SCENE" --steps 10 --out "$OUT/dem-3" --quiet 2> "$OUT/err-default.txt"
+rc=$?
+cat "$OUT/err-default.txt"
+[ $rc -ne 0 ] || { echo "FAIL: dem wrote a held default checkpoint"; exit 1; }
+grep -q "another bedtwin process is writing to '$OUT/dem-3/checkpoint.bin'" "$OUT/err-default.txt" || { echo "FAIL: default checkpoint message"; exit 1; }
 # Not held: the same run goes through and writes its checkpoint there.
 "$BIN" dem "$DEM_SCENE" --steps 10 --out "$OUT/dem-2" --checkpoint "$OUT/ckpt/shared.bin" \
   --checkpoint-every 5 --quiet > /dev/null || { echo "FAIL: dem refused a free folder"; exit 1; }

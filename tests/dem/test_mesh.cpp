@@ -300,4 +300,24 @@ TEST(Mesh, ARotatingMeshFollowsTheExactRotationAndRestartsBitwise) {
   EXPECT_EQ(resumed->mesh(0).vertices[5], full->mesh(0).vertices[5]);
   auto other = build(Vec3(0, 0, 2.5));
   EXPECT_THROW(other->read_checkpoint(path), std::runtime_error);
+  // Turning while translating, then a change of velocity: the rotation goes on about the centre
+  // where it was at the change.
+  DemSystem sys(rock(0.5), s);
+  const int m = sys.add_mesh(make_grid_mesh(-0.2, 0.2, -0.2, 0.2, 0, 4, 4), 0);
+  const Vec3 x0 = sys.mesh(m).vertices[3], vel(0.05, 0, 0.01), vel2(0, -0.02, 0);
+  sys.set_mesh_velocity(m, vel);
+  sys.set_mesh_rotation(m, omega, c);
+  sys.run(1000);
+  const double t1 = sys.time();
+  const Vec3 c1 = c + t1 * vel;
+  const Vec3 x1 = c1 + Eigen::AngleAxisd(2.0 * t1, Vec3::UnitZ()) * (x0 - c);
+  EXPECT_LT((sys.mesh(m).vertices[3] - x1).norm(), 1e-12);
+  EXPECT_LT((sys.mesh(m).vertex_velocities[3] - (vel + omega.cross(x1 - c1))).norm(), 1e-12);
+  sys.set_mesh_velocity(m, vel2);
+  sys.run(1000);
+  const double t2 = sys.time() - t1;
+  const Vec3 c2 = c1 + t2 * vel2;
+  const Vec3 x2 = c2 + Eigen::AngleAxisd(2.0 * t2, Vec3::UnitZ()) * (x1 - c1);
+  EXPECT_LT((sys.mesh(m).vertices[3] - x2).norm(), 1e-12);
+  EXPECT_LT((sys.mesh(m).vertex_velocities[3] - (vel2 + omega.cross(x2 - c2))).norm(), 1e-12);
 }

@@ -201,6 +201,18 @@ TEST(Scene, AMeshRotationIsChecked) {
   EXPECT_NE(error_of(j).find("walls[1].angular_velocity"), std::string::npos) << error_of(j);
   j["walls"][1]["angular_velocity"] = {0, 0, 1.5};
   EXPECT_EQ(error_of(j), "");
+  // The keys reach the system: about the given centre, and by default about the vertices' mean
+  // (here the plate's middle, 0.2 m below the origin).
+  for (const bool given : {true, false}) {
+    json k = j;
+    if (given) k["walls"][1]["centre"] = {0.5, 0, 0};
+    else k["walls"][1].erase("centre");
+    const BuiltScene b = build_scene(k, test_dir().string());
+    const Vec3 c = given ? Vec3(0.5, 0, 0) : Vec3(0, 0, -0.2);
+    const TriangleMesh& m = b.system->mesh(0);
+    for (std::size_t v = 0; v < m.vertices.size(); ++v)
+      EXPECT_LT((m.vertex_velocities[v] - Vec3(0, 0, 1.5).cross(m.vertices[v] - c)).norm(), 1e-12) << given;
+  }
 }
 
 TEST(Scene, PeriodicSettingsAreChecked) {
