@@ -4,6 +4,7 @@ add_executable(bedtwin_tests
   dem/test_system.cpp
   dem/test_scene.cpp
   dem/test_verification.cpp
+  dem/test_impact_reference.cpp
   dem/test_mesh.cpp
   protocol/test_jsonrpc.cpp
   db/test_store.cpp

@@ -6,6 +6,7 @@ add_library(bedtwin_dem
   vtk_writer.cpp
   scene.cpp
   verification.cpp
+  impact_reference.cpp
   bench_cases.cpp
   checkpoint.cpp
   mesh.cpp

@@ -1,9 +1,11 @@
 #include "solver/dem/verification.h"
 
 #include <cmath>
+#include <functional>
 #include <numbers>
 #include <random>
 
+#include "solver/dem/impact_reference.h"
 #include "solver/dem/system.h"
 
 namespace bedtwin::dem {
@@ -132,7 +134,7 @@ std::vector<Result> restitution() {
 }
 
 std::vector<Result> oblique_sliding() {
-  // Chung & Ooi (2011) tests 4/6: alumina sphere, R = 2.55 mm, 3.9 m/s, μ = 0.092, elastic.
+  // Chung & Ooi (2011) tests 4/5: alumina sphere, R = 2.55 mm, 3.9 m/s, μ = 0.092, elastic.
   // At incidence angles with tan θ > 7/2 μ (1+e) the sphere slides throughout the impact and
   // rigid-body impulse theory gives Δv_t = −μ(1+e)v_n and ω = 5 μ (1+e) v_n / (2R).
   std::vector<Result> out;
@@ -152,13 +154,190 @@ std::vector<Result> oblique_sliding() {
     const double dvt = mu * 2.0 * vn;
     char name[80];
     std::snprintf(name, sizeof name, "dem/oblique_sliding/%g_deg/", deg);
-    const char* src = "rigid-body impulse theory, gross sliding (Chung & Ooi 2011 tests 4, 6)";
+    const char* src = "rigid-body impulse theory, gross sliding (Chung & Ooi 2011 tests 4, 5)";
     out.push_back(verify::relative(std::string(name) + "tangential_velocity", src, vt - dvt,
                                    sys.body_velocity(0).x(), 0.01, "m/s"));
     out.push_back(verify::relative(std::string(name) + "angular_velocity", src,
                                    5.0 * dvt / (2.0 * R), sys.body_angular_velocity(0).y(), 0.01, "rad/s"));
   }
   return out;
+}
+
+// --- oblique and spinning impacts through stick and slip (Chung & Ooi 2011, tests 4–8) ------
+// Sphere 1 falls on sphere 2 (or on the plane z = 0 when r2 = 0) in the x–z plane, spinning
+// about y; both of one elastic material. The DEM's rebound is compared with the continuous-time
+// solution of the same contact law (impact_reference.h), which the sweeps take through sticking,
+// microslip and gross sliding.
+struct Elastic {
+  const char* name;
+  double youngs, poisson, density;
+};
+constexpr Elastic kAlumina{"alumina", 3.8e11, 0.23, 4000.0};
+constexpr Elastic kAluminiumAlloy{"aluminium_alloy", 7.0e10, 0.33, 2699.0};
+constexpr Elastic kNylon{"nylon", 2.5e9, 0.4, 1000.0};
+
+struct Sphere2d {
+  double r;       // radius (0: the plane)
+  Vec3 v, w;      // velocity and angular velocity
+};
+struct Rebound {
+  Sphere2d a, b;
+};
+Sphere2d kPlane() { return {0.0, Vec3::Zero(), Vec3::Zero()}; }
+
+double sphere_mass(const Elastic& m, double r) { return m.density * 4.0 / 3.0 * kPi * r * r * r; }
+
+// Velocity of the contact point of sphere 1 relative to sphere 2: x the slip, z the approach.
+Vec3 contact_velocity(const Sphere2d& a, const Sphere2d& b) {
+  return {a.v.x() - a.r * a.w.y() - b.v.x() - b.r * b.w.y(), 0.0, b.v.z() - a.v.z()};
+}
+
+// The DEM places the contact point at the middle of the overlap, and so does the reference here.
+ImpactOutcome reference_outcome(const Elastic& m, double mu, const Sphere2d& a, const Sphere2d& b) {
+  auto body = [&](const Sphere2d& s) {
+    if (s.r == 0.0) return ImpactBody{};
+    const double mass = sphere_mass(m, s.r);
+    return ImpactBody{1.0 / mass, 1.0 / (0.4 * mass * s.r * s.r), s.r, s.v.x(), s.w.y()};
+  };
+  ObliqueImpact p;
+  p.e_star = m.youngs / (2.0 * (1.0 - m.poisson * m.poisson));
+  p.g_star = m.youngs / (2.0 * (1.0 + m.poisson)) / (2.0 * (2.0 - m.poisson));
+  p.r_star = b.r > 0.0 ? a.r * b.r / (a.r + b.r) : a.r;
+  p.mu = mu;
+  p.a = body(a);
+  p.b = body(b);
+  p.vn = b.v.z() - a.v.z();
+  p.arm_at_mid_overlap = true;
+  return solve_oblique_impact(p);
+}
+
+Rebound reference_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere2d& b) {
+  const ImpactOutcome o = reference_outcome(m, mu, a, b);
+  Rebound r{a, b};
+  r.a.v.x() = o.a.v;
+  r.a.w.y() = o.a.w;
+  r.a.v.z() += o.normal_impulse / sphere_mass(m, a.r);
+  if (b.r > 0.0) {
+    r.b.v.x() = o.b.v;
+    r.b.w.y() = o.b.w;
+    r.b.v.z() -= o.normal_impulse / sphere_mass(m, b.r);
+  }
+  return r;
+}
+
+Rebound dem_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere2d& b, double dt) {
+  Settings s;
+  s.gravity = Vec3::Zero();
+  s.dt = dt;
+  DemSystem sys(one_material(m.youngs, m.poisson, m.density, pair_properties(1.0, mu, 0.0)), s);
+  const double gap = 1e-4 * a.r;
+  sys.add_sphere(Vec3(0, 0, b.r + a.r + gap), a.r, 0, a.v, a.w);
+  if (b.r > 0.0)
+    sys.add_sphere(Vec3::Zero(), b.r, 0, b.v, b.w);
+  else
+    sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  record_impact(sys, [&] {
+    return b.r > 0.0 ? a.r + b.r - (sys.sphere_position(0) - sys.sphere_position(1)).norm()
+                     : a.r - sys.sphere_position(0).z();
+  });
+  Rebound r{a, b};
+  r.a.v = sys.body_velocity(0);
+  r.a.w = sys.body_angular_velocity(0);
+  if (b.r > 0.0) {
+    r.b.v = sys.body_velocity(1);
+    r.b.w = sys.body_angular_velocity(1);
+  }
+  return r;
+}
+
+// Sweeps the given impacts; reports the worst error over the sweep of each rebound velocity
+// The planar reference keeps the normal along z; between two spheres the line of centres turns
+// by about 1e-3 rad during the contact as they gain opposite x velocities, which leaves up to
+// 2e-4 of the impact speed that a smaller step does not remove (sphere–plane: 1e-6 to 1e-5).
+// (centre velocity along x, surface speed R ω_y, of each sphere), divided by the impact speed
+// (the contact point's velocity at first touch, slip included).
+std::vector<Result> impact_sweep(const std::string& name, const std::string& what, const Elastic& m,
+                                 double mu, const std::vector<std::pair<Sphere2d, Sphere2d>>& cases) {
+  double worst_v = 0.0, worst_w = 0.0;
+  int sticking = 0, sliding = 0;
+  for (const auto& [a, b] : cases) {
+    const ImpactOutcome o = reference_outcome(m, mu, a, b);
+    sticking += o.stuck;
+    sliding += o.slid;
+    // Steps per contact: 2000 of the Hertz contact time.
+    const Rebound ref = reference_rebound(m, mu, a, b), dem = dem_rebound(m, mu, a, b, o.duration / 2000.0);
+    const double speed = contact_velocity(a, b).norm();
+    worst_v = std::max(worst_v, std::abs(dem.a.v.x() - ref.a.v.x()) / speed);
+    worst_w = std::max(worst_w, a.r * std::abs(dem.a.w.y() - ref.a.w.y()) / speed);
+    if (b.r > 0.0) {
+      worst_v = std::max(worst_v, std::abs(dem.b.v.x() - ref.b.v.x()) / speed);
+      worst_w = std::max(worst_w, b.r * std::abs(dem.b.w.y() - ref.b.w.y()) / speed);
+    }
+  }
+  const std::string src = what + ", " + m.name + ", μ " + std::to_string(mu).substr(0, 5) + ": " +
+                          std::to_string(cases.size()) + " impacts (" + std::to_string(sticking) +
+                          " stick at some time, " + std::to_string(sliding) +
+                          " slide at some time) against the continuous-time Hertz–Mindlin solution (contact point at mid-overlap); worst error / impact speed";
+  return {verify::absolute(name + "/" + m.name + "/tangential_velocity", src, 0.0, worst_v, 5e-4),
+          verify::absolute(name + "/" + m.name + "/surface_speed_of_spin", src, 0.0, worst_w, 5e-4)};
+}
+
+using ImpactCase = std::pair<Sphere2d, Sphere2d>;
+
+// One sweep per material: the impact made from each value.
+std::vector<Result> chung_ooi(const std::string& name, const std::string& what, std::initializer_list<Elastic> materials,
+                              double mu, const std::vector<double>& values,
+                              const std::function<ImpactCase(double)>& make) {
+  std::vector<Result> out;
+  for (const Elastic& m : materials) {
+    std::vector<ImpactCase> cases;
+    for (double v : values) cases.push_back(make(v));
+    for (auto& r : impact_sweep(name, what, m, mu, cases)) out.push_back(std::move(r));
+  }
+  return out;
+}
+
+const std::vector<double> kSpins{0.175, 0.35, 0.7, 1.3, 2.0, 3.0, 5.0, 9.0, 21.0};  // rad/s
+Sphere2d falling_spinning(double w) { return {0.1, Vec3(0, 0, -0.2), Vec3(0, w, 0)}; }
+
+std::vector<Result> oblique_angles() {
+  // Chung & Ooi (2011) test 4: R = 2.55 mm at 3.9 m/s, incidence 2–80° from the normal.
+  return chung_ooi("dem/chung_ooi_4", "sphere on a plane at 3.9 m/s, incidence 2–80° (Chung & Ooi 2011 test 4)",
+                   {kAlumina, kAluminiumAlloy}, 0.092, {2, 5, 10, 15, 20, 25, 30, 40, 60, 80}, [](double deg) {
+                     const double th = deg * kPi / 180.0;
+                     return ImpactCase{{2.55e-3, Vec3(3.9 * std::sin(th), 0, -3.9 * std::cos(th)), Vec3::Zero()}, kPlane()};
+                   });
+}
+
+std::vector<Result> oblique_tangential() {
+  // Chung & Ooi (2011) test 5: normal velocity 5 m/s, tangential velocity 0.1–10 m/s.
+  return chung_ooi("dem/chung_ooi_5", "sphere on a plane, v_n 5 m/s, v_t 0.1–10 m/s (Chung & Ooi 2011 test 5)",
+                   {kAlumina, kAluminiumAlloy}, 0.092, {0.1, 0.3, 0.6, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0},
+                   [](double vt) { return ImpactCase{{2.55e-3, Vec3(vt, 0, -5.0), Vec3::Zero()}, kPlane()}; });
+}
+
+std::vector<Result> spin_plane() {
+  // Chung & Ooi (2011) test 6: R = 0.1 m at 0.2 m/s normal to the plane, spinning at 0.175–21 rad/s.
+  return chung_ooi("dem/chung_ooi_6", "spinning sphere on a plane, v_n 0.2 m/s, ω 0.175–21 rad/s (Chung & Ooi 2011 test 6)",
+                   {kAluminiumAlloy, kNylon}, 0.4, kSpins, [](double w) { return ImpactCase{falling_spinning(w), kPlane()}; });
+}
+
+std::vector<Result> spin_pair() {
+  // Chung & Ooi (2011) test 7: two identical spheres, R = 0.1 m, meeting at 0.2 m/s each, both
+  // spinning at ω in the same sense (the contact slips at 2 R ω).
+  return chung_ooi("dem/chung_ooi_7", "two identical spinning spheres, 0.2 m/s each, ω 0.175–21 rad/s (Chung & Ooi 2011 test 7)",
+                   {kAluminiumAlloy, kNylon}, 0.4, kSpins, [](double w) {
+                     return ImpactCase{falling_spinning(w), {0.1, Vec3(0, 0, 0.2), Vec3(0, w, 0)}};
+                   });
+}
+
+std::vector<Result> spin_unequal() {
+  // Chung & Ooi (2011) test 8: a spinning sphere of R = 0.1 m at 0.2 m/s onto a resting sphere
+  // five times its radius.
+  return chung_ooi("dem/chung_ooi_8", "spinning sphere onto a resting one of 5× its radius, 0.2 m/s, ω 0.175–21 rad/s (Chung & Ooi 2011 test 8)",
+                   {kAluminiumAlloy, kNylon}, 0.4, kSpins, [](double w) {
+                     return ImpactCase{falling_spinning(w), {0.5, Vec3::Zero(), Vec3::Zero()}};
+                   });
 }
 
 // Flat four-sphere clump on a plane with gravity tilted by θ.
@@ -436,6 +615,11 @@ std::vector<verify::Case> verification_cases() {
       {"dem/hertz_sphere_wall", hertz_sphere_wall},
       {"dem/restitution", restitution},
       {"dem/oblique_sliding", oblique_sliding},
+      {"dem/chung_ooi_4", oblique_angles},
+      {"dem/chung_ooi_5", oblique_tangential},
+      {"dem/chung_ooi_6", spin_plane},
+      {"dem/chung_ooi_7", spin_pair},
+      {"dem/chung_ooi_8", spin_unequal},
       {"dem/incline", incline},
       {"dem/rolling_friction", rolling_friction},
       {"dem/clump_two_sphere", two_sphere_clump},

@@ -1,0 +1,113 @@
+// The continuous-time reference for oblique impacts (impact_reference.h) against closed forms:
+// Hertz's normal impact, rigid-body sliding throughout, and the one sticking case that has a
+// closed form.
+#include "solver/dem/impact_reference.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
+
+namespace {
+
+using bedtwin::dem::ObliqueImpact;
+using bedtwin::dem::solve_oblique_impact;
+
+// An alumina sphere, R = 2.55 mm, on a rigid plane (Chung & Ooi 2011, test 4).
+ObliqueImpact alumina(double vn, double vt) {
+  const double e = 3.8e11, nu = 0.23, rho = 4000.0, r = 2.55e-3;
+  const double m = rho * 4.0 / 3.0 * M_PI * r * r * r;
+  ObliqueImpact p;
+  p.e_star = e / (2.0 * (1.0 - nu * nu));
+  p.g_star = e / (2.0 * (1.0 + nu)) / (2.0 * (2.0 - nu));
+  p.r_star = r;
+  p.mu = 0.092;
+  p.a = {1.0 / m, 1.0 / (0.4 * m * r * r), r, vt, 0.0};  // the plane: b all zero
+  p.vn = vn;
+  return p;
+}
+
+// 1/m_t = 1/m + R²/I = 3.5/m for a solid sphere on a plane.
+double tangential_mass(const ObliqueImpact& p) { return p.normal_mass() / 3.5; }
+
+TEST(ImpactReference, NormalImpactIsHertzs) {
+  const ObliqueImpact p = alumina(3.9, 0.0);
+  const auto r = solve_oblique_impact(p);
+  const double d = std::pow(15.0 * p.normal_mass() * p.vn * p.vn / (16.0 * p.e_star * std::sqrt(p.r_star)), 0.4);
+  // t_c = k δ_max / v with k = 2 ∫₀¹ (1 − x^{5/2})^{−1/2} dx = 0.8 Γ(2/5) Γ(1/2) / Γ(9/10)
+  // (Johnson 1985, §11.4).
+  const double k = 0.8 * std::tgamma(0.4) * std::sqrt(M_PI) / std::tgamma(0.9);
+  EXPECT_NEAR(r.duration, k * d / p.vn, 1e-7 * r.duration);
+  EXPECT_NEAR(r.vn_after, p.vn, 1e-10 * p.vn);  // elastic
+  EXPECT_EQ(r.vt_after, 0.0);
+  EXPECT_EQ(r.switches, 0);
+}
+
+TEST(ImpactReference, SlidingThroughoutIsRigidBodyTheory) {
+  // Gross sliding: F_t = −μ F_n at every instant, so J_t = −μ J_n and J_n = 2 m* v_n.
+  const ObliqueImpact p = alumina(1.0, 3.0);
+  const auto r = solve_oblique_impact(p);
+  EXPECT_TRUE(r.slid);
+  EXPECT_FALSE(r.stuck);
+  EXPECT_NEAR(r.normal_impulse, 2.0 * p.normal_mass() * p.vn, 1e-10 * r.normal_impulse);
+  EXPECT_NEAR(r.tangential_impulse, -p.mu * r.normal_impulse, 1e-10 * r.normal_impulse);
+  EXPECT_NEAR(r.vt_after, p.slip() - 2.0 * p.mu * p.vn * 3.5, 1e-10 * p.slip());
+}
+
+TEST(ImpactReference, MatchedStiffnessSticksAndReversesTheSlip) {
+  // With S_t/m_t = F_n/(δ m*), i.e. G* = E* m_t/(6 m*), the sticking history obeys the same
+  // equation as the overlap with the same start, so ξ(t) = (v_t/v_n) δ(t): it stays inside the
+  // cone when v_t/v_n < c = μ m*/m_t, and the slip leaves exactly reversed, v_t' = −v_t.
+  ObliqueImpact p = alumina(2.0, 0.0);
+  p.g_star = p.e_star * tangential_mass(p) / (6.0 * p.normal_mass());
+  p.mu = 0.3;
+  p.a.v = 0.5 * p.mu * 3.5 * p.vn;
+  const auto r = solve_oblique_impact(p);
+  EXPECT_TRUE(r.stuck);
+  EXPECT_FALSE(r.slid);
+  EXPECT_NEAR(r.vt_after, -p.a.v, 1e-9 * p.a.v);
+  // Just outside the cone the contact slides at first touch and, in this case, throughout: the
+  // margin s v_t − c δ̇ by which it slides has zero rate when S_t/m_t = F_n/(δ m*).
+  p.a.v = 1.05 * p.mu * 3.5 * p.vn;
+  const auto s = solve_oblique_impact(p);
+  EXPECT_TRUE(s.slid);
+  EXPECT_FALSE(s.stuck);
+  EXPECT_NEAR(s.tangential_impulse, -p.mu * s.normal_impulse, 1e-9 * s.normal_impulse);
+}
+
+TEST(ImpactReference, SmallAnglesStickLargeOnesSlide) {
+  // Alumina at 3.9 m/s: at 2.9° from the normal v_t/v_n = 0.05 is inside the cone c = 0.0705,
+  // so the contact sticks, and slides only at the very end as the cone closes with the overlap;
+  // at 69° it slides throughout and leaves as rigid-body theory says.
+  const auto small = solve_oblique_impact(alumina(3.9 * std::cos(0.05), 3.9 * std::sin(0.05)));
+  EXPECT_TRUE(small.stuck);
+  EXPECT_EQ(small.switches, 1);
+  const auto large = solve_oblique_impact(alumina(3.9 * std::cos(1.2), 3.9 * std::sin(1.2)));
+  EXPECT_FALSE(large.stuck);
+  EXPECT_NEAR(large.vt_after, 3.9 * std::sin(1.2) - 2.0 * 0.092 * 3.9 * std::cos(1.2) * 3.5, 1e-9);
+}
+
+TEST(ImpactReference, ConvergesWithTheStep) {
+  // A case that slides, sticks and slides again: halving the step changes nothing that matters.
+  const ObliqueImpact p = alumina(3.9 * std::cos(0.3), 3.9 * std::sin(0.3));
+  const auto a = solve_oblique_impact(p, 20000), b = solve_oblique_impact(p, 40000);
+  EXPECT_GE(a.switches, 1);
+  EXPECT_EQ(a.switches, b.switches);
+  EXPECT_NEAR(a.vt_after, b.vt_after, 1e-9 * 3.9);
+  EXPECT_NEAR(a.duration, b.duration, 1e-9 * a.duration);
+}
+
+TEST(ImpactReference, RefusesImpossibleInput) {
+  ObliqueImpact p = alumina(0.0, 1.0);
+  try {
+    solve_oblique_impact(p);
+    FAIL() << "a zero approach speed was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("approach speed"), std::string::npos) << e.what();
+  }
+  p = alumina(1.0, 1.0);
+  p.g_star = -1.0;
+  EXPECT_THROW(solve_oblique_impact(p), std::invalid_argument);
+}
+
+}  // namespace
