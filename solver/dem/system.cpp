@@ -948,7 +948,18 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
       const Vec3 d = min_image(s_x_[i] - s_x_[j]);
       const double dist = d.norm();
       const double ov = s_r_[i] + s_r_[j] - dist;
-      out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * d / dist, Vec3(-j_share_[pair_slot_[p]].f), Vec3(s_x_[i] - d)});
+      const Vec3 n = d / dist;
+      Vec3 f = -j_share_[pair_slot_[p]].f;
+      if (s_frozen_[i] && s_frozen_[j]) {
+        // Not evaluated while both stand still (and a rebuild clears what was last given out):
+        // the force it holds at rest, Hertz plus the Mindlin spring on its history; at rest
+        // the dashpots give nothing.
+        const double sn = pair_const_[p].kn * std::sqrt(ov);
+        Vec3 xi = pairs_[p].xi;
+        project_onto_tangent_plane(xi, n);
+        f = 2.0 / 3.0 * sn * ov * n - sn * materials_.law(s_mat_[i], s_mat_[j]).st_over_sn * xi;
+      }
+      out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * n, f, Vec3(s_x_[i] - d)});
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
       if (!wall_active_[p]) continue;

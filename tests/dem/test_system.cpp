@@ -368,6 +368,35 @@ TEST(DemSystem, AStoneOnAFrozenStoneRestsOnItsHertzOverlap) {
   EXPECT_LT(sys.body_position(low).z(), r);
 }
 
+TEST(DemSystem, AContactBetweenFrozenStonesReportsTheForceItHolds) {
+  // Two spheres stacked on the floor, at rest, then both frozen: their contact is no longer
+  // evaluated, and a neighbour rebuild (here by renumbering) clears what it last gave out. The
+  // force-network output must still show the contact carrying the top sphere's weight.
+  Settings s;
+  s.dt = 1e-6;
+  DemSystem sys(granite(), s);
+  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  const double r = 0.01;
+  const int low = sys.add_sphere(Vec3(0, 0, r), r, 0);
+  const int top = sys.add_sphere(Vec3(0, 0, 3 * r + 1e-4), r, 0);
+  sys.set_body_frozen(low, true);
+  sys.run(150000);
+  ASSERT_LT(sys.body_velocity(top).norm(), 1e-6);
+  sys.set_body_frozen(top, true);
+  sys.run(10);
+  sys.sort_spatially();
+  const double weight = sys.body_mass(top) * 9.81;
+  int pairs = 0;
+  for (const auto& c : sys.contacts()) {
+    if (c.j < 0) continue;
+    ++pairs;
+    const double up = sys.sphere_position(c.i).z() > sys.sphere_position(c.j).z() ? 1.0 : -1.0;
+    EXPECT_NEAR(up * c.force.z(), weight, 0.01 * weight);
+    EXPECT_NEAR(std::hypot(c.force.x(), c.force.y()), 0.0, 1e-6 * weight);
+  }
+  EXPECT_EQ(pairs, 1);
+}
+
 TEST(DemSystem, FrozenBodiesHoldTheirContactsAndContinueWhenThawed) {
   // Freezing a settling pile for a while and thawing it is the same, bit for bit, as stopping
   // every body where it stands: the contacts' history is held, not lost, and a thawed body
