@@ -10,6 +10,7 @@
 #include "solver/common/atomic_file.h"
 #include "solver/coupling/scene.h"
 #include "solver/dem/resume_journal.h"
+#include "solver/probes/probes.h"
 
 namespace bedtwin::analysis {
 namespace fs = std::filesystem;
@@ -65,21 +66,66 @@ bool keeps_scene(const fs::path& dir, const json& scene) {
   }
 }
 
-// A finished coupled run of `scene` in `dir`: its summary.json is written last, and the scene it
-// ran is kept beside it (scene.json) so a changed scene is never mistaken for it.
-bool finished_run_of(const std::string& dir, const json& scene) {
+// The saved bed a scene names (`bed.saved`, relative to the scene's folder): the hash of its
+// bed.json, as the coupled run records it. Empty when the scene names none; "unreadable" when
+// it cannot be read (the run then says why).
+std::string named_bed_hash(const json& scene, const std::string& scene_dir) {
+  if (!scene.is_object() || !scene.contains("bed") || !scene["bed"].is_object() || !scene["bed"].contains("saved") ||
+      !scene["bed"]["saved"].is_string())
+    return "";
+  fs::path dir = scene["bed"]["saved"].get<std::string>();
+  if (dir.is_relative() && !scene_dir.empty()) dir = fs::path(scene_dir) / dir;
+  try {
+    return probes::fnv1a_hex(read_file((dir / "bed.json").string()));
+  } catch (const std::exception&) {
+    return "unreadable";
+  }
+}
+
+// The bed.json hash a finished run's summary records ("" when it ran on no saved bed).
+std::string recorded_bed_hash(const fs::path& dir) {
+  try {
+    const json sum = json::parse(read_file((dir / "summary.json").string()));
+    if (sum.contains("saved_bed") && sum["saved_bed"].is_object()) return sum["saved_bed"].value("bed_json_hash", std::string());
+  } catch (const std::exception&) {
+  }
+  return "";
+}
+
+// Whether `dir` holds the inputs of `scene`: the scene it ran and, when the scene names a saved
+// bed, that bed as it is now (a bed rebuilt under the same folder is another input). The bed's
+// hash is kept beside the scene (saved-bed.hash) from the run's start.
+bool keeps_inputs(const fs::path& dir, const json& scene, const std::string& bed_hash) {
+  if (!keeps_scene(dir, scene)) return false;
+  const fs::path kept = dir / "saved-bed.hash";
+  if (bed_hash.empty()) return !fs::exists(kept);
+  try {
+    return fs::exists(kept) && read_file(kept.string()) == bed_hash;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+// A finished coupled run of `scene` in `dir`: its summary.json is written last, and the inputs it
+// ran are kept beside it so a changed scene or bed is never mistaken for it.
+bool finished_run_of(const std::string& dir, const json& scene, const std::string& bed_hash) {
   const fs::path d(dir);
-  return fs::exists(d / "summary.json") && fs::exists(d / "series.csv") && keeps_scene(d, scene);
+  return fs::exists(d / "summary.json") && fs::exists(d / "series.csv") && keeps_inputs(d, scene, bed_hash) &&
+         recorded_bed_hash(d) == bed_hash;
 }
 
 void run_scene(const std::string& which, const json& scene, const std::string& scene_dir, const std::string& dir, const ConfirmOptions& o) {
-  if (finished_run_of(dir, scene)) return;
+  const std::string bed_hash = named_bed_hash(scene, scene_dir);
+  if (finished_run_of(dir, scene, bed_hash)) return;
   fs::create_directories(dir);
-  // A resume point of another scene would be refused by the run; a fresh scene starts over.
-  if (!keeps_scene(dir, scene)) {
+  // A resume point or a finished run of other inputs would be refused by the run or mistaken
+  // for this one; other inputs start over.
+  if (!keeps_inputs(dir, scene, bed_hash) || (fs::exists(fs::path(dir) / "summary.json") && recorded_bed_hash(dir) != bed_hash)) {
     dem::clear_resume_points(dir);
     fs::remove(fs::path(dir) / "summary.json");
+    fs::remove(fs::path(dir) / "saved-bed.hash");
     write_file_atomic((fs::path(dir) / "scene.json").string(), scene.dump(2) + "\n");
+    if (!bed_hash.empty()) write_file_atomic((fs::path(dir) / "saved-bed.hash").string(), bed_hash);
   }
   coupling::CoupledRunOptions co;
   co.out_dir = dir;
@@ -94,7 +140,7 @@ void run_scene(const std::string& which, const json& scene, const std::string& s
 // scene it ran (scene.json), which must be this one; a run of `bedtwin couple` is checked by what
 // its summary says (the scene's name, its coupling steps and settle steps when the scene gives
 // them).
-void check_base_run(const std::string& dir, const json& scene) {
+void check_base_run(const std::string& dir, const json& scene, const std::string& scene_dir) {
   const fs::path d(dir);
   if (!fs::exists(d / "summary.json") || !fs::exists(d / "series.csv"))
     throw std::invalid_argument("confirm: '" + dir + "' is not a finished coupled run (no summary.json or series.csv)");
@@ -104,6 +150,12 @@ void check_base_run(const std::string& dir, const json& scene) {
   } catch (const json::exception& e) {
     throw std::invalid_argument("confirm: '" + dir + "/summary.json' is not readable: " + e.what());
   }
+  const std::string bed_hash = named_bed_hash(scene, scene_dir), ran_on = recorded_bed_hash(d);
+  if (ran_on != bed_hash)
+    throw std::invalid_argument("confirm: the base run '" + dir + "' ran on " +
+                                (ran_on.empty() ? std::string("no saved bed") : "saved bed " + ran_on) + ", the scene's bed.saved is " +
+                                (bed_hash.empty() ? std::string("not set") : "now " + bed_hash) +
+                                " (bed.json differs: a bed rebuilt in the same folder is another bed)");
   if (fs::exists(d / "scene.json")) {
     if (!keeps_scene(d, scene)) throw std::invalid_argument("confirm: the base run '" + dir + "' ran another scene (its scene.json differs)");
     return;
@@ -138,7 +190,7 @@ ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program,
     run_scene("base", scene, scene_dir, r.base_run, o);
   } else {
     r.base_run = o.base_run;
-    check_base_run(o.base_run, scene);
+    check_base_run(o.base_run, scene, scene_dir);
   }
   if (r.scene_changes.empty()) {
     r.extended_run = r.base_run;

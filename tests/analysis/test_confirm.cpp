@@ -13,6 +13,7 @@
 #include "analysis/confirm.h"
 #include "solver/common/atomic_file.h"
 #include "solver/coupling/scene.h"
+#include "solver/probes/probes.h"
 
 namespace bedtwin::analysis {
 namespace {
@@ -134,6 +135,60 @@ TEST(Confirm, RefusesABaseRunOfAnotherSceneAndAnEmptyExtension) {
   }
   EXPECT_EQ(read_file((other / "series.csv").string()), "time_s\n");
   EXPECT_FALSE(fs::exists(dir / "out" / "extended"));
+  fs::remove_all(dir);
+}
+
+// A scene on a saved bed names a folder; a bed rebuilt in that folder is another bed. A base run
+// given on the old bed is refused, naming both; confirm's own finished base run on it is not
+// reused (here the rerun then fails on the stand-in bed, which shows it was attempted), while
+// on the bed it ran on it is reused as it stands.
+TEST(Confirm, ARunOnASavedBedThatWasRebuiltSinceIsNotTakenForIt) {
+  const std::string src = BEDTWIN_SOURCE_DIR;
+  const BenchLog log = read_bench_log(src + "/examples/bench-logs/coupled-run-b");
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-bed-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "bed");
+  write_file_atomic((dir / "bed" / "bed.json").string(), "{\"built\": 1}\n");
+  const std::string hash = probes::fnv1a_hex(read_file((dir / "bed" / "bed.json").string()));
+  json scene = json::parse(read_file(src + "/tests/data/confirm/base/scene.json"));
+  scene["bed"] = {{"saved", (dir / "bed").string()}, {"sleeper", 4}};
+  json sum = json::parse(read_file(src + "/tests/data/confirm/base/summary.json"));
+  sum["saved_bed"] = {{"folder", (dir / "bed").string()}, {"bed_json_hash", hash}};
+  auto make_run = [&](const fs::path& run) {
+    fs::create_directories(run);
+    fs::copy_file(src + "/tests/data/confirm/base/series.csv", run / "series.csv");
+    write_file_atomic((run / "scene.json").string(), scene.dump(2) + "\n");
+    write_file_atomic((run / "summary.json").string(), sum.dump(2));
+    write_file_atomic((run / "saved-bed.hash").string(), hash);
+  };
+  make_run(dir / "given");
+  make_run(dir / "out" / "base");
+  Extensions d;  // a sensor-side cause: scored on the base run, no new run
+  d.drift = true, d.drift_channel = "set_s4", d.drift_rate = 20e-6, d.drift_t0 = 0.0;
+  ConfirmOptions o;
+  o.out_dir = (dir / "given-out").string();
+  o.base_run = (dir / "given").string();
+  EXPECT_NO_THROW(confirm_in_coupled_model(log, json(), d, scene, src, o));
+  ConfirmOptions own;
+  own.out_dir = (dir / "out").string();
+  bool ran = false;
+  own.on_progress = [&](const std::string&, std::int64_t, std::int64_t, double, const char*) { ran = true; };
+  own.should_stop = [&] { return true; };
+  EXPECT_NO_THROW(confirm_in_coupled_model(log, json(), d, scene, src, own));
+  EXPECT_FALSE(ran);
+
+  write_file_atomic((dir / "bed" / "bed.json").string(), "{\"built\": 2}\n");  // rebuilt
+  try {
+    confirm_in_coupled_model(log, json(), d, scene, src, o);
+    ADD_FAILURE() << "a base run on the bed as it was was taken for the bed as it is";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bed.json differs"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(hash), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::exists(dir / "given" / "summary.json"));  // the given run is left as it was
+  EXPECT_ANY_THROW(confirm_in_coupled_model(log, json(), d, scene, src, own));
+  EXPECT_FALSE(fs::exists(dir / "out" / "base" / "summary.json"));
+  EXPECT_NE(read_file((dir / "out" / "base" / "saved-bed.hash").string()), hash);
   fs::remove_all(dir);
 }
 
