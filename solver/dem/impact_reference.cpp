@@ -28,21 +28,19 @@ struct Model {
     return 4.0 / 3.0 * p.e_star * std::sqrt(p.r_star) * o * std::sqrt(o);
   }
   double arm(const ImpactBody& b, double d) const {
-    return p.arm_at_mid_overlap ? b.radius - 0.5 * std::max(d, 0.0) : b.radius;
+    return p.arm_at_mid_overlap && b.radius > 0.0 ? b.radius - 0.5 * std::max(d, 0.0) : b.radius;
   }
   double slip(const State& y) const {
     return y[kV1] - arm(p.a, y[kOverlap]) * y[kW1] - y[kV2] - arm(p.b, y[kOverlap]) * y[kW2];
   }
+  double tangential_force(const State& y, const Mode& m) const {
+    if (m.slip) return -m.s * p.mu * normal_force(y[kOverlap]);
+    return -8.0 * p.g_star * std::sqrt(p.r_star * std::max(y[kOverlap], 0.0)) * y[kHistory];
+  }
   State rate(const State& y, const Mode& m) const {
     const double d = y[kOverlap], fn = normal_force(d);
-    double ft, history_rate;
-    if (m.slip) {
-      ft = -m.s * p.mu * fn;
-      history_rate = m.s * cone * y[kRate];
-    } else {
-      ft = -8.0 * p.g_star * std::sqrt(p.r_star * std::max(d, 0.0)) * y[kHistory];
-      history_rate = slip(y);
-    }
+    const double ft = tangential_force(y, m);
+    const double history_rate = m.slip ? m.s * cone * y[kRate] : slip(y);
     return {y[kRate],
             -fn * (p.a.inverse_mass + p.b.inverse_mass),
             history_rate,
@@ -119,6 +117,7 @@ ImpactOutcome solve_oblique_impact(const ObliqueImpact& p, int steps) {
     if (!event(next)) {
       y = next;
       t += h;
+      out.peak_tangential_force = std::max(out.peak_tangential_force, std::abs(model.tangential_force(y, mode)));
       continue;
     }
     // Bisect for the first time within the step at which an event holds.
@@ -133,18 +132,20 @@ ImpactOutcome solve_oblique_impact(const ObliqueImpact& p, int steps) {
     y = model.step(y, hi, mode);
     t += hi;
     if (model.separated(y)) break;
+    out.peak_tangential_force = std::max(out.peak_tangential_force, std::abs(model.tangential_force(y, mode)));
     // Switch: a sticking contact starts sliding in the direction of its history; a sliding one
     // sticks with the history it has.
     // Either way the history lies on the cone at the switch; it is put there exactly, so that
     // the bisection's last digit does not re-trigger the switch.
+    const double s = mode.slip ? mode.s : (y[kHistory] > 0.0 ? 1.0 : -1.0);
     if (mode.slip) {
       mode = {};
       out.stuck = true;
     } else {
-      mode = {true, y[kHistory] > 0.0 ? 1.0 : -1.0};
+      mode = {true, s};
       out.slid = true;
     }
-    y[kHistory] = (y[kHistory] > 0.0 ? 1.0 : -1.0) * model.cone * y[kOverlap];
+    y[kHistory] = s * model.cone * y[kOverlap];
     if (++out.switches > 1000) throw std::runtime_error("oblique impact: the contact chatters between stick and slip");
   }
   out.vn_after = -y[kRate];

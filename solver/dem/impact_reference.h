@@ -47,6 +47,7 @@ struct ImpactOutcome {
   double normal_impulse = 0.0;      // ∫ F_n dt, N s
   double tangential_impulse = 0.0;  // ∫ F_t dt on body 1 along x, N s
   double duration = 0.0;            // contact time, s
+  double peak_tangential_force = 0.0;  // largest |F_t| during the contact, N
   int switches = 0;                 // stick ↔ slip transitions after the first touch
   bool slid = false;                // the contact slid at some time
   bool stuck = false;               // the contact stuck at some time

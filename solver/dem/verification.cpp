@@ -53,12 +53,15 @@ struct ImpactRecord {
 };
 
 // Runs until the spheres separate after first contact; returns what was observed on body 0.
-ImpactRecord record_impact(DemSystem& sys, const std::function<double()>& overlap) {
+// `each_step`, when given, is called after every step.
+ImpactRecord record_impact(DemSystem& sys, const std::function<double()>& overlap,
+                           const std::function<void()>& each_step = {}) {
   ImpactRecord r;
   bool touched = false;
   std::int64_t steps_in_contact = 0;
   for (std::int64_t k = 0; k < 10'000'000; ++k) {
     sys.step();
+    if (each_step) each_step();
     const double f = sys.body_force(0).norm();
     const double ov = overlap();
     if (ov > 0.0) {
@@ -167,7 +170,7 @@ std::vector<Result> oblique_sliding() {
 // Sphere 1 falls on sphere 2 (or on the plane z = 0 when r2 = 0) in the x–z plane, spinning
 // about y; both of one elastic material. The DEM's rebound is compared with the continuous-time
 // solution of the same contact law (impact_reference.h), which the sweeps take through sticking,
-// microslip and gross sliding.
+// stick–slip and gross sliding (this law has no microslip: a contact sticks or slides).
 struct Elastic {
   const char* name;
   double youngs, poisson, density;
@@ -182,6 +185,7 @@ struct Sphere2d {
 };
 struct Rebound {
   Sphere2d a, b;
+  double peak_tangential_force = 0.0;  // N
 };
 Sphere2d kPlane() { return {0.0, Vec3::Zero(), Vec3::Zero()}; }
 
@@ -213,7 +217,7 @@ ImpactOutcome reference_outcome(const Elastic& m, double mu, const Sphere2d& a, 
 
 Rebound reference_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere2d& b) {
   const ImpactOutcome o = reference_outcome(m, mu, a, b);
-  Rebound r{a, b};
+  Rebound r{a, b, o.peak_tangential_force};
   r.a.v.x() = o.a.v;
   r.a.w.y() = o.a.w;
   r.a.v.z() += o.normal_impulse / sphere_mass(m, a.r);
@@ -236,11 +240,19 @@ Rebound dem_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere
     sys.add_sphere(Vec3::Zero(), b.r, 0, b.v, b.w);
   else
     sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
-  record_impact(sys, [&] {
-    return b.r > 0.0 ? a.r + b.r - (sys.sphere_position(0) - sys.sphere_position(1)).norm()
-                     : a.r - sys.sphere_position(0).z();
-  });
-  Rebound r{a, b};
+  double peak = 0.0;
+  record_impact(
+      sys,
+      [&] {
+        return b.r > 0.0 ? a.r + b.r - (sys.sphere_position(0) - sys.sphere_position(1)).norm()
+                         : a.r - sys.sphere_position(0).z();
+      },
+      [&] {  // the force on sphere 1 less its part along the current normal
+        const Vec3 n = b.r > 0.0 ? Vec3((sys.sphere_position(0) - sys.sphere_position(1)).normalized()) : Vec3(0, 0, 1);
+        const Vec3 f = sys.body_force(0);
+        peak = std::max(peak, (f - f.dot(n) * n).norm());
+      });
+  Rebound r{a, b, peak};
   r.a.v = sys.body_velocity(0);
   r.a.w = sys.body_angular_velocity(0);
   if (b.r > 0.0) {
@@ -251,14 +263,16 @@ Rebound dem_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere
 }
 
 // Sweeps the given impacts; reports the worst error over the sweep of each rebound velocity
-// The planar reference keeps the normal along z; between two spheres the line of centres turns
-// by about 1e-3 rad during the contact as they gain opposite x velocities, which leaves up to
-// 2e-4 of the impact speed that a smaller step does not remove (sphere–plane: 1e-6 to 1e-5).
 // (centre velocity along x, surface speed R ω_y, of each sphere), divided by the impact speed
-// (the contact point's velocity at first touch, slip included).
+// (the contact point's velocity at first touch, slip included), and of the largest tangential
+// force during the contact, relative. The force is what decides the impacts that stick from
+// first touch: there the oscillating force leaves the velocities nearly as they came, within
+// the velocity tolerance even without any tangential force. The planar reference keeps the
+// normal along z; between two spheres the line of centres turns by about 1e-3 rad during the
+// contact as they gain opposite x velocities, which the reference does not follow.
 std::vector<Result> impact_sweep(const std::string& name, const std::string& what, const Elastic& m,
                                  double mu, const std::vector<std::pair<Sphere2d, Sphere2d>>& cases) {
-  double worst_v = 0.0, worst_w = 0.0;
+  double worst_v = 0.0, worst_w = 0.0, worst_f = 0.0;
   int sticking = 0, sliding = 0;
   for (const auto& [a, b] : cases) {
     const ImpactOutcome o = reference_outcome(m, mu, a, b);
@@ -267,6 +281,7 @@ std::vector<Result> impact_sweep(const std::string& name, const std::string& wha
     // Steps per contact: 2000 of the Hertz contact time.
     const Rebound ref = reference_rebound(m, mu, a, b), dem = dem_rebound(m, mu, a, b, o.duration / 2000.0);
     const double speed = contact_velocity(a, b).norm();
+    worst_f = std::max(worst_f, std::abs(dem.peak_tangential_force - ref.peak_tangential_force) / ref.peak_tangential_force);
     worst_v = std::max(worst_v, std::abs(dem.a.v.x() - ref.a.v.x()) / speed);
     worst_w = std::max(worst_w, a.r * std::abs(dem.a.w.y() - ref.a.w.y()) / speed);
     if (b.r > 0.0) {
@@ -277,9 +292,10 @@ std::vector<Result> impact_sweep(const std::string& name, const std::string& wha
   const std::string src = what + ", " + m.name + ", μ " + std::to_string(mu).substr(0, 5) + ": " +
                           std::to_string(cases.size()) + " impacts (" + std::to_string(sticking) +
                           " stick at some time, " + std::to_string(sliding) +
-                          " slide at some time) against the continuous-time Hertz–Mindlin solution (contact point at mid-overlap); worst error / impact speed";
-  return {verify::absolute(name + "/" + m.name + "/tangential_velocity", src, 0.0, worst_v, 5e-4),
-          verify::absolute(name + "/" + m.name + "/surface_speed_of_spin", src, 0.0, worst_w, 5e-4)};
+                          " slide at some time) against the continuous-time Hertz–Mindlin solution (contact point at mid-overlap); worst of the sweep";
+  return {verify::absolute(name + "/" + m.name + "/tangential_velocity", src + " (velocity error / impact speed)", 0.0, worst_v, 5e-4),
+          verify::absolute(name + "/" + m.name + "/surface_speed_of_spin", src + " (velocity error / impact speed)", 0.0, worst_w, 5e-4),
+          verify::absolute(name + "/" + m.name + "/peak_tangential_force", src + " (relative error of the largest |F_t|)", 0.0, worst_f, 2e-3)};
 }
 
 using ImpactCase = std::pair<Sphere2d, Sphere2d>;

@@ -91,8 +91,9 @@ TEST(ImpactReference, ConvergesWithTheStep) {
   // A case that slides, sticks and slides again: halving the step changes nothing that matters.
   const ObliqueImpact p = alumina(3.9 * std::cos(0.3), 3.9 * std::sin(0.3));
   const auto a = solve_oblique_impact(p, 20000), b = solve_oblique_impact(p, 40000);
-  EXPECT_GE(a.switches, 1);
-  EXPECT_EQ(a.switches, b.switches);
+  EXPECT_EQ(a.switches, 2);
+  EXPECT_EQ(b.switches, 2);
+  EXPECT_NEAR(a.peak_tangential_force, b.peak_tangential_force, 1e-6 * a.peak_tangential_force);
   EXPECT_NEAR(a.vt_after, b.vt_after, 1e-9 * 3.9);
   EXPECT_NEAR(a.duration, b.duration, 1e-9 * a.duration);
 }
