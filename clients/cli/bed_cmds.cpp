@@ -51,6 +51,7 @@ struct Options {
   int drops = 40;
   int repose_stones = 400;
   int repose_spheres = 12;
+  int repose_heaps = 1;
   std::string preset = "slice";
   std::string params_file, params_out;
   CLI::App* cal_cmd = nullptr;
@@ -232,6 +233,7 @@ int run_calibrate(Options o) {
     ro.stones = o.repose_stones;
     ro.spheres = o.repose_spheres;
     ro.seed = o.seed;
+    ro.heaps = o.repose_heaps;
     results.push_back(bed::repose_test(o.cal, ro));
   }
   bool ok = true;
@@ -621,6 +623,9 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   cal->add_option("--drops", o->drops, "Drops in the drop test")->check(CLI::Range(1, 1000))->capture_default_str();
   cal->add_option("--repose-stones", o->repose_stones, "Stones in the repose cylinder")->check(CLI::Range(20, 5000))->capture_default_str();
   cal->add_option("--repose-spheres", o->repose_spheres, "Spheres per stone in the repose test")->check(CLI::Range(1, 200))->capture_default_str();
+  cal->add_option("--heaps", o->repose_heaps, "Repose heaps, of seeds SEED, SEED+1, ...: the angle is their mean, with its standard error")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
   cal->add_option("--seed", o->seed, "Random seed of the repose test's stones (sizes, templates, orientations)")->capture_default_str();
   cal->add_option("--threads", o->cal.threads, "Threads (trials run in parallel; results do not depend on it)")->check(CLI::Range(0, 1024));
   cal->add_option("--params", o->params_file, "Parameters from a JSON file (e.g. one written by search --out); flags given override it")->check(CLI::ExistingFile);

@@ -450,8 +450,8 @@ dem::TriangleMesh tube(double r, double z0, double z1, int segments, int rows) {
 }
 }  // namespace
 
-CalibrationResult repose_test(const CalibrationParams& p, const ReposeOptions& o) {
-  check_params(p);
+namespace {
+CalibrationResult repose_heap(const CalibrationParams& p, const ReposeOptions& o) {
   if (o.stones < 20 || o.stones > 20000) throw std::invalid_argument("repose test: stones must be 20–20000");
   if (!(o.cylinder_radius > 0.03 && o.cylinder_radius < 2.0)) throw std::invalid_argument("repose test: cylinder radius must be 0.03–2 m");
   if (!(o.lift_speed > 0.0 && o.lift_speed <= 2.0)) throw std::invalid_argument("repose test: lift speed must be in (0, 2] m/s");
@@ -568,7 +568,32 @@ CalibrationResult repose_test(const CalibrationParams& p, const ReposeOptions& o
               {"cylinder_radius_mm", 1e3 * R}, {"lift_speed_m_per_s", o.lift_speed}, {"heap_height_mm", 1e3 * h1},
               {"base_radius_mm", 1e3 * r_base}, {"profile_mm", profile}, {"fitted_rings", nfit},
               {"rain_layers", rained.layers}, {"simulated_s", {{"rain", rained.simulated_s}, {"fill", t_fill}, {"lift", lift_steps * dt}, {"rest", t_rest}}}, {"settled_fill_height_mm", 1e3 * top_z},
-              {"cylinder_friction", 0.3}, {"dt_s", dt}};
+              {"cylinder_friction", 0.3}, {"dt_s", dt}, {"seed", o.seed}};
+  return r;
+}
+}  // namespace
+
+CalibrationResult repose_test(const CalibrationParams& p, const ReposeOptions& o) {
+  check_params(p);
+  if (o.heaps < 1 || o.heaps > 1000) throw std::invalid_argument("repose test: heaps must be 1–1000");
+  if (o.heaps == 1) return repose_heap(p, o);
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<double> angles;
+  json heaps = json::array();
+  for (int k = 0; k < o.heaps; ++k) {
+    ReposeOptions one = o;
+    one.heaps = 1;
+    one.seed = o.seed + static_cast<std::uint64_t>(k);
+    const CalibrationResult h = repose_heap(p, one);
+    angles.push_back(h.value);
+    json d = h.detail;
+    d["angle_deg"] = h.value;
+    d["wall_s"] = h.wall_s;
+    heaps.push_back(std::move(d));
+  }
+  auto r = finish("repose", "α = arctan(h1 / r), cylinder lift, mean of heaps", "deg", 37.5, 3.0, angles, t0);
+  r.detail = {{"params", to_json(p)}, {"stones", o.stones}, {"spheres_per_stone", o.spheres}, {"first_seed", o.seed},
+              {"heaps", heaps}};
   return r;
 }
 

@@ -81,10 +81,14 @@ struct ReposeOptions {
   double cylinder_radius = 0.15;  // m
   double lift_speed = 0.1;    // m/s
   std::uint64_t seed = 1;
+  int heaps = 1;              // heaps of seeds seed, seed + 1, …: the result is their mean
 };
 // Angle of repose by cylinder lift: stones (the gradation below 40 mm) rained into a cylinder on
 // a plate, the cylinder lifted, the heap let come to rest; α = arctan(h1/r) with h1 the heap
 // height and r the base radius of the cone fitted to the heap's outer profile. Target 37.5°.
+// One heap of 400 stones scatters by about 11° between seeds (docs/bed.md), so a decision to a
+// few degrees takes the mean of many: `heaps` of them, each with its own seed; `trials` holds
+// their angles, `std_error` the standard error of the mean, `detail.heaps` each heap's detail.
 CalibrationResult repose_test(const CalibrationParams& p, const ReposeOptions& o = {});
 
 struct CalibrationTargets {

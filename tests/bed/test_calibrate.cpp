@@ -111,3 +111,30 @@ TEST(Deposition, RainInLayersPlacesEveryStoneWithShortDrops) {
     EXPECT_LT(sys.body_position(b).z(), bb::top_of_spheres(sys) + 1e-9);
   }
 }
+
+TEST(Calibration, ReposeOverHeapsIsTheMeanOfHeapsOfSuccessiveSeeds) {
+  // Small heaps (20 stones of 2 spheres: too few for a cone, so their angle means nothing here):
+  // three heaps are the single heaps of seeds 5, 6, 7, bit for bit, and the result their mean.
+  bb::CalibrationParams p;
+  p.threads = 1;
+  bb::ReposeOptions o;
+  o.stones = 20;
+  o.spheres = 2;
+  o.seed = 5;
+  o.heaps = 3;
+  const auto r = bb::repose_test(p, o);
+  ASSERT_EQ(r.trials.size(), 3u);
+  ASSERT_EQ(r.detail["heaps"].size(), 3u);
+  bb::ReposeOptions one = o;
+  one.heaps = 1;
+  one.seed = 6;
+  const auto second = bb::repose_test(p, one);
+  const auto& heaps = r.detail["heaps"];
+  EXPECT_EQ(heaps[1]["seed"], 6);
+  EXPECT_EQ(heaps[1]["heap_height_mm"].get<double>(), second.detail["heap_height_mm"].get<double>());
+  EXPECT_EQ(heaps[1]["profile_mm"], second.detail["profile_mm"]);
+  EXPECT_NE(heaps[0]["heap_height_mm"].get<double>(), heaps[1]["heap_height_mm"].get<double>());  // the seeds differ
+  EXPECT_EQ(r.quantity.find("mean of heaps") != std::string::npos, true);
+  o.heaps = 0;
+  EXPECT_THROW(bb::repose_test(p, o), std::invalid_argument);
+}
