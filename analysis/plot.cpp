@@ -162,6 +162,15 @@ void draw_panel(cairo_t* cr, const PlotPanel& p, double ox, double oy, double w,
     cairo_set_line_width(cr, s.width);
     const double dash[] = {6.0, 4.0};
     cairo_set_dash(cr, dash, s.dashed ? 2 : 0, 0);
+    if (s.marker > 0.0) {
+      for (std::size_t i = 0; i < x.size(); ++i) {
+        if (!std::isfinite(y[i]) || (p.logy && y[i] <= 0) || (p.logx && x[i] <= 0)) continue;
+        cairo_new_sub_path(cr);
+        cairo_arc(cr, X(x[i]), Y(y[i]), s.marker, 0, 2 * M_PI);
+      }
+      cairo_fill(cr);
+      continue;
+    }
     bool pen = false;
     for (std::size_t i = 0; i < x.size(); ++i) {
       if (!std::isfinite(y[i]) || (p.logy && y[i] <= 0) || (p.logx && x[i] <= 0)) {
@@ -190,7 +199,13 @@ void draw_panel(cairo_t* cr, const PlotPanel& p, double ox, double oy, double w,
     cairo_set_line_width(cr, 2.0);
     const double dash[] = {6.0, 4.0};
     cairo_set_dash(cr, dash, s.dashed ? 2 : 0, 0);
-    cairo_move_to(cr, lx, ly - 4), cairo_line_to(cr, lx + 24, ly - 4), cairo_stroke(cr);
+    if (s.marker > 0.0) {
+      cairo_new_sub_path(cr);
+      cairo_arc(cr, lx + 12, ly - 4, s.marker, 0, 2 * M_PI);
+      cairo_fill(cr);
+    } else {
+      cairo_move_to(cr, lx, ly - 4), cairo_line_to(cr, lx + 24, ly - 4), cairo_stroke(cr);
+    }
     cairo_set_dash(cr, nullptr, 0, 0);
     cairo_set_source_rgb(cr, 0, 0, 0);
     cairo_move_to(cr, lx + 30, ly), cairo_show_text(cr, s.label.c_str());

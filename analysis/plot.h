@@ -13,6 +13,7 @@ struct PlotSeries {
   std::array<double, 3> rgb{0.1, 0.1, 0.1};
   double width = 1.2;
   bool dashed = false;
+  double marker = 0.0;  // > 0: a filled circle of this radius (px) at each point, no line
 };
 
 // A filled circle in data coordinates (a sphere's section, a particle).

@@ -32,6 +32,12 @@ add_test(NAME cli_dem_example COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=2
          $<TARGET_FILE:bedtwin> dem ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json
          --steps 2000 --out ${CMAKE_BINARY_DIR}/test-out/clump-settle --quiet --json)
 set_tests_properties(cli_dem_example PROPERTIES PASS_REGULAR_EXPRESSION "\"spheres\": [1-9]")
+# The Chung & Ooi rebound curves as a figure and a table: a PNG and every point of the ten curves.
+add_test(NAME cli_verify_plots COMMAND bash -c "rm -rf \"$1\" && \"$0\" verify --filter dem/chung_ooi_4 --plots \"$1\" > /dev/null && \
+  head -c 8 \"$1/chung-ooi.png\" | od -An -c | grep -q 'P   N   G' && \
+  test $(grep -c ',dem,' \"$1/chung-ooi.csv\") -eq 92 && test $(grep -c ',reference,' \"$1/chung-ooi.csv\") -eq 600 && echo plots-ok"
+         $<TARGET_FILE:bedtwin> ${CMAKE_BINARY_DIR}/test-out/verify-plots)
+set_tests_properties(cli_verify_plots PROPERTIES PASS_REGULAR_EXPRESSION "plots-ok")
 add_test(NAME cli_dem_rejects_bad_scene COMMAND bedtwin dem ${PROJECT_SOURCE_DIR}/tests/data/bad-scene.json --quiet)
 set_tests_properties(cli_dem_rejects_bad_scene PROPERTIES PASS_REGULAR_EXPRESSION "walls\\[0\\]\\.normal")
 

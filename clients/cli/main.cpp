@@ -23,6 +23,9 @@
 #include "solver/dem/bench_cases.h"
 #include "solver/dem/scene.h"
 #include "solver/verify/report.h"
+#include "solver/dem/verification.h"
+#include "analysis/plot.h"
+#include "solver/common/atomic_file.h"
 
 namespace {
 
@@ -167,7 +170,44 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
   return 0;
 }
 
-int cmd_verify(const std::string& filter, bool as_json) {
+// The rebound curves of the Chung & Ooi sweeps: DIR/chung-ooi.png (one panel per test, the
+// reference as lines and the DEM as dots) and DIR/chung-ooi.csv (every point).
+void write_impact_plots(const std::string& dir) {
+  namespace an = bedtwin::analysis;
+  const auto curves = bedtwin::dem::chung_ooi_curves();
+  std::filesystem::create_directories(dir);
+  std::string csv = "test,material,source,incident_slip_over_normal,rebound_slip_over_normal\n";
+  std::vector<an::PlotPanel> panels;
+  const std::array<std::array<double, 3>, 2> colours{an::kBaseColour, an::kExtendedColour};
+  for (const auto& c : curves) {
+    if (panels.empty() || panels.back().title.rfind(c.test, 0) != 0) {
+      an::PlotPanel p;
+      p.title = c.test + ": " + c.what;
+      p.xlabel = "slip of the contact point before / approach speed, v_t / v_n";
+      p.ylabel = "after: v_t' / v_n'";
+      p.logx = true;
+      panels.push_back(std::move(p));
+    }
+    auto& p = panels.back();
+    const auto colour = colours[(p.series.size() / 2) % 2];
+    an::PlotSeries ref{c.material + ", continuous-time solution", c.reference_x, c.reference_y, colour, 1.4, false};
+    an::PlotSeries dem{c.material + ", DEM", c.dem_x, c.dem_y, colour, 1.0, false};
+    dem.marker = 3.5;
+    p.series.push_back(std::move(ref));
+    p.series.push_back(std::move(dem));
+    for (std::size_t k = 0; k < c.reference_x.size(); ++k)
+      csv += fmt::format("{},{},reference,{:.9g},{:.9g}\n", c.test, c.material, c.reference_x[k], c.reference_y[k]);
+    for (std::size_t k = 0; k < c.dem_x.size(); ++k)
+      csv += fmt::format("{},{},dem,{:.9g},{:.9g}\n", c.test, c.material, c.dem_x[k], c.dem_y[k]);
+  }
+  const std::string png = (std::filesystem::path(dir) / "chung-ooi.png").string();
+  an::write_plot_png(png, panels, 960, 300);
+  bedtwin::write_file_atomic((std::filesystem::path(dir) / "chung-ooi.csv").string(), csv);
+  std::cerr << "rebound curves: " << png << " and chung-ooi.csv\n";
+}
+
+int cmd_verify(const std::string& filter, bool as_json, const std::string& plots) {
+  if (!plots.empty()) write_impact_plots(plots);
   const auto results = bedtwin::verify::run(filter);
   int failed = 0;
   json arr = json::array();
@@ -254,6 +294,8 @@ int main(int argc, char** argv) {
   bool verify_json = false;
   verify->add_option("--filter", filter, "Only cases whose name contains TEXT");
   verify->add_flag("--json", verify_json, "JSON array of {name, reference, value, tolerance, pass}");
+  std::string verify_plots;
+  verify->add_option("--plots", verify_plots, "Also write the Chung & Ooi rebound curves (chung-ooi.png, chung-ooi.csv) into DIR");
 
   auto* bench = app.add_subcommand("bench", "Benchmarks side by side with the peer codes");
   auto* bench_dem = bench->add_subcommand("dem", "DEM speed cases (shared/bench/*.md)");
@@ -304,7 +346,7 @@ int main(int argc, char** argv) {
     if (const int rc = analysis(); rc >= 0) return rc;
     if (const int rc = bed(); rc >= 0) return rc;
     if (*dem) return cmd_dem(scene, dem_opts, dem_json);
-    if (*verify) return cmd_verify(filter, verify_json);
+    if (*verify) return cmd_verify(filter, verify_json, verify_plots);
     if (*bench_dem) return cmd_bench(bo, bench_json);
   } catch (const std::exception& e) {
     std::cerr << "bedtwin: error: " << e.what() << "\n";

@@ -4,6 +4,7 @@
 #include <functional>
 #include <numbers>
 #include <random>
+#include <stdexcept>
 
 #include "solver/dem/impact_reference.h"
 #include "solver/dem/system.h"
@@ -300,60 +301,66 @@ std::vector<Result> impact_sweep(const std::string& name, const std::string& wha
 
 using ImpactCase = std::pair<Sphere2d, Sphere2d>;
 
-// One sweep per material: the impact made from each value.
-std::vector<Result> chung_ooi(const std::string& name, const std::string& what, std::initializer_list<Elastic> materials,
-                              double mu, const std::vector<double>& values,
-                              const std::function<ImpactCase(double)>& make) {
+// A sweep of Chung & Ooi (2011): the impact made from each value, in each material.
+struct ChungOoiTest {
+  const char* name;
+  const char* what;
+  std::vector<Elastic> materials;
+  double mu;
+  std::vector<double> values;
+  std::function<ImpactCase(double)> make;
+};
+
+Sphere2d falling_spinning(double w) { return {0.1, Vec3(0, 0, -0.2), Vec3(0, w, 0)}; }
+
+const std::vector<ChungOoiTest>& chung_ooi_tests() {
+  static const std::vector<double> spins{0.175, 0.35, 0.7, 1.3, 2.0, 3.0, 5.0, 9.0, 21.0};  // rad/s
+  static const std::vector<ChungOoiTest> tests{
+      // Test 4: R = 2.55 mm at 3.9 m/s, incidence 2–80° from the normal.
+      {"dem/chung_ooi_4", "sphere on a plane at 3.9 m/s, incidence 2–80° (Chung & Ooi 2011 test 4)",
+       {kAlumina, kAluminiumAlloy}, 0.092, {2, 5, 10, 15, 20, 25, 30, 40, 60, 80},
+       [](double deg) {
+         const double th = deg * kPi / 180.0;
+         return ImpactCase{{2.55e-3, Vec3(3.9 * std::sin(th), 0, -3.9 * std::cos(th)), Vec3::Zero()}, kPlane()};
+       }},
+      // Test 5: normal velocity 5 m/s, tangential velocity 0.1–10 m/s.
+      {"dem/chung_ooi_5", "sphere on a plane, v_n 5 m/s, v_t 0.1–10 m/s (Chung & Ooi 2011 test 5)",
+       {kAlumina, kAluminiumAlloy}, 0.092, {0.1, 0.3, 0.6, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0},
+       [](double vt) { return ImpactCase{{2.55e-3, Vec3(vt, 0, -5.0), Vec3::Zero()}, kPlane()}; }},
+      // Test 6: R = 0.1 m at 0.2 m/s normal to the plane, spinning at 0.175–21 rad/s.
+      {"dem/chung_ooi_6", "spinning sphere on a plane, v_n 0.2 m/s, ω 0.175–21 rad/s (Chung & Ooi 2011 test 6)",
+       {kAluminiumAlloy, kNylon}, 0.4, spins, [](double w) { return ImpactCase{falling_spinning(w), kPlane()}; }},
+      // Test 7: two identical spheres, R = 0.1 m, meeting at 0.2 m/s each, both spinning at ω in
+      // the same sense (the contact slips at 2 R ω).
+      {"dem/chung_ooi_7", "two identical spinning spheres, 0.2 m/s each, ω 0.175–21 rad/s (Chung & Ooi 2011 test 7)",
+       {kAluminiumAlloy, kNylon}, 0.4, spins,
+       [](double w) { return ImpactCase{falling_spinning(w), {0.1, Vec3(0, 0, 0.2), Vec3(0, w, 0)}}; }},
+      // Test 8: a spinning sphere of R = 0.1 m at 0.2 m/s onto a resting sphere five times its radius.
+      {"dem/chung_ooi_8", "spinning sphere onto a resting one of 5× its radius, 0.2 m/s, ω 0.175–21 rad/s (Chung & Ooi 2011 test 8)",
+       {kAluminiumAlloy, kNylon}, 0.4, spins,
+       [](double w) { return ImpactCase{falling_spinning(w), {0.5, Vec3::Zero(), Vec3::Zero()}}; }},
+  };
+  return tests;
+}
+
+std::vector<Result> chung_ooi(int k) {
+  const ChungOoiTest& t = chung_ooi_tests()[static_cast<std::size_t>(k)];
   std::vector<Result> out;
-  for (const Elastic& m : materials) {
+  for (const Elastic& m : t.materials) {
     std::vector<ImpactCase> cases;
-    for (double v : values) cases.push_back(make(v));
-    for (auto& r : impact_sweep(name, what, m, mu, cases)) out.push_back(std::move(r));
+    for (double v : t.values) cases.push_back(t.make(v));
+    for (auto& r : impact_sweep(t.name, t.what, m, t.mu, cases)) out.push_back(std::move(r));
   }
   return out;
 }
 
-const std::vector<double> kSpins{0.175, 0.35, 0.7, 1.3, 2.0, 3.0, 5.0, 9.0, 21.0};  // rad/s
-Sphere2d falling_spinning(double w) { return {0.1, Vec3(0, 0, -0.2), Vec3(0, w, 0)}; }
-
-std::vector<Result> oblique_angles() {
-  // Chung & Ooi (2011) test 4: R = 2.55 mm at 3.9 m/s, incidence 2–80° from the normal.
-  return chung_ooi("dem/chung_ooi_4", "sphere on a plane at 3.9 m/s, incidence 2–80° (Chung & Ooi 2011 test 4)",
-                   {kAlumina, kAluminiumAlloy}, 0.092, {2, 5, 10, 15, 20, 25, 30, 40, 60, 80}, [](double deg) {
-                     const double th = deg * kPi / 180.0;
-                     return ImpactCase{{2.55e-3, Vec3(3.9 * std::sin(th), 0, -3.9 * std::cos(th)), Vec3::Zero()}, kPlane()};
-                   });
-}
-
-std::vector<Result> oblique_tangential() {
-  // Chung & Ooi (2011) test 5: normal velocity 5 m/s, tangential velocity 0.1–10 m/s.
-  return chung_ooi("dem/chung_ooi_5", "sphere on a plane, v_n 5 m/s, v_t 0.1–10 m/s (Chung & Ooi 2011 test 5)",
-                   {kAlumina, kAluminiumAlloy}, 0.092, {0.1, 0.3, 0.6, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0},
-                   [](double vt) { return ImpactCase{{2.55e-3, Vec3(vt, 0, -5.0), Vec3::Zero()}, kPlane()}; });
-}
-
-std::vector<Result> spin_plane() {
-  // Chung & Ooi (2011) test 6: R = 0.1 m at 0.2 m/s normal to the plane, spinning at 0.175–21 rad/s.
-  return chung_ooi("dem/chung_ooi_6", "spinning sphere on a plane, v_n 0.2 m/s, ω 0.175–21 rad/s (Chung & Ooi 2011 test 6)",
-                   {kAluminiumAlloy, kNylon}, 0.4, kSpins, [](double w) { return ImpactCase{falling_spinning(w), kPlane()}; });
-}
-
-std::vector<Result> spin_pair() {
-  // Chung & Ooi (2011) test 7: two identical spheres, R = 0.1 m, meeting at 0.2 m/s each, both
-  // spinning at ω in the same sense (the contact slips at 2 R ω).
-  return chung_ooi("dem/chung_ooi_7", "two identical spinning spheres, 0.2 m/s each, ω 0.175–21 rad/s (Chung & Ooi 2011 test 7)",
-                   {kAluminiumAlloy, kNylon}, 0.4, kSpins, [](double w) {
-                     return ImpactCase{falling_spinning(w), {0.1, Vec3(0, 0, 0.2), Vec3(0, w, 0)}};
-                   });
-}
-
-std::vector<Result> spin_unequal() {
-  // Chung & Ooi (2011) test 8: a spinning sphere of R = 0.1 m at 0.2 m/s onto a resting sphere
-  // five times its radius.
-  return chung_ooi("dem/chung_ooi_8", "spinning sphere onto a resting one of 5× its radius, 0.2 m/s, ω 0.175–21 rad/s (Chung & Ooi 2011 test 8)",
-                   {kAluminiumAlloy, kNylon}, 0.4, kSpins, [](double w) {
-                     return ImpactCase{falling_spinning(w), {0.5, Vec3::Zero(), Vec3::Zero()}};
-                   });
+// The rebound slip against the incident one, both over the normal speed, as Maw, Barber &
+// Fawcett (1976) and Chung & Ooi plot them: v_t' / v_n' against v_t / v_n of the contact point,
+// signed so that the incident slip is positive.
+std::pair<double, double> normalised_slip(const Rebound& before, const Rebound& after) {
+  const Vec3 in = contact_velocity(before.a, before.b), out = contact_velocity(after.a, after.b);
+  const double sign = in.x() < 0.0 ? -1.0 : 1.0;
+  return {sign * in.x() / in.z(), sign * out.x() / -out.z()};
 }
 
 // Flat four-sphere clump on a plane with gravity tilted by θ.
@@ -631,11 +638,11 @@ std::vector<verify::Case> verification_cases() {
       {"dem/hertz_sphere_wall", hertz_sphere_wall},
       {"dem/restitution", restitution},
       {"dem/oblique_sliding", oblique_sliding},
-      {"dem/chung_ooi_4", oblique_angles},
-      {"dem/chung_ooi_5", oblique_tangential},
-      {"dem/chung_ooi_6", spin_plane},
-      {"dem/chung_ooi_7", spin_pair},
-      {"dem/chung_ooi_8", spin_unequal},
+      {"dem/chung_ooi_4", [] { return chung_ooi(0); }},
+      {"dem/chung_ooi_5", [] { return chung_ooi(1); }},
+      {"dem/chung_ooi_6", [] { return chung_ooi(2); }},
+      {"dem/chung_ooi_7", [] { return chung_ooi(3); }},
+      {"dem/chung_ooi_8", [] { return chung_ooi(4); }},
       {"dem/incline", incline},
       {"dem/rolling_friction", rolling_friction},
       {"dem/clump_two_sphere", two_sphere_clump},
@@ -646,6 +653,43 @@ std::vector<verify::Case> verification_cases() {
       {"dem/periodic_impact", periodic_impact},
       {"dem/rotating_plate", rotating_plate},
   };
+}
+
+std::vector<ImpactCurve> chung_ooi_curves(int points) {
+  if (points < 2) throw std::invalid_argument("chung_ooi_curves: at least 2 reference points");
+  std::vector<ImpactCurve> out;
+  for (const ChungOoiTest& t : chung_ooi_tests()) {
+    const double lo = t.values.front(), hi = t.values.back();
+    const bool log_spaced = lo > 0 && hi / lo > 20;
+    for (const Elastic& m : t.materials) {
+      ImpactCurve c;
+      c.test = t.name;
+      c.what = t.what;
+      c.material = m.name;
+      auto rebound = [&](const ImpactCase& ic, bool dem) {
+        const ImpactOutcome o = reference_outcome(m, t.mu, ic.first, ic.second);
+        const Rebound before{ic.first, ic.second};
+        const Rebound after = dem ? dem_rebound(m, t.mu, ic.first, ic.second, o.duration / 2000.0)
+                                  : reference_rebound(m, t.mu, ic.first, ic.second);
+        return normalised_slip(before, after);
+      };
+      for (int k = 0; k < points; ++k) {
+        const double f = static_cast<double>(k) / (points - 1);
+        const double v = log_spaced ? lo * std::pow(hi / lo, f) : lo + f * (hi - lo);
+        const auto [x, y] = rebound(t.make(v), false);
+        c.reference_x.push_back(x);
+        c.reference_y.push_back(y);
+      }
+      for (double v : t.values) {
+        const auto [x, y] = rebound(t.make(v), true);
+        c.dem_x.push_back(x);
+        c.dem_y.push_back(y);
+        c.reference_at_dem_y.push_back(rebound(t.make(v), false).second);
+      }
+      out.push_back(std::move(c));
+    }
+  }
+  return out;
 }
 
 }  // namespace bedtwin::dem

@@ -2,6 +2,7 @@
 // Hertz's normal impact, rigid-body sliding throughout, and the one sticking case that has a
 // closed form.
 #include "solver/dem/impact_reference.h"
+#include "solver/dem/verification.h"
 
 #include <gtest/gtest.h>
 
@@ -109,6 +110,37 @@ TEST(ImpactReference, RefusesImpossibleInput) {
   p = alumina(1.0, 1.0);
   p.g_star = -1.0;
   EXPECT_THROW(solve_oblique_impact(p), std::invalid_argument);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(ImpactCurves, TheDemFollowsTheReferenceAcrossEverySweepAndTheSlipReversesInBetween) {
+  // The figure `bedtwin verify --plots DIR` draws: per test and material the rebound slip ratio
+  // against the incident one. The DEM's points lie on the reference (to 2e-3 of the largest
+  // ratio of the curve); between sticking (small slips) and gross sliding (large) the slip
+  // leaves reversed, as in Maw, Barber & Fawcett's (1976) curves.
+  const auto curves = bedtwin::dem::chung_ooi_curves(30);
+  ASSERT_EQ(curves.size(), 10u);  // tests 4–8, two materials each
+  for (const auto& c : curves) {
+    SCOPED_TRACE(c.test + " " + c.material);
+    ASSERT_EQ(c.reference_x.size(), 30u);
+    ASSERT_EQ(c.dem_x.size(), c.reference_at_dem_y.size());
+    double scale = 0.0, lowest = 0.0;
+    for (std::size_t k = 0; k < c.reference_y.size(); ++k) {
+      scale = std::max(scale, std::abs(c.reference_y[k]));
+      lowest = std::min(lowest, c.reference_y[k]);
+      if (k > 0) {
+        EXPECT_GT(c.reference_x[k], c.reference_x[k - 1]);
+      }
+    }
+    for (std::size_t k = 0; k < c.dem_x.size(); ++k)
+      EXPECT_NEAR(c.dem_y[k], c.reference_at_dem_y[k], 2e-3 * scale) << "at v_t/v_n = " << c.dem_x[k];
+    EXPECT_LT(lowest, -0.1);                 // reversed in the stick–slip range
+    EXPECT_GT(c.reference_y.front(), 0.0);  // kept when it sticks nearly throughout
+    EXPECT_GT(c.reference_y.back(), 1.0);   // kept, and large, when it slides throughout
+  }
 }
 
 }  // namespace
