@@ -66,9 +66,9 @@ bool keeps_scene(const fs::path& dir, const json& scene) {
   }
 }
 
-// The saved bed a scene names (`bed.saved`, relative to the scene's folder): the hash of its
-// bed.json, as the coupled run records it. Empty when the scene names none; "unreadable" when
-// it cannot be read (the run then says why).
+// The saved bed a scene names (`bed.saved`, resolved against `scene_dir` as the coupled run
+// resolves it): the hash of its bed.json, as the run records it. Empty when the scene names none.
+// A bed that cannot be read is refused here, before any run folder is touched.
 std::string named_bed_hash(const json& scene, const std::string& scene_dir) {
   if (!scene.is_object() || !scene.contains("bed") || !scene["bed"].is_object() || !scene["bed"].contains("saved") ||
       !scene["bed"]["saved"].is_string())
@@ -77,8 +77,9 @@ std::string named_bed_hash(const json& scene, const std::string& scene_dir) {
   if (dir.is_relative() && !scene_dir.empty()) dir = fs::path(scene_dir) / dir;
   try {
     return probes::fnv1a_hex(read_file((dir / "bed.json").string()));
-  } catch (const std::exception&) {
-    return "unreadable";
+  } catch (const std::exception& e) {
+    throw std::invalid_argument("confirm: the scene's bed.saved '" + dir.string() + "' has no readable bed.json (" + e.what() +
+                                "): nothing was run or changed");
   }
 }
 
@@ -94,16 +95,21 @@ std::string recorded_bed_hash(const fs::path& dir) {
 
 // Whether `dir` holds the inputs of `scene`: the scene it ran and, when the scene names a saved
 // bed, that bed as it is now (a bed rebuilt under the same folder is another input). The bed's
-// hash is kept beside the scene (saved-bed.hash) from the run's start.
+// hash is kept beside the scene (saved-bed.hash) from the run's start; a folder from before
+// that file is judged by its summary's hash when finished, and else left to the run's resume
+// point, whose identity holds the bed's hash too.
 bool keeps_inputs(const fs::path& dir, const json& scene, const std::string& bed_hash) {
   if (!keeps_scene(dir, scene)) return false;
   const fs::path kept = dir / "saved-bed.hash";
-  if (bed_hash.empty()) return !fs::exists(kept);
-  try {
-    return fs::exists(kept) && read_file(kept.string()) == bed_hash;
-  } catch (const std::exception&) {
-    return false;
+  if (fs::exists(kept)) {
+    try {
+      return read_file(kept.string()) == bed_hash;
+    } catch (const std::exception&) {
+      return false;
+    }
   }
+  if (fs::exists(dir / "summary.json")) return recorded_bed_hash(dir) == bed_hash;
+  return true;
 }
 
 // A finished coupled run of `scene` in `dir`: its summary.json is written last, and the inputs it

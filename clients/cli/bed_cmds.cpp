@@ -623,7 +623,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   cal->add_option("--drops", o->drops, "Drops in the drop test")->check(CLI::Range(1, 1000))->capture_default_str();
   cal->add_option("--repose-stones", o->repose_stones, "Stones in the repose cylinder")->check(CLI::Range(20, 5000))->capture_default_str();
   cal->add_option("--repose-spheres", o->repose_spheres, "Spheres per stone in the repose test")->check(CLI::Range(1, 200))->capture_default_str();
-  cal->add_option("--heaps", o->repose_heaps, "Repose heaps, of seeds SEED, SEED+1, ...: the angle is their mean, with its standard error")
+  cal->add_option("--heaps", o->repose_heaps, "Repose test only: heaps of seeds SEED, SEED+1, ...; the angle is their mean, with its standard error")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   cal->add_option("--seed", o->seed, "Random seed of the repose test's stones (sizes, templates, orientations)")->capture_default_str();

@@ -951,6 +951,7 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
       const Vec3 n = d / dist;
       Vec3 f = -j_share_[pair_slot_[p]].f;
       if (s_frozen_[i] && s_frozen_[j]) {
+        if (ov <= 0.0) continue;  // moved apart while frozen (set aside): no longer touching
         // Not evaluated while both stand still (and a rebuild clears what was last given out):
         // the force it holds at rest, Hertz plus the Mindlin spring on its history; at rest
         // the dashpots give nothing.

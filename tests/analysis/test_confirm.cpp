@@ -177,6 +177,25 @@ TEST(Confirm, ARunOnASavedBedThatWasRebuiltSinceIsNotTakenForIt) {
   EXPECT_NO_THROW(confirm_in_coupled_model(log, json(), d, scene, src, own));
   EXPECT_FALSE(ran);
 
+  // A bed that cannot be read (moved, or a relative path from elsewhere) is refused before any
+  // run folder is touched.
+  fs::rename(dir / "bed" / "bed.json", dir / "bed" / "bed.json.away");
+  for (const ConfirmOptions* opts : {&o, &own}) {
+    try {
+      confirm_in_coupled_model(log, json(), d, scene, src, *opts);
+      ADD_FAILURE() << "a scene whose saved bed cannot be read was confirmed";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("no readable bed.json"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_TRUE(fs::exists(dir / "out" / "base" / "summary.json"));
+  EXPECT_EQ(read_file((dir / "out" / "base" / "saved-bed.hash").string()), hash);
+  fs::rename(dir / "bed" / "bed.json.away", dir / "bed" / "bed.json");
+  // A run of confirm from before saved-bed.hash was kept: judged by its summary's hash.
+  fs::remove(dir / "out" / "base" / "saved-bed.hash");
+  EXPECT_NO_THROW(confirm_in_coupled_model(log, json(), d, scene, src, own));
+  EXPECT_FALSE(ran);
+
   write_file_atomic((dir / "bed" / "bed.json").string(), "{\"built\": 2}\n");  // rebuilt
   try {
     confirm_in_coupled_model(log, json(), d, scene, src, o);
