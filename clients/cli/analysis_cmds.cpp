@@ -274,7 +274,7 @@ int run_blind(const Options& o) {
   fmt::print("\n{:<20} {:>12} {:>12} {:>12}\n", "effect", "mean error", "max error", "mean gain");
   for (const auto& row : classes) {
     const auto& p = r["per_class"][row.get<std::string>()];
-    auto pct = [](const json& v) { return v.is_number() ? fmt::format("{:.1f} %", 100 * v.get<double>()) : std::string("–"); };
+    auto pct = [](const json& v) { return v.is_number() && std::isfinite(v.get<double>()) ? fmt::format("{:.1f} %", 100 * v.get<double>()) : std::string("–"); };
     fmt::print("{:<20} {:>12} {:>12} {:>12}\n", row.get<std::string>(), pct(p["mean_parameter_error"]), pct(p["max_parameter_error"]),
                pct(p["mean_reduction"]));
   }
