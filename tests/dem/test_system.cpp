@@ -362,39 +362,28 @@ TEST(DemSystem, AStoneOnAFrozenStoneRestsOnItsHertzOverlap) {
   const double delta = std::pow(m * 9.81 / (4.0 / 3.0 * e_star * std::sqrt(r / 2)), 2.0 / 3.0);
   EXPECT_LT(sys.body_velocity(top).norm(), 1e-6);
   EXPECT_NEAR(sys.body_position(top).z(), 3 * r - delta, 0.01 * delta) << "δ = " << delta;
-  // Thawed, the low sphere takes the floor's and the top sphere's load and settles on the floor.
-  sys.set_body_frozen(low, false);
-  sys.run(50000);
-  EXPECT_LT(sys.body_position(low).z(), r);
-}
-
-TEST(DemSystem, AContactBetweenFrozenStonesReportsTheForceItHolds) {
-  // Two spheres stacked on the floor, at rest, then both frozen: their contact is no longer
-  // evaluated, and a neighbour rebuild (here by renumbering) clears what it last gave out. The
-  // force-network output must still show the contact carrying the top sphere's weight.
-  Settings s;
-  s.dt = 1e-6;
-  DemSystem sys(granite(), s);
-  sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
-  const double r = 0.01;
-  const int low = sys.add_sphere(Vec3(0, 0, r), r, 0);
-  const int top = sys.add_sphere(Vec3(0, 0, 3 * r + 1e-4), r, 0);
-  sys.set_body_frozen(low, true);
-  sys.run(150000);
-  ASSERT_LT(sys.body_velocity(top).norm(), 1e-6);
+  // Both frozen, their contact is no longer evaluated, and a neighbour rebuild (here by
+  // renumbering) clears what it last gave out: the force-network output must still show the
+  // contact carrying the top sphere's weight.
   sys.set_body_frozen(top, true);
   sys.run(10);
   sys.sort_spatially();
-  const double weight = sys.body_mass(top) * 9.81;
   int pairs = 0;
   for (const auto& c : sys.contacts()) {
     if (c.j < 0) continue;
     ++pairs;
     const double up = sys.sphere_position(c.i).z() > sys.sphere_position(c.j).z() ? 1.0 : -1.0;
-    EXPECT_NEAR(up * c.force.z(), weight, 0.01 * weight);
-    EXPECT_NEAR(std::hypot(c.force.x(), c.force.y()), 0.0, 1e-6 * weight);
+    EXPECT_NEAR(up * c.force.z(), m * 9.81, 0.01 * m * 9.81);
+    EXPECT_NEAR(std::hypot(c.force.x(), c.force.y()), 0.0, 1e-6 * m * 9.81);
   }
   EXPECT_EQ(pairs, 1);
+  // Thawed, the low sphere takes the floor's and the top sphere's load and settles on the floor
+  // (found by height: the renumbering may have reordered the bodies).
+  sys.set_body_frozen(0, false);
+  sys.set_body_frozen(1, false);
+  const int lower = sys.body_position(0).z() < sys.body_position(1).z() ? 0 : 1;
+  sys.run(50000);
+  EXPECT_LT(sys.body_position(lower).z(), r);
 }
 
 TEST(DemSystem, FrozenBodiesHoldTheirContactsAndContinueWhenThawed) {
