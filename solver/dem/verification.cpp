@@ -179,6 +179,7 @@ struct Elastic {
 constexpr Elastic kAlumina{"alumina", 3.8e11, 0.23, 4000.0};
 constexpr Elastic kAluminiumAlloy{"aluminium_alloy", 7.0e10, 0.33, 2699.0};
 constexpr Elastic kNylon{"nylon", 2.5e9, 0.4, 1000.0};
+constexpr double kDemStepsPerContact = 2000.0;  // DEM steps over the reference's contact time
 
 struct Sphere2d {
   double r;       // radius (0: the plane)
@@ -189,6 +190,7 @@ struct Rebound {
   double peak_tangential_force = 0.0;  // N
 };
 Sphere2d kPlane() { return {0.0, Vec3::Zero(), Vec3::Zero()}; }
+using ImpactCase = std::pair<Sphere2d, Sphere2d>;  // sphere 1, and sphere 2 or the plane
 
 double sphere_mass(const Elastic& m, double r) { return m.density * 4.0 / 3.0 * kPi * r * r * r; }
 
@@ -216,8 +218,8 @@ ImpactOutcome reference_outcome(const Elastic& m, double mu, const Sphere2d& a, 
   return solve_oblique_impact(p);
 }
 
-Rebound reference_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere2d& b) {
-  const ImpactOutcome o = reference_outcome(m, mu, a, b);
+// The bodies after the reference impact `o` of a and b.
+Rebound reference_rebound(const Elastic& m, const Sphere2d& a, const Sphere2d& b, const ImpactOutcome& o) {
   Rebound r{a, b, o.peak_tangential_force};
   r.a.v.x() = o.a.v;
   r.a.w.y() = o.a.w;
@@ -272,15 +274,14 @@ Rebound dem_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere
 // normal along z; between two spheres the line of centres turns by about 1e-3 rad during the
 // contact as they gain opposite x velocities, which the reference does not follow.
 std::vector<Result> impact_sweep(const std::string& name, const std::string& what, const Elastic& m,
-                                 double mu, const std::vector<std::pair<Sphere2d, Sphere2d>>& cases) {
+                                 double mu, const std::vector<ImpactCase>& cases) {
   double worst_v = 0.0, worst_w = 0.0, worst_f = 0.0;
   int sticking = 0, sliding = 0;
   for (const auto& [a, b] : cases) {
     const ImpactOutcome o = reference_outcome(m, mu, a, b);
     sticking += o.stuck;
     sliding += o.slid;
-    // Steps per contact: 2000 of the Hertz contact time.
-    const Rebound ref = reference_rebound(m, mu, a, b), dem = dem_rebound(m, mu, a, b, o.duration / 2000.0);
+    const Rebound ref = reference_rebound(m, a, b, o), dem = dem_rebound(m, mu, a, b, o.duration / kDemStepsPerContact);
     const double speed = contact_velocity(a, b).norm();
     worst_f = std::max(worst_f, std::abs(dem.peak_tangential_force - ref.peak_tangential_force) / ref.peak_tangential_force);
     worst_v = std::max(worst_v, std::abs(dem.a.v.x() - ref.a.v.x()) / speed);
@@ -298,8 +299,6 @@ std::vector<Result> impact_sweep(const std::string& name, const std::string& wha
           verify::absolute(name + "/" + m.name + "/surface_speed_of_spin", src + " (velocity error / impact speed)", 0.0, worst_w, 5e-4),
           verify::absolute(name + "/" + m.name + "/peak_tangential_force", src + " (relative error of the largest |F_t|)", 0.0, worst_f, 2e-3)};
 }
-
-using ImpactCase = std::pair<Sphere2d, Sphere2d>;
 
 // A sweep of Chung & Ooi (2011): the impact made from each value, in each material.
 struct ChungOoiTest {
@@ -666,25 +665,22 @@ std::vector<ImpactCurve> chung_ooi_curves(int points) {
       c.test = t.name;
       c.what = t.what;
       c.material = m.name;
-      auto rebound = [&](const ImpactCase& ic, bool dem) {
-        const ImpactOutcome o = reference_outcome(m, t.mu, ic.first, ic.second);
-        const Rebound before{ic.first, ic.second};
-        const Rebound after = dem ? dem_rebound(m, t.mu, ic.first, ic.second, o.duration / 2000.0)
-                                  : reference_rebound(m, t.mu, ic.first, ic.second);
-        return normalised_slip(before, after);
-      };
       for (int k = 0; k < points; ++k) {
         const double f = static_cast<double>(k) / (points - 1);
-        const double v = log_spaced ? lo * std::pow(hi / lo, f) : lo + f * (hi - lo);
-        const auto [x, y] = rebound(t.make(v), false);
+        const ImpactCase ic = t.make(log_spaced ? lo * std::pow(hi / lo, f) : lo + f * (hi - lo));
+        const ImpactOutcome o = reference_outcome(m, t.mu, ic.first, ic.second);
+        const auto [x, y] = normalised_slip({ic.first, ic.second}, reference_rebound(m, ic.first, ic.second, o));
         c.reference_x.push_back(x);
         c.reference_y.push_back(y);
       }
       for (double v : t.values) {
-        const auto [x, y] = rebound(t.make(v), true);
+        const ImpactCase ic = t.make(v);
+        const ImpactOutcome o = reference_outcome(m, t.mu, ic.first, ic.second);
+        const Rebound before{ic.first, ic.second};
+        const auto [x, y] = normalised_slip(before, dem_rebound(m, t.mu, ic.first, ic.second, o.duration / kDemStepsPerContact));
         c.dem_x.push_back(x);
         c.dem_y.push_back(y);
-        c.reference_at_dem_y.push_back(rebound(t.make(v), false).second);
+        c.reference_at_dem_y.push_back(normalised_slip(before, reference_rebound(m, ic.first, ic.second, o)).second);
       }
       out.push_back(std::move(c));
     }
