@@ -35,7 +35,6 @@ json scene_with_extension(const json& scene, const Extensions& e, Extensions& se
     throw std::invalid_argument("the coupled scene cannot carry " + cause + " yet (" + why +
                                 "): confirm it on the reduced model (bedtwin diagnose) or in the bench scenario");
   };
-  if (e.subgrade) refuse("subgrade", "its bed stands on a rigid base");
   if (e.breakage) refuse("breakage", "its stones do not break");
   if (e.usp_viscoelastic) refuse("usp_viscoelastic", "its pad is linear elastic");
   if (e.actuator) refuse("actuator_dynamics", "its actuator delivers the command without lag");
@@ -47,6 +46,11 @@ json scene_with_extension(const json& scene, const Extensions& e, Extensions& se
     const double g0 = s["load"].value("gain", 1.0);
     s["load"]["gain"] = g0 * e.calibration_gain;
     changes["load.gain"] = {{"from", g0}, {"to", g0 * e.calibration_gain}, {"cause", "load_calibration"}};
+  }
+  if (e.subgrade) {  // the bed's base on the fitted subgrade, per sleeper as the reduced model has it
+    const json to = {{"stiffness", e.subgrade_k}, {"damping", e.subgrade_c}, {"mass", e.subgrade_mass}};
+    changes["subgrade"] = {{"from", s.contains("subgrade") ? s["subgrade"] : json()}, {"to", to}, {"cause", "subgrade"}};
+    s["subgrade"] = to;
   }
   sensors = Extensions{};
   sensors.mount = e.mount, sensors.mount_f = e.mount_f, sensors.mount_zeta = e.mount_zeta;

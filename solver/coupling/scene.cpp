@@ -153,6 +153,7 @@ json CoupledSummary::to_json() const {
               {"program", program},
               {"points", points},
               {"forces_by_depth_at_peak_load", forces_at_peak},
+              {"subgrade", subgrade},
               {"files", files}};
 }
 
@@ -164,7 +165,7 @@ std::vector<std::pair<std::string, std::string>> coupled_series_columns() {
 
 CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, const CoupledRunOptions& o) {
   using Clock = std::chrono::steady_clock;
-  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "loading", "coupling", "output"});
+  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "loading", "coupling", "output", "subgrade"});
   if (!doc.contains("bed")) fail("bed", "missing (a DEM scene, docs/scene-format.md)");
   if (!doc.contains("sleeper")) fail("sleeper", "missing");
   if (!doc.contains("load") && !doc.contains("loading"))
@@ -318,6 +319,18 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       if (!oj["vtu"].is_boolean()) fail("output.vtu", "expected true or false");
       vtu = oj["vtu"].get<bool>();
     }
+  }
+
+  // A compliant, damped subgrade under the bed (the bench's gravel and clay over its rigid
+  // floor): the bed's base plane rides on a mass, spring and dashpot from the first coupling
+  // step, given per sleeper as the reduced track model takes them (docs/coupled-scene.md).
+  std::optional<dem::PlaneSupport> subgrade;
+  if (doc.contains("subgrade")) {
+    const json& gj = doc["subgrade"];
+    if (!gj.is_object()) fail("subgrade", "expected {stiffness (N/m), damping (N s/m), mass (kg)}, each per sleeper");
+    allow(gj, "subgrade", {"stiffness", "damping", "mass"});
+    subgrade = dem::PlaneSupport{num(gj, "subgrade", "mass", 620.0, 1.0, 1e7), num(gj, "subgrade", "stiffness", 0, 1e4, 1e12, true),
+                                 num(gj, "subgrade", "damping", 0.0, 0.0, 1e9)};
   }
 
   // The bed: a DEM scene, settled first; or a saved bed, already at rest.
@@ -666,6 +679,32 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     sum.columns.push_back({"point" + tracker->points()[p].name + "_displacement", "m"});
     sum.columns.push_back({"point" + tracker->points()[p].name + "_acceleration", "m/s^2"});
   }
+  // The subgrade: the base is the lowest plane facing up; it carries the whole bed, so it takes
+  // the subgrade of every sleeper on it (half of one on a half-width bed). Engaged under the
+  // settled bed's load here; a resumed run has it, and its motion, from its checkpoint.
+  int base_plane = -1;
+  double base_down_max = 0;  // the base's largest downward displacement over the samples
+  if (subgrade) {
+    for (int w = 0; w < static_cast<int>(sys.planes().size()); ++w) {
+      const auto& pl = sys.planes()[static_cast<std::size_t>(w)];
+      if (pl.normal.z() > 0.99 && (base_plane < 0 || pl.point.z() < sys.planes()[static_cast<std::size_t>(base_plane)].point.z()))
+        base_plane = w;
+    }
+    if (base_plane < 0) fail("subgrade", "the bed has no base plane (a plane wall facing up) to stand on a subgrade");
+    const double share = static_cast<double>(bed_numbers.size()) * load_share;
+    const dem::PlaneSupport floor{share * subgrade->mass, share * subgrade->stiffness, share * subgrade->damping};
+    if (!resume_coupled) {
+      for (const auto& c : sys.contacts())
+        if (c.j == -(base_plane + 1) && sys.body_frozen(sys.sphere_body(c.i)))
+          fail("subgrade", "a frozen stone stands on the base (body " + std::to_string(sys.sphere_body(c.i)) +
+                               "): it would not follow a moving floor");
+      sys.support_plane(base_plane, floor);
+    }
+    sum.subgrade = {{"per_sleeper", {{"stiffness_N_per_m", subgrade->stiffness}, {"damping_Ns_per_m", subgrade->damping}, {"mass_kg", subgrade->mass}}},
+                    {"sleepers_on_base", share},
+                    {"base", {{"stiffness_N_per_m", floor.stiffness}, {"damping_Ns_per_m", floor.damping}, {"mass_kg", floor.mass}}}};
+    sum.columns.push_back({"base_displacement", "m"});
+  }
   const double fe_dt = sys.settings().dt * co.substeps;
   // Peaks from 0.5 s on, as the study reports accelerations; over the whole of a shorter run.
   const double peaks_after = static_cast<double>(steps) * fe_dt > 0.5 ? 0.5 : 0.0;
@@ -700,6 +739,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     last_t = l.at("last_t");
     exchanged_dem = l.value("exchanged_dem", 0.0), exchanged_fe = l.value("exchanged_fe", 0.0);
     last_work_dem = l.value("last_work_dem", 0.0), last_work_fe = l.value("last_work_fe", 0.0);
+    base_down_max = l.value("base_down_max", 0.0);
     if (l.contains("forces_at_peak")) {
       sum.forces_at_peak = l.at("forces_at_peak");
       force_peak_load = l.at("force_peak_load");
@@ -749,6 +789,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
         csv << "," << fmt17(disp) << "," << fmt17(pacc);
       }
     }
+    if (base_plane >= 0) {
+      const double ub = sys.plane_displacement(base_plane);
+      csv << "," << fmt17(ub);
+      base_down_max = std::max(base_down_max, -ub);
+    }
     csv << "\n" << std::flush;
     last_t = t;
     sum.final_settlement = settle;
@@ -790,7 +835,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
               {"contacts_max", contacts_max}, {"contacts_sum", contacts_sum}, {"peak_after", peak_after}, {"last_t", last_t},
               {"exchanged_dem", exchanged_dem}, {"exchanged_fe", exchanged_fe}, {"last_work_dem", last_work_dem}, {"last_work_fe", last_work_fe},
               {"forces_at_peak", sum.forces_at_peak}, {"force_peak_load", force_peak_load},
-              {"point_vz", point_vz}, {"point_amax", point_amax}, {"point_dmax", point_dmax}};
+              {"point_vz", point_vz}, {"point_amax", point_amax}, {"point_dmax", point_dmax}, {"base_down_max", base_down_max}};
     journal.save({{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
                   {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}, {"set_aside", sum.stones_set_aside}}}, {"body", body.state()},
                   {"loop", loop}},
@@ -825,6 +870,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                             {"peak_acceleration_m_s2", point_amax[p]}, {"max_displacement_m", point_dmax[p]},
                             {"final_displacement_m", point_z0[p] - pz[p]}});
     }
+  }
+  if (base_plane >= 0) {
+    sum.subgrade["max_downward_displacement_m"] = base_down_max;
+    sum.subgrade["final_displacement_m"] = sys.plane_displacement(base_plane);
   }
   sum.work_dem = body.work_dem();
   sum.work_fe = body.work_fe();

@@ -67,6 +67,9 @@ struct CoupledSummary {
   // A saved bed: the stone–stone contact forces under the sleeper by depth (probes::
   // forces_by_depth, 7 layers down to the base) at the sample of the largest load.
   nlohmann::json forces_at_peak;
+  // The subgrade under the base, when the scene has one: its values per sleeper and on the base,
+  // the base's largest downward and its final displacement (null without one).
+  nlohmann::json subgrade;
   std::vector<std::pair<std::string, std::string>> columns;  // of series.csv (name, unit)
   std::vector<std::string> files;
   // The work exchanged at the interface both ways over the run (the larger side's total variation

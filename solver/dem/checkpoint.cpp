@@ -12,7 +12,8 @@ namespace bedtwin::dem {
 namespace {
 
 constexpr char kMagic[8] = {'B', 'T', 'D', 'E', 'M', 'C', 'K', '1'};
-constexpr std::uint32_t kVersion = 2;  // 2: frozen bodies (version 1 is read: none frozen)
+// 2: frozen bodies (version 1 is read: none frozen); 3: plane supports (2 is read: none)
+constexpr std::uint32_t kVersion = 3;
 
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 must be three packed doubles");
 static_assert(sizeof(Quat) == 4 * sizeof(double), "Quat must be four packed doubles");
@@ -170,6 +171,7 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
     w.vec(counts);
     w.vec(flat);
   }
+  w.vec(plane_support_);
   w.str().append(kMagic, sizeof kMagic);  // trailer: a complete file ends with the magic
   bedtwin::write_file_atomic(path, w.str());
 }
@@ -183,7 +185,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
     r.corrupt("missing trailer");
   r.pod<std::array<char, 8>>();
   const auto version = r.pod<std::uint32_t>();
-  if (version != kVersion && version != 1)
+  if (version < 1 || version > kVersion)
     throw std::runtime_error("checkpoint '" + path + "' has format version " + std::to_string(version) +
                              "; this build reads version " + std::to_string(kVersion));
   if (r.pod<std::uint64_t>() != fingerprint())
@@ -270,6 +272,11 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
             c.tri >= static_cast<int>(meshes_[c.mesh].triangles.size()))
           r.corrupt("mesh contact");
   }
+  if (version >= 3)
+    r.vec(plane_support_);
+  else
+    plane_support_.assign(planes_.size(), SupportState{});
+  if (plane_support_.size() != planes_.size()) r.corrupt("plane supports");
   r.pod<std::array<char, 8>>();
   if (!r.done()) r.corrupt("trailing bytes");
   // Cross-checks so a damaged file never yields an inconsistent system.

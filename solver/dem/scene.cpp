@@ -293,12 +293,21 @@ void populate(const Scene& s, DemSystem& sys, Rng& rng) {
         sys.set_mesh_rotation(id, omega, vec3(j, w, "centre", centroid));
         continue;
       }
-      allow_keys(j, w, {"type", "point", "normal", "material", "velocity"});
+      allow_keys(j, w, {"type", "point", "normal", "material", "velocity", "support"});
       if (type != "plane") fail(at(w, "type"), "unknown wall type '" + type + "' (expected plane or mesh)");
       const Vec3 n = vec3(j, w, "normal", Vec3::Zero(), true);
       if (n.norm() == 0.0) fail(at(w, "normal"), "must be non-zero");
       const int id = sys.add_plane(vec3(j, w, "point", Vec3::Zero(), true), n, material_index(s, j, w));
       sys.set_plane_velocity(id, vec3(j, w, "velocity", Vec3::Zero()));
+      if (j.contains("support")) {  // a plane on a spring and dashpot (PlaneSupport)
+        const std::string ws = at(w, "support");
+        const json& sj = j["support"];
+        if (!sj.is_object()) fail(ws, "expected {mass, stiffness, damping}");
+        if (j.contains("velocity")) fail(ws, "a supported plane moves with its support: give no velocity");
+        allow_keys(sj, ws, {"mass", "stiffness", "damping"});
+        sys.support_plane(id, {number(sj, ws, "mass", 0, 1e-9, 1e12, true), number(sj, ws, "stiffness", 0, 0, 1e15, true),
+                               number(sj, ws, "damping", 0, 0, 1e15)});
+      }
     }
   }
   if (d.contains("particles")) {

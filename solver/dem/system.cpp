@@ -179,8 +179,55 @@ int DemSystem::add_plane(const Vec3& point, const Vec3& normal, int material) {
   if (material < 0 || material >= nmat_) throw std::invalid_argument("wall material index out of range");
   if (!(normal.norm() > 0.0)) throw std::invalid_argument("wall normal must be non-zero");
   planes_.push_back({point, normal.normalized(), Vec3::Zero(), material});
+  plane_support_.emplace_back();
   prepared_ = false;
   return static_cast<int>(planes_.size()) - 1;
+}
+
+void DemSystem::support_plane(int wall, const PlaneSupport& support) {
+  if (wall < 0 || wall >= static_cast<int>(planes_.size())) throw std::out_of_range("support_plane: no plane " + std::to_string(wall));
+  if (!(support.mass > 0.0 && std::isfinite(support.mass)))
+    throw std::invalid_argument("a plane's support needs a mass > 0 kg (got " + std::to_string(support.mass) + ")");
+  if (!(support.stiffness >= 0.0 && std::isfinite(support.stiffness)))
+    throw std::invalid_argument("a plane's support needs a stiffness >= 0 N/m (got " + std::to_string(support.stiffness) + ")");
+  if (!(support.damping >= 0.0 && std::isfinite(support.damping)))
+    throw std::invalid_argument("a plane's support needs a damping >= 0 N s/m (got " + std::to_string(support.damping) + ")");
+  SupportState& st = plane_support_[static_cast<std::size_t>(wall)];
+  st.on = 1;
+  st.p = support;
+  st.preload = prepared_ ? plane_load(wall) : 0.0;
+  st.u = st.v = st.a = 0.0;
+  planes_[static_cast<std::size_t>(wall)].velocity = Vec3::Zero();
+}
+
+double DemSystem::plane_load(int wall) const {
+  if (wall < 0 || wall >= static_cast<int>(planes_.size())) throw std::out_of_range("plane_load: no plane " + std::to_string(wall));
+  const Vec3& n = planes_[static_cast<std::size_t>(wall)].normal;
+  double load = 0.0;  // in list order, the same for any thread count
+  for (std::size_t p = 0; p < walls_.size(); ++p)
+    if (walls_[p].j == wall && wall_active_[p]) load += wall_out_[p].f.dot(n);
+  return load;
+}
+
+void DemSystem::move_supports_half(double h) {
+  for (std::size_t w = 0; w < plane_support_.size(); ++w) {
+    SupportState& st = plane_support_[w];
+    if (!st.on) continue;
+    st.v += h * st.a;
+    planes_[w].velocity = st.v * planes_[w].normal;
+  }
+}
+
+void DemSystem::accelerate_supports(double h) {
+  for (std::size_t w = 0; w < plane_support_.size(); ++w) {
+    SupportState& st = plane_support_[w];
+    if (!st.on) continue;
+    // The half kick with the dashpot taken at the step's end (trapezoidal in c: second order).
+    const double f = -(plane_load(static_cast<int>(w)) - st.preload) - st.p.stiffness * st.u;
+    st.v = (st.v + h * f / st.p.mass) / (1.0 + h * st.p.damping / st.p.mass);
+    st.a = (f - st.p.damping * st.v) / st.p.mass;
+    planes_[w].velocity = st.v * planes_[w].normal;
+  }
 }
 
 void DemSystem::set_periodic(int axis, double lo, double hi) {
@@ -837,8 +884,11 @@ void DemSystem::step() {
   for (int b = 0; b < body_count(); ++b)
     if (b_fext_[b].squaredNorm() > 0.0 || b_text_[b].squaredNorm() > 0.0)
       wext += (b_fext_[b].dot(b_v_[b]) + b_text_[b].dot(b_w_[b])) * dt;
+  move_supports_half(0.5 * dt);
   drift(dt);
   for (Plane& pl : planes_) pl.point += dt * pl.velocity;
+  for (SupportState& st : plane_support_)
+    if (st.on) st.u += dt * st.v;
   for (int m = 0; m < mesh_count(); ++m)
     if (mesh_spin_[m].on)
       place_spinning_mesh(m, static_cast<double>(step_ + 1) * dt);
@@ -859,6 +909,7 @@ void DemSystem::step() {
     for (std::size_t v = 0; v < meshes_[m].vertices.size(); ++v)
       wext -= mesh_vertex_forces_[m][v].dot(meshes_[m].vertex_velocities[v]) * dt;
   external_work_ += wext;
+  accelerate_supports(0.5 * dt);
   kick(0.5 * dt);
   ++step_;
 }

@@ -73,8 +73,20 @@ struct ContactStats {
 struct Plane {
   Vec3 point;
   Vec3 normal;  // unit, pointing into the domain
-  Vec3 velocity = Vec3::Zero();  // rigid translation (prescribed)
+  Vec3 velocity = Vec3::Zero();  // rigid translation (prescribed, or its support's motion)
   int material = 0;
+};
+
+// A plane that rides on a support along its normal: a body of `mass` joined to fixed ground by
+// a spring of `stiffness` and a dashpot of `damping` in parallel (a compliant, damped
+// foundation: a subgrade under a bed). The spring holds the load the stones put on the plane
+// when the support engages, so the plane starts at rest in equilibrium and moves with the
+// changes of that load: m ü = −(P − P₀) − k u − c u̇, u along the normal from where it engaged,
+// P the stones' load on it (along −normal).
+struct PlaneSupport {
+  double mass = 0.0;       // kg
+  double stiffness = 0.0;  // N/m
+  double damping = 0.0;    // N s/m
 };
 
 class DemSystem {
@@ -98,6 +110,15 @@ class DemSystem {
   // Position without the periodic wraps (for displacement and settlement).
   Vec3 body_unwrapped_position(int b) const;
   void set_plane_velocity(int wall, const Vec3& v) { planes_.at(wall).velocity = v; }
+  // The plane rides on `support` from now on (see PlaneSupport), engaged under the stones' load
+  // from the last force evaluation (none before the first step). It replaces a prescribed
+  // velocity. Like the planes, the support and its motion are state: a checkpoint carries them.
+  void support_plane(int wall, const PlaneSupport& support);
+  bool plane_supported(int wall) const { return plane_support_.at(wall).on; }
+  // The stones' load on a plane along −normal (N, compressive positive), from the last force
+  // evaluation; and a supported plane's displacement along its normal since it engaged (m).
+  double plane_load(int wall) const;
+  double plane_displacement(int wall) const { return plane_support_.at(wall).u; }
   void set_external_load(int body, const Vec3& force, const Vec3& torque);
   // Triangle-mesh walls. The mesh's topology is built here when missing.
   int add_mesh(TriangleMesh mesh, int material);
@@ -342,6 +363,14 @@ class DemSystem {
   std::vector<PairHistory> walls_;  // j = wall index
   std::vector<PairOut> wall_out_;
   std::vector<Vec3> plane_ref_;  // plane points at the last rebuild
+  struct SupportState {
+    std::uint64_t on = 0;  // (eight bytes: the state is written to checkpoints as it lies)
+    PlaneSupport p;
+    double preload = 0.0, u = 0.0, v = 0.0, a = 0.0;  // load held at engagement; motion along the normal
+  };
+  std::vector<SupportState> plane_support_;  // per plane
+  void move_supports_half(double h);          // v += h a, and the planes' velocities
+  void accelerate_supports(double h);         // a from the new load, v to the step's end (implicit in c)
   std::vector<TriangleMesh> meshes_;
   std::vector<Vec3> mesh_velocity_;                 // rigid translation per mesh
   struct MeshSpin {

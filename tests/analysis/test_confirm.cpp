@@ -71,8 +71,8 @@ TEST(Confirm, SceneLoadGainScalesTheDeliveredForce) {
   }
 }
 
-// A calibration gain goes into the scene (on top of a gain it has), the sensor-side causes go to
-// the readings, and a cause the coupled scene cannot carry is refused by name.
+// A calibration gain goes into the scene (on top of a gain it has), a subgrade under the bed's
+// base, the sensor-side causes go to the readings, and a cause the coupled scene cannot carry is refused by name.
 TEST(Confirm, TheSceneCarriesWhatItCanAndRefusesTheRest) {
   json scene = tiny_scene();
   scene["load"]["gain"] = 1.1;
@@ -89,9 +89,16 @@ TEST(Confirm, TheSceneCarriesWhatItCanAndRefusesTheRest) {
   EXPECT_FALSE(sensors.calibration);  // the gain acts in the scene, not again on the readings
   EXPECT_EQ(s["bed"], scene["bed"]);   // nothing else changed
   EXPECT_EQ(s["sleeper"], scene["sleeper"]);
-  for (const char* cause : {"subgrade", "breakage", "usp_viscoelastic", "actuator_dynamics", "hanging_sleeper"}) {
+  EXPECT_FALSE(s.contains("subgrade"));
+  // A subgrade goes under the bed's base with the fitted values, per sleeper.
+  Extensions sg;
+  sg.subgrade = true, sg.subgrade_k = 80e6, sg.subgrade_c = 40e3, sg.subgrade_mass = 500.0;
+  const json with_subgrade = scene_with_extension(scene, sg, sensors, changes);
+  EXPECT_EQ(with_subgrade["subgrade"], (json{{"stiffness", 80e6}, {"damping", 40e3}, {"mass", 500.0}}));
+  EXPECT_EQ(changes["subgrade"]["cause"], "subgrade");
+  EXPECT_EQ(with_subgrade["bed"], scene["bed"]);
+  for (const char* cause : {"breakage", "usp_viscoelastic", "actuator_dynamics", "hanging_sleeper"}) {
     Extensions x;
-    x.subgrade = std::string(cause) == "subgrade";
     x.breakage = std::string(cause) == "breakage";
     x.usp_viscoelastic = std::string(cause) == "usp_viscoelastic";
     x.actuator = std::string(cause) == "actuator_dynamics";

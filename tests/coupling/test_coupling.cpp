@@ -7,7 +7,13 @@
 #include <random>
 #include <string>
 
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "solver/common/atomic_file.h"
 #include "solver/coupling/coupled.h"
+#include "solver/coupling/scene.h"
 #include "solver/mfbd/mesh.h"
 #include "solver/mfbd/pad.h"
 
@@ -186,6 +192,75 @@ TEST(Coupled, SleeperWithAPadCarriesLoadPlusWeightEitherPadModel) {
     EXPECT_NEAR(r.work_fe, r.work_dem, 0.05 * std::abs(r.work_dem)) << model;
     EXPECT_LT(r.mean_uz, none.mean_uz) << model;
   }
+}
+
+// The rows of a series.csv by column name.
+std::vector<std::map<std::string, double>> read_series(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  std::string line, c;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  for (std::stringstream hs(line); std::getline(hs, c, ',');) names.push_back(c);
+  std::vector<std::map<std::string, double>> rows;
+  while (std::getline(in, line)) {
+    std::map<std::string, double> row;
+    std::stringstream ss(line);
+    for (std::size_t k = 0; k < names.size() && std::getline(ss, c, ','); ++k) row[names[k]] = std::stod(c);
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
+  // The suite's tiny scene (two layers of spheres under a sleeper with a hex8 pad, loaded to 10 kN
+  // at 2 Hz) with and without a soft, damped subgrade under its base. At the same load the bed
+  // is squeezed alike, so the subgrade lowers the sleeper by what its base sank; and the base,
+  // at rest on its spring, sinks by the load on it over the spring's stiffness. Measured at
+  // 0.15 s: 0.516 mm more settlement against 0.518 mm of sink (0.3 %), the sink 3 % above
+  // bed reaction / k (the stones' own inertia and the side walls' friction make the rest).
+  namespace fs = std::filesystem;
+  using nlohmann::json;
+  json scene = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
+  scene["coupling"]["steps"] = 15000;
+  scene["output"] = {{"every", 1000}, {"vtu", false}};
+  const double k = 20e6;
+  json soft = scene;
+  soft["subgrade"] = {{"stiffness", k}, {"damping", 2e5}, {"mass", 50.0}};
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-subgrade-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  CoupledRunOptions o;
+  o.threads = 1;
+  o.out_dir = (dir / "rigid").string();
+  run_coupled_scene(scene, BEDTWIN_SOURCE_DIR, o);
+  o.out_dir = (dir / "soft").string();
+  const CoupledSummary sum = run_coupled_scene(soft, BEDTWIN_SOURCE_DIR, o);
+  ASSERT_FALSE(sum.subgrade.is_null());
+  EXPECT_EQ(sum.subgrade["base"]["stiffness_N_per_m"].get<double>(), k);  // one sleeper on the base
+  const auto rigid_rows = read_series(dir / "rigid" / "series.csv"), soft_rows = read_series(dir / "soft" / "series.csv");
+  ASSERT_EQ(rigid_rows.size(), soft_rows.size());
+  ASSERT_FALSE(rigid_rows.back().count("base_displacement_m"));
+  const auto &a = rigid_rows.back(), &b = soft_rows.back();
+  const double sink = -b.at("base_displacement_m");
+  EXPECT_GT(sink, 3e-4);
+  EXPECT_NEAR(b.at("sleeper_settlement_m") - a.at("sleeper_settlement_m"), sink, 0.05 * sink);
+  EXPECT_NEAR(sink, b.at("bed_reaction_N") / k, 0.1 * sink);
+  EXPECT_NEAR(sum.subgrade["final_displacement_m"].get<double>(), -sink, 1e-12);
+  // A bed without a base plane cannot stand on a subgrade.
+  json walls = json::array();
+  for (const auto& w : soft["bed"]["walls"])
+    if (w["normal"][2] != 1) walls.push_back(w);
+  walls.push_back({{"type", "plane"}, {"point", {0, 0, 1}}, {"normal", {0, 0, -1}}, {"material", "steel"}});  // a lid
+  soft["bed"]["walls"] = walls;
+  soft["bed"]["steps"] = 1;
+  soft["coupling"]["steps"] = 1;
+  o.out_dir = (dir / "nobase").string();
+  try {
+    run_coupled_scene(soft, BEDTWIN_SOURCE_DIR, o);
+    ADD_FAILURE() << "a subgrade without a base plane was accepted";
+  } catch (const CoupledSceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("subgrade"), std::string::npos) << e.what();
+  }
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -485,3 +485,112 @@ TEST(DemSystem, NewMaterialsMidRunTakeTheirHertzOverlapAndKeepTheClock) {
   EXPECT_LT(sys.body_velocity(b).norm(), 1e-6);
   EXPECT_NEAR(sys.body_position(b).z(), r - d1, 0.01 * d1) << "δ = " << d1;
 }
+
+namespace {
+// A steel sphere resting on a plane that rides on a spring and dashpot (a compliant floor).
+struct SupportedFloor {
+  static constexpr double kR = 0.05, kE = 2e11, kNu = 0.3, kRho = 7800;
+  static constexpr double kMass = 10.0, kStiffness = 5e4;  // the floor's support
+  double sphere_mass() const { return 4.0 / 3.0 * M_PI * kR * kR * kR * kRho; }
+  static Settings settings(int threads) {
+    Settings s;
+    s.dt = 2e-7;
+    s.threads = threads;
+    return s;
+  }
+  static MaterialTable steel() {
+    PairProperties p;
+    p.restitution = 0.5;  // damps the fast contact mode; the slow one is the support's
+    MaterialTable t;
+    t.set_default_pair(p);
+    t.add({"steel", kE, kNu, kRho});
+    return t;
+  }
+  // The sphere at its static Hertz overlap under its weight; the support engaged before the
+  // first step, holding no load, so the sphere's weight arrives on it as a step.
+  static Vec3 resting_centre() {
+    const double m = 4.0 / 3.0 * M_PI * kR * kR * kR * kRho;
+    const double e_star = kE / (2 * (1 - kNu * kNu));
+    return Vec3(0, 0, kR - std::pow(m * 9.81 / (4.0 / 3.0 * e_star * std::sqrt(kR)), 2.0 / 3.0));
+  }
+  static DemSystem make(double damping, int threads = 1) {
+    DemSystem sys(steel(), settings(threads));
+    const int floor = sys.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+    sys.add_sphere(resting_centre(), kR, 0);
+    sys.support_plane(floor, {kMass, kStiffness, damping});
+    return sys;
+  }
+};
+}  // namespace
+
+TEST(DemSystem, ASupportedFloorUnderALoadMovesAsItsOscillator) {
+  // The floor and the sphere on it move together as one oscillator of mass m + M on the spring
+  // k and dashpot c, under the step M g: u(t) = −(M g / k) [1 − e^{−ζωt} (cos ω_d t +
+  // ζ/√(1−ζ²) sin ω_d t)], ω = √(k/(m+M)), ζ = c / (2 √(k (m+M))). The Hertz contact is
+  // 1000 times stiffer than the spring (its own mode, a thousandth of the period, is damped by
+  // the contact's dashpot): the two-body answer differs from the one-body one by ~3e-4 of the
+  // frequency, well inside the tolerance, 0.2 % of the static sag M g / k (measured: 5.9e-4 undamped).
+  const SupportedFloor f;
+  const double M = f.sphere_mass(), mt = M + SupportedFloor::kMass, k = SupportedFloor::kStiffness;
+  const double omega = std::sqrt(k / mt), sag = M * 9.81 / k;
+  for (double zeta : {0.0, 0.1}) {
+    DemSystem sys = SupportedFloor::make(2 * zeta * std::sqrt(k * mt));
+    const double wd = omega * std::sqrt(1 - zeta * zeta);
+    const double period = 2 * M_PI / omega;
+    const auto steps = static_cast<std::int64_t>(std::llround(2.5 * period / sys.settings().dt));
+    double worst = 0.0, worst_load = 0.0;
+    for (std::int64_t s = 1; s <= steps; ++s) {
+      sys.step();
+      if (s % 2000) continue;
+      const double t = sys.time(), decay = std::exp(-zeta * omega * t);
+      const double u = -sag * (1 - decay * (std::cos(wd * t) + zeta / std::sqrt(1 - zeta * zeta) * std::sin(wd * t)));
+      const double v = -sag * omega / std::sqrt(1 - zeta * zeta) * decay * std::sin(wd * t);
+      worst = std::max(worst, std::abs(sys.plane_displacement(0) - u));
+      // The floor carries the sphere's weight and inertia, M (g + ü).
+      const double acc = -omega * omega * (u + sag) - 2 * zeta * omega * v;
+      if (t > 0.01)  // after the contact's own mode, rung by the step, has died away
+        worst_load = std::max(worst_load, std::abs(sys.plane_load(0) - M * (9.81 + acc)));
+      ASSERT_NEAR(sys.planes()[0].point.z(), sys.plane_displacement(0), 1e-15);
+    }
+    EXPECT_LT(worst, 2e-3 * sag) << "zeta " << zeta << ": worst " << worst / sag << " of the sag";
+    EXPECT_LT(worst_load, 2e-3 * M * 9.81) << "zeta " << zeta << ": worst " << worst_load / (M * 9.81) << " of the weight";
+  }
+}
+
+TEST(DemSystem, ASupportedFloorEngagedUnderALoadHoldsItWhereItIs) {
+  // Engaged under the sphere resting on it, the spring holds its weight: the floor stays put
+  // (engaged before any step, the weight arrives as a step: the test above).
+  DemSystem rest(SupportedFloor::steel(), SupportedFloor::settings(1));
+  const int floor = rest.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
+  rest.add_sphere(SupportedFloor::resting_centre(), SupportedFloor::kR, 0);
+  rest.step();  // the load exists once forces were evaluated
+  rest.support_plane(floor, {SupportedFloor::kMass, SupportedFloor::kStiffness, 500.0});
+  rest.run(20000);
+  EXPECT_LT(std::abs(rest.plane_displacement(floor)), 1e-4 * SupportedFloor().sphere_mass() * 9.81 / SupportedFloor::kStiffness);
+  // Bad supports are refused naming what is wrong.
+  try {
+    rest.support_plane(floor, {0.0, 1e5, 0.0});
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("mass"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(rest.support_plane(floor, {1.0, -1.0, 0.0}), std::invalid_argument);
+  EXPECT_THROW(rest.support_plane(7, {1.0, 1.0, 0.0}), std::out_of_range);
+}
+
+TEST(DemSystem, ASupportedFloorContinuesFromACheckpointBitForBit) {
+  const std::string path = ::testing::TempDir() + "/bedtwin-support.ckpt";
+  DemSystem full = SupportedFloor::make(100.0, 2);
+  full.run(30000);
+  DemSystem first = SupportedFloor::make(100.0, 1);
+  first.run(12345);
+  first.write_checkpoint(path);
+  DemSystem resumed(SupportedFloor::steel(), SupportedFloor::settings(2));
+  resumed.read_checkpoint(path);
+  ASSERT_TRUE(resumed.plane_supported(0));
+  resumed.run(30000 - 12345);
+  EXPECT_EQ(resumed.plane_displacement(0), full.plane_displacement(0));
+  EXPECT_EQ(resumed.planes()[0].point, full.planes()[0].point);
+  EXPECT_EQ(resumed.sphere_position(0), full.sphere_position(0));
+  EXPECT_NE(full.plane_displacement(0), 0.0);
+}
