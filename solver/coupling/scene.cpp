@@ -874,6 +874,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if (base_plane >= 0) {
     sum.subgrade["max_downward_displacement_m"] = base_down_max;
     sum.subgrade["final_displacement_m"] = sys.plane_displacement(base_plane);
+    sum.subgrade["engaged_under_N"] = sys.plane_preload(base_plane);
   }
   sum.work_dem = body.work_dem();
   sum.work_fe = body.work_fe();

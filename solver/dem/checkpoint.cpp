@@ -1,5 +1,6 @@
 // Checkpoint/restart of a DemSystem: a versioned binary file written atomically.
 #include <array>
+#include <cmath>
 #include <cstring>
 #include <sstream>
 #include <type_traits>
@@ -187,7 +188,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   const auto version = r.pod<std::uint32_t>();
   if (version < 1 || version > kVersion)
     throw std::runtime_error("checkpoint '" + path + "' has format version " + std::to_string(version) +
-                             "; this build reads version " + std::to_string(kVersion));
+                             "; this build reads versions 1 to " + std::to_string(kVersion));
   if (r.pod<std::uint64_t>() != fingerprint())
     throw std::runtime_error("checkpoint '" + path + "' was written with other materials or settings (dt, gravity, skin, limits, mesh rotations)");
   const auto user = r.pod<std::uint64_t>();
@@ -277,6 +278,11 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   else
     plane_support_.assign(planes_.size(), SupportState{});
   if (plane_support_.size() != planes_.size()) r.corrupt("plane supports");
+  for (const SupportState& st : plane_support_)
+    if (st.on > 1 || (st.on && !(st.p.mass > 0.0 && std::isfinite(st.p.mass) && st.p.stiffness >= 0.0 && std::isfinite(st.p.stiffness) &&
+                                 st.p.damping >= 0.0 && std::isfinite(st.p.damping) && std::isfinite(st.u) && std::isfinite(st.v) &&
+                                 std::isfinite(st.a) && std::isfinite(st.preload))))
+      r.corrupt("plane support");
   r.pod<std::array<char, 8>>();
   if (!r.done()) r.corrupt("trailing bytes");
   // Cross-checks so a damaged file never yields an inconsistent system.

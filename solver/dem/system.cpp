@@ -184,6 +184,12 @@ int DemSystem::add_plane(const Vec3& point, const Vec3& normal, int material) {
   return static_cast<int>(planes_.size()) - 1;
 }
 
+void DemSystem::set_plane_velocity(int wall, const Vec3& v) {
+  if (plane_support_.at(static_cast<std::size_t>(wall)).on && v != planes_[static_cast<std::size_t>(wall)].velocity)
+    throw std::invalid_argument("plane " + std::to_string(wall) + " rides on its support: its velocity is the support's");
+  planes_.at(static_cast<std::size_t>(wall)).velocity = v;
+}
+
 void DemSystem::support_plane(int wall, const PlaneSupport& support) {
   if (wall < 0 || wall >= static_cast<int>(planes_.size())) throw std::out_of_range("support_plane: no plane " + std::to_string(wall));
   if (!(support.mass > 0.0 && std::isfinite(support.mass)))
@@ -195,7 +201,9 @@ void DemSystem::support_plane(int wall, const PlaneSupport& support) {
   SupportState& st = plane_support_[static_cast<std::size_t>(wall)];
   st.on = 1;
   st.p = support;
-  st.preload = prepared_ ? plane_load(wall) : 0.0;
+  // The last force evaluation's load (its arrays stay valid when a change since, such as a new
+  // mesh, asks for a new neighbour list); none before the first step.
+  st.preload = plane_load(wall);
   st.u = st.v = st.a = 0.0;
   planes_[static_cast<std::size_t>(wall)].velocity = Vec3::Zero();
 }

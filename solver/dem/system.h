@@ -109,7 +109,7 @@ class DemSystem {
   double period_length(int axis) const { return period_len_[axis]; }
   // Position without the periodic wraps (for displacement and settlement).
   Vec3 body_unwrapped_position(int b) const;
-  void set_plane_velocity(int wall, const Vec3& v) { planes_.at(wall).velocity = v; }
+  void set_plane_velocity(int wall, const Vec3& v);
   // The plane rides on `support` from now on (see PlaneSupport), engaged under the stones' load
   // from the last force evaluation (none before the first step). It replaces a prescribed
   // velocity. Like the planes, the support and its motion are state: a checkpoint carries them.
@@ -119,6 +119,7 @@ class DemSystem {
   // evaluation; and a supported plane's displacement along its normal since it engaged (m).
   double plane_load(int wall) const;
   double plane_displacement(int wall) const { return plane_support_.at(wall).u; }
+  double plane_preload(int wall) const { return plane_support_.at(wall).preload; }  // the load its spring holds at u = 0
   void set_external_load(int body, const Vec3& force, const Vec3& torque);
   // Triangle-mesh walls. The mesh's topology is built here when missing.
   int add_mesh(TriangleMesh mesh, int material);

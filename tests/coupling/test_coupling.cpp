@@ -215,9 +215,7 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   // The suite's tiny scene (two layers of spheres under a sleeper with a hex8 pad, loaded to 10 kN
   // at 2 Hz) with and without a soft, damped subgrade under its base. At the same load the bed
   // is squeezed alike, so the subgrade lowers the sleeper by what its base sank; and the base,
-  // at rest on its spring, sinks by the load on it over the spring's stiffness. Measured at
-  // 0.15 s: 0.516 mm more settlement against 0.518 mm of sink (0.3 %), the sink 3 % above
-  // bed reaction / k (the stones' own inertia and the side walls' friction make the rest).
+  // on its spring and dashpot, carries the sleeper's load on the bed.
   namespace fs = std::filesystem;
   using nlohmann::json;
   json scene = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
@@ -243,7 +241,18 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   const double sink = -b.at("base_displacement_m");
   EXPECT_GT(sink, 3e-4);
   EXPECT_NEAR(b.at("sleeper_settlement_m") - a.at("sleeper_settlement_m"), sink, 0.05 * sink);
-  EXPECT_NEAR(sink, b.at("bed_reaction_N") / k, 0.1 * sink);
+  // The base at the end: k u = −(P − P₀) − c u̇ − m ü, P − P₀ the sleeper's load on the bed
+  // (the bed's own weight is P₀); u̇ from the last two samples, the mass's inertia negligible.
+  // Measured: 9437.7 N against 9421.0 N (0.18 % of the reaction).
+  const auto& b0 = soft_rows[soft_rows.size() - 2];
+  const double ub_dot = (b.at("base_displacement_m") - b0.at("base_displacement_m")) / (b.at("time_s") - b0.at("time_s"));
+  const double spring = k * sink, expected = b.at("bed_reaction_N") + 2e5 * ub_dot;
+  EXPECT_NEAR(spring, expected, 0.02 * b.at("bed_reaction_N"));
+  // Engaged under the settled bed: its spring holds the stones' weight (1056 spheres of 20 mm),
+  // to what the stones still move after the short settle (measured 1.1 %).
+  const double density = scene["bed"]["materials"][0]["density"];
+  const double weight = 1056 * 4.0 / 3.0 * M_PI * 0.02 * 0.02 * 0.02 * density * 9.81;
+  EXPECT_NEAR(sum.subgrade["engaged_under_N"].get<double>(), weight, 0.03 * weight);
   EXPECT_NEAR(sum.subgrade["final_displacement_m"].get<double>(), -sink, 1e-12);
   // A bed without a base plane cannot stand on a subgrade.
   json walls = json::array();

@@ -564,6 +564,12 @@ TEST(DemSystem, ASupportedFloorEngagedUnderALoadHoldsItWhereItIs) {
   const int floor = rest.add_plane(Vec3::Zero(), Vec3(0, 0, 1), 0);
   rest.add_sphere(SupportedFloor::resting_centre(), SupportedFloor::kR, 0);
   rest.step();  // the load exists once forces were evaluated
+  // A wall added since (as a coupled run adds its sleeper) asks for a new neighbour list; the
+  // load of the last evaluation still stands.
+  TriangleMesh far;
+  far.vertices = {Vec3(1, 1, 1), Vec3(1.1, 1, 1), Vec3(1, 1.1, 1)};
+  far.triangles = {{0, 1, 2}};
+  rest.add_mesh(far, 0);
   rest.support_plane(floor, {SupportedFloor::kMass, SupportedFloor::kStiffness, 500.0});
   rest.run(20000);
   EXPECT_LT(std::abs(rest.plane_displacement(floor)), 1e-4 * SupportedFloor().sphere_mass() * 9.81 / SupportedFloor::kStiffness);
@@ -576,6 +582,7 @@ TEST(DemSystem, ASupportedFloorEngagedUnderALoadHoldsItWhereItIs) {
   }
   EXPECT_THROW(rest.support_plane(floor, {1.0, -1.0, 0.0}), std::invalid_argument);
   EXPECT_THROW(rest.support_plane(7, {1.0, 1.0, 0.0}), std::out_of_range);
+  EXPECT_THROW(rest.set_plane_velocity(floor, Vec3(0, 0, 1)), std::invalid_argument);  // it moves with its support
 }
 
 TEST(DemSystem, ASupportedFloorContinuesFromACheckpointBitForBit) {
