@@ -64,8 +64,9 @@ TEST(BlindDiagnosis, LibraryHasEveryRequiredCause) {
 // Identification: the fitted reduced model reproduces the coupled run better than the literature
 // parameters, the settlement by more than half and the acceleration too, while the force and
 // pressure channels stay at their sensor-noise level (0.15 kN and 0.02 MPa on a load of about
-// 14 kN RMS: NRMSE ≈ 0.015; the fit may trade a little of it for the acceleration, as the servo
-// ripple it adds for the acceleration also shows in the force: 0.015 → 0.016 at 600 evaluations).
+// 14 kN RMS: NRMSE ≈ 0.015; measured at 600 evaluations: F4 0.015 → 0.011, acc_s4 1.29 → 0.68,
+// set_s4 0.89 → 0.18, cost 0.69 → 0.17; an earlier log of a chattering-prone interface traded
+// a little of the force for the acceleration, 0.015 → 0.016).
 TEST(ReducedModel, IdentifiedFromTheCleanCoupledRun) {
   const std::string src = BEDTWIN_SOURCE_DIR;
   const BenchLog log = read_bench_log(src + "/examples/bench-logs/coupled-clean");
@@ -97,11 +98,11 @@ TEST(BlindDiagnosisCoupled, ReportsWhatTheReducedModelCannotRepresent) {
 // The coupled run whose actuator delivered 0.85× the commanded force (tests/data/blind/
 // coupled-run-b.truth.json), diagnosed with the reduced model identified from the clean coupled
 // run. The reduced model's settlement law has the study's load exponent (2.5); the coupled bed
-// settled 0.89× under the smaller load (17.8 against 19.9 mm), not 0.85^2.5 = 0.67×, so the
-// exponent is fitted with the gain. Required: the verdict names load_calibration alone, the gain
-// within the blind tolerance (3 %), the force channel's residual removed, and every channel the
-// cause acts on closer to the log. The overall held-out NRMSE falls less than on the reduced
-// model's own logs (measured 18.5 %, required 10 %): it is dominated by the acceleration, whose
+// settled far less than 0.85^2.5 = 0.67× under the smaller load (17.8 mm against the clean
+// run's 18.5 mm), so the exponent is fitted with the gain (measured 0.63 ± 0.18). Required: the
+// verdict names load_calibration alone, the gain within the blind tolerance (3 %), the force
+// channel's residual removed, and every channel the cause acts on closer to the log. The overall held-out NRMSE falls less than on the reduced
+// model's own logs (measured 25.2 %, required 10 %): it is dominated by the acceleration, whose
 // coupled-bed ringing falls by half at the smaller load (RMS 1.60 → 0.85 m/s² over the later
 // cycles) where the linear reduced model's scales with the load (docs/diagnosis.md).
 TEST(BlindDiagnosisCoupled, NamesTheLoadGainOfACoupledRun) {
