@@ -272,5 +272,28 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   fs::remove_all(dir);
 }
 
+TEST(Coupled, ASubgradeIsChecked) {
+  using nlohmann::json;
+  json scene = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
+  CoupledRunOptions dry;
+  dry.dry_run = true;
+  auto error_of = [&](const json& sg) {
+    json s = scene;
+    s["subgrade"] = sg;
+    try {
+      run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
+    } catch (const CoupledSceneError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(error_of({{"stiffness", 3e7}, {"damping", 6e4}}), "");
+  EXPECT_NE(error_of({{"damping", 6e4}}).find("subgrade.stiffness"), std::string::npos);
+  EXPECT_NE(error_of({{"stiffness", 10.0}}).find("subgrade.stiffness"), std::string::npos);
+  EXPECT_NE(error_of({{"stiffness", 3e7}, {"mass", -5.0}}).find("subgrade.mass"), std::string::npos);
+  EXPECT_NE(error_of({{"stiffness", 3e7}, {"spring", 1}}).find("subgrade.spring"), std::string::npos);
+  EXPECT_NE(error_of(json(5)).find("subgrade"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace bedtwin::coupling

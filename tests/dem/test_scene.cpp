@@ -240,3 +240,22 @@ TEST(Scene, LatticeGeneratorPlacesTouchingSpheres) {
   j["generators"][0]["spacing"] = 0.015;  // closer than touching: refused
   EXPECT_NE(error_of(j).find("generators[0].spacing"), std::string::npos) << error_of(j);
 }
+
+TEST(Scene, APlaneSupportIsChecked) {
+  json j = base_scene();
+  j["walls"][0]["support"] = {{"mass", 10.0}, {"stiffness", 1e6}, {"damping", 500.0}};
+  EXPECT_EQ(error_of(j), "");
+  j["walls"][0]["support"]["spring"] = 1;
+  EXPECT_NE(error_of(j).find("walls[0].support.spring"), std::string::npos) << error_of(j);
+  j["walls"][0]["support"].erase("spring");
+  j["walls"][0]["support"].erase("stiffness");
+  EXPECT_NE(error_of(j).find("walls[0].support.stiffness"), std::string::npos) << error_of(j);
+  j["walls"][0]["support"]["stiffness"] = -1.0;
+  EXPECT_NE(error_of(j).find("walls[0].support.stiffness"), std::string::npos) << error_of(j);
+  j["walls"][0]["support"]["stiffness"] = 1e6;
+  j["walls"][0]["velocity"] = {0, 0, 0.1};
+  EXPECT_NE(error_of(j).find("give no velocity"), std::string::npos) << error_of(j);
+  j["walls"][0].erase("velocity");
+  j["walls"][0]["support"] = 3;
+  EXPECT_NE(error_of(j).find("walls[0].support"), std::string::npos) << error_of(j);
+}
