@@ -98,13 +98,13 @@ TEST(BlindDiagnosisCoupled, ReportsWhatTheReducedModelCannotRepresent) {
 // The coupled run whose actuator delivered 0.85× the commanded force (tests/data/blind/
 // coupled-run-b.truth.json), diagnosed with the reduced model identified from the clean coupled
 // run. The reduced model's settlement law has the study's load exponent (2.5); the coupled bed
-// settled far less than 0.85^2.5 = 0.67× under the smaller load (17.8 mm against the clean
-// run's 18.5 mm), so the exponent is fitted with the gain (measured 0.63 ± 0.18). Required: the
+// settled far less than 0.85^2.5 = 0.67× under the smaller load (17.8 mm against its own clean
+// run's 19.9 mm, 0.89×), so the exponent is fitted with the gain (measured 0.63 ± 0.18). Required: the
 // verdict names load_calibration alone, the gain within the blind tolerance (3 %), the force
 // channel's residual removed, and every channel the cause acts on closer to the log. The overall held-out NRMSE falls less than on the reduced
 // model's own logs (measured 25.2 %, required 10 %): it is dominated by the acceleration, whose
-// coupled-bed ringing falls by half at the smaller load (RMS 1.60 → 0.85 m/s² over the later
-// cycles) where the linear reduced model's scales with the load (docs/diagnosis.md).
+// coupled-bed ringing fell by half at the smaller load (RMS 1.60 → 0.85 m/s² over the later
+// cycles of the log's run and its clean one) where the linear reduced model's scales with the load (docs/diagnosis.md).
 TEST(BlindDiagnosisCoupled, NamesTheLoadGainOfACoupledRun) {
   const std::string src = BEDTWIN_SOURCE_DIR;
   const double truth = json::parse(bedtwin::read_file(src + "/tests/data/blind/coupled-run-b.truth.json"))["parameters"]["gain"];

@@ -527,9 +527,10 @@ TEST(DemSystem, ASupportedFloorUnderALoadMovesAsItsOscillator) {
   // The floor and the sphere on it move together as one oscillator of mass m + M on the spring
   // k and dashpot c, under the step M g: u(t) = −(M g / k) [1 − e^{−ζωt} (cos ω_d t +
   // ζ/√(1−ζ²) sin ω_d t)], ω = √(k/(m+M)), ζ = c / (2 √(k (m+M))). The Hertz contact is
-  // 1000 times stiffer than the spring (its own mode, a thousandth of the period, is damped by
-  // the contact's dashpot): the two-body answer differs from the one-body one by ~3e-4 of the
-  // frequency, well inside the tolerance, 0.2 % of the static sag M g / k (measured: 5.9e-4 undamped).
+  // about 1000 times stiffer than the spring (its own mode, about a seventieth of the period, is
+  // damped by the contact's dashpot): the two-body answer differs from the one-body one by ~4e-5
+  // of the frequency, well inside the tolerance, 0.2 % of the static sag M g / k (measured: 5.9e-4
+  // undamped).
   const SupportedFloor f;
   const double M = f.sphere_mass(), mt = M + SupportedFloor::kMass, k = SupportedFloor::kStiffness;
   const double omega = std::sqrt(k / mt), sag = M * 9.81 / k;
