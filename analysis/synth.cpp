@@ -214,6 +214,12 @@ SimResult coupled_run_channels(const std::string& series_csv, const loading::Loa
   const std::size_t ct = col("time_s"), cs = col("sleeper_settlement_m"), ca = col("sleeper_acceleration_m/s^2"), cf = col("actuator_load_N");
   SimResult r;
   r.quantity = {{"F4", "force"}, {"P4", "oil_pressure"}, {"acc_s4", "acceleration"}, {"set_s4", "settlement"}};
+  // The ballast displacement transducer under the sleeper: the scene's monitoring point "b4".
+  std::size_t cb = cols.size();
+  for (std::size_t i = 0; i < cols.size(); ++i)
+    if (cols[i] == "pointb4_displacement_m") cb = i;
+  if (cb < cols.size()) r.quantity["disp_b4"] = "ballast_displacement";
+  double b0 = std::nan("");
   std::string line;
   double s0 = std::nan("");
   const auto* main = prog.main_stage();
@@ -231,6 +237,10 @@ SimResult coupled_run_channels(const std::string& series_csv, const loading::Loa
     r.channels["P4"].push_back(pa_per_N * prog.force(v[ct])[1]);
     r.channels["acc_s4"].push_back(v[ca]);
     r.channels["set_s4"].push_back(v[cs] - s0);  // the transducer is zeroed at the start
+    if (cb < cols.size()) {
+      if (std::isnan(b0)) b0 = v[cb];
+      r.channels["disp_b4"].push_back(v[cb] - b0);
+    }
   }
   if (r.time.size() < 16) throw std::invalid_argument(series_csv + ": fewer than 16 rows");
   r.dt = (r.time.back() - r.time.front()) / static_cast<double>(r.time.size() - 1);
@@ -268,6 +278,17 @@ SynthResult synthesize_from_coupled(const std::string& run_dir, const json& prog
   }
   SynthResult out;
   out.log = read_through_sensors(sim, sensors, sim.time.front(), sim.time.back() - 2 * sim.dt, name, configuration, program, rng);
+  // The transducer's depth as the coupled run placed it (its summary's point "b4").
+  const auto summary_path = std::filesystem::path(run_dir) / "summary.json";
+  if (sim.channels.count("disp_b4") && std::filesystem::exists(summary_path)) {
+    std::ifstream sf(summary_path);
+    const json summary = json::parse(sf, nullptr, false);
+    if (summary.is_object() && summary.contains("points") && summary["points"].is_array())
+      for (const auto& p : summary["points"])
+        if (p.value("point", std::string()) == "b4" && p.contains("depth_m") && p["depth_m"].is_number())
+          for (auto& c : out.log.channels)
+            if (c.name == "disp_b4") c.extra["depth_below_sleeper_mm"] = 1e3 * p["depth_m"].get<double>();
+  }
   out.truth = std::move(truth);
   return out;
 }

@@ -165,7 +165,7 @@ std::vector<std::pair<std::string, std::string>> coupled_series_columns() {
 
 CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, const CoupledRunOptions& o) {
   using Clock = std::chrono::steady_clock;
-  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "loading", "coupling", "output", "subgrade"});
+  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "loading", "coupling", "output", "subgrade", "points"});
   if (!doc.contains("bed")) fail("bed", "missing (a DEM scene, docs/scene-format.md)");
   if (!doc.contains("sleeper")) fail("sleeper", "missing");
   if (!doc.contains("load") && !doc.contains("loading"))
@@ -331,6 +331,40 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     allow(gj, "subgrade", {"stiffness", "damping", "mass"});
     subgrade = dem::PlaneSupport{num(gj, "subgrade", "mass", 620.0, 1.0, 1e7), num(gj, "subgrade", "stiffness", 0, 1e4, 1e12, true),
                                  num(gj, "subgrade", "damping", 0.0, 0.0, 1e9)};
+  }
+
+  // Monitoring points of the scene's own under the flexible sleeper (a ballast displacement
+  // transducer, or the study's points on a bed of another depth): each the stones around a point
+  // `depth` below the sleeper's bottom, `along` it from its centre (default: the rail seat) and
+  // `across` it (default 0), averaged within `radius`. Placed once the sleeper is.
+  struct ScenePoint {
+    std::string name;
+    double depth = 0, radius = 0, across = 0;
+    std::optional<double> along;
+  };
+  std::vector<ScenePoint> scene_points;
+  if (doc.contains("points")) {
+    const json& pa = doc["points"];
+    if (!pa.is_array() || pa.empty()) fail("points", "expected a non-empty array of {name, depth (m), along, across, radius}");
+    for (std::size_t k = 0; k < pa.size(); ++k) {
+      const std::string at = "points[" + std::to_string(k) + "]";
+      const json& pj = pa[k];
+      if (!pj.is_object()) fail(at, "expected {name, depth (m), along, across, radius}");
+      allow(pj, at, {"name", "depth", "along", "across", "radius"});
+      ScenePoint sp;
+      if (!pj.contains("name") || !pj["name"].is_string()) fail(at + ".name", "expected a name of letters, digits, '_' or '-'");
+      sp.name = pj["name"].get<std::string>();
+      if (sp.name.empty() || sp.name.size() > 32 ||
+          !std::all_of(sp.name.begin(), sp.name.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'; }))
+        fail(at + ".name", "'" + sp.name + "': 1 to 32 letters, digits, '_' or '-' (it names series columns)");
+      for (const auto& q : scene_points)
+        if (q.name == sp.name) fail(at + ".name", "'" + sp.name + "' is named twice");
+      sp.depth = num(pj, at, "depth", 0, 1e-4, 10.0, true);
+      if (pj.contains("along")) sp.along = num(pj, at, "along", 0, -10.0, 10.0);
+      sp.across = num(pj, at, "across", 0.0, -10.0, 10.0);
+      sp.radius = num(pj, at, "radius", 0.0, 1e-4, 1.0);
+      scene_points.push_back(sp);
+    }
   }
 
   // The bed: a DEM scene, settled first; or a saved bed, already at rest.
@@ -668,8 +702,33 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // stones chosen on the bed as it stands before the run (a resumed run chooses the same).
   std::optional<probes::PointTracker> tracker;
   std::vector<double> point_z0, point_vz, point_amax, point_dmax, pz, pvz;
-  if (from_saved) {
-    tracker.emplace(sys, probes::study_points(saved), probes::point_radius(saved.options.section));
+  if (from_saved || !scene_points.empty()) {
+    std::vector<probes::MonitoringPoint> points;
+    double radius = 0.06;  // the study's 60 mm under a 350 mm layer, in proportion on another bed
+    if (from_saved) {
+      points = probes::study_points(saved);
+      radius = probes::point_radius(saved.options.section);
+    } else {
+      double base_z = 1e300;
+      for (const auto& pl : sys.planes())
+        if (pl.normal.z() > 0.99) base_z = std::min(base_z, pl.point.z());
+      if (base_z < sum.placed_at) radius = 0.06 * (sum.placed_at - base_z) / 0.35;
+    }
+    for (const auto& sp : scene_points) {
+      for (const auto& q : points)
+        if (q.name == sp.name) fail("points", "'" + sp.name + "' is one of the saved bed's monitoring points (1-5); name it otherwise");
+      probes::MonitoringPoint mp;
+      mp.name = sp.name;
+      mp.sleeper = bed_numbers.at(static_cast<std::size_t>(std::max(0, saved_sleeper)));
+      mp.depth = sp.depth;
+      mp.radius = sp.radius;
+      const double along = sp.along.value_or(g.rail_seat_x);
+      // The sleeper's frame to the bed's, as its nodes are placed.
+      mp.position = from_saved ? dem::Vec3(cx - sp.across, along, sum.placed_at - sp.depth)
+                               : dem::Vec3(along + cx, sp.across + cy, sum.placed_at - sp.depth);
+      points.push_back(mp);
+    }
+    tracker.emplace(sys, points, radius);
     tracker->state(sys, point_z0, point_vz);
     point_amax.assign(point_z0.size(), 0.0);
     point_dmax.assign(point_z0.size(), 0.0);

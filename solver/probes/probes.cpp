@@ -109,7 +109,7 @@ PointTracker::PointTracker(const dem::DemSystem& sys, std::vector<MonitoringPoin
     }
     std::sort(dist.begin(), dist.end());
     for (const auto& [d, id] : dist)
-      if (d <= radius || members_[p].size() < 3) members_[p].push_back(id);
+      if (d <= (points_[p].radius > 0 ? points_[p].radius : radius) || members_[p].size() < 3) members_[p].push_back(id);
       else break;
   }
 }

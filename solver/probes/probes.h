@@ -23,6 +23,7 @@ struct MonitoringPoint {
   int sleeper = 0;    // study number of the sleeper above it
   double depth = 0;   // below the sleeper bottom, m
   dem::Vec3 position = dem::Vec3::Zero();
+  double radius = 0;  // m: its stones lie this close (0: the tracker's radius)
 };
 // The study's points [paper]: 1 = 200 mm below sleeper 3; 2, 3, 4 = 50, 200, 350 mm below
 // sleeper 4; 5 = 200 mm below sleeper 5; under the rail seat (0.75 m from the track centre
@@ -31,7 +32,7 @@ struct MonitoringPoint {
 std::vector<MonitoringPoint> study_points(const bed::Bed& bed);
 
 // The stones that stand for the monitoring points, chosen once: those whose centroid lies within
-// `radius` of a point (at least the three nearest). state() gives each point's mass-weighted
+// `radius` of a point, or the point's own radius (at least the three nearest). state() gives each point's mass-weighted
 // mean vertical position (unwrapped) and velocity of its stones, found by their ids (a spatial
 // sort may move them between slots).
 class PointTracker {

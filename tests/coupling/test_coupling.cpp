@@ -221,6 +221,9 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   json scene = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
   scene["coupling"]["steps"] = 15000;
   scene["output"] = {{"every", 1000}, {"vtu", false}};
+  // Two ballast displacement transducers of the scene's own: on the lower layer of stones (its
+  // centres 60 mm below the pad) and on the upper one (20 mm below), at the rail seat.
+  scene["points"] = {{{"name", "low"}, {"depth", 0.06}, {"radius", 0.03}}, {{"name", "high"}, {"depth", 0.02}, {"radius", 0.03}}};
   const double k = 20e6;
   json soft = scene;
   soft["subgrade"] = {{"stiffness", k}, {"damping", 2e5}, {"mass", 50.0}};
@@ -254,6 +257,16 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   const double weight = 1056 * 4.0 / 3.0 * M_PI * 0.02 * 0.02 * 0.02 * density * 9.81;
   EXPECT_NEAR(sum.subgrade["engaged_under_N"].get<double>(), weight, 0.03 * weight);
   EXPECT_NEAR(sum.subgrade["final_displacement_m"].get<double>(), -sink, 1e-12);
+  // The transducers, zeroed where the run began: the bed is squeezed alike on both bases, so each
+  // reads on the subgrade what it reads on the rigid base plus what the base sank. Measured:
+  // lower layer 0.4834 mm against 0.0116 + 0.4719 mm, upper 0.5074 against 0.0360 + 0.4719 mm.
+  ASSERT_EQ(sum.points.size(), 2u);
+  for (const auto& p : sum.points) EXPECT_GE(p["stones"].get<int>(), 3) << p.dump();
+  EXPECT_NEAR(sum.points[0]["depth_m"].get<double>(), 0.06, 1e-15);
+  for (const char* p : {"pointlow_displacement_m", "pointhigh_displacement_m"})
+    EXPECT_NEAR(b.at(p), a.at(p) + sink, 0.02 * sink) << p;
+  // The lower stones stand on the base, the upper ones on them: the upper move more.
+  EXPECT_LT(a.at("pointlow_displacement_m"), 0.5 * a.at("pointhigh_displacement_m"));
   // A bed without a base plane cannot stand on a subgrade.
   json walls = json::array();
   for (const auto& w : soft["bed"]["walls"])
@@ -293,6 +306,34 @@ TEST(Coupled, ASubgradeIsChecked) {
   EXPECT_NE(error_of({{"stiffness", 3e7}, {"mass", -5.0}}).find("subgrade.mass"), std::string::npos);
   EXPECT_NE(error_of({{"stiffness", 3e7}, {"spring", 1}}).find("subgrade.spring"), std::string::npos);
   EXPECT_NE(error_of(json(5)).find("subgrade"), std::string::npos);
+}
+
+TEST(Coupled, MonitoringPointsAreChecked) {
+  using nlohmann::json;
+  json scene = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
+  CoupledRunOptions dry;
+  dry.dry_run = true;
+  auto error_of = [&](const json& points) {
+    json s = scene;
+    s["points"] = points;
+    try {
+      run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
+    } catch (const CoupledSceneError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const json b4 = {{"name", "b4"}, {"depth", 0.015}};
+  EXPECT_EQ(error_of({b4, {{"name", "deep"}, {"depth", 0.05}, {"along", 0.0}, {"across", 0.01}, {"radius", 0.03}}}), "");
+  EXPECT_NE(error_of(json::array()).find("points"), std::string::npos);
+  EXPECT_NE(error_of(b4).find("points"), std::string::npos);  // an object, not an array
+  EXPECT_NE(error_of({b4, b4}).find("points[1].name"), std::string::npos);
+  EXPECT_NE(error_of({{{"depth", 0.05}}}).find("points[0].name"), std::string::npos);
+  EXPECT_NE(error_of({{{"name", "a,b"}, {"depth", 0.05}}}).find("points[0].name"), std::string::npos);
+  EXPECT_NE(error_of({{{"name", "a"}}}).find("points[0].depth"), std::string::npos);
+  EXPECT_NE(error_of({{{"name", "a"}, {"depth", -0.1}}}).find("points[0].depth"), std::string::npos);
+  EXPECT_NE(error_of({{{"name", "a"}, {"depth", 0.1}, {"radius", 0}}}).find("points[0].radius"), std::string::npos);
+  EXPECT_NE(error_of({{{"name", "a"}, {"depth", 0.1}, {"at", 0}}}).find("points[0].at"), std::string::npos);
 }
 
 }  // namespace
