@@ -285,21 +285,23 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   fs::remove_all(dir);
 }
 
-TEST(Coupled, ASubgradeIsChecked) {
-  using nlohmann::json;
-  json scene = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
+// The error a dry run of the suite's tiny scene with `key` set to `value` gives (empty: none).
+std::string tiny_scene_error(const std::string& key, const nlohmann::json& value) {
+  nlohmann::json s = nlohmann::json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
+  s[key] = value;
   CoupledRunOptions dry;
   dry.dry_run = true;
-  auto error_of = [&](const json& sg) {
-    json s = scene;
-    s["subgrade"] = sg;
-    try {
-      run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
-    } catch (const CoupledSceneError& e) {
-      return std::string(e.what());
-    }
-    return std::string();
-  };
+  try {
+    run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
+  } catch (const CoupledSceneError& e) {
+    return e.what();
+  }
+  return {};
+}
+
+TEST(Coupled, ASubgradeIsChecked) {
+  using nlohmann::json;
+  auto error_of = [](const json& sg) { return tiny_scene_error("subgrade", sg); };
   EXPECT_EQ(error_of({{"stiffness", 3e7}, {"damping", 6e4}}), "");
   EXPECT_NE(error_of({{"damping", 6e4}}).find("subgrade.stiffness"), std::string::npos);
   EXPECT_NE(error_of({{"stiffness", 10.0}}).find("subgrade.stiffness"), std::string::npos);
@@ -310,19 +312,7 @@ TEST(Coupled, ASubgradeIsChecked) {
 
 TEST(Coupled, MonitoringPointsAreChecked) {
   using nlohmann::json;
-  json scene = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
-  CoupledRunOptions dry;
-  dry.dry_run = true;
-  auto error_of = [&](const json& points) {
-    json s = scene;
-    s["points"] = points;
-    try {
-      run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
-    } catch (const CoupledSceneError& e) {
-      return std::string(e.what());
-    }
-    return std::string();
-  };
+  auto error_of = [](const json& points) { return tiny_scene_error("points", points); };
   const json b4 = {{"name", "b4"}, {"depth", 0.015}};
   EXPECT_EQ(error_of({b4, {{"name", "deep"}, {"depth", 0.05}, {"along", 0.0}, {"across", 0.01}, {"radius", 0.03}}}), "");
   EXPECT_NE(error_of(json::array()).find("points"), std::string::npos);
