@@ -285,9 +285,13 @@ SynthResult synthesize_from_coupled(const std::string& run_dir, const json& prog
     const json summary = json::parse(sf, nullptr, false);
     if (summary.is_object() && summary.contains("points") && summary["points"].is_array())
       for (const auto& p : summary["points"])
-        if (p.value("point", std::string()) == "b4" && p.contains("depth_m") && p["depth_m"].is_number())
-          for (auto& c : out.log.channels)
-            if (c.name == "disp_b4") c.extra["depth_below_sleeper_mm"] = 1e3 * p["depth_m"].get<double>();
+        if (p.value("point", std::string()) == "b4") {
+          // Where its stones are (their mean depth when the run began), else where it was put.
+          const char* key = p.contains("stones_depth_m") ? "stones_depth_m" : "depth_m";
+          if (p.contains(key) && p[key].is_number())
+            for (auto& c : out.log.channels)
+              if (c.name == "disp_b4") c.extra["depth_below_sleeper_mm"] = 1e3 * p[key].get<double>();
+        }
   }
   out.truth = std::move(truth);
   return out;

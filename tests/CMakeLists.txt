@@ -106,6 +106,10 @@ set_tests_properties(cli_refuses_a_held_folder PROPERTIES PASS_REGULAR_EXPRESSIO
 add_test(NAME cli_couple_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume.sh $<TARGET_FILE:bedtwin>
          ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/couple-resume)
 set_tests_properties(cli_couple_resumes PROPERTIES PASS_REGULAR_EXPRESSION "the same series")
+# The same with monitoring points of the scene's own: a resumed run keeps their stones and zero.
+add_test(NAME cli_couple_with_points_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume.sh $<TARGET_FILE:bedtwin>
+         ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny-points.json ${CMAKE_BINARY_DIR}/test-out/couple-points-resume)
+set_tests_properties(cli_couple_with_points_resumes PROPERTIES PASS_REGULAR_EXPRESSION "the same series")
 # SIGTERM makes `bedtwin dem` write its checkpoint and exit with status 3; --restart finishes it.
 add_test(NAME cli_dem_sigterm_checkpoints COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/sigterm_restart.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/examples/dem/clump-settle.json ${CMAKE_BINARY_DIR}/test-out/sigterm)

@@ -714,9 +714,13 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
         if (pl.normal.z() > 0.99) base_z = std::min(base_z, pl.point.z());
       if (base_z < sum.placed_at) radius = 0.06 * (sum.placed_at - base_z) / 0.35;
     }
-    for (const auto& sp : scene_points) {
+    for (std::size_t k = 0; k < scene_points.size(); ++k) {
+      const ScenePoint& sp = scene_points[k];
+      const std::string at = "points[" + std::to_string(k) + "]";
       for (const auto& q : points)
-        if (q.name == sp.name) fail("points", "'" + sp.name + "' is one of the saved bed's monitoring points (1-5); name it otherwise");
+        if (q.name == sp.name) fail(at + ".name", "'" + sp.name + "' is one of the saved bed's monitoring points; name it otherwise");
+      if (half && sp.along.value_or(g.rail_seat_x) < 0)
+        fail(at + ".along", "this half-width bed holds the sleeper's half at along >= 0 only");
       probes::MonitoringPoint mp;
       mp.name = sp.name;
       mp.sleeper = bed_numbers.at(static_cast<std::size_t>(std::max(0, saved_sleeper)));
@@ -804,10 +808,18 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       force_peak_load = l.at("force_peak_load");
     }
     if (tracker) {
+      // The stones and their zero as chosen when the run began (a DEM scene's bed is rebuilt
+      // unsettled before its checkpoint is read; states saved before they were kept are saved
+      // beds', which are the same bed again).
+      if (l.contains("point_members")) {
+        tracker->set_members(l.at("point_members").get<std::vector<std::vector<int>>>(),
+                             l.at("point_within").get<std::vector<std::size_t>>());
+        point_z0 = l.at("point_z0").get<std::vector<double>>();
+      }
       point_vz = l.at("point_vz").get<std::vector<double>>();
       point_amax = l.at("point_amax").get<std::vector<double>>();
       point_dmax = l.at("point_dmax").get<std::vector<double>>();
-      if (point_vz.size() != point_z0.size() || point_amax.size() != point_z0.size() || point_dmax.size() != point_z0.size())
+      if (point_z0.size() != tracker->points().size() || point_vz.size() != point_z0.size() || point_amax.size() != point_z0.size() || point_dmax.size() != point_z0.size())
         throw std::runtime_error("coupled resume: the monitoring points saved in '" + o.resume_dir + "/resume.json' do not fit this bed");
     }
     frame_times = l.at("frame_times").get<std::vector<double>>();
@@ -895,6 +907,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
               {"exchanged_dem", exchanged_dem}, {"exchanged_fe", exchanged_fe}, {"last_work_dem", last_work_dem}, {"last_work_fe", last_work_fe},
               {"forces_at_peak", sum.forces_at_peak}, {"force_peak_load", force_peak_load},
               {"point_vz", point_vz}, {"point_amax", point_amax}, {"point_dmax", point_dmax}, {"base_down_max", base_down_max}};
+    if (tracker) loop["point_members"] = tracker->members(), loop["point_within"] = tracker->within_radius(), loop["point_z0"] = point_z0;
     journal.save({{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
                   {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}, {"set_aside", sum.stones_set_aside}}}, {"body", body.state()},
                   {"loop", loop}},
@@ -925,6 +938,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     for (std::size_t p = 0; p < pz.size(); ++p) {
       const auto& mp = tracker->points()[p];
       sum.points.push_back({{"point", mp.name}, {"sleeper", mp.sleeper}, {"depth_m", mp.depth},
+                            {"stones_depth_m", sum.placed_at - point_z0[p]}, {"stones_within_radius", tracker->within_radius(p)},
                             {"position_m", {mp.position.x(), mp.position.y(), mp.position.z()}}, {"stones", tracker->stones(p)},
                             {"peak_acceleration_m_s2", point_amax[p]}, {"max_displacement_m", point_dmax[p]},
                             {"final_displacement_m", point_z0[p] - pz[p]}});

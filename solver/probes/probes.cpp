@@ -99,7 +99,7 @@ nlohmann::json to_json(const std::vector<ForceLayer>& layers) {
 }
 
 PointTracker::PointTracker(const dem::DemSystem& sys, std::vector<MonitoringPoint> points, double radius)
-    : points_(std::move(points)), members_(points_.size()) {
+    : points_(std::move(points)), members_(points_.size()), within_(points_.size(), 0) {
   for (std::size_t p = 0; p < points_.size(); ++p) {
     std::vector<std::pair<double, int>> dist;
     for (int b = 0; b < sys.body_count(); ++b) {
@@ -108,10 +108,22 @@ PointTracker::PointTracker(const dem::DemSystem& sys, std::vector<MonitoringPoin
       dist.push_back({d.norm(), sys.body_id(b)});
     }
     std::sort(dist.begin(), dist.end());
-    for (const auto& [d, id] : dist)
-      if (d <= (points_[p].radius > 0 ? points_[p].radius : radius) || members_[p].size() < 3) members_[p].push_back(id);
-      else break;
+    const double r = points_[p].radius > 0 ? points_[p].radius : radius;
+    for (const auto& [d, id] : dist) {
+      if (d > r && members_[p].size() >= 3) break;
+      members_[p].push_back(id);
+      if (d <= r) ++within_[p];
+    }
   }
+}
+
+void PointTracker::set_members(std::vector<std::vector<int>> members, std::vector<std::size_t> within) {
+  if (members.size() != points_.size() || within.size() != points_.size()) throw std::invalid_argument("monitoring points: stones for " + std::to_string(members.size()) +
+                                                                    " points, the run has " + std::to_string(points_.size()));
+  for (const auto& m : members)
+    if (m.empty()) throw std::invalid_argument("monitoring points: a point without stones");
+  members_ = std::move(members);
+  within_ = std::move(within);
 }
 
 void PointTracker::state(const dem::DemSystem& sys, std::vector<double>& z, std::vector<double>& vz) {

@@ -41,10 +41,17 @@ class PointTracker {
   void state(const dem::DemSystem& sys, std::vector<double>& z, std::vector<double>& vz);
   const std::vector<MonitoringPoint>& points() const { return points_; }
   std::size_t stones(std::size_t p) const { return members_[p].size(); }
+  // Of them, those within the radius (the rest are the nearest, taken to make three).
+  std::size_t within_radius(std::size_t p) const { return within_.at(p); }
+  // The stones' ids per point, as chosen (a resumed run takes them back: its bed has moved).
+  const std::vector<std::vector<int>>& members() const { return members_; }
+  void set_members(std::vector<std::vector<int>> members, std::vector<std::size_t> within);
+  const std::vector<std::size_t>& within_radius() const { return within_; }
 
  private:
   std::vector<MonitoringPoint> points_;
   std::vector<std::vector<int>> members_;  // body ids per point
+  std::vector<std::size_t> within_;
   std::vector<int> slot_of_;
 };
 

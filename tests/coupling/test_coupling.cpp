@@ -261,8 +261,13 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   // reads on the subgrade what it reads on the rigid base plus what the base sank. Measured:
   // lower layer 0.4834 mm against 0.0116 + 0.4719 mm, upper 0.5074 against 0.0360 + 0.4719 mm.
   ASSERT_EQ(sum.points.size(), 2u);
-  for (const auto& p : sum.points) EXPECT_GE(p["stones"].get<int>(), 3) << p.dump();
-  EXPECT_NEAR(sum.points[0]["depth_m"].get<double>(), 0.06, 1e-15);
+  // Each point's stones lie about it: their mean depth when the run began is the point's, to
+  // within a third of the 30 mm radius (measured 61.0 mm for the lower), and some lie within the
+  // radius (here two of each point's three; the nearest make up the three).
+  for (const auto& p : sum.points) {
+    EXPECT_NEAR(p["stones_depth_m"].get<double>(), p["depth_m"].get<double>(), 0.01) << p.dump();
+    EXPECT_GE(p["stones_within_radius"].get<int>(), 1) << p.dump();
+  }
   for (const char* p : {"pointlow_displacement_m", "pointhigh_displacement_m"})
     EXPECT_NEAR(b.at(p), a.at(p) + sink, 0.02 * sink) << p;
   // The lower stones stand on the base, the upper ones on them: the upper move more.
