@@ -199,6 +199,9 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   skin_ = r.pod<double>();
   external_work_ = r.pod<double>();
   for (auto* v : {&b_x_, &b_v_, &b_l_, &b_w_, &b_f_, &b_t_, &b_fext_, &b_text_, &b_inertia_, &b_inv_inertia_}) r.vec(*v);
+  any_external_ = false;
+  for (std::size_t b = 0; b < b_fext_.size() && b < b_text_.size(); ++b)
+    if (b_fext_[b].squaredNorm() > 0.0 || b_text_[b].squaredNorm() > 0.0) any_external_ = true;
   r.vec(b_q_);
   r.vec(b_mass_);
   r.vec(b_inv_mass_);

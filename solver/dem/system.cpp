@@ -274,6 +274,7 @@ void DemSystem::wrap_bodies() {
 void DemSystem::set_external_load(int body, const Vec3& force, const Vec3& torque) {
   b_fext_.at(body) = force;
   b_text_.at(body) = torque;
+  if (force.squaredNorm() > 0.0 || torque.squaredNorm() > 0.0) any_external_ = true;
 }
 
 void DemSystem::set_body_velocity(int b, const Vec3& v) {
@@ -651,9 +652,42 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
   h = PairHistory{h.j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
 }
 
+// One body's half kick and drift, inlined into the passes over the bodies.
+[[gnu::always_inline]] inline void DemSystem::kick_body(int b, double h, double vmax2, int& bad) {
+  b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
+  b_l_[b] += h * b_t_[b];
+  if (!b_clump_[b]) {
+    b_w_[b] = b_inv_inertia_[b].x() * b_l_[b];
+    const int s = b_first_[b];
+    s_v_[s] = b_v_[b];
+    s_w_[s] = b_w_[b];
+  } else {
+    b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+    update_spheres_of(b);
+  }
+  const double v2 = b_v_[b].squaredNorm();
+  if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad = 1;
+}
+
+[[gnu::always_inline]] inline void DemSystem::drift_body(int b, double h) {
+  b_x_[b] += h * b_v_[b];
+  if (!b_clump_[b]) {
+    s_x_[b_first_[b]] = b_x_[b];
+    update_unit_omega(b_first_[b]);
+    return;
+  }
+  // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
+  const Vec3 w0 = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+  const Quat q_half = (rotation_quat(w0, 0.5 * h) * b_q_[b]).normalized();
+  const Vec3 w_half = omega_from_momentum(q_half, b_inv_inertia_[b], b_l_[b]);
+  b_q_[b] = (rotation_quat(w_half, h) * b_q_[b]).normalized();
+  b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+  update_spheres_of(b);
+}
+
 #include "solver/dem/contact_kernel.inl"
 
-void DemSystem::compute_forces() {
+void DemSystem::compute_forces(double kick_h) {
   const int n = sphere_count();
   const int nt = settings_.threads;
   const double lim = settings_.max_overlap_fraction;
@@ -749,7 +783,10 @@ void DemSystem::compute_forces() {
   // Gather per sphere in a fixed order, then per body.
   const int nb = body_count();
   const Vec3 g = settings_.gravity;
-  parallel_bounds(nb, body_bounds_, nt, [&, g](int lo_, int hi_) {
+  const double vmax2 = settings_.max_velocity * settings_.max_velocity;
+  std::atomic<int> bad{0};
+  parallel_bounds(nb, body_bounds_, nt, [&, g, kick_h, vmax2](int lo_, int hi_) {
+    int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
       const int first = b_first_[b], last = first + b_nsph_[b];
       // Its pairs with other frozen bodies were not evaluated: it keeps the forces of its last
@@ -770,8 +807,11 @@ void DemSystem::compute_forces() {
       }
       b_f_[b] = fb;
       b_t_[b] = tb;
+      if (kick_h > 0.0) kick_body(b, kick_h, vmax2, bad_here);
     }
+    if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
+  if (bad.load()) check_state();
 }
 
 void DemSystem::report_deep_overlap() const {
@@ -824,21 +864,23 @@ void DemSystem::kick(double h) {
   std::atomic<int> bad{0};
   parallel_bounds(nb, body_bounds_, settings_.threads, [&, h, vmax2](int lo_, int hi_) {
     int bad_here = 0;
+    for (int b = lo_; b < hi_; ++b)
+      if (!b_frozen_[b]) kick_body(b, h, vmax2, bad_here);
+    if (bad_here) bad.store(1, std::memory_order_relaxed);
+  });
+  if (bad.load()) check_state();
+}
+
+void DemSystem::kick_and_drift(double h_kick, double h_drift) {
+  const int nb = body_count();
+  const double vmax2 = settings_.max_velocity * settings_.max_velocity;
+  std::atomic<int> bad{0};
+  parallel_bounds(nb, body_bounds_, settings_.threads, [&, h_kick, h_drift, vmax2](int lo_, int hi_) {
+    int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
       if (b_frozen_[b]) continue;
-      b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
-      b_l_[b] += h * b_t_[b];
-      if (!b_clump_[b]) {
-        b_w_[b] = b_inv_inertia_[b].x() * b_l_[b];
-        const int s = b_first_[b];
-        s_v_[s] = b_v_[b];
-        s_w_[s] = b_w_[b];
-      } else {
-        b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-        update_spheres_of(b);
-      }
-      const double v2 = b_v_[b].squaredNorm();
-      if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad_here = 1;
+      kick_body(b, h_kick, vmax2, bad_here);
+      drift_body(b, h_drift);
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
@@ -864,22 +906,8 @@ void DemSystem::check_state() {
 void DemSystem::drift(double h) {
   const int nb = body_count();
   parallel_bounds(nb, body_bounds_, settings_.threads, [&, h](int lo_, int hi_) {
-    for (int b = lo_; b < hi_; ++b) {
-      if (b_frozen_[b]) continue;
-      b_x_[b] += h * b_v_[b];
-      if (!b_clump_[b]) {
-        s_x_[b_first_[b]] = b_x_[b];
-        update_unit_omega(b_first_[b]);
-        continue;
-      }
-      // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
-      const Vec3 w0 = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-      const Quat q_half = (rotation_quat(w0, 0.5 * h) * b_q_[b]).normalized();
-      const Vec3 w_half = omega_from_momentum(q_half, b_inv_inertia_[b], b_l_[b]);
-      b_q_[b] = (rotation_quat(w_half, h) * b_q_[b]).normalized();
-      b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-      update_spheres_of(b);
-    }
+    for (int b = lo_; b < hi_; ++b)
+      if (!b_frozen_[b]) drift_body(b, h);
   });
 }
 
@@ -888,12 +916,16 @@ void DemSystem::step() {
   const double dt = settings_.dt;
   // Work of external loads and moving walls (half-step velocities, midpoint rule).
   double wext = 0.0;
-  kick(0.5 * dt);
-  for (int b = 0; b < body_count(); ++b)
-    if (b_fext_[b].squaredNorm() > 0.0 || b_text_[b].squaredNorm() > 0.0)
-      wext += (b_fext_[b].dot(b_v_[b]) + b_text_[b].dot(b_w_[b])) * dt;
-  move_supports_half(0.5 * dt);
-  drift(dt);
+  move_supports_half(0.5 * dt);  // the supported planes' half kick: it needs nothing of the bodies'
+  if (any_external_) {  // their work at the half-step velocities, before the drift turns clumps
+    kick(0.5 * dt);
+    for (int b = 0; b < body_count(); ++b)
+      if (b_fext_[b].squaredNorm() > 0.0 || b_text_[b].squaredNorm() > 0.0)
+        wext += (b_fext_[b].dot(b_v_[b]) + b_text_[b].dot(b_w_[b])) * dt;
+    drift(dt);
+  } else {
+    kick_and_drift(0.5 * dt, dt);
+  }
   for (Plane& pl : planes_) pl.point += dt * pl.velocity;
   for (SupportState& st : plane_support_)
     if (st.on) st.u += dt * st.v;
@@ -908,7 +940,7 @@ void DemSystem::step() {
     else
       rebuild_neighbours();
   }
-  compute_forces();
+  compute_forces(0.5 * dt);  // with the closing half kick of each body after its force
   for (std::size_t p = 0; p < walls_.size(); ++p) {
     const Vec3& vw = planes_[walls_[p].j].velocity;
     if (wall_active_[p] && vw.squaredNorm() > 0.0) wext += wall_out_[p].f.dot(vw) * dt;
@@ -918,7 +950,6 @@ void DemSystem::step() {
       wext -= mesh_vertex_forces_[m][v].dot(meshes_[m].vertex_velocities[v]) * dt;
   external_work_ += wext;
   accelerate_supports(0.5 * dt);
-  kick(0.5 * dt);
   ++step_;
 }
 

@@ -304,10 +304,16 @@ class DemSystem {
   void check_time_step() const;
   void rebuild_neighbours();
   bool needs_rebuild() const;
-  void compute_forces();
+  // With kick_h > 0 each body's half kick follows its gathered force in the same pass.
+  void compute_forces(double kick_h = 0.0);
   void update_spheres_of(int b);
   void kick(double h);
   void drift(double h);
+  // One body's half kick (bad: set when its velocity is out of bounds) and drift.
+  void kick_body(int b, double h, double vmax2, int& bad);
+  void drift_body(int b, double h);
+  // The opening half kick and the drift in one pass over the bodies.
+  void kick_and_drift(double h_kick, double h_drift);
   void check_state();
   template <bool kSphereSphere>
   [[gnu::always_inline]] inline void contact_kernel(const Vec3& n, double overlap, const PairConst& c,
@@ -388,6 +394,7 @@ class DemSystem {
   std::vector<MeshCandidate> mesh_cand_;
   std::vector<std::vector<MeshContact>> mesh_contacts_;  // per sphere
   double external_work_ = 0.0;
+  bool any_external_ = false;  // a body has had an external load (its work is then summed)
   // Thread chunks of equal work (parallel_bounds): frozen stones are cheap, and a heap rained in
   // layers holds them at the low indices, so an even split leaves one thread idle. Recomputed
   // at every rebuild and when a body freezes or thaws; they never change a result.
