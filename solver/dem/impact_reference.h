@@ -17,6 +17,23 @@
 // continuous time by classical Runge–Kutta of order 4 with the stick/slip switches and the
 // separation located by bisection, independently of the DEM's time stepping, its bodies and its
 // contact bookkeeping.
+//
+// With damping (β < 0, EDEM's restitution damping) the normal force gains the dashpot
+// γ_n δ̇, γ_n = −2√(5/6) β √(S_n m*), S_n = 2 E* √(R* δ), and the tangential force the dashpot
+// −γ_t v_t, γ_t = γ_n √(S_t/S_n), as in contact_law.h. F_n may turn attractive near the end of
+// the contact; the Coulomb limit is μ max(F_n, 0). These are the DEM step's rules in the limit
+// of small steps (the step's own terms, S_t v_t dt against γ_t v_t, are about 0.4 % at 2 000
+// steps a contact):
+//  - the contact sticks while the trial force |S_t ξ + γ_t v_t| is within the limit;
+//  - reaching it, it slides: the spring alone carries the limit (ξ = s μ F_n⁺/S_t), the dashpot
+//    is off;
+//  - it sticks again, with that history, once the slip runs back (s v_t < 0) while the limit is
+//    open (its force then drops by γ_t |v_t|). Where the limit closes faster than a sticking
+//    force can follow, stick and slip alternate ever faster; the reference follows up to
+//    100 000 switches and reports failure beyond. How such a run of switches ends depends on
+//    how it is cut: at 25° in test 4 (damped), by 5e-4 of the impact speed in the spin;
+//  - at first touch the trial force and the limit both grow as δ^{1/4}: the contact slides at
+//    once when |v_t| √(S_t/S_n) > μ v_n.
 namespace bedtwin::dem {
 
 struct ImpactBody {
@@ -35,6 +52,7 @@ struct ObliqueImpact {
   ImpactBody a, b;      // body 1 (above) and body 2 (below)
   double vn = 0.0;      // approach speed at first touch, m/s (> 0)
   bool arm_at_mid_overlap = false;  // lever arms R − δ/2 instead of R
+  double beta = 0.0;    // EDEM damping β = ln e/√(ln²e + π²) (≤ 0); 0: elastic
 
   double normal_mass() const { return 1.0 / (a.inverse_mass + b.inverse_mass); }
   double slip() const { return a.v - a.radius * a.w - b.v - b.radius * b.w; }  // at first touch
@@ -45,12 +63,14 @@ struct ImpactOutcome {
   double vt_after = 0.0;            // slip velocity of the contact point at separation, m/s
   ImpactBody a, b;                  // the bodies' velocities and spins at separation
   double normal_impulse = 0.0;      // ∫ F_n dt, N s
+  double compressive_impulse = 0.0; // ∫ max(F_n, 0) dt, N s (= normal_impulse when elastic)
   double tangential_impulse = 0.0;  // ∫ F_t dt on body 1 along x, N s
   double duration = 0.0;            // contact time, s
   double peak_tangential_force = 0.0;  // largest |F_t| during the contact, N
   int switches = 0;                 // stick ↔ slip transitions after the first touch
   bool slid = false;                // the contact slid at some time
   bool stuck = false;               // the contact stuck at some time
+  bool slid_at_touch = false;       // it slid from first touch
 };
 
 // `steps` is the number of Runge–Kutta steps per Hertz contact time.

@@ -200,7 +200,7 @@ Vec3 contact_velocity(const Sphere2d& a, const Sphere2d& b) {
 }
 
 // The DEM places the contact point at the middle of the overlap, and so does the reference here.
-ImpactOutcome reference_outcome(const Elastic& m, double mu, const Sphere2d& a, const Sphere2d& b) {
+ImpactOutcome reference_outcome(const Elastic& m, double mu, double e, const Sphere2d& a, const Sphere2d& b) {
   auto body = [&](const Sphere2d& s) {
     if (s.r == 0.0) return ImpactBody{};
     const double mass = sphere_mass(m, s.r);
@@ -215,6 +215,7 @@ ImpactOutcome reference_outcome(const Elastic& m, double mu, const Sphere2d& a, 
   p.b = body(b);
   p.vn = b.v.z() - a.v.z();
   p.arm_at_mid_overlap = true;
+  p.beta = e < 1.0 ? restitution_beta(e) : 0.0;
   return solve_oblique_impact(p);
 }
 
@@ -232,11 +233,11 @@ Rebound reference_rebound(const Elastic& m, const Sphere2d& a, const Sphere2d& b
   return r;
 }
 
-Rebound dem_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere2d& b, double dt) {
+Rebound dem_rebound(const Elastic& m, double mu, double e, const Sphere2d& a, const Sphere2d& b, double dt) {
   Settings s;
   s.gravity = Vec3::Zero();
   s.dt = dt;
-  DemSystem sys(one_material(m.youngs, m.poisson, m.density, pair_properties(1.0, mu, 0.0)), s);
+  DemSystem sys(one_material(m.youngs, m.poisson, m.density, pair_properties(e, mu, 0.0)), s);
   const double gap = 1e-4 * a.r;
   sys.add_sphere(Vec3(0, 0, b.r + a.r + gap), a.r, 0, a.v, a.w);
   if (b.r > 0.0)
@@ -273,16 +274,18 @@ Rebound dem_rebound(const Elastic& m, double mu, const Sphere2d& a, const Sphere
 // the velocity tolerance even without any tangential force. The planar reference keeps the
 // normal along z; between two spheres the line of centres turns by about 1e-3 rad during the
 // contact as they gain opposite x velocities, which the reference does not follow.
+// Damped (e < 1), the rebound's normal velocity is compared too.
 std::vector<Result> impact_sweep(const std::string& name, const std::string& what, const Elastic& m,
-                                 double mu, const std::vector<ImpactCase>& cases) {
-  double worst_v = 0.0, worst_w = 0.0, worst_f = 0.0;
+                                 double mu, double e, const std::vector<ImpactCase>& cases) {
+  double worst_v = 0.0, worst_w = 0.0, worst_f = 0.0, worst_n = 0.0;
   int sticking = 0, sliding = 0;
   for (const auto& [a, b] : cases) {
-    const ImpactOutcome o = reference_outcome(m, mu, a, b);
+    const ImpactOutcome o = reference_outcome(m, mu, e, a, b);
     sticking += o.stuck;
     sliding += o.slid;
-    const Rebound ref = reference_rebound(m, a, b, o), dem = dem_rebound(m, mu, a, b, o.duration / kDemStepsPerContact);
+    const Rebound ref = reference_rebound(m, a, b, o), dem = dem_rebound(m, mu, e, a, b, o.duration / kDemStepsPerContact);
     const double speed = contact_velocity(a, b).norm();
+    worst_n = std::max(worst_n, std::abs(dem.a.v.z() - ref.a.v.z()) / speed);
     worst_f = std::max(worst_f, std::abs(dem.peak_tangential_force - ref.peak_tangential_force) / ref.peak_tangential_force);
     worst_v = std::max(worst_v, std::abs(dem.a.v.x() - ref.a.v.x()) / speed);
     worst_w = std::max(worst_w, a.r * std::abs(dem.a.w.y() - ref.a.w.y()) / speed);
@@ -291,13 +294,18 @@ std::vector<Result> impact_sweep(const std::string& name, const std::string& wha
       worst_w = std::max(worst_w, b.r * std::abs(dem.b.w.y() - ref.b.w.y()) / speed);
     }
   }
-  const std::string src = what + ", " + m.name + ", μ " + std::to_string(mu).substr(0, 5) + ": " +
+  const std::string src = what + ", " + m.name + ", μ " + std::to_string(mu).substr(0, 5) +
+                          (e < 1.0 ? ", e " + std::to_string(e).substr(0, 4) : std::string()) + ": " +
                           std::to_string(cases.size()) + " impacts (" + std::to_string(sticking) +
                           " stick at some time, " + std::to_string(sliding) +
                           " slide at some time) against the continuous-time Hertz–Mindlin solution (contact point at mid-overlap); worst of the sweep";
-  return {verify::absolute(name + "/" + m.name + "/tangential_velocity", src + " (velocity error / impact speed)", 0.0, worst_v, 5e-4),
-          verify::absolute(name + "/" + m.name + "/surface_speed_of_spin", src + " (velocity error / impact speed)", 0.0, worst_w, 5e-4),
-          verify::absolute(name + "/" + m.name + "/peak_tangential_force", src + " (relative error of the largest |F_t|)", 0.0, worst_f, 2e-3)};
+  std::vector<Result> out{
+      verify::absolute(name + "/" + m.name + "/tangential_velocity", src + " (velocity error / impact speed)", 0.0, worst_v, 5e-4),
+      verify::absolute(name + "/" + m.name + "/surface_speed_of_spin", src + " (velocity error / impact speed)", 0.0, worst_w, 5e-4),
+      verify::absolute(name + "/" + m.name + "/peak_tangential_force", src + " (relative error of the largest |F_t|)", 0.0, worst_f, 2e-3)};
+  if (e < 1.0)
+    out.push_back(verify::absolute(name + "/" + m.name + "/normal_velocity", src + " (velocity error / impact speed)", 0.0, worst_n, 5e-4));
+  return out;
 }
 
 // A sweep of Chung & Ooi (2011): the impact made from each value, in each material.
@@ -308,12 +316,16 @@ struct ChungOoiTest {
   double mu;
   std::vector<double> values;
   std::function<ImpactCase(double)> make;
+  double restitution = 1.0;  // < 1: with EDEM's damping, normal and tangential
 };
 
 Sphere2d falling_spinning(double w) { return {0.1, Vec3(0, 0, -0.2), Vec3(0, w, 0)}; }
 
 const std::vector<ChungOoiTest>& chung_ooi_tests() {
   static const std::vector<double> spins{0.175, 0.35, 0.7, 1.3, 2.0, 3.0, 5.0, 9.0, 21.0};  // rad/s
+  // Damped, 0.9–1.2 rad/s on a plane take a nylon contact through the reversed slip on the limit
+  // (impact_reference.h: the spring reset to the limit as the DEM's step does).
+  static const std::vector<double> damped_spins{0.175, 0.35, 0.7, 0.9, 1.0, 1.08, 1.2, 1.3, 2.0, 3.0, 5.0, 9.0, 21.0};
   static const std::vector<ChungOoiTest> tests{
       // Test 4: R = 2.55 mm at 3.9 m/s, incidence 2–80° from the normal.
       {"dem/chung_ooi_4", "sphere on a plane at 3.9 m/s, incidence 2–80° (Chung & Ooi 2011 test 4)",
@@ -338,6 +350,20 @@ const std::vector<ChungOoiTest>& chung_ooi_tests() {
       {"dem/chung_ooi_8", "spinning sphere onto a resting one of 5× its radius, 0.2 m/s, ω 0.175–21 rad/s (Chung & Ooi 2011 test 8)",
        {kAluminiumAlloy, kNylon}, 0.4, spins,
        [](double w) { return ImpactCase{falling_spinning(w), {0.5, Vec3::Zero(), Vec3::Zero()}}; }},
+      // The same impacts damped (e = 0.5, our addition to the benchmark): the normal and
+      // tangential dashpots and the trial force's cap.
+      {"dem/chung_ooi_4_damped", "sphere on a plane at 3.9 m/s, incidence 2–80°, e 0.5 (Chung & Ooi 2011 test 4, damped)",
+       {kAlumina, kAluminiumAlloy}, 0.092, {2, 5, 10, 15, 20, 25, 30, 40, 60, 80},
+       [](double deg) {
+         const double th = deg * kPi / 180.0;
+         return ImpactCase{{2.55e-3, Vec3(3.9 * std::sin(th), 0, -3.9 * std::cos(th)), Vec3::Zero()}, kPlane()};
+       },
+       0.5},
+      {"dem/chung_ooi_6_damped", "spinning sphere on a plane, v_n 0.2 m/s, ω 0.175–21 rad/s, e 0.5 (Chung & Ooi 2011 test 6, damped)",
+       {kAluminiumAlloy, kNylon}, 0.4, damped_spins, [](double w) { return ImpactCase{falling_spinning(w), kPlane()}; }, 0.5},
+      {"dem/chung_ooi_7_damped", "two identical spinning spheres, 0.2 m/s each, ω 0.175–21 rad/s, e 0.5 (Chung & Ooi 2011 test 7, damped)",
+       {kAluminiumAlloy, kNylon}, 0.4, spins,
+       [](double w) { return ImpactCase{falling_spinning(w), {0.1, Vec3(0, 0, 0.2), Vec3(0, w, 0)}}; }, 0.5},
   };
   return tests;
 }
@@ -348,7 +374,7 @@ std::vector<Result> chung_ooi(int k) {
   for (const Elastic& m : t.materials) {
     std::vector<ImpactCase> cases;
     for (double v : t.values) cases.push_back(t.make(v));
-    for (auto& r : impact_sweep(t.name, t.what, m, t.mu, cases)) out.push_back(std::move(r));
+    for (auto& r : impact_sweep(t.name, t.what, m, t.mu, t.restitution, cases)) out.push_back(std::move(r));
   }
   return out;
 }
@@ -642,6 +668,9 @@ std::vector<verify::Case> verification_cases() {
       {"dem/chung_ooi_6", [] { return chung_ooi(2); }},
       {"dem/chung_ooi_7", [] { return chung_ooi(3); }},
       {"dem/chung_ooi_8", [] { return chung_ooi(4); }},
+      {"dem/chung_ooi_4_damped", [] { return chung_ooi(5); }},
+      {"dem/chung_ooi_6_damped", [] { return chung_ooi(6); }},
+      {"dem/chung_ooi_7_damped", [] { return chung_ooi(7); }},
       {"dem/incline", incline},
       {"dem/rolling_friction", rolling_friction},
       {"dem/clump_two_sphere", two_sphere_clump},
@@ -658,6 +687,10 @@ std::vector<ImpactCurve> chung_ooi_curves(int points) {
   if (points < 2) throw std::invalid_argument("chung_ooi_curves: at least 2 reference points");
   std::vector<ImpactCurve> out;
   for (const ChungOoiTest& t : chung_ooi_tests()) {
+    // The figure is the elastic benchmark's. Damped, a few impacts between the sweep's values
+    // slide on a limit that closes faster than a sticking force can follow, where the
+    // reference's alternation between stick and slip does not end (impact_reference.h).
+    if (t.restitution < 1.0) continue;
     const double lo = t.values.front(), hi = t.values.back();
     const bool log_spaced = lo > 0 && hi / lo > 20;
     for (const Elastic& m : t.materials) {
@@ -668,16 +701,16 @@ std::vector<ImpactCurve> chung_ooi_curves(int points) {
       for (int k = 0; k < points; ++k) {
         const double f = static_cast<double>(k) / (points - 1);
         const ImpactCase ic = t.make(log_spaced ? lo * std::pow(hi / lo, f) : lo + f * (hi - lo));
-        const ImpactOutcome o = reference_outcome(m, t.mu, ic.first, ic.second);
+        const ImpactOutcome o = reference_outcome(m, t.mu, t.restitution, ic.first, ic.second);
         const auto [x, y] = normalised_slip({ic.first, ic.second}, reference_rebound(m, ic.first, ic.second, o));
         c.reference_x.push_back(x);
         c.reference_y.push_back(y);
       }
       for (double v : t.values) {
         const ImpactCase ic = t.make(v);
-        const ImpactOutcome o = reference_outcome(m, t.mu, ic.first, ic.second);
+        const ImpactOutcome o = reference_outcome(m, t.mu, t.restitution, ic.first, ic.second);
         const Rebound before{ic.first, ic.second};
-        const auto [x, y] = normalised_slip(before, dem_rebound(m, t.mu, ic.first, ic.second, o.duration / kDemStepsPerContact));
+        const auto [x, y] = normalised_slip(before, dem_rebound(m, t.mu, t.restitution, ic.first, ic.second, o.duration / kDemStepsPerContact));
         c.dem_x.push_back(x);
         c.dem_y.push_back(y);
         c.reference_at_dem_y.push_back(normalised_slip(before, reference_rebound(m, ic.first, ic.second, o)).second);

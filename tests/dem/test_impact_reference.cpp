@@ -2,6 +2,7 @@
 // Hertz's normal impact, rigid-body sliding throughout, and the one sticking case that has a
 // closed form.
 #include "solver/dem/impact_reference.h"
+#include "solver/dem/material.h"
 #include "solver/dem/verification.h"
 
 #include <gtest/gtest.h>
@@ -122,7 +123,7 @@ TEST(ImpactCurves, TheDemFollowsTheReferenceAcrossEverySweepAndTheSlipReversesIn
   // ratio of the curve); between sticking (small slips) and gross sliding (large) the slip
   // leaves reversed, as in Maw, Barber & Fawcett's (1976) curves.
   const auto curves = bedtwin::dem::chung_ooi_curves(30);
-  ASSERT_EQ(curves.size(), 10u);  // tests 4–8, two materials each
+  ASSERT_EQ(curves.size(), 10u);  // tests 4–8, two materials each (elastic)
   for (const auto& c : curves) {
     SCOPED_TRACE(c.test + " " + c.material);
     ASSERT_EQ(c.reference_x.size(), 30u);
@@ -141,6 +142,86 @@ TEST(ImpactCurves, TheDemFollowsTheReferenceAcrossEverySweepAndTheSlipReversesIn
     EXPECT_GT(c.reference_y.front(), 0.0);  // kept when it sticks nearly throughout
     EXPECT_GT(c.reference_y.back(), 1.0);   // kept, and large, when it slides throughout
   }
+}
+
+}  // namespace
+
+namespace {
+
+using bedtwin::dem::ObliqueImpact;
+using bedtwin::dem::solve_oblique_impact;
+
+ObliqueImpact damped_alumina(double vn, double vt, double e) {
+  const double youngs = 3.8e11, nu = 0.23, rho = 4000.0, r = 2.55e-3;
+  const double m = rho * 4.0 / 3.0 * M_PI * r * r * r;
+  ObliqueImpact p;
+  p.e_star = youngs / (2.0 * (1.0 - nu * nu));
+  p.g_star = youngs / (2.0 * (1.0 + nu)) / (2.0 * (2.0 - nu));
+  p.r_star = r;
+  p.mu = 0.092;
+  p.a = {1.0 / m, 1.0 / (0.4 * m * r * r), r, vt, 0.0};
+  p.vn = vn;
+  p.beta = bedtwin::dem::restitution_beta(e);
+  return p;
+}
+
+TEST(ImpactReference, DampedRestitutionDoesNotDependOnTheImpactSpeed) {
+  // With the dashpot ∝ √(S_n m*) ∝ δ^{1/4} the equation of the normal motion scales out the
+  // impact speed (Tsuji, Tanaka & Ishida 1992), so the rebound ratio is the same at 0.2 and
+  // 5 m/s; and it is EDEM's target e to the 2 % the DEM's restitution case allows.
+  const auto slow = solve_oblique_impact(damped_alumina(0.2, 0.0, 0.5));
+  const auto fast = solve_oblique_impact(damped_alumina(5.0, 0.0, 0.5));
+  EXPECT_NEAR(slow.vn_after / 0.2, fast.vn_after / 5.0, 1e-7);
+  EXPECT_NEAR(fast.vn_after / 5.0, 0.5, 0.02 * 0.5);
+  // The force turns attractive before the overlap closes: the compressive impulse exceeds the
+  // net one.
+  EXPECT_GT(fast.compressive_impulse, fast.normal_impulse);
+  EXPECT_NEAR(fast.normal_impulse, fast.compressive_impulse, 0.05 * fast.normal_impulse);
+}
+
+TEST(ImpactReference, DampedSlidingThroughoutTakesMuOfTheCompressiveImpulse) {
+  // Gross sliding with damping: F_t = −μ max(F_n, 0) throughout, so J_t = −μ ∫F_n⁺ dt, and the
+  // slip falls by 3.5 J_t/m for a solid sphere on a plane.
+  const ObliqueImpact p = damped_alumina(1.0, 3.0, 0.5);
+  const auto r = solve_oblique_impact(p);
+  EXPECT_TRUE(r.slid_at_touch);
+  EXPECT_FALSE(r.stuck);
+  EXPECT_NEAR(r.tangential_impulse, -p.mu * r.compressive_impulse, 1e-9 * r.compressive_impulse);
+  EXPECT_NEAR(r.vt_after, p.slip() + 3.5 * r.tangential_impulse * p.a.inverse_mass, 1e-9 * p.slip());
+}
+
+TEST(ImpactReference, DampedContactSlidesAtTouchAboveItsLimitRatio) {
+  // At first touch both the dashpot's trial force γ_t v_t and the limit μ γ_n v_n grow as
+  // δ^{1/4}: the contact slides at once when v_t/v_n > μ/√(S_t/S_n) = μ √(E*/(4 G*)).
+  const ObliqueImpact base = damped_alumina(3.9, 0.0, 0.5);
+  const double ratio = base.mu * std::sqrt(base.e_star / (4.0 * base.g_star));
+  const auto below = solve_oblique_impact(damped_alumina(3.9, 0.97 * ratio * 3.9, 0.5));
+  const auto above = solve_oblique_impact(damped_alumina(3.9, 1.03 * ratio * 3.9, 0.5));
+  EXPECT_FALSE(below.slid_at_touch);
+  EXPECT_TRUE(below.stuck);
+  EXPECT_TRUE(above.slid_at_touch);
+  // Elastic, the same slip ratio sticks: the elastic limit at touch is the cone c = μE*/(6G*).
+  ObliqueImpact elastic = damped_alumina(3.9, 0.97 * ratio * 3.9, 0.5);
+  elastic.beta = 0.0;
+  EXPECT_EQ(solve_oblique_impact(elastic).slid_at_touch, 0.97 * ratio > elastic.mu * elastic.e_star / (6.0 * elastic.g_star));
+}
+
+TEST(ImpactReference, DampedConvergesWithTheStep) {
+  // The dashpot's δ^{1/4} is not smooth at touch and separation, so Runge–Kutta converges there
+  // at a lower order than 4: halving the step moves the rebound by 2e-7 of the impact speed,
+  // three orders below the DEM sweeps' tolerance.
+  const ObliqueImpact p = damped_alumina(3.9 * std::cos(0.3), 3.9 * std::sin(0.3), 0.5);
+  const auto a = solve_oblique_impact(p, 20000), b = solve_oblique_impact(p, 40000);
+  EXPECT_EQ(a.switches, b.switches);
+  EXPECT_NEAR(a.vt_after, b.vt_after, 1e-6 * 3.9);
+  EXPECT_NEAR(a.vn_after, b.vn_after, 1e-6 * 3.9);
+  EXPECT_NEAR(a.peak_tangential_force, b.peak_tangential_force, 1e-6 * a.peak_tangential_force);
+}
+
+TEST(ImpactReference, RefusesADampingOutOfRange) {
+  ObliqueImpact p = damped_alumina(1.0, 1.0, 0.5);
+  p.beta = 0.1;
+  EXPECT_THROW(solve_oblique_impact(p), std::invalid_argument);
 }
 
 }  // namespace
