@@ -1,5 +1,7 @@
 #include "solver/dem/impact_reference.h"
 
+#include "solver/dem/contact_law.h"
+
 #include <array>
 #include <cmath>
 #include <stdexcept>
@@ -12,8 +14,6 @@ namespace {
 constexpr int kN = 8;
 using State = std::array<double, kN>;  // δ, δ̇, ξ, v₁, ω₁, v₂, ω₂, ∫F_n⁺ dt
 enum { kOverlap, kRate, kHistory, kV1, kW1, kV2, kW2, kCompressive };
-
-constexpr double kTwoSqrtFiveSixths = 1.8257418583505538;  // 2 √(5/6)
 
 struct Mode {
   bool slip = false;
@@ -28,9 +28,7 @@ struct Model {
   bool damped() const { return p.beta < 0.0; }
   double normal_stiffness(double d) const { return 2.0 * p.e_star * std::sqrt(p.r_star * std::max(d, 0.0)); }
   double tangential_stiffness(double d) const { return 8.0 * p.g_star * std::sqrt(p.r_star * std::max(d, 0.0)); }
-  double normal_dashpot(double d) const {
-    return -kTwoSqrtFiveSixths * p.beta * std::sqrt(normal_stiffness(d) * p.normal_mass());
-  }
+  double normal_dashpot(double d) const { return restitution_damping(p.beta, normal_stiffness(d), p.normal_mass()); }
   double tangential_dashpot(double d) const { return normal_dashpot(d) * std::sqrt(4.0 * p.g_star / p.e_star); }
   double hertz(double d) const {
     const double o = std::max(d, 0.0);
@@ -94,7 +92,10 @@ struct Model {
   // limit is open. Where the limit closes faster than a sticking force can follow, the contact
   // then alternates between sliding for no time and sticking for ever shorter times (the DEM's
   // step does the same); the alternation's mean force is the limit.
-  bool sticks_again(const State& y, double s) const { return s * slip(y) < 0.0 && limit(y) > 0.0; }
+  bool sticks_again(const State& y, double s) const {
+    const double v = slip(y), lim = limit(y);
+    return s * v < 0.0 && lim > 0.0 && tangential_dashpot(y[kOverlap]) * std::abs(v) >= p.stick_margin * lim;
+  }
   // The mode in force ends: a sticking contact reaches the limit, a sliding one falls behind
   // it (elastic: the slip falls below the cone's growth; damped: the slip reverses).
   bool mode_ends(const State& y, const Mode& m) const {
@@ -121,6 +122,8 @@ void check(const ObliqueImpact& p) {
           std::isfinite(b->w)))
       throw std::invalid_argument("oblique impact: a body's mass, inertia, radius, velocity or spin is not valid");
   if (!(std::isfinite(p.mu) && p.mu >= 0.0)) throw std::invalid_argument("oblique impact: μ must be >= 0");
+  if (!(std::isfinite(p.stick_margin) && p.stick_margin >= 0.0 && p.stick_margin < 1.0))
+    throw std::invalid_argument("oblique impact: the stick margin must be in [0, 1)");
   if (!(std::isfinite(p.beta) && p.beta <= 0.0 && p.beta > -1.0))
     throw std::invalid_argument("oblique impact: the damping β must be in (−1, 0], got " + std::to_string(p.beta));
 }

@@ -1,11 +1,13 @@
 #pragma once
-// Reference solution of an elastic oblique impact under the contact law of contact_law.h:
-// Hertz normal force, Mindlin no-slip tangential spring S_t = 8 G* √(R* δ) on the accumulated
-// tangential displacement ξ, Coulomb limit μ F_n. It serves Chung & Ooi (2011) tests 4–8
-// (oblique and spinning impacts, sphere–plane and sphere–sphere).
+// Reference solution of an oblique impact under the contact law of contact_law.h: Hertz normal
+// force, Mindlin no-slip tangential spring S_t = 8 G* √(R* δ) on the accumulated tangential
+// displacement ξ, Coulomb limit μ F_n; elastic, or with EDEM's restitution damping (below). It
+// serves Chung & Ooi (2011) tests 4–8 (oblique and spinning impacts, sphere–plane and
+// sphere–sphere) and their damped variants.
 //
 // The motion is planar: normal z (from body 2 to body 1), tangent x, spins about y. The state is
-// the overlap δ and its rate, the tangential history ξ and the bodies' x velocities and spins:
+// the overlap δ and its rate, the tangential history ξ and the bodies' x velocities and spins
+// (elastic case):
 //   m* δ̈ = −F_n(δ),  1/m* = 1/m₁ + 1/m₂;  F_t = −S_t ξ on body 1 (−F_t on body 2), torques −a_i F_t
 // about y, where a_i is the lever arm of body i: its radius (rigid-body theory, Maw, Barber &
 // Fawcett 1976) or its radius less half the overlap (the contact point at the middle of the
@@ -30,8 +32,13 @@
 //  - it sticks again, with that history, once the slip runs back (s v_t < 0) while the limit is
 //    open (its force then drops by γ_t |v_t|). Where the limit closes faster than a sticking
 //    force can follow, stick and slip alternate ever faster; the reference follows up to
-//    100 000 switches and reports failure beyond. How such a run of switches ends depends on
-//    how it is cut: at 25° in test 4 (damped), by 5e-4 of the impact speed in the spin;
+//    100 000 switches and reports failure beyond. Such a run is not decided to the last
+//    digits: cutting it earlier (`stick_margin` 1e-9: sticking only once γ_t |v_t| exceeds
+//    1e-9 of the limit) moves test 4's spin at 25° by 5e-4 of the impact speed, and changes
+//    nothing where there is no such run. The sweeps solve each impact both ways and leave the
+//    impacts that differ unchecked;
+//  - while sliding, the damped history is not integrated: it is set from the state at the
+//    switches;
 //  - at first touch the trial force and the limit both grow as δ^{1/4}: the contact slides at
 //    once when |v_t| √(S_t/S_n) > μ v_n.
 namespace bedtwin::dem {
@@ -53,6 +60,7 @@ struct ObliqueImpact {
   double vn = 0.0;      // approach speed at first touch, m/s (> 0)
   bool arm_at_mid_overlap = false;  // lever arms R − δ/2 instead of R
   double beta = 0.0;    // EDEM damping β = ln e/√(ln²e + π²) (≤ 0); 0: elastic
+  double stick_margin = 0.0;  // damped: a slide sticks again only once γ_t |v_t| > this × limit
 
   double normal_mass() const { return 1.0 / (a.inverse_mass + b.inverse_mass); }
   double slip() const { return a.v - a.radius * a.w - b.v - b.radius * b.w; }  // at first touch

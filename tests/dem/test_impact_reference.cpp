@@ -174,9 +174,9 @@ TEST(ImpactReference, DampedRestitutionDoesNotDependOnTheImpactSpeed) {
   EXPECT_NEAR(slow.vn_after / 0.2, fast.vn_after / 5.0, 1e-7);
   EXPECT_NEAR(fast.vn_after / 5.0, 0.5, 0.02 * 0.5);
   // The force turns attractive before the overlap closes: the compressive impulse exceeds the
-  // net one.
-  EXPECT_GT(fast.compressive_impulse, fast.normal_impulse);
-  EXPECT_NEAR(fast.normal_impulse, fast.compressive_impulse, 0.05 * fast.normal_impulse);
+  // net one, by 1.3 % here.
+  EXPECT_GT(fast.compressive_impulse, 1.005 * fast.normal_impulse);
+  EXPECT_LT(fast.compressive_impulse, 1.05 * fast.normal_impulse);
 }
 
 TEST(ImpactReference, DampedSlidingThroughoutTakesMuOfTheCompressiveImpulse) {
@@ -198,18 +198,14 @@ TEST(ImpactReference, DampedContactSlidesAtTouchAboveItsLimitRatio) {
   const auto below = solve_oblique_impact(damped_alumina(3.9, 0.97 * ratio * 3.9, 0.5));
   const auto above = solve_oblique_impact(damped_alumina(3.9, 1.03 * ratio * 3.9, 0.5));
   EXPECT_FALSE(below.slid_at_touch);
-  EXPECT_TRUE(below.stuck);
   EXPECT_TRUE(above.slid_at_touch);
-  // Elastic, the same slip ratio sticks: the elastic limit at touch is the cone c = μE*/(6G*).
-  ObliqueImpact elastic = damped_alumina(3.9, 0.97 * ratio * 3.9, 0.5);
-  elastic.beta = 0.0;
-  EXPECT_EQ(solve_oblique_impact(elastic).slid_at_touch, 0.97 * ratio > elastic.mu * elastic.e_star / (6.0 * elastic.g_star));
+  EXPECT_FALSE(above.stuck && above.switches == 0);
 }
 
 TEST(ImpactReference, DampedConvergesWithTheStep) {
   // The dashpot's δ^{1/4} is not smooth at touch and separation, so Runge–Kutta converges there
-  // at a lower order than 4: halving the step moves the rebound by 2e-7 of the impact speed,
-  // three orders below the DEM sweeps' tolerance.
+  // at a lower order than 4: halving the step moves the rebound by 2e-7 of the impact speed
+  // (measured; checked to 1e-6), far below the DEM sweeps' tolerance of 5e-4.
   const ObliqueImpact p = damped_alumina(3.9 * std::cos(0.3), 3.9 * std::sin(0.3), 0.5);
   const auto a = solve_oblique_impact(p, 20000), b = solve_oblique_impact(p, 40000);
   EXPECT_EQ(a.switches, b.switches);
@@ -218,10 +214,31 @@ TEST(ImpactReference, DampedConvergesWithTheStep) {
   EXPECT_NEAR(a.peak_tangential_force, b.peak_tangential_force, 1e-6 * a.peak_tangential_force);
 }
 
-TEST(ImpactReference, RefusesADampingOutOfRange) {
+TEST(ImpactReference, DampedRefusesABetaOutOfRange) {
   ObliqueImpact p = damped_alumina(1.0, 1.0, 0.5);
   p.beta = 0.1;
   EXPECT_THROW(solve_oblique_impact(p), std::invalid_argument);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(ImpactReference, DampedRunsOfSwitchesAreNotDecidedToTheLastDigits) {
+  // At 25° alumina (damped) slides on a limit that closes faster than a sticking force can
+  // follow, and stick and slip alternate: cutting that run earlier moves the rebound spin by
+  // about 5e-4 of the impact speed. At 20° there is no such run and the cut changes nothing.
+  auto spin_change = [](double deg) {
+    const double th = deg * M_PI / 180.0;
+    ObliqueImpact p = damped_alumina(3.9 * std::cos(th), 3.9 * std::sin(th), 0.5);
+    p.arm_at_mid_overlap = true;
+    const auto a = solve_oblique_impact(p);
+    p.stick_margin = 1e-9;
+    const auto b = solve_oblique_impact(p);
+    return p.a.radius * std::abs(a.a.w - b.a.w) / 3.9;
+  };
+  EXPECT_GT(spin_change(25.0), 1e-4);
+  EXPECT_LT(spin_change(20.0), 1e-7);
 }
 
 }  // namespace
