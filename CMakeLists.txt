@@ -39,6 +39,13 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/bedtwin/version.h @ONLY)
 add_library(bedtwin_version INTERFACE)
 target_include_directories(bedtwin_version INTERFACE ${CMAKE_BINARY_DIR}/generated)
+# The build's identity (version, commit, dirty), which resume points record: bedtwin/build_id.h.
+add_custom_target(bedtwin_build_id
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${CMAKE_BINARY_DIR}/generated/bedtwin/build_id.h
+          -DVERSION=${PROJECT_VERSION} -P ${PROJECT_SOURCE_DIR}/cmake/build_id.cmake
+  BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/bedtwin/build_id.h
+  COMMENT "build id")
+add_dependencies(bedtwin_version bedtwin_build_id)
 
 add_subdirectory(db)
 add_subdirectory(protocol)

@@ -386,7 +386,8 @@ void BedReport::itemise_earlier() {
 void BedReport::mark_phase(const std::string& name, double simulated_total) {
   double wall = 0, sim = 0;
   for (const auto& p : phases) wall += p.at("wall_s").get<double>(), sim += p.at("simulated_s").get<double>();
-  phases.push_back({{"phase", name}, {"wall_s", std::max(0.0, wall_s - wall)}, {"simulated_s", std::max(0.0, simulated_total - sim)}});
+  phases.push_back({{"phase", name}, {"wall_s", std::max(0.0, wall_s - wall)}, {"simulated_s", std::max(0.0, simulated_total - sim)},
+                    {"build", dem::build_id()}});
 }
 
 namespace {

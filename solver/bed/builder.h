@@ -113,8 +113,9 @@ struct BedReport {
   double sleeper_settlement = 0;         // during the preload, m
   double sleeper_contacts = 0;           // ballast contacts on the middle sleeper at the end
   nlohmann::json stiffening = nlohmann::json::array();  // stiffness changes of the saved bed (stiffen_bed)
-  // The build's phases in order, each {"phase", "wall_s", "simulated_s"} (wall time summed over
-  // the sessions a resumed build ran in; a later `bed compact` or `bed stiffen` adds its own).
+  // The build's phases in order, each {"phase", "wall_s", "simulated_s", "build"} (wall time
+  // summed over the sessions a resumed build ran in; "build": the program build that finished
+  // the phase, dem::build_id(); a later `bed compact` or `bed stiffen` adds its own).
   nlohmann::json phases = nlohmann::json::array();
   // Appends a phase: its wall time is the report's wall_s less the phases already listed, its
   // simulated time `simulated_total` less theirs.

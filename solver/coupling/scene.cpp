@@ -94,7 +94,16 @@ std::vector<std::string> exchange_warnings(double work_dem, double work_fe, doub
 
 double CoupledSummary::interface_exchange_error() const { return exchange_error(work_dem, work_fe, work_exchanged); }
 
-std::vector<std::string> CoupledSummary::warnings() const { return exchange_warnings(work_dem, work_fe, work_exchanged); }
+std::vector<std::string> CoupledSummary::warnings() const {
+  std::vector<std::string> w = exchange_warnings(work_dem, work_fe, work_exchanged);
+  if (builds.size() > 1) {
+    std::string list;
+    for (const std::string& b : builds) list += (list.empty() ? "" : ", ") + b;
+    w.push_back("the run was resumed by another build than the one that began it (" + list +
+                "): its results are not those of one build");
+  }
+  return w;
+}
 
 std::vector<std::string> summary_warnings(const json& s) {
   if (s.contains("warnings") && s["warnings"].is_array()) return s["warnings"].get<std::vector<std::string>>();
@@ -143,6 +152,7 @@ json CoupledSummary::to_json() const {
               {"max_stable_substeps", max_stable_substeps},
               {"sleeper_bottom_start_z_m", placed_at},
               {"stones_set_aside", stones_set_aside},
+              {"builds", builds},
               {"wall_split", {{"dem_s", wall_dem}, {"mfbd_s", wall_fe}, {"coupling_s", wall_transfer},
                               {"mfbd_and_coupling_fraction", wall > 0 ? (wall_fe + wall_transfer) / wall : 0.0}}},
               {"saved_bed", saved_bed.empty() ? json() : json{{"folder", saved_bed}, {"bed_json_hash", saved_bed_hash}}},
@@ -965,6 +975,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     sum.files.push_back((out / "particles.pvd").string());
     sum.files.push_back((out / "sleeper.pvd").string());
   }
+  sum.builds = journal.builds_of_run();
   write_file_atomic((out / "summary.json").string(), sum.to_json().dump(2) + "\n");
   sum.files.push_back((out / "summary.json").string());
   journal.clear();

@@ -55,6 +55,9 @@ struct CoupledSummary {
   double bed_fastest_speed = 0, placed_at = 0, critical_fe_dt = 0;
   int max_stable_substeps = 0;
   int stones_set_aside = 0;  // saved bed: stones the new sleeper (with a pad) overlapped, taken out
+  // The builds that computed the run, oldest first (more than one when it was resumed from a
+  // state another build saved: a warning then says so).
+  std::vector<std::string> builds;
   // A saved bed: its folder and bed.json's hash; the share of the actuator load the model
   // carries (0.5 on a half-width bed, whose loads and reactions are all halves).
   std::string saved_bed, saved_bed_hash;

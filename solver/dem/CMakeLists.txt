@@ -15,7 +15,7 @@ add_library(bedtwin_dem
   resume_journal.cpp
 )
 target_include_directories(bedtwin_dem PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(bedtwin_dem PUBLIC bedtwin_common Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
+target_link_libraries(bedtwin_dem PUBLIC bedtwin_common Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json PRIVATE bedtwin_version)
 # The contact law takes several square roots per contact; without errno the compiler emits the
 # bare instruction instead of a compare and a branch to the library call after each (the results
 # are the same: the arguments are never negative, and nothing here reads errno).

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "bedtwin/build_id.h"
 #include "solver/common/atomic_file.h"
 
 namespace bedtwin::dem {
@@ -28,6 +29,12 @@ json ResumeJournal::load() const {
   if (st["identity"] != identity_)
     throw std::runtime_error("'" + dir_ + "' holds a stopped run of other " + what_ + "; remove it (or start fresh) to run these");
   generation_ = st.value("generation", 0);
+  const json& b = st.contains("builds") ? st["builds"] : json();
+  builds_.clear();
+  if (b.is_array())
+    for (const json& e : b)
+      if (e.is_string()) builds_.push_back(e.get<std::string>());
+  if (builds_.empty()) builds_.push_back("unrecorded");
   return st;
 }
 
@@ -46,8 +53,18 @@ void ResumeJournal::save(json st, const DemSystem& sys) {
   st["identity"] = identity_;
   st["generation"] = generation_;
   st["checkpoint"] = name;
+  builds_ = builds_of_run();
+  st["builds"] = builds_;
   write_file_atomic(file(), st.dump() + "\n");
   fs::remove(fs::path(dir_) / old);
+}
+
+const char* build_id() { return kBuildId; }
+
+std::vector<std::string> ResumeJournal::builds_of_run() const {
+  std::vector<std::string> b = builds_;
+  if (b.empty() || b.back() != kBuildId) b.push_back(kBuildId);
+  return b;
 }
 
 void ResumeJournal::clear() const {

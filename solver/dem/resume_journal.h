@@ -4,8 +4,13 @@
 // checkpoint, `resume-N.ckpt`. The checkpoint is written first under a new name, then
 // resume.json atomically, then the old checkpoint removed: a stop at any moment leaves the
 // last complete point. Used by the bed builder and the coupled runs.
+//
+// A state also records the builds that computed it (`builds`: version, commit, "+dirty" for a
+// tree with changes; bedtwin/build_id.h). A stopped run may be resumed by another build: it goes
+// on, and builds_of_run() says so, for the run's report to carry.
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "solver/dem/system.h"
 
@@ -27,12 +32,20 @@ class ResumeJournal {
   void save(nlohmann::json state, const DemSystem& sys);
   // Removes the state and its checkpoints (a finished computation).
   void clear() const;
+  // The builds that computed this run so far, oldest first, this one last: one entry unless it
+  // was resumed from a state another build saved ("unrecorded" for a state older than the
+  // record).
+  std::vector<std::string> builds_of_run() const;
 
  private:
   std::string dir_, format_, what_;
   nlohmann::json identity_;
   mutable int generation_ = 0;
+  mutable std::vector<std::string> builds_;  // of the loaded state
 };
+
+// This program's build (version, commit, "+dirty").
+const char* build_id();
 
 // The phase and detail of a folder's last resume point, for messages; empty `stage` when none.
 struct ResumePoint {

@@ -331,5 +331,18 @@ TEST(Coupled, MonitoringPointsAreChecked) {
   EXPECT_NE(error_of({{{"name", "a"}, {"depth", 0.1}, {"at", 0}}}).find("points[0].at"), std::string::npos);
 }
 
+TEST(Coupled, ASummaryWarnsWhenTheRunWasResumedByAnotherBuild) {
+  CoupledSummary one;
+  one.builds = {"0.1.0+aaaaaaaaaaaa"};
+  for (const std::string& w : one.warnings()) EXPECT_EQ(w.find("build"), std::string::npos) << w;
+  CoupledSummary two = one;
+  two.builds.push_back("0.1.0+bbbbbbbbbbbb");
+  const auto w = two.warnings();
+  ASSERT_EQ(w.size(), one.warnings().size() + 1);
+  EXPECT_NE(w.back().find("0.1.0+aaaaaaaaaaaa, 0.1.0+bbbbbbbbbbbb"), std::string::npos) << w.back();
+  EXPECT_EQ(two.to_json().at("builds"), nlohmann::json::array({"0.1.0+aaaaaaaaaaaa", "0.1.0+bbbbbbbbbbbb"}));
+  EXPECT_EQ(summary_warnings(two.to_json()), w);
+}
+
 }  // namespace
 }  // namespace bedtwin::coupling

@@ -602,3 +602,51 @@ TEST(DemSystem, ASupportedFloorContinuesFromACheckpointBitForBit) {
   EXPECT_EQ(resumed.sphere_position(0), full.sphere_position(0));
   EXPECT_NE(full.plane_displacement(0), 0.0);
 }
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "solver/common/atomic_file.h"
+#include "solver/dem/resume_journal.h"
+
+TEST(ResumeJournal, RecordsTheBuildsThatComputedARun) {
+  // A state saved by one build and resumed by another carries both, oldest first; a state
+  // saved before builds were recorded counts as "unrecorded".
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "bedtwin-journal-builds";
+  fs::remove_all(dir);
+  Settings s;
+  s.dt = 1e-6;
+  DemSystem sys(granite(), s);
+  sys.add_sphere(Vec3::Zero(), 0.01, 0);
+  const nlohmann::json identity{{"case", 1}};
+  const std::string me = bedtwin::dem::build_id();
+  EXPECT_NE(me.find('.'), std::string::npos) << me;  // the version at least
+  {
+    bedtwin::dem::ResumeJournal j(dir.string(), "test", identity, "inputs");
+    EXPECT_TRUE(j.load().is_null());
+    EXPECT_EQ(j.builds_of_run(), std::vector<std::string>{me});
+    j.save({{"stage", "a"}}, sys);
+  }
+  auto st = nlohmann::json::parse(bedtwin::read_file((dir / "resume.json").string()));
+  EXPECT_EQ(st.at("builds"), nlohmann::json::array({me}));
+  st["builds"] = {"0.0.1+feedc0ffee00"};
+  bedtwin::write_file_atomic((dir / "resume.json").string(), st.dump());
+  {
+    bedtwin::dem::ResumeJournal j(dir.string(), "test", identity, "inputs");
+    ASSERT_FALSE(j.load().is_null());
+    EXPECT_EQ(j.builds_of_run(), (std::vector<std::string>{"0.0.1+feedc0ffee00", me}));
+    j.save({{"stage", "b"}}, sys);
+    j.save({{"stage", "c"}}, sys);  // once only
+  }
+  st = nlohmann::json::parse(bedtwin::read_file((dir / "resume.json").string()));
+  EXPECT_EQ(st.at("builds"), nlohmann::json::array({"0.0.1+feedc0ffee00", me}));
+  st.erase("builds");
+  bedtwin::write_file_atomic((dir / "resume.json").string(), st.dump());
+  {
+    bedtwin::dem::ResumeJournal j(dir.string(), "test", identity, "inputs");
+    ASSERT_FALSE(j.load().is_null());
+    EXPECT_EQ(j.builds_of_run(), (std::vector<std::string>{"unrecorded", me}));
+  }
+  fs::remove_all(dir);
+}
