@@ -1,16 +1,28 @@
-# Writes OUT (a header with kBuildId) from the project version and the source tree's git commit,
-# "+dirty" when the tree has changes; rewritten only when the id changes, so that an unchanged
-# tree rebuilds nothing. Run at every build (the commit changes without a re-configure).
-set(id "${VERSION}")
+# Writes OUT (a header with kBuildId) from the project version and the source tree's git commit:
+# VERSION+COMMIT, with "+dirty.HASH" when tracked files differ from the commit (HASH of the
+# difference, so that two different edits are two builds; untracked files are not seen), and
+# VERSION+unknown outside a git checkout of SRC. Rewritten only when the id changes, so that an
+# unchanged tree rebuilds nothing. Run at every build (the commit changes without a re-configure).
+set(id "${VERSION}+unknown")
 find_package(Git QUIET)
 if(GIT_FOUND)
-  execute_process(COMMAND ${GIT_EXECUTABLE} -C ${SRC} rev-parse --short=12 HEAD
-                  OUTPUT_VARIABLE commit OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE rc ERROR_QUIET)
+  execute_process(COMMAND ${GIT_EXECUTABLE} -C ${SRC} rev-parse --show-toplevel --short=12 HEAD
+                  OUTPUT_VARIABLE out OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE rc ERROR_QUIET)
   if(rc EQUAL 0)
-    set(id "${id}+${commit}")
-    execute_process(COMMAND ${GIT_EXECUTABLE} -C ${SRC} diff --quiet HEAD -- RESULT_VARIABLE dirty ERROR_QUIET)
-    if(NOT dirty EQUAL 0)
-      set(id "${id}+dirty")
+    string(REPLACE "\n" ";" out "${out}")
+    list(GET out 0 top)
+    list(GET out 1 commit)
+    file(REAL_PATH "${top}" top)
+    file(REAL_PATH "${SRC}" src)
+    if(top STREQUAL src)  # not the commit of a repository the sources happen to lie in
+      set(id "${VERSION}+${commit}")
+      execute_process(COMMAND ${GIT_EXECUTABLE} -C ${SRC} diff HEAD --
+                      OUTPUT_VARIABLE diff RESULT_VARIABLE rc ERROR_QUIET)
+      if(rc EQUAL 0 AND NOT "${diff}" STREQUAL "")
+        string(SHA1 h "${diff}")
+        string(SUBSTRING "${h}" 0 8 h)
+        set(id "${id}+dirty.${h}")
+      endif()
     endif()
   endif()
 endif()

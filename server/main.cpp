@@ -30,7 +30,7 @@ std::string random_token() {
 
 int main(int argc, char** argv) {
   CLI::App app{"BedTwin server: JSON-RPC 2.0 over TCP, one message per line (docs/protocol.md)"};
-  app.set_version_flag("--version", std::string("bedtwin-server ") + bedtwin::kVersion + " (build " + bedtwin::dem::build_id() + ")");
+  app.set_version_flag("--version", std::string("bedtwin-server ") + bedtwin::dem::build_id());  // version+commit[+dirty.hash]
   bedtwin::server::Config cfg;
   app.add_option("--data", cfg.data_dir, "Run store folder (bedtwin.sqlite, runs/)")->capture_default_str();
   app.add_option("--listen", cfg.listen, "HOST:PORT to listen on (loopback by default; port 0 picks a free one)")->capture_default_str();

@@ -296,8 +296,14 @@ void print_bed(const json& r) {
   fmt::print("  {:.3g} s simulated at dt {:.3g} s, {:.3g} sphere-steps, {:.0f} s wall\n", r["simulated_s"].get<double>(),
              r["time_step_s"].get<double>(), r["sphere_steps"].get<double>(), r["wall_s"].get<double>());
   for (const auto& p : r.value("phases", json::array()))
-    fmt::print("    {:<36} {:8.0f} s wall  {:7.3f} s simulated\n", p["phase"].get<std::string>(), p["wall_s"].get<double>(),
-               p["simulated_s"].get<double>());
+    fmt::print("    {:<36} {:8.0f} s wall  {:7.3f} s simulated  ({})\n", p["phase"].get<std::string>(), p["wall_s"].get<double>(),
+               p["simulated_s"].get<double>(), p.value("build", std::string("build unrecorded")));
+  const json builds = r.value("builds", json::array());
+  if (builds.size() > 1) {
+    std::string list;
+    for (const auto& b : builds) list += (list.empty() ? "" : ", ") + b.get<std::string>();
+    fmt::print("  computed by more than one program build: {}\n", list);
+  }
 }
 
 extern "C" void on_stop(int) { dem::request_stop(); }

@@ -272,7 +272,7 @@ int cmd_bench(const bedtwin::dem::BenchOptions& o, bool as_json) {
 
 int main(int argc, char** argv) {
   CLI::App app{"BedTwin: digital twin of a railway ballast-bed test bench"};
-  app.set_version_flag("--version", std::string("bedtwin ") + bedtwin::kVersion + " (build " + bedtwin::dem::build_id() + ")");
+  app.set_version_flag("--version", std::string("bedtwin ") + bedtwin::dem::build_id());  // version+commit[+dirty.hash]
   app.require_subcommand(1);
 
   auto* dem = app.add_subcommand("dem", "Run a plain DEM scene (docs/scene-format.md)");

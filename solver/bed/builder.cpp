@@ -376,18 +376,24 @@ json BedReport::to_json() const {
           {"sleeper_settlement_mm", sleeper_settlement * 1e3},
           {"sleeper_contacts", sleeper_contacts},
           {"stiffening", stiffening},
-          {"phases", phases}};
+          {"phases", phases},
+          {"builds", builds}};
 }
 
 void BedReport::itemise_earlier() {
-  if (phases.empty() && wall_s > 0) mark_phase("earlier (not itemised)", simulated_s);
+  if (phases.empty() && wall_s > 0) mark_phase("earlier (not itemised)", simulated_s, "unrecorded");
 }
 
-void BedReport::mark_phase(const std::string& name, double simulated_total) {
+void BedReport::note_builds(const std::vector<std::string>& run) {
+  for (const std::string& b : run)
+    if (builds.empty() || builds.back() != b) builds.push_back(b);
+}
+
+void BedReport::mark_phase(const std::string& name, double simulated_total, const std::string& build) {
   double wall = 0, sim = 0;
   for (const auto& p : phases) wall += p.at("wall_s").get<double>(), sim += p.at("simulated_s").get<double>();
   phases.push_back({{"phase", name}, {"wall_s", std::max(0.0, wall_s - wall)}, {"simulated_s", std::max(0.0, simulated_total - sim)},
-                    {"build", dem::build_id()}});
+                    {"build", build.empty() ? std::string(dem::build_id()) : build}});
 }
 
 namespace {
@@ -679,6 +685,7 @@ BedReport report_from_json(const json& j) {
   r.sleeper_contacts = j.at("sleeper_contacts");
   r.stiffening = j.value("stiffening", json::array());
   r.phases = j.value("phases", json::array());
+  r.builds = j.value("builds", json::array());
   return r;
 }
 
@@ -934,6 +941,7 @@ Bed build_bed(const BedBuildOptions& o) {
   compact(bed, o.compaction, o.on_progress, cj);
   bed.options.should_stop = nullptr;
   bed.report.wall_s = wall_before + seconds_since(t0);
+  bed.report.note_builds(journal.builds_of_run());
   return bed;  // the resume points stay until the caller has saved the bed
 }
 
@@ -973,6 +981,7 @@ void compact_bed(Bed& bed, const CompactionOptions& c,
                    *bed.sys);
     };
   compact(bed, c, on_progress, cj);
+  bed.report.note_builds(journal.builds_of_run());
 }
 
 namespace {
@@ -1107,6 +1116,7 @@ void stiffen_bed(Bed& bed, const StiffenOptions& s,
                           {"kinetic_J_per_stone", kinetic},
                           {"wall_s", wall}});
   r.mark_phase("stiffened to " + fmt_fixed(E1 / 1e9, 3) + " GPa", r.simulated_s);
+  r.note_builds({dem::build_id()});
   if (on_progress) on_progress("stiffened", sys.time(), "kinetic energy " + fmt_fixed(kinetic, 9) + " J per stone");
 }
 

@@ -118,8 +118,12 @@ struct BedReport {
   // the phase, dem::build_id(); a later `bed compact` or `bed stiffen` adds its own).
   nlohmann::json phases = nlohmann::json::array();
   // Appends a phase: its wall time is the report's wall_s less the phases already listed, its
-  // simulated time `simulated_total` less theirs.
-  void mark_phase(const std::string& name, double simulated_total);
+  // simulated time `simulated_total` less theirs; `build` empty: this program's.
+  void mark_phase(const std::string& name, double simulated_total, const std::string& build = "");
+  // The program builds that computed the bed, oldest first (a build, compaction or stiffening
+  // adds its own, and a resumed one those of its resume points; more than one: a mixed bed).
+  nlohmann::json builds = nlohmann::json::array();
+  void note_builds(const std::vector<std::string>& run);
   // A bed saved before phases were listed: its history so far as one phase (before adding one).
   void itemise_earlier();
   nlohmann::json to_json() const;

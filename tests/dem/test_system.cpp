@@ -603,6 +603,8 @@ TEST(DemSystem, ASupportedFloorContinuesFromACheckpointBitForBit) {
   EXPECT_NE(full.plane_displacement(0), 0.0);
 }
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -613,7 +615,7 @@ TEST(ResumeJournal, RecordsTheBuildsThatComputedARun) {
   // A state saved by one build and resumed by another carries both, oldest first; a state
   // saved before builds were recorded counts as "unrecorded".
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / "bedtwin-journal-builds";
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-journal-builds-" + std::to_string(::getpid()));
   fs::remove_all(dir);
   Settings s;
   s.dt = 1e-6;
@@ -621,7 +623,7 @@ TEST(ResumeJournal, RecordsTheBuildsThatComputedARun) {
   sys.add_sphere(Vec3::Zero(), 0.01, 0);
   const nlohmann::json identity{{"case", 1}};
   const std::string me = bedtwin::dem::build_id();
-  EXPECT_NE(me.find('.'), std::string::npos) << me;  // the version at least
+  EXPECT_NE(me.find('+'), std::string::npos) << me;  // version+commit, or version+unknown
   {
     bedtwin::dem::ResumeJournal j(dir.string(), "test", identity, "inputs");
     EXPECT_TRUE(j.load().is_null());
