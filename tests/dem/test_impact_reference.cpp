@@ -152,15 +152,7 @@ using bedtwin::dem::ObliqueImpact;
 using bedtwin::dem::solve_oblique_impact;
 
 ObliqueImpact damped_alumina(double vn, double vt, double e) {
-  const double youngs = 3.8e11, nu = 0.23, rho = 4000.0, r = 2.55e-3;
-  const double m = rho * 4.0 / 3.0 * M_PI * r * r * r;
-  ObliqueImpact p;
-  p.e_star = youngs / (2.0 * (1.0 - nu * nu));
-  p.g_star = youngs / (2.0 * (1.0 + nu)) / (2.0 * (2.0 - nu));
-  p.r_star = r;
-  p.mu = 0.092;
-  p.a = {1.0 / m, 1.0 / (0.4 * m * r * r), r, vt, 0.0};
-  p.vn = vn;
+  ObliqueImpact p = alumina(vn, vt);
   p.beta = bedtwin::dem::restitution_beta(e);
   return p;
 }
