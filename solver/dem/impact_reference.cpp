@@ -90,8 +90,8 @@ struct Model {
   bool separated(const State& y) const { return y[kOverlap] < 0.0 && y[kRate] < 0.0; }
   // A damped contact sliding in direction s sticks again once the slip has reversed while the
   // limit is open. Where the limit closes faster than a sticking force can follow, the contact
-  // then alternates between sliding for no time and sticking for ever shorter times (the DEM's
-  // step does the same); the alternation's mean force is the limit.
+  // then alternates between sliding for no time and sticking for ever shorter times, and where
+  // such a run is cut decides digits of the rebound (impact_reference.h).
   bool sticks_again(const State& y, double s) const {
     const double v = slip(y), lim = limit(y);
     return s * v < 0.0 && lim > 0.0 && tangential_dashpot(y[kOverlap]) * std::abs(v) >= p.stick_margin * lim;
