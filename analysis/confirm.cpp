@@ -37,7 +37,6 @@ json scene_with_extension(const json& scene, const Extensions& e, Extensions& se
   };
   if (e.breakage) refuse("breakage", "its stones do not break");
   if (e.usp_viscoelastic) refuse("usp_viscoelastic", "its pad is linear elastic");
-  if (e.actuator) refuse("actuator_dynamics", "its actuator delivers the command without lag");
   if (e.hanging) refuse("hanging_sleeper", "its sleeper is placed on the bed and settles onto it");
   json s = scene;
   changes = json::object();
@@ -46,6 +45,12 @@ json scene_with_extension(const json& scene, const Extensions& e, Extensions& se
     const double g0 = s["load"].value("gain", 1.0);
     s["load"]["gain"] = g0 * e.calibration_gain;
     changes["load.gain"] = {{"from", g0}, {"to", g0 * e.calibration_gain}, {"cause", "load_calibration"}};
+  }
+  if (e.actuator) {  // the actuator's first-order lag (solver/loading/actuator.h), in place of the scene's
+    if (!s.contains("load")) s["load"] = json::object();
+    const json from = s["load"].contains("lag") ? s["load"]["lag"] : json(0.0);
+    s["load"]["lag"] = e.actuator_tau;
+    changes["load.lag"] = {{"from", from}, {"to", e.actuator_tau}, {"cause", "actuator_dynamics"}};
   }
   if (e.subgrade) {  // the bed's base on the fitted subgrade, per sleeper as the reduced model has it
     const json to = {{"stiffness", e.subgrade_k}, {"damping", e.subgrade_c}, {"mass", e.subgrade_mass}};

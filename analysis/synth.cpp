@@ -219,6 +219,11 @@ SimResult coupled_run_channels(const std::string& series_csv, const loading::Loa
   for (std::size_t i = 0; i < cols.size(); ++i)
     if (cols[i] == "pointb4_displacement_m") cb = i;
   if (cb < cols.size()) r.quantity["disp_b4"] = "ballast_displacement";
+  // The oil pressure follows the hydraulics: the command, or where the scene's actuator lags, the
+  // lagged command the run writes as its own column (the calibration gain is not in it).
+  std::size_t ch = cols.size();
+  for (std::size_t i = 0; i < cols.size(); ++i)
+    if (cols[i] == "actuator_hydraulic_N") ch = i;
   double b0 = std::nan("");
   std::string line;
   double s0 = std::nan("");
@@ -234,7 +239,7 @@ SimResult coupled_run_channels(const std::string& series_csv, const loading::Loa
     if (std::isnan(s0)) s0 = v[cs];
     r.time.push_back(v[ct]);
     r.channels["F4"].push_back(v[cf]);
-    r.channels["P4"].push_back(pa_per_N * prog.force(v[ct])[1]);
+    r.channels["P4"].push_back(pa_per_N * (ch < cols.size() ? v[ch] : prog.force(v[ct])[1]));
     r.channels["acc_s4"].push_back(v[ca]);
     r.channels["set_s4"].push_back(v[cs] - s0);  // the transducer is zeroed at the start
     if (cb < cols.size()) {

@@ -16,6 +16,7 @@
 #include "solver/dem/mesh.h"
 #include "solver/dem/scene.h"
 #include "solver/dem/vtk_writer.h"
+#include "solver/loading/actuator.h"
 #include "solver/mfbd/pad.h"
 #include "solver/probes/probes.h"
 #include "solver/mfbd/vtk.h"
@@ -278,14 +279,14 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   const json lj = doc.contains("load") ? doc["load"] : json::object();
   std::optional<loading::LoadingProgram> program;
   if (doc.contains("loading")) {
-    allow(lj, "load", {"plate_half_length", "gain"});  // the program gives the force
+    allow(lj, "load", {"plate_half_length", "gain", "lag"});  // the program gives the force
     try {
       program = loading::parse_loading(doc["loading"], "loading");
     } catch (const loading::LoadingError& e) {
       throw CoupledSceneError(e.what());
     }
   } else {
-    allow(lj, "load", {"A0", "frequency", "phase", "ramp", "plate_half_length", "gain"});
+    allow(lj, "load", {"A0", "frequency", "phase", "ramp", "plate_half_length", "gain", "lag"});
   }
   const double A0 = program ? 0.0 : num(lj, "load", "A0", 0, 0.0, 1e7, true);
   const double freq = program ? 0.0 : num(lj, "load", "frequency", 0, 1e-3, 1e3, true);
@@ -295,6 +296,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // The actuator delivers `gain` times the commanded force (a pressure-to-force calibration off
   // by that factor: the diagnosis's load_calibration, docs/diagnosis.md).
   const double load_gain = num(lj, "load", "gain", 1.0, 0.1, 10.0);
+  // The actuator delivers its command through a first-order lag of time constant `lag` seconds
+  // (solver/loading/actuator.h: the diagnosis's actuator_dynamics). 0: without lag.
+  const double load_lag = num(lj, "load", "lag", 0.0, 0.0, 1.0);
 
   const json& cj = doc["coupling"];
   allow(cj, "coupling",
@@ -618,11 +622,15 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   if ((!half && plate_nodes[0].empty()) || plate_nodes[1].empty())
     fail("load.plate_half_length", "no top nodes under the loading plates; refine the mesh");
-  auto load_at = [&](double t) {
-    if (program) return load_gain * program->force(t)[static_cast<std::size_t>(actuator)];
+  auto command_at = [&](double t) {
+    if (program) return program->force(t)[static_cast<std::size_t>(actuator)];
     const double r = ramp > 0 ? std::min(1.0, t / ramp) : 1.0;
-    return load_gain * r * 0.5 * A0 * (std::sin(2 * M_PI * freq * t + phase) + 1.0);
+    return r * 0.5 * A0 * (std::sin(2 * M_PI * freq * t + phase) + 1.0);
   };
+  // The hydraulics: the force the actuator's oil pressure stands for, the command through the
+  // actuator's lag on the grid of MFBD steps; the calibration gain scales what reaches the sleeper.
+  loading::FirstOrderLag hydraulics(command_at, load_lag, sys.settings().dt * co.substeps);
+  auto load_at = [&](double t) { return load_gain * hydraulics(t); };
   body.set_load([&](double t) {
     Vec F = Vec::Zero(n);
     const double total = load_at(t);
@@ -778,6 +786,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                     {"base", {{"stiffness_N_per_m", floor.stiffness}, {"damping_Ns_per_m", floor.damping}, {"mass_kg", floor.mass}}}};
     sum.columns.push_back({"base_displacement", "m"});
   }
+  // With a lag, the force the oil pressure stands for (the whole actuator's, before the gain and
+  // the load share) is its own column: a bench log reads P4 from it (analysis/synth.cpp).
+  if (load_lag > 0) sum.columns.push_back({"actuator_hydraulic", "N"});
   const double fe_dt = sys.settings().dt * co.substeps;
   // Peaks from 0.5 s on, as the study reports accelerations; over the whole of a shorter run.
   const double peaks_after = static_cast<double>(steps) * fe_dt > 0.5 ? 0.5 : 0.0;
@@ -875,6 +886,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       csv << "," << fmt17(ub);
       base_down_max = std::max(base_down_max, -ub);
     }
+    if (load_lag > 0) csv << "," << fmt17(hydraulics(t));
     csv << "\n" << std::flush;
     last_t = t;
     sum.final_settlement = settle;

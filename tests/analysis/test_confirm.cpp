@@ -11,6 +11,7 @@
 
 #include "analysis/benchlog.h"
 #include "analysis/confirm.h"
+#include "analysis/synth.h"
 #include "solver/common/atomic_file.h"
 #include "solver/coupling/scene.h"
 #include "solver/probes/probes.h"
@@ -71,6 +72,98 @@ TEST(Confirm, SceneLoadGainScalesTheDeliveredForce) {
   }
 }
 
+// The scene's load.lag delivers the command through the actuator's first-order lag: every sample
+// of the actuator load equals the closed form of τy' + y = ½A0[sin(2πft + φ) + 1] from
+// y(0) = u(0) (1e-6 of A0: the lag's grid is the MFBD step), the hydraulics column carries the
+// same force (gain 1), and the attenuation shows against the command. Bad values are refused
+// naming the key.
+TEST(Confirm, SceneLoadLagDelaysTheDeliveredForce) {
+  json scene = tiny_scene();
+  const double tau = 0.004;
+  scene["load"]["lag"] = tau;
+  scene["load"]["ramp"] = 0.0;
+  scene["load"]["frequency"] = 50.0;  // a third of a cycle in the tiny run's 600 MFBD steps (6 ms)
+  scene["load"]["A0"] = 2000.0;       // without a ramp: the load the tiny bed takes at once
+  scene["coupling"]["steps"] = 600;
+  scene["output"] = {{"every", 10}, {"vtu", false}};
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-lag-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  coupling::CoupledRunOptions o;
+  o.out_dir = dir.string();
+  coupling::run_coupled_scene(scene, BEDTWIN_SOURCE_DIR, o);
+  std::ifstream in(dir / "series.csv");
+  std::string line;
+  std::getline(in, line);
+  ASSERT_EQ(line.rfind("time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N", 0), 0u) << line;
+  ASSERT_NE(line.find(",actuator_hydraulic_N"), std::string::npos) << line;
+  const json& l = scene["load"];
+  const double A0 = l["A0"], w = 2 * M_PI * l["frequency"].get<double>(), phase = l["phase"], wt = w * tau;
+  auto lagged = [&](double t) {
+    const double d = 1 + wt * wt, s0 = (std::sin(phase) - wt * std::cos(phase)) / d;
+    return 0.5 * A0 * (1 + (std::sin(w * t + phase) - wt * std::cos(w * t + phase)) / d + (std::sin(phase) - s0) * std::exp(-t / tau));
+  };
+  int rows = 0;
+  double lag_seen = 0;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string c;
+    std::vector<double> v;
+    while (std::getline(ss, c, ',')) v.push_back(std::stod(c));
+    const double t = v[0];
+    EXPECT_NEAR(v[3], lagged(t), 1e-6 * A0) << "t = " << t;
+    EXPECT_EQ(v.back(), v[3]);  // no gain, the whole actuator on this full-width sleeper
+    lag_seen = std::max(lag_seen, std::abs(v[3] - 0.5 * A0 * (std::sin(w * t + phase) + 1)));
+    ++rows;
+  }
+  EXPECT_GE(rows, 50);
+  EXPECT_GT(lag_seen, 0.1 * A0);  // the lag is far from the command at 50 Hz and 4 ms
+  fs::remove_all(dir);
+  for (const json& bad : {json(-0.01), json(2.0), json("0.03")}) {
+    json s = tiny_scene();
+    s["load"]["lag"] = bad;
+    coupling::CoupledRunOptions dry;
+    dry.dry_run = true;
+    try {
+      coupling::run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
+      ADD_FAILURE() << "lag " << bad.dump() << " accepted";
+    } catch (const coupling::CoupledSceneError& e) {
+      EXPECT_NE(std::string(e.what()).find("load.lag"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// A bench log's oil pressure from a coupled run follows the run's hydraulics where its actuator
+// lags (the actuator_hydraulic_N column) and the program's command where it does not; the force
+// channel is the delivered load either way.
+TEST(Confirm, TheLogsOilPressureFollowsTheLaggedHydraulics) {
+  const json program = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/examples/programs/bench-coupled-40kN.json"));
+  const loading::LoadingProgram prog = loading::parse_loading(program["loading"], "loading");
+  const double pa_per_N = prog.pressure_for_force(prog.main_stage()->amplitude_N) * 1e6 / prog.main_stage()->amplitude_N;
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-p4-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  for (const bool lagged : {false, true}) {
+    {
+      std::ofstream out(dir / "series.csv");
+      out << "time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N,bed_reaction_N" << (lagged ? ",actuator_hydraulic_N" : "") << "\n";
+      for (int k = 0; k < 40; ++k) {
+        const double t = 0.01 * k;
+        out << t << ",0,0," << 0.9 * (1000.0 + k) << ",0";
+        if (lagged) out << "," << 1000.0 + k;
+        out << "\n";
+      }
+    }
+    const SimResult r = coupled_run_channels((dir / "series.csv").string(), prog);
+    ASSERT_EQ(r.channels.at("P4").size(), 40u);
+    for (int k = 0; k < 40; ++k) {
+      const double t = 0.01 * k;
+      EXPECT_DOUBLE_EQ(r.channels.at("F4")[static_cast<std::size_t>(k)], 0.9 * (1000.0 + k));
+      const double expected = pa_per_N * (lagged ? 1000.0 + k : prog.force(t)[1]);
+      EXPECT_NEAR(r.channels.at("P4")[static_cast<std::size_t>(k)], expected, 1e-9 * std::abs(expected) + 1e-9) << "t = " << t;
+    }
+  }
+  fs::remove_all(dir);
+}
+
 // A calibration gain goes into the scene (on top of a gain it has), a subgrade under the bed's
 // base, the sensor-side causes go to the readings, and a cause the coupled scene cannot carry is refused by name.
 TEST(Confirm, TheSceneCarriesWhatItCanAndRefusesTheRest) {
@@ -97,11 +190,19 @@ TEST(Confirm, TheSceneCarriesWhatItCanAndRefusesTheRest) {
   EXPECT_EQ(with_subgrade["subgrade"], (json{{"stiffness", 80e6}, {"damping", 40e3}, {"mass", 500.0}}));
   EXPECT_EQ(changes["subgrade"]["cause"], "subgrade");
   EXPECT_EQ(with_subgrade["bed"], scene["bed"]);
-  for (const char* cause : {"breakage", "usp_viscoelastic", "actuator_dynamics", "hanging_sleeper"}) {
+  // An actuator lag becomes the scene's load.lag, in seconds.
+  Extensions act;
+  act.actuator = true, act.actuator_tau = 0.031;
+  const json with_lag = scene_with_extension(scene, act, sensors, changes);
+  EXPECT_EQ(with_lag["load"]["lag"].get<double>(), 0.031);
+  EXPECT_EQ(changes["load.lag"]["cause"], "actuator_dynamics");
+  EXPECT_EQ(changes["load.lag"]["from"].get<double>(), 0.0);
+  EXPECT_EQ(with_lag["load"]["gain"], scene["load"]["gain"]);
+  EXPECT_EQ(with_lag["bed"], scene["bed"]);
+  for (const char* cause : {"breakage", "usp_viscoelastic", "hanging_sleeper"}) {
     Extensions x;
     x.breakage = std::string(cause) == "breakage";
     x.usp_viscoelastic = std::string(cause) == "usp_viscoelastic";
-    x.actuator = std::string(cause) == "actuator_dynamics";
     x.hanging = std::string(cause) == "hanging_sleeper";
     try {
       scene_with_extension(scene, x, sensors, changes);
