@@ -234,4 +234,52 @@ ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program,
   return r;
 }
 
+json CandidatesConfirmation::to_json() const {
+  json c = json::array();
+  for (const auto& k : candidates) {
+    json e{{"name", k.name}, {"carried", k.carried}};
+    if (k.carried)
+      e["confirmation"] = k.result.to_json();
+    else
+      e["why_not"] = k.why_not;
+    c.push_back(e);
+  }
+  return {{"candidates", c}, {"supported", supported.empty() ? json() : json(supported)}};
+}
+
+CandidatesConfirmation confirm_candidates(const BenchLog& log, const json& program,
+                                          const std::vector<std::pair<std::string, Extensions>>& candidates, const json& scene,
+                                          const std::string& scene_dir, const ConfirmOptions& o) {
+  if (o.out_dir.empty()) throw std::invalid_argument("confirm: an output folder is needed");
+  if (candidates.empty()) throw std::invalid_argument("confirm: no candidate causes to confirm");
+  CandidatesConfirmation r;
+  // Which candidates the scene carries is known before anything runs.
+  for (const auto& [name, e] : candidates) {
+    CandidateConfirmation k;
+    k.name = name;
+    try {
+      Extensions sensors;
+      json changes;
+      scene_with_extension(scene, e, sensors, changes);
+      k.carried = true;
+    } catch (const std::invalid_argument& err) {
+      k.why_not = err.what();
+    }
+    r.candidates.push_back(std::move(k));
+  }
+  ConfirmOptions oc = o;
+  double best = 0.0;
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    CandidateConfirmation& k = r.candidates[i];
+    if (!k.carried) continue;
+    oc.out_dir = (fs::path(o.out_dir) / k.name).string();
+    k.result = confirm_in_coupled_model(log, program, candidates[i].second, scene, scene_dir, oc);
+    oc.base_run = k.result.base_run;  // one base run for all
+    if (k.result.reduction() > best) best = k.result.reduction(), r.supported = k.name;
+  }
+  fs::create_directories(o.out_dir);
+  write_file_atomic((fs::path(o.out_dir) / "confirm.json").string(), r.to_json().dump(2) + "\n");
+  return r;
+}
+
 }  // namespace bedtwin::analysis

@@ -5,9 +5,10 @@
 // scene as it is) and after (the scene with the fitted extension).
 //
 // What the coupled scene can carry today: load_calibration (the actuator delivers gain × the
-// commanded force, scene `load.gain`) and the sensor-side causes (accelerometer_mount,
-// transducer_drift: applied to the coupled run's readings, no new run). Any other cause is
-// refused, naming it and what the scene lacks for it.
+// commanded force, scene `load.gain`), actuator_dynamics (its first-order lag, `load.lag`),
+// subgrade (the bed's base on a mass, spring and dashpot, `subgrade`) and the sensor-side causes
+// (accelerometer_mount, transducer_drift: applied to the coupled run's readings, no new run).
+// Any other cause is refused, naming it and what the scene lacks for it.
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -51,5 +52,24 @@ json scene_with_extension(const json& scene, const Extensions& e, Extensions& se
 // the folder relative paths in the scene are read from.
 ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program, const Extensions& e, const json& scene,
                                        const std::string& scene_dir, const ConfirmOptions& o);
+
+// An ambiguous diagnosis names two causes the log cannot tell apart on the reduced model. The
+// coupled model can: each candidate it carries is run in it (OUT/NAME, sharing one base run),
+// and the one that brings the coupled model nearest the log is the one the coupled model
+// supports. A candidate the scene cannot carry is listed with why.
+struct CandidateConfirmation {
+  std::string name;
+  bool carried = false;
+  std::string why_not;  // not carried: what the coupled scene lacks
+  ConfirmResult result;
+};
+struct CandidatesConfirmation {
+  std::vector<CandidateConfirmation> candidates;
+  std::string supported;  // the carried candidate with the largest reduction, if it lowers the NRMSE; else empty
+  json to_json() const;
+};
+CandidatesConfirmation confirm_candidates(const BenchLog& log, const json& program,
+                                          const std::vector<std::pair<std::string, Extensions>>& candidates, const json& scene,
+                                          const std::string& scene_dir, const ConfirmOptions& o);
 
 }  // namespace bedtwin::analysis

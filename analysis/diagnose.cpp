@@ -258,6 +258,13 @@ json compare_log(const BenchLog& log, const json& program, const ModelParameters
           {"channels", cmp.metrics(sim, sc.shift, all)}};
 }
 
+Extensions Diagnosis::extension_of(const CauseFit& fit) const {
+  Extensions e;
+  if (const Cause* c = find_cause(fit.name)) c->apply(e, fit.values, fit.variant);
+  e.drift_t0 = extensions.drift_t0;  // the log's start, as every extension of this diagnosis has it
+  return e;
+}
+
 json Diagnosis::to_json() const {
   json causes = json::array();
   for (const auto& c : chosen) {
@@ -278,8 +285,10 @@ json Diagnosis::to_json() const {
   json cands = json::array();
   for (const auto& c : ranked) {
     json e = c.parameters_json();
+    json held = json::object();  // per channel (the base model's: gain.channels)
+    for (const auto& [ch, v] : c.held_nrmse) held[ch] = v;
     cands.push_back({{"name", c.name}, {"parameters", e["parameters"]}, {"uncertainty", e["uncertainty"]}, {"train_cost", c.J_train}, {"train_G", c.G_train}, {"heldout_G", c.G_held},
-                     {"heldout_cost", c.J_held}, {"aic", c.aic}, {"delta_aic", c.delta_aic}, {"evaluations", c.evaluations}});
+                     {"heldout_cost", c.J_held}, {"heldout_nrmse", held}, {"aic", c.aic}, {"delta_aic", c.delta_aic}, {"evaluations", c.evaluations}});
   }
   json per = json::object();
   for (const auto& [ch, b] : base_held) {

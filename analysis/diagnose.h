@@ -62,6 +62,7 @@ struct Diagnosis {
   std::string separating_measurement;  // ambiguous: what would tell the causes apart
   json comparison_before, comparison_after;  // held-out metrics
   Extensions extensions;               // the fitted extension(s)
+  Extensions extension_of(const CauseFit& fit) const;  // one fitted cause alone (an ambiguous verdict's either)
   json to_json() const;
 };
 

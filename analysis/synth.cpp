@@ -9,6 +9,7 @@
 
 #include "analysis/causes.h"
 #include "analysis/signal.h"
+#include "solver/common/atomic_file.h"
 
 namespace bedtwin::analysis {
 
@@ -224,6 +225,18 @@ SimResult coupled_run_channels(const std::string& series_csv, const loading::Loa
   std::size_t ch = cols.size();
   for (std::size_t i = 0; i < cols.size(); ++i)
     if (cols[i] == "actuator_hydraulic_N") ch = i;
+  // The force of the whole actuator: a half-width bed's run carries half of it (its summary's
+  // load_share; a run without a summary yet is taken as a whole sleeper's).
+  double load_share = 1.0;
+  const std::filesystem::path summary = std::filesystem::path(series_csv).parent_path() / "summary.json";
+  if (std::filesystem::exists(summary)) {
+    try {
+      const json sj = json::parse(read_file(summary.string()));
+      if (sj.contains("load_share") && sj["load_share"].is_number() && sj["load_share"].get<double>() > 0) load_share = sj["load_share"];
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(summary.string() + ": not a readable coupled run summary (" + e.what() + ")");
+    }
+  }
   double b0 = std::nan("");
   std::string line;
   double s0 = std::nan("");
@@ -238,7 +251,7 @@ SimResult coupled_run_channels(const std::string& series_csv, const loading::Loa
     if (v.size() != cols.size()) throw std::invalid_argument(series_csv + ": a row with " + std::to_string(v.size()) + " cells");
     if (std::isnan(s0)) s0 = v[cs];
     r.time.push_back(v[ct]);
-    r.channels["F4"].push_back(v[cf]);
+    r.channels["F4"].push_back(v[cf] / load_share);
     r.channels["P4"].push_back(pa_per_N * (ch < cols.size() ? v[ch] : prog.force(v[ct])[1]));
     r.channels["acc_s4"].push_back(v[ca]);
     r.channels["set_s4"].push_back(v[cs] - s0);  // the transducer is zeroed at the start

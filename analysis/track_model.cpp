@@ -262,7 +262,10 @@ SimResult simulate(const ModelParameters& p, const Extensions& e, const loading:
   std::mt19937_64 rng(o.ripple_seed);
   std::normal_distribution<double> normal(0.0, 1.0);
   std::array<double, 3> hyd{0, 0, 0}, ripple{0, 0, 0};
-  const double lag = e.actuator && e.actuator_tau > 0 ? 1.0 - std::exp(-dt / e.actuator_tau) : 1.0;
+  // The actuator's first-order lag, exact for a command linear over each step as the coupled
+  // scene's load.lag solves it (solver/loading/actuator.h), so a fitted τ means the same in both.
+  const double tau = e.actuator && e.actuator_tau > 0 ? e.actuator_tau : 0.0;
+  const double lag = tau > 0 ? -std::expm1(-dt / tau) : 1.0;  // 1 − e^{−dt/τ}
   const double gain = e.calibration ? e.calibration_gain : 1.0;
   // Under a recalibrated load the settlement law takes the fitted exponent n in place of the
   // model's: the gain scales the settlement by gain^n. (Where the cycles' peak P differs from
@@ -273,6 +276,7 @@ SimResult simulate(const ModelParameters& p, const Extensions& e, const loading:
   const auto* main = prog.main_stage();
   const double pa_per_N = main ? prog.pressure_for_force(main->amplitude_N) * 1e6 / main->amplitude_N : 0.0;
   hyd = prog.force(o.t_start);  // the hydraulics start settled on the command
+  std::array<double, 3> cmd_prev = hyd;
 
   SimResult r;
   r.quantity = {{"F3", "force"}, {"F4", "force"}, {"F5", "force"}, {"P4", "oil_pressure"}, {"acc_s4", "acceleration"},
@@ -317,7 +321,8 @@ SimResult simulate(const ModelParameters& p, const Extensions& e, const loading:
       const bool loading_now = t >= 0.0 && t < prog.duration() && st.type != "rest";
       const double rms = loading_now ? p.ripple_fraction * st.amplitude_N : 0.0;
       for (int k = 0; k < 3; ++k) {
-        hyd[k] += (cmd[k] - hyd[k]) * lag;
+        hyd[k] = cmd[k] - (cmd[k] - cmd_prev[k]) / dt * tau * lag + (hyd[k] - cmd_prev[k]) * (1.0 - lag);
+        cmd_prev[k] = cmd[k];
         ripple[k] = alpha * ripple[k] + (1.0 - alpha) * ripple_scale * rms * normal(rng);
       }
       f = fg;

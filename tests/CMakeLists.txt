@@ -106,7 +106,8 @@ set_tests_properties(cli_refuses_a_held_folder PROPERTIES PASS_REGULAR_EXPRESSIO
 add_test(NAME cli_couple_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume.sh $<TARGET_FILE:bedtwin>
          ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/couple-resume)
 set_tests_properties(cli_couple_resumes PROPERTIES PASS_REGULAR_EXPRESSION "the same series")
-# The same with monitoring points of the scene's own: a resumed run keeps their stones and zero.
+# The same with monitoring points of the scene's own and a lagging actuator (load.lag, load.gain):
+# a resumed run keeps their stones and zero, and the lagged force, to the bit.
 add_test(NAME cli_couple_with_points_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume.sh $<TARGET_FILE:bedtwin>
          ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny-points.json ${CMAKE_BINARY_DIR}/test-out/couple-points-resume)
 set_tests_properties(cli_couple_with_points_resumes PROPERTIES PASS_REGULAR_EXPRESSION "the same series")

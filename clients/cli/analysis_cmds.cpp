@@ -194,9 +194,8 @@ int run_confirm(const Options& o) {
   const json program = program_of(o);
   const analysis::Diagnosis r = analysis::diagnose(log, program, d);
   if (!o.quiet) std::cerr << "\n" << r.summary << "\n\n";
-  if (r.verdict != "cause" || r.chosen.empty()) {
-    std::cerr << "bedtwin: nothing to confirm: the diagnosis named no cause (verdict " << r.verdict
-              << (r.verdict == "ambiguous" ? "; " + r.separating_measurement + " would tell the candidates apart" : std::string()) << ")\n";
+  if ((r.verdict != "cause" && r.verdict != "ambiguous") || r.chosen.empty()) {
+    std::cerr << "bedtwin: nothing to confirm: the diagnosis named no cause (verdict " << r.verdict << ")\n";
     return 1;
   }
   analysis::ConfirmOptions co;
@@ -216,19 +215,48 @@ int run_confirm(const Options& o) {
       std::cerr << fmt::format("  {} run: {} {}/{} ({:.1f} %), t = {:.4g} s\n", run, phase, k, n, 100.0 * k / n, t);
     };
   analysis::ConfirmResult c;
+  analysis::CandidatesConfirmation cc;
   try {
-    c = analysis::confirm_in_coupled_model(log, program, r.extensions, scene, ".", co);
+    if (r.verdict == "ambiguous") {  // the coupled model tries each candidate it carries
+      std::vector<std::pair<std::string, analysis::Extensions>> candidates;
+      for (const auto& f : r.chosen) candidates.emplace_back(f.name, r.extension_of(f));
+      cc = analysis::confirm_candidates(log, program, candidates, scene, ".", co);
+    } else {
+      c = analysis::confirm_in_coupled_model(log, program, r.extensions, scene, ".", co);
+    }
   } catch (const coupling::CoupledRunStopped& e) {
     std::cerr << "bedtwin: " << e.what() << "; run the same command again to continue\n";
     return dem::kExitCheckpointed;
   } catch (const coupling::CoupledSceneError& e) {
     throw std::invalid_argument(std::string("scene file '") + o.scene + "' with the named cause: " + e.what());
   }
-  json j = c.to_json();
+  json j = r.verdict == "ambiguous" ? cc.to_json() : c.to_json();
   j["diagnosis"] = {{"verdict", r.verdict}, {"summary", r.summary}, {"extension", r.extensions.to_json()},
                     {"reduced_model_gain", {{"heldout_nrmse_before", std::sqrt(r.base_J_held)}, {"heldout_nrmse_after", std::sqrt(r.final_J_held)}}}};
+  if (r.verdict == "ambiguous") j["diagnosis"]["separating_measurement"] = r.separating_measurement;
   if (o.json_out) {
     std::cout << j.dump(2) << "\n";
+    return kOk;
+  }
+  if (r.verdict == "ambiguous") {
+    fmt::print("verdict     ambiguous on the reduced model: {}\n", r.summary);
+    for (const auto& k : cc.candidates) {
+      if (!k.carried) {
+        fmt::print("candidate   {}: not run ({})\n", k.name, k.why_not);
+        continue;
+      }
+      const auto& x = k.result;
+      for (const auto& [key, v] : x.scene_changes.items()) fmt::print("candidate   {}: scene {}: {} → {}\n", k.name, key, v["from"].dump(), v["to"].dump());
+      for (const auto& [key, v] : x.sensor_effects.items()) fmt::print("candidate   {}: readings {} {}\n", k.name, key, v.dump());
+      fmt::print("            coupled held-out NRMSE {:.3f} → {:.3f} ({:.1f} % {}), runs base {}, extended {}\n", std::sqrt(x.J_before),
+                 std::sqrt(x.J_after), 100.0 * std::abs(x.reduction()), x.reduction() >= 0 ? "lower" : "higher", x.base_run, x.extended_run);
+      for (const auto& [ch, g] : x.to_json()["channels"].items())
+        fmt::print("            {:<8} {:.3f} → {:.3f}\n", ch, g["heldout_nrmse_before"].get<double>(), g["heldout_nrmse_after"].get<double>());
+      for (const auto& w : x.warnings) fmt::print("warning     {}\n", w);
+    }
+    fmt::print("supported   {}\n", cc.supported.empty() ? "none of the candidates the coupled scene carries lowers its NRMSE"
+                                                          : cc.supported + " (the coupled model nearest the log)");
+    fmt::print("written     {}\n", (fs::path(o.out) / "confirm.json").string());
     return kOk;
   }
   fmt::print("verdict     {} ({})\n", r.verdict, r.extensions.to_json().dump());

@@ -33,21 +33,22 @@ void FirstOrderLag::advance() {
 
 double FirstOrderLag::operator()(double t) {
   if (tau_ == 0.0) return u_(t);
-  if (!(t >= 0.0)) throw std::invalid_argument("actuator lag: asked at t = " + std::to_string(t) + " s, before the start");
-  // A time within rounding of a grid point is that grid point, so a step time accumulated by
-  // the integrator and one computed as k·h give the same force.
+  if (!(t >= 0.0) || !std::isfinite(t) || t / h_ > 1e15)
+    throw std::invalid_argument("actuator lag: asked at t = " + std::to_string(t) + " s, outside [0, 1e15 steps]");
+  // A time within a millionth of a step of a grid point is that grid point, so a step time
+  // summed by the integrator and one computed as k·h give the same force.
   const double x = t / h_;
   std::int64_t k = static_cast<std::int64_t>(std::floor(x));
   const double nearest = std::round(x);
-  const bool on_grid = std::abs(x - nearest) <= 1e-9 * std::max(1.0, nearest);
+  const bool on_grid = std::abs(x - nearest) <= 1e-6;
   if (on_grid) k = static_cast<std::int64_t>(nearest);
   if (k < k_) restart();
   while (k_ < k) advance();
   if (on_grid) return yk_;
   const double s = t - static_cast<double>(k_) * h_;
   const double u1 = u_(static_cast<double>(k_ + 1) * h_);
-  const double m = (u1 - uk_) / h_, e = std::exp(-s / tau_);
-  return uk_ + m * s - m * tau_ * (1.0 - e) + (yk_ - uk_) * e;
+  const double m = (u1 - uk_) / h_, g = -std::expm1(-s / tau_);
+  return uk_ + m * s - m * tau_ * g + (yk_ - uk_) * (1.0 - g);
 }
 
 }  // namespace bedtwin::loading

@@ -8,7 +8,10 @@
 //
 // The equation is solved exactly for a command taken linear between the points of a fixed grid
 // t_k = k·h. The value at t depends on t alone, not on which times were asked before: a run
-// resumed at any step gets the same force, bit for bit, as the run that went through.
+// resumed at any step gets the same force, bit for bit, as the run that went through. A time
+// within 1e-6 of a step of a grid point is taken as that point (a step time summed by an
+// integrator drifts off k·h by rounding); further off, the force between grid points is exact
+// too and continuous.
 #include <cstdint>
 #include <functional>
 

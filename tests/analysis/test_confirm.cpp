@@ -23,6 +23,43 @@ namespace fs = std::filesystem;
 
 json tiny_scene() { return json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json")); }
 
+// Runs `scene` into a fresh temporary folder and returns its series: the header line, then the rows.
+std::pair<std::string, std::vector<std::vector<double>>> run_series(const json& scene, const std::string& tag) {
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-" + tag + "-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  coupling::CoupledRunOptions o;
+  o.out_dir = dir.string();
+  coupling::run_coupled_scene(scene, BEDTWIN_SOURCE_DIR, o);
+  std::ifstream in(dir / "series.csv");
+  std::string header, line;
+  std::getline(in, header);
+  std::vector<std::vector<double>> rows;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string c;
+    rows.emplace_back();
+    while (std::getline(ss, c, ',')) rows.back().push_back(std::stod(c));
+  }
+  fs::remove_all(dir);
+  return {header, rows};
+}
+
+// Each of `bad` as load.KEY of the tiny scene is refused, naming load.KEY.
+void expect_load_key_refused(const std::string& key, const std::vector<json>& bad) {
+  for (const json& b : bad) {
+    json s = tiny_scene();
+    s["load"][key] = b;
+    coupling::CoupledRunOptions dry;
+    dry.dry_run = true;
+    try {
+      coupling::run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
+      ADD_FAILURE() << key << " " << b.dump() << " accepted";
+    } catch (const coupling::CoupledSceneError& e) {
+      EXPECT_NE(std::string(e.what()).find("load." + key), std::string::npos) << e.what();
+    }
+  }
+}
+
 // The scene's load.gain multiplies the actuator force the sleeper receives: every sample of the
 // actuator load equals gain · ½A0[sin(2πft + φ) + 1] · min(1, t/ramp) (Eq. 11) to rounding.
 TEST(Confirm, SceneLoadGainScalesTheDeliveredForce) {
@@ -30,24 +67,13 @@ TEST(Confirm, SceneLoadGainScalesTheDeliveredForce) {
   scene["load"]["gain"] = 1.25;
   scene["coupling"]["steps"] = 600;
   scene["output"] = {{"every", 50}, {"vtu", false}};
-  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-gain-" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  coupling::CoupledRunOptions o;
-  o.out_dir = dir.string();
-  coupling::run_coupled_scene(scene, BEDTWIN_SOURCE_DIR, o);
-  std::ifstream in(dir / "series.csv");
-  std::string line;
-  std::getline(in, line);
-  ASSERT_EQ(line.rfind("time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N", 0), 0u) << line;
+  const auto [header, series] = run_series(scene, "gain");
+  ASSERT_EQ(header.rfind("time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N", 0), 0u) << header;
   const json& l = scene["load"];
   const double A0 = l["A0"], f = l["frequency"], phase = l["phase"], ramp = l["ramp"];
   int rows = 0;
   double max_load = 0;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string c;
-    std::vector<double> v;
-    while (std::getline(ss, c, ',')) v.push_back(std::stod(c));
+  for (const auto& v : series) {
     const double t = v[0];
     const double expected = 1.25 * std::min(1.0, t / ramp) * 0.5 * A0 * (std::sin(2 * M_PI * f * t + phase) + 1.0);
     EXPECT_NEAR(v[3], expected, 1e-9 * A0) << "t = " << t;
@@ -56,46 +82,30 @@ TEST(Confirm, SceneLoadGainScalesTheDeliveredForce) {
   }
   EXPECT_GE(rows, 12);
   EXPECT_GT(max_load, 0.0);
-  fs::remove_all(dir);
   // Out of range or not a number: refused, naming the key.
-  for (const json& bad : {json(0.0), json(-1.0), json("1.2")}) {
-    json s = tiny_scene();
-    s["load"]["gain"] = bad;
-    coupling::CoupledRunOptions dry;
-    dry.dry_run = true;
-    try {
-      coupling::run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
-      ADD_FAILURE() << "gain " << bad.dump() << " accepted";
-    } catch (const coupling::CoupledSceneError& e) {
-      EXPECT_NE(std::string(e.what()).find("load.gain"), std::string::npos) << e.what();
-    }
-  }
+  expect_load_key_refused("gain", {json(0.0), json(-1.0), json("1.2")});
 }
 
 // The scene's load.lag delivers the command through the actuator's first-order lag: every sample
 // of the actuator load equals the closed form of τy' + y = ½A0[sin(2πft + φ) + 1] from
-// y(0) = u(0) (1e-6 of A0: the lag's grid is the MFBD step), the hydraulics column carries the
-// same force (gain 1), and the attenuation shows against the command. Bad values are refused
+// y(0) = u(0), times the gain (1e-6 of A0: the lag's grid is the MFBD step), the hydraulics
+// column carries the lagged command without the gain, and the lag shows against the command. Bad values are refused
 // naming the key.
 TEST(Confirm, SceneLoadLagDelaysTheDeliveredForce) {
   json scene = tiny_scene();
   const double tau = 0.004;
   scene["load"]["lag"] = tau;
+  scene["load"]["gain"] = 0.9;
   scene["load"]["ramp"] = 0.0;
   scene["load"]["frequency"] = 50.0;  // a third of a cycle in the tiny run's 600 MFBD steps (6 ms)
   scene["load"]["A0"] = 2000.0;       // without a ramp: the load the tiny bed takes at once
+  scene["bed"]["dt"] = 5e-6, scene["bed"]["steps"] = 6000;  // the same settling time
+  scene["coupling"]["substeps"] = 2;                        // the lag's grid is the MFBD step, two DEM steps
   scene["coupling"]["steps"] = 600;
   scene["output"] = {{"every", 10}, {"vtu", false}};
-  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-lag-" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  coupling::CoupledRunOptions o;
-  o.out_dir = dir.string();
-  coupling::run_coupled_scene(scene, BEDTWIN_SOURCE_DIR, o);
-  std::ifstream in(dir / "series.csv");
-  std::string line;
-  std::getline(in, line);
-  ASSERT_EQ(line.rfind("time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N", 0), 0u) << line;
-  ASSERT_NE(line.find(",actuator_hydraulic_N"), std::string::npos) << line;
+  const auto [header, series] = run_series(scene, "lag");
+  ASSERT_EQ(header.rfind("time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N", 0), 0u) << header;
+  ASSERT_NE(header.find(",actuator_hydraulic_N"), std::string::npos) << header;
   const json& l = scene["load"];
   const double A0 = l["A0"], w = 2 * M_PI * l["frequency"].get<double>(), phase = l["phase"], wt = w * tau;
   auto lagged = [&](double t) {
@@ -104,37 +114,21 @@ TEST(Confirm, SceneLoadLagDelaysTheDeliveredForce) {
   };
   int rows = 0;
   double lag_seen = 0;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string c;
-    std::vector<double> v;
-    while (std::getline(ss, c, ',')) v.push_back(std::stod(c));
+  for (const auto& v : series) {
     const double t = v[0];
-    EXPECT_NEAR(v[3], lagged(t), 1e-6 * A0) << "t = " << t;
-    EXPECT_EQ(v.back(), v[3]);  // no gain, the whole actuator on this full-width sleeper
-    lag_seen = std::max(lag_seen, std::abs(v[3] - 0.5 * A0 * (std::sin(w * t + phase) + 1)));
+    EXPECT_NEAR(v[3], 0.9 * lagged(t), 1e-6 * A0) << "t = " << t;
+    EXPECT_NEAR(v.back(), lagged(t), 1e-6 * A0) << "t = " << t;  // the hydraulics: without the gain
+    lag_seen = std::max(lag_seen, std::abs(v.back() - 0.5 * A0 * (std::sin(w * t + phase) + 1)));
     ++rows;
   }
   EXPECT_GE(rows, 50);
   EXPECT_GT(lag_seen, 0.1 * A0);  // the lag is far from the command at 50 Hz and 4 ms
-  fs::remove_all(dir);
-  for (const json& bad : {json(-0.01), json(2.0), json("0.03")}) {
-    json s = tiny_scene();
-    s["load"]["lag"] = bad;
-    coupling::CoupledRunOptions dry;
-    dry.dry_run = true;
-    try {
-      coupling::run_coupled_scene(s, BEDTWIN_SOURCE_DIR, dry);
-      ADD_FAILURE() << "lag " << bad.dump() << " accepted";
-    } catch (const coupling::CoupledSceneError& e) {
-      EXPECT_NE(std::string(e.what()).find("load.lag"), std::string::npos) << e.what();
-    }
-  }
+  expect_load_key_refused("lag", {json(-0.01), json(2.0), json("0.03")});
 }
 
 // A bench log's oil pressure from a coupled run follows the run's hydraulics where its actuator
 // lags (the actuator_hydraulic_N column) and the program's command where it does not; the force
-// channel is the delivered load either way.
+// channel is the whole actuator's delivered load either way, also from a half-width run.
 TEST(Confirm, TheLogsOilPressureFollowsTheLaggedHydraulics) {
   const json program = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/examples/programs/bench-coupled-40kN.json"));
   const loading::LoadingProgram prog = loading::parse_loading(program["loading"], "loading");
@@ -142,12 +136,15 @@ TEST(Confirm, TheLogsOilPressureFollowsTheLaggedHydraulics) {
   const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-p4-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   for (const bool lagged : {false, true}) {
+    // A half-width run (its summary's load_share 0.5) carries half the actuator: F4 is the whole.
+    const double share = lagged ? 0.5 : 1.0;
+    if (lagged) write_file_atomic((dir / "summary.json").string(), json{{"load_share", 0.5}}.dump());
     {
       std::ofstream out(dir / "series.csv");
       out << "time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N,bed_reaction_N" << (lagged ? ",actuator_hydraulic_N" : "") << "\n";
       for (int k = 0; k < 40; ++k) {
         const double t = 0.01 * k;
-        out << t << ",0,0," << 0.9 * (1000.0 + k) << ",0";
+        out << t << ",0,0," << share * 0.9 * (1000.0 + k) << ",0";
         if (lagged) out << "," << 1000.0 + k;
         out << "\n";
       }
@@ -372,6 +369,56 @@ TEST(Confirm, TheCoupledRunWithTheFittedGainRemovesTheForceResidual) {
   // The extended run is not a base run of the scene as it is.
   od.base_run = (out / "extended").string();
   EXPECT_THROW(confirm_in_coupled_model(log, json(), d, scene, src, od), std::invalid_argument);
+  fs::remove_all(out);
+}
+
+// An ambiguous verdict is tried in the coupled model: each candidate the scene carries is run
+// in it (here found finished: the stored run with the fitted gain), one it cannot carry is
+// listed with why and nothing is run for it, and the coupled model supports the candidate that
+// brings it nearest the log. With no candidate carried, nothing runs and none is supported.
+TEST(Confirm, AnAmbiguousVerdictIsTriedInTheCoupledModel) {
+  const std::string src = BEDTWIN_SOURCE_DIR;
+  const BenchLog log = read_bench_log(src + "/examples/bench-logs/coupled-run-b");
+  const json scene = json::parse(read_file(src + "/examples/coupled/sleeper-on-clumps-8-cycles.json"));
+  const fs::path out = fs::temp_directory_path() / ("bedtwin-confirm-ambiguous-" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  fs::create_directories(out / "load_calibration");
+  fs::copy(src + "/tests/data/confirm/base", out / "base", fs::copy_options::recursive);
+  fs::copy(src + "/tests/data/confirm/extended", out / "load_calibration" / "extended", fs::copy_options::recursive);
+  const json ext_scene = json::parse(read_file((out / "load_calibration" / "extended" / "scene.json").string()));
+  Extensions gain, gap;
+  gain.calibration = true, gain.calibration_gain = ext_scene["load"]["gain"].get<double>(), gain.calibration_load_exponent = 0.3;
+  gap.hanging = true, gap.hanging_sleeper = 4, gap.hanging_gap = 2e-3;
+  ConfirmOptions o;
+  o.out_dir = out.string();
+  o.base_run = (out / "base").string();
+  bool ran = false;
+  o.on_progress = [&](const std::string& run, std::int64_t, std::int64_t, double, const char*) {
+    if (!ran) ADD_FAILURE() << "the " << run << " run ran again";
+    ran = true;
+  };
+  o.should_stop = [&] { return ran; };
+  CandidatesConfirmation r;
+  ASSERT_NO_THROW(r = confirm_candidates(log, json(), {{"hanging_sleeper", gap}, {"load_calibration", gain}}, scene, src, o));
+  ASSERT_EQ(r.candidates.size(), 2u);
+  EXPECT_FALSE(r.candidates[0].carried);
+  EXPECT_NE(r.candidates[0].why_not.find("hanging_sleeper"), std::string::npos) << r.candidates[0].why_not;
+  EXPECT_FALSE(fs::exists(out / "hanging_sleeper"));
+  ASSERT_TRUE(r.candidates[1].carried);
+  EXPECT_GT(r.candidates[1].result.reduction(), 0.5);
+  EXPECT_LT(r.candidates[1].result.after.at("F4"), 0.03);
+  EXPECT_EQ(r.supported, "load_calibration");
+  const json written = json::parse(read_file((out / "confirm.json").string()));
+  EXPECT_EQ(written["supported"], "load_calibration");
+  EXPECT_EQ(written["candidates"][0]["carried"], false);
+  // Neither carried: nothing runs, none supported.
+  Extensions breakage;
+  breakage.breakage = true;
+  o.out_dir = (out / "none").string();
+  const CandidatesConfirmation n = confirm_candidates(log, json(), {{"hanging_sleeper", gap}, {"breakage", breakage}}, scene, src, o);
+  EXPECT_TRUE(n.supported.empty());
+  EXPECT_FALSE(n.candidates[0].carried || n.candidates[1].carried);
+  EXPECT_TRUE(json::parse(read_file((out / "none" / "confirm.json").string()))["supported"].is_null());
   fs::remove_all(out);
 }
 

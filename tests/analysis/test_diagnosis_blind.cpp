@@ -121,6 +121,31 @@ TEST(BlindDiagnosisCoupled, NamesTheLoadGainOfACoupledRun) {
   EXPECT_LT(std::sqrt(d.final_J_held), 0.9 * std::sqrt(d.base_J_held)) << d.summary;
 }
 
+// The coupled run whose actuator lagged its command by 35 ms (tests/data/blind/coupled-run-c.truth.json,
+// sixteen cycles), diagnosed with the reduced model identified from the clean coupled run. In
+// cycle 5 that run's bed gave way under the sleeper (trough settlement 20.6 → 29.4 mm, contacts
+// 8 → 14), which its clean run did not; no cause of the library is such a collapse, and the
+// hanging sleeper at the top of its gap range (6 mm) stands in for the extra settlement. Measured:
+// verdict ambiguous between that and actuator_dynamics, the lag 33.9 ± 2.4 ms. Required: the
+// actuator named (alone or as one of the two), its lag within the blind tolerance (15 %), and
+// the force and pressure residuals removed with it (0.093 → 0.013 and 0.094 → 0.020 measured).
+TEST(BlindDiagnosisCoupled, FindsTheActuatorLagOfACoupledRunWhoseBedGaveWay) {
+  const std::string src = BEDTWIN_SOURCE_DIR;
+  const double truth = json::parse(bedtwin::read_file(src + "/tests/data/blind/coupled-run-c.truth.json"))["parameters"]["lag_ms"];
+  DiagnoseOptions o;
+  o.model = read_model_file(json::parse(bedtwin::read_file(src + "/examples/models/reduced-from-coupled.json")));
+  const Diagnosis d = diagnose(read_bench_log(src + "/examples/bench-logs/coupled-run-c"), json(), o);
+  ASSERT_TRUE(d.verdict == "cause" || d.verdict == "ambiguous") << d.summary;
+  const CauseFit* lag = nullptr;
+  for (const auto& c : d.chosen)
+    if (c.name == "actuator_dynamics") lag = &c;
+  ASSERT_NE(lag, nullptr) << d.summary;
+  EXPECT_NEAR(lag->values.at(0), truth, blind_tolerance("actuator_dynamics")->relative * truth) << d.summary;
+  EXPECT_GT(d.base_held.at("F4"), 0.06) << d.summary;
+  EXPECT_LT(lag->held_nrmse.at("F4"), 0.03) << d.summary;
+  EXPECT_LT(lag->held_nrmse.at("P4"), 0.04) << d.summary;
+}
+
 // A discrepancy no cause of the library makes — a 7.3 Hz disturbance of 60 µm on one settlement
 // transducer — is reported as unexplained, naming the channel and the residual's frequency.
 TEST(BlindDiagnosis, NamesAnUnexplainedResidual) {
