@@ -15,6 +15,7 @@ add_executable(bedtwin_tests
   analysis/test_confirm.cpp
   common/test_folder_lock.cpp
   mfbd/test_hex8.cpp
+  mfbd/test_rail.cpp
   coupling/test_coupling.cpp
   bed/test_stones.cpp
   bed/test_calibrate.cpp
