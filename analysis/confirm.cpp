@@ -1,5 +1,6 @@
 #include "analysis/confirm.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <stdexcept>
@@ -236,15 +237,19 @@ ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program,
 
 json CandidatesConfirmation::to_json() const {
   json c = json::array();
+  int carried = 0;
   for (const auto& k : candidates) {
     json e{{"name", k.name}, {"carried", k.carried}};
-    if (k.carried)
-      e["confirmation"] = k.result.to_json();
-    else
+    if (!k.carried)
       e["why_not"] = k.why_not;
+    else if (!k.error.empty())
+      e["error"] = k.error;
+    else
+      e["confirmation"] = k.result.to_json();
+    carried += k.carried ? 1 : 0;
     c.push_back(e);
   }
-  return {{"candidates", c}, {"supported", supported.empty() ? json() : json(supported)}};
+  return {{"candidates", c}, {"carried", carried}, {"base_run", base_run}, {"supported", supported.empty() ? json() : json(supported)}};
 }
 
 CandidatesConfirmation confirm_candidates(const BenchLog& log, const json& program,
@@ -252,6 +257,10 @@ CandidatesConfirmation confirm_candidates(const BenchLog& log, const json& progr
                                           const std::string& scene_dir, const ConfirmOptions& o) {
   if (o.out_dir.empty()) throw std::invalid_argument("confirm: an output folder is needed");
   if (candidates.empty()) throw std::invalid_argument("confirm: no candidate causes to confirm");
+  for (std::size_t i = 0; i < candidates.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (candidates[i].first == candidates[j].first)
+        throw std::invalid_argument("confirm: the candidate '" + candidates[i].first + "' is given twice (each runs in OUT/NAME)");
   CandidatesConfirmation r;
   // Which candidates the scene carries is known before anything runs.
   for (const auto& [name, e] : candidates) {
@@ -267,17 +276,31 @@ CandidatesConfirmation confirm_candidates(const BenchLog& log, const json& progr
     }
     r.candidates.push_back(std::move(k));
   }
+  fs::create_directories(o.out_dir);
+  const bool any = std::any_of(r.candidates.begin(), r.candidates.end(), [](const CandidateConfirmation& k) { return k.carried; });
   ConfirmOptions oc = o;
+  if (any && o.base_run.empty()) {  // one base run for all, in OUT/base as a single cause's confirmation has it
+    oc.base_run = (fs::path(o.out_dir) / "base").string();
+    run_scene("base", scene, scene_dir, oc.base_run, o);
+  }
+  r.base_run = oc.base_run;
   double best = 0.0;
   for (std::size_t i = 0; i < candidates.size(); ++i) {
     CandidateConfirmation& k = r.candidates[i];
     if (!k.carried) continue;
     oc.out_dir = (fs::path(o.out_dir) / k.name).string();
-    k.result = confirm_in_coupled_model(log, program, candidates[i].second, scene, scene_dir, oc);
-    oc.base_run = k.result.base_run;  // one base run for all
+    try {
+      k.result = confirm_in_coupled_model(log, program, candidates[i].second, scene, scene_dir, oc);
+    } catch (const coupling::CoupledRunStopped&) {
+      throw;  // a stop: the same call continues, finished candidates are not run again
+    } catch (const std::exception& err) {
+      // A run that fails (a stone overlap past the scene's limit, a scene the cause makes
+      // invalid) is that candidate's result; the others are still tried.
+      k.error = err.what();
+      continue;
+    }
     if (k.result.reduction() > best) best = k.result.reduction(), r.supported = k.name;
   }
-  fs::create_directories(o.out_dir);
   write_file_atomic((fs::path(o.out_dir) / "confirm.json").string(), r.to_json().dump(2) + "\n");
   return r;
 }

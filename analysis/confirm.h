@@ -54,17 +54,20 @@ ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program,
                                        const std::string& scene_dir, const ConfirmOptions& o);
 
 // An ambiguous diagnosis names two causes the log cannot tell apart on the reduced model. The
-// coupled model can: each candidate it carries is run in it (OUT/NAME, sharing one base run),
-// and the one that brings the coupled model nearest the log is the one the coupled model
-// supports. A candidate the scene cannot carry is listed with why.
+// coupled model can: each candidate it carries is run in it (OUT/NAME, sharing one base run in
+// OUT/base), and the one that brings the coupled model nearest the log is the one the coupled
+// model supports. A candidate the scene cannot carry is listed with why, one whose run fails
+// with its error. Names must differ (each is a folder).
 struct CandidateConfirmation {
   std::string name;
   bool carried = false;
   std::string why_not;  // not carried: what the coupled scene lacks
+  std::string error;    // carried, but its run failed (the message); the other candidates are still tried
   ConfirmResult result;
 };
 struct CandidatesConfirmation {
   std::vector<CandidateConfirmation> candidates;
+  std::string base_run;   // the one base run (OUT/base unless given); empty when no candidate is carried
   std::string supported;  // the carried candidate with the largest reduction, if it lowers the NRMSE; else empty
   json to_json() const;
 };

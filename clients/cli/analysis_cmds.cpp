@@ -233,7 +233,12 @@ int run_confirm(const Options& o) {
   json j = r.verdict == "ambiguous" ? cc.to_json() : c.to_json();
   j["diagnosis"] = {{"verdict", r.verdict}, {"summary", r.summary}, {"extension", r.extensions.to_json()},
                     {"reduced_model_gain", {{"heldout_nrmse_before", std::sqrt(r.base_J_held)}, {"heldout_nrmse_after", std::sqrt(r.final_J_held)}}}};
-  if (r.verdict == "ambiguous") j["diagnosis"]["separating_measurement"] = r.separating_measurement;
+  if (r.verdict == "ambiguous") {  // either candidate's extension, not only the first's
+    j["diagnosis"].erase("extension");
+    j["diagnosis"]["candidates"] = json::array();
+    for (const auto& f : r.chosen) j["diagnosis"]["candidates"].push_back({{"name", f.name}, {"extension", r.extension_of(f).to_json()}});
+    j["diagnosis"]["separating_measurement"] = r.separating_measurement;
+  }
   if (o.json_out) {
     std::cout << j.dump(2) << "\n";
     return kOk;
@@ -245,6 +250,10 @@ int run_confirm(const Options& o) {
         fmt::print("candidate   {}: not run ({})\n", k.name, k.why_not);
         continue;
       }
+      if (!k.error.empty()) {
+        fmt::print("candidate   {}: its coupled run failed: {}\n", k.name, k.error);
+        continue;
+      }
       const auto& x = k.result;
       for (const auto& [key, v] : x.scene_changes.items()) fmt::print("candidate   {}: scene {}: {} → {}\n", k.name, key, v["from"].dump(), v["to"].dump());
       for (const auto& [key, v] : x.sensor_effects.items()) fmt::print("candidate   {}: readings {} {}\n", k.name, key, v.dump());
@@ -254,8 +263,11 @@ int run_confirm(const Options& o) {
         fmt::print("            {:<8} {:.3f} → {:.3f}\n", ch, g["heldout_nrmse_before"].get<double>(), g["heldout_nrmse_after"].get<double>());
       for (const auto& w : x.warnings) fmt::print("warning     {}\n", w);
     }
-    fmt::print("supported   {}\n", cc.supported.empty() ? "none of the candidates the coupled scene carries lowers its NRMSE"
-                                                          : cc.supported + " (the coupled model nearest the log)");
+    int ran = 0;
+    for (const auto& k : cc.candidates) ran += k.carried && k.error.empty() ? 1 : 0;
+    fmt::print("supported   {}\n", cc.supported.empty() ? std::string("none: no candidate the coupled scene ran lowers its held-out NRMSE")
+                                    : ran > 1             ? cc.supported + " (of the candidates run, the coupled model nearest the log)"
+                                                          : cc.supported + " (the only candidate run; it lowers the coupled model's held-out NRMSE)");
     fmt::print("written     {}\n", (fs::path(o.out) / "confirm.json").string());
     return kOk;
   }
@@ -349,7 +361,7 @@ std::function<int()> add_analysis_commands(CLI::App& app) {
   confirm->add_option("--model", o->model, "Reduced-model parameters for the diagnosis (JSON; default: the built-in ones)");
   confirm->add_option("--program", o->program, "Bench program (default: the one in log.json)");
   confirm->add_option("--base-run", o->base_run, "A finished run of the scene as it is (default: run it in OUT/base)");
-  confirm->add_option("--out", o->out, "Output folder (OUT/base, OUT/extended, OUT/confirm.json)")->required();
+  confirm->add_option("--out", o->out, "Output folder (OUT/base, OUT/extended or, for an ambiguous verdict, OUT/NAME/extended; OUT/confirm.json)")->required();
   confirm->add_option("--threads", o->threads, "DEM threads (default: the scene's)")->check(CLI::Range(1, 1024));
   confirm->add_flag("--json", o->json_out, "Print one JSON object");
   confirm->add_flag("--quiet", o->quiet, "No progress lines");

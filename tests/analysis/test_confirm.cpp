@@ -411,6 +411,25 @@ TEST(Confirm, AnAmbiguousVerdictIsTriedInTheCoupledModel) {
   const json written = json::parse(read_file((out / "confirm.json").string()));
   EXPECT_EQ(written["supported"], "load_calibration");
   EXPECT_EQ(written["candidates"][0]["carried"], false);
+  EXPECT_EQ(written["base_run"], (out / "base").string());
+  // A carried candidate whose run fails is that candidate's result (here a gain the scene
+  // refuses, 40 × 0.85 beyond load.gain's 10); the others are still tried and scored.
+  Extensions overload = gain;
+  overload.calibration_gain = 40.0;
+  o.out_dir = (out / "failing").string();
+  fs::create_directories(out / "failing" / "load_calibration");
+  fs::copy(src + "/tests/data/confirm/extended", out / "failing" / "load_calibration" / "extended", fs::copy_options::recursive);
+  const CandidatesConfirmation f =
+      confirm_candidates(log, json(), {{"subgrade", overload}, {"load_calibration", gain}}, scene, src, o);
+  EXPECT_TRUE(f.candidates[0].carried);
+  EXPECT_NE(f.candidates[0].error.find("load.gain"), std::string::npos) << f.candidates[0].error;
+  EXPECT_TRUE(f.candidates[1].error.empty()) << f.candidates[1].error;
+  EXPECT_EQ(f.supported, "load_calibration");
+  EXPECT_NE(json::parse(read_file((out / "failing" / "confirm.json").string()))["candidates"][0]["error"].get<std::string>().find("load.gain"),
+            std::string::npos);
+  // The same name twice (one folder each) is refused before anything runs.
+  EXPECT_THROW(confirm_candidates(log, json(), {{"load_calibration", gain}, {"load_calibration", gain}}, scene, src, o),
+               std::invalid_argument);
   // Neither carried: nothing runs, none supported.
   Extensions breakage;
   breakage.breakage = true;

@@ -10,6 +10,7 @@
 
 #include "analysis/signal.h"
 #include "analysis/track_model.h"
+#include "solver/loading/actuator.h"
 #include "solver/loading/loading.h"
 
 using namespace bedtwin::analysis;
@@ -88,6 +89,26 @@ TEST(TrackModel, ActuatorLagIsFirstOrder) {
   EXPECT_NEAR(h.amplitude[0], 50e3 / std::sqrt(1 + w * w * 0.03 * 0.03), 0.002 * 50e3);
   // Phase relative to the command sin(ωt − π/2): −atan(ωτ).
   EXPECT_NEAR(h.phase[0] - (-std::numbers::pi / 2), -std::atan(w * 0.03), 0.01);
+}
+
+// The hydraulics lag as the coupled scene's load.lag does: the force equals the exact solution
+// for the command taken linear over each step (solver/loading/actuator.h) on the model's own
+// grid, to rounding; a lag applied at the end of each step instead is 0.5·dt behind it, 4e-4 of
+// the amplitude at 2 Hz, 30 ms.
+TEST(TrackModel, ActuatorLagIsTheCoupledScenesLag) {
+  ModelParameters p = decoupled();
+  Extensions e;
+  e.actuator = true, e.actuator_tau = 0.03;
+  const auto prog = slow_program(2.0, 3);
+  const SimResult r = simulate(p, e, prog, {0.0, -1, 1});
+  bedtwin::loading::FirstOrderLag lag([&](double t) { return prog.force(t)[1]; }, 0.03, r.dt);
+  const std::vector<double>& F4 = r.channels.at("F4");
+  double worst = 0, amplitude = 0;
+  for (std::size_t k = 0; k < r.time.size(); ++k) {
+    worst = std::max(worst, std::abs(F4[k] - lag(static_cast<double>(k) * r.dt)));
+    amplitude = std::max(amplitude, std::abs(F4[k]));
+  }
+  EXPECT_LT(worst, 1e-9 * amplitude);
 }
 
 TEST(TrackModel, MountResonanceTransmissibility) {
