@@ -93,8 +93,8 @@ TEST(TrackModel, ActuatorLagIsFirstOrder) {
 
 // The hydraulics lag as the coupled scene's load.lag does: the force equals the exact solution
 // for the command taken linear over each step (solver/loading/actuator.h) on the model's own
-// grid, to rounding; a lag applied at the end of each step instead is 0.5·dt behind it, 4e-4 of
-// the amplitude at 2 Hz, 30 ms.
+// grid, to rounding (the lag applied at the end of each step, as before, was half a step behind
+// it and fails this).
 TEST(TrackModel, ActuatorLagIsTheCoupledScenesLag) {
   ModelParameters p = decoupled();
   Extensions e;
