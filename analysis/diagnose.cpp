@@ -158,7 +158,10 @@ CauseFit fit_cause(const Context& ctx, const Cause& c, const Extensions& base, c
   CauseFit fit;
   fit.name = c.name, fit.variant = best.variant;
   for (const auto& cp : c.parameters) fit.parameter_names.push_back(cp.name), fit.units.push_back(cp.unit);
-  for (std::size_t i = 0; i < np; ++i) fit.values.push_back(to_value(c.parameters[i], best.u[i]));
+  for (std::size_t i = 0; i < np; ++i) {
+    fit.values.push_back(to_value(c.parameters[i], best.u[i]));
+    fit.at_bound.push_back(best.u[i] <= 1e-3 ? -1 : best.u[i] >= 1.0 - 1e-3 ? 1 : 0);  // within 0.1 % of the range
+  }
   // Uncertainty: Laplace approximation of the training likelihood (n_eff/2)·log G, cov = 2G/n_eff · H⁻¹ (in u).
   {
     const double h = 0.01;
@@ -206,14 +209,15 @@ double overall(double J) { return std::sqrt(J); }
 }  // namespace
 
 json CauseFit::parameters_json() const {
-  json p = json::object(), u = json::object();
+  json p = json::object(), u = json::object(), b = json::object();
   for (std::size_t i = 0; i < values.size(); ++i) {
     const std::string key = parameter_names[i] + (units[i].empty() ? "" : "_" + units[i]);
     p[key] = values[i];
     u[key] = std::isfinite(uncertainty[i]) ? json(uncertainty[i]) : json(nullptr);
+    if (i < at_bound.size() && at_bound[i] != 0) b[key] = at_bound[i] < 0 ? "lower" : "upper";
   }
   if (!variant.empty()) p[name == "hanging_sleeper" ? "sleeper" : "channel"] = name == "hanging_sleeper" ? json(std::stoi(variant)) : json(variant);
-  return {{"parameters", p}, {"uncertainty", u}};
+  return {{"parameters", p}, {"uncertainty", u}, {"at_bound", b}};
 }
 
 int max_fits(const ModelParameters& p, const DiagnoseOptions& o) {
@@ -279,7 +283,7 @@ json Diagnosis::to_json() const {
     std::sort(ev.begin(), ev.end(), [](const json& a, const json& b) { return a["change"].get<double>() < b["change"].get<double>(); });
     const Cause* cd = find_cause(c.name);
     causes.push_back({{"name", c.name}, {"title", cd ? cd->title : c.name}, {"parameters", e["parameters"]},
-                      {"uncertainty", e["uncertainty"]}, {"delta_aic", c.delta_aic},
+                      {"uncertainty", e["uncertainty"]}, {"at_bound", e["at_bound"]}, {"delta_aic", c.delta_aic},
                       {"evidence", {{"signature", cd ? cd->signature : ""}, {"channels", ev}}}});
   }
   json cands = json::array();
@@ -287,7 +291,7 @@ json Diagnosis::to_json() const {
     json e = c.parameters_json();
     json held = json::object();  // per channel (the base model's: gain.channels)
     for (const auto& [ch, v] : c.held_nrmse) held[ch] = v;
-    cands.push_back({{"name", c.name}, {"parameters", e["parameters"]}, {"uncertainty", e["uncertainty"]}, {"train_cost", c.J_train}, {"train_G", c.G_train}, {"heldout_G", c.G_held},
+    cands.push_back({{"name", c.name}, {"parameters", e["parameters"]}, {"uncertainty", e["uncertainty"]}, {"at_bound", e["at_bound"]}, {"train_cost", c.J_train}, {"train_G", c.G_train}, {"heldout_G", c.G_held},
                      {"heldout_cost", c.J_held}, {"heldout_nrmse", held}, {"aic", c.aic}, {"delta_aic", c.delta_aic}, {"evaluations", c.evaluations}});
   }
   json per = json::object();
@@ -465,7 +469,8 @@ Diagnosis diagnose(const BenchLog& log, const json& program, const DiagnoseOptio
       names += (i ? (d.verdict == "ambiguous" ? " or " : " and ") : "") + find_cause(c.name)->title + " (";
       for (std::size_t k = 0; k < c.values.size(); ++k)
         names += (k ? ", " : "") + c.parameter_names[k] + " " + fmt_num(c.values[k]) +
-                 (std::isfinite(c.uncertainty[k]) ? " ± " + fmt_num(c.uncertainty[k], 2) : "") + (c.units[k].empty() ? "" : " " + c.units[k]);
+                 (std::isfinite(c.uncertainty[k]) ? " ± " + fmt_num(c.uncertainty[k], 2) : "") + (c.units[k].empty() ? "" : " " + c.units[k]) +
+                 (k < c.at_bound.size() && c.at_bound[k] != 0 ? (c.at_bound[k] > 0 ? " at the top of its range" : " at the bottom of its range") : "");
       if (!c.variant.empty()) names += std::string(", ") + (c.name == "hanging_sleeper" ? "sleeper " : "channel ") + c.variant;
       names += ")";
     }

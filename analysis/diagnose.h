@@ -45,6 +45,9 @@ struct CauseFit {
   std::string name, variant;
   std::vector<std::string> parameter_names, units;
   std::vector<double> values, uncertainty;  // in the cause's units; uncertainty: 1σ
+  // Per parameter: −1 or +1 where the fit ended at the bottom or top of the cause's range (the
+  // data ask for more than the cause allows: doubtful as an identification), else 0.
+  std::vector<int> at_bound;
   double J_train = 0, J_held = 0, aic = 0, delta_aic = 0;  // delta: base AIC − this AIC
   double G_train = 0, G_held = 0;  // the fit's cost and its held-out score (per-channel likelihood)
   std::map<std::string, double> held_nrmse;

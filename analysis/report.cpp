@@ -177,8 +177,9 @@ std::string write_diagnosis_report(const std::string& dir, const BenchLog& log, 
       md += "### " + c.name + " — " + cd->title + "\n\n";
       md += "| parameter | value | 1σ |\n|---|---|---|\n";
       for (std::size_t k = 0; k < c.values.size(); ++k)
-        md += "| " + c.parameter_names[k] + (c.units[k].empty() ? "" : " [" + c.units[k] + "]") + " | " + num(c.values[k], 4) + " | " +
-              num(c.uncertainty[k], 2) + " |\n";
+        md += "| " + c.parameter_names[k] + (c.units[k].empty() ? "" : " [" + c.units[k] + "]") + " | " + num(c.values[k], 4) +
+              (k < c.at_bound.size() && c.at_bound[k] != 0 ? (c.at_bound[k] > 0 ? " (top of its range)" : " (bottom of its range)") : "") +
+              " | " + num(c.uncertainty[k], 2) + " |\n";
       if (!c.variant.empty()) md += "| " + std::string(c.name == "hanging_sleeper" ? "sleeper" : "channel") + " | " + c.variant + " | |\n";
       md += "\nSignature of this cause: " + cd->signature + ". ΔAIC against the " +
             std::string(&c == &d.chosen.front() ? "base model" : "previous cause") + ": " + num(c.delta_aic, 4) + ".\n\n";

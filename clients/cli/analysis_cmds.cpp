@@ -259,7 +259,8 @@ int run_confirm(const Options& o) {
       for (const auto& [key, v] : x.sensor_effects.items()) fmt::print("candidate   {}: readings {} {}\n", k.name, key, v.dump());
       fmt::print("            coupled held-out NRMSE {:.3f} → {:.3f} ({:.1f} % {}), runs base {}, extended {}\n", std::sqrt(x.J_before),
                  std::sqrt(x.J_after), 100.0 * std::abs(x.reduction()), x.reduction() >= 0 ? "lower" : "higher", x.base_run, x.extended_run);
-      for (const auto& [ch, g] : x.to_json()["channels"].items())
+      const json xj = x.to_json();
+      for (const auto& [ch, g] : xj["channels"].items())
         fmt::print("            {:<8} {:.3f} → {:.3f}\n", ch, g["heldout_nrmse_before"].get<double>(), g["heldout_nrmse_after"].get<double>());
       for (const auto& w : x.warnings) fmt::print("warning     {}\n", w);
     }

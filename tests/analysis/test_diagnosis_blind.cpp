@@ -126,7 +126,8 @@ TEST(BlindDiagnosisCoupled, NamesTheLoadGainOfACoupledRun) {
 // cycle 5 that run's bed gave way under the sleeper (trough settlement 20.6 → 29.4 mm, contacts
 // 8 → 14), which its clean run did not; no cause of the library is such a collapse, and the
 // hanging sleeper at the top of its gap range (6 mm) stands in for the extra settlement. Measured:
-// verdict ambiguous between that and actuator_dynamics, the lag 33.9 ± 2.4 ms. Required: the
+// verdict ambiguous between that (at its bound, and flagged so) and actuator_dynamics, the lag
+// 33.9 ± 2.4 ms. Required: the
 // actuator named (alone or as one of the two), its lag within the blind tolerance (15 %), and
 // the force and pressure residuals removed with it (0.093 → 0.013 and 0.094 → 0.020 measured).
 TEST(BlindDiagnosisCoupled, FindsTheActuatorLagOfACoupledRunWhoseBedGaveWay) {
@@ -144,6 +145,15 @@ TEST(BlindDiagnosisCoupled, FindsTheActuatorLagOfACoupledRunWhoseBedGaveWay) {
   EXPECT_GT(d.base_held.at("F4"), 0.06) << d.summary;
   EXPECT_LT(lag->held_nrmse.at("F4"), 0.03) << d.summary;
   EXPECT_LT(lag->held_nrmse.at("P4"), 0.04) << d.summary;
+  // The lag is fitted inside its range; a rival that stands in for the collapse ends at the top
+  // of its range and says so (measured: the gap at 6 mm), a sign it is not the mechanism.
+  EXPECT_EQ(lag->at_bound.at(0), 0) << d.summary;
+  for (const auto& c : d.chosen)
+    if (c.name == "hanging_sleeper") {
+      EXPECT_EQ(c.at_bound.at(0), 1) << d.summary;
+      EXPECT_NE(d.summary.find("mm at the top of its range"), std::string::npos) << d.summary;
+    }
+  EXPECT_TRUE(d.to_json()["candidates"][0].contains("at_bound"));
 }
 
 // A discrepancy no cause of the library makes — a 7.3 Hz disturbance of 60 µm on one settlement
