@@ -29,5 +29,11 @@ grep -q "saved (coupling step" "$OUT/run.log" || fail "no stop in the coupled st
 run || fail "the resumed run failed: $(tail -2 "$OUT/run.log")"
 [ ! -e "$OUT/run/resume.json" ] || fail "a finished run left its resume state"
 cmp -s "$OUT/ref/series.csv" "$OUT/run/series.csv" || fail "series.csv differs from the uninterrupted run's"
+# The summary names the one build that computed every part of the run, and does not warn of others.
+build=$("$BIN" --version | awk '{print $2}')
+[ -n "$build" ] || fail "bedtwin --version printed no build id"
+tr -d ' \n' < "$OUT/run/summary.json" | grep -q "\"builds\":\[\"$build\"\]" ||
+  fail "the resumed run's summary does not name its one build $build: $(grep -A3 '"builds"' "$OUT/run/summary.json")"
+! grep -q "resumed by another build" "$OUT/run/summary.json" || fail "the summary warns of another build"
 echo "$(wc -l < "$OUT/ref/series.csv") rows; stops: $(grep -o 'saved ([^)]*)' "$OUT/run.log" | tr '\n' ' ')"
 echo "coupled run resumed twice: the same series"
