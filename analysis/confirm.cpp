@@ -279,11 +279,22 @@ CandidatesConfirmation confirm_candidates(const BenchLog& log, const json& progr
   fs::create_directories(o.out_dir);
   const bool any = std::any_of(r.candidates.begin(), r.candidates.end(), [](const CandidateConfirmation& k) { return k.carried; });
   ConfirmOptions oc = o;
-  if (any && o.base_run.empty()) {  // one base run for all, in OUT/base as a single cause's confirmation has it
-    oc.base_run = (fs::path(o.out_dir) / "base").string();
-    run_scene("base", scene, scene_dir, oc.base_run, o);
+  if (any) {
+    // What all candidates share is checked once, outside their own errors: the log and its
+    // program, and the base run (run here, in OUT/base as a single cause's confirmation has it,
+    // or the given one, which must be a finished run of the scene). A failure here is the
+    // confirmation's, not a candidate's.
+    const LogSetup setup = setup_for_log(log, program, {});
+    const Comparator cmp(log, setup.program);
+    if (o.base_run.empty()) {
+      oc.base_run = (fs::path(o.out_dir) / "base").string();
+      run_scene("base", scene, scene_dir, oc.base_run, o);
+    } else {
+      check_base_run(o.base_run, scene, scene_dir);
+    }
+    cmp.score(coupled_run_channels((fs::path(oc.base_run) / "series.csv").string(), setup.program));
+    r.base_run = oc.base_run;
   }
-  r.base_run = oc.base_run;
   double best = 0.0;
   for (std::size_t i = 0; i < candidates.size(); ++i) {
     CandidateConfirmation& k = r.candidates[i];

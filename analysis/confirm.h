@@ -67,7 +67,7 @@ struct CandidateConfirmation {
 };
 struct CandidatesConfirmation {
   std::vector<CandidateConfirmation> candidates;
-  std::string base_run;   // the one base run (OUT/base unless given); empty when no candidate is carried
+  std::string base_run;   // the one base run (OUT/base, or the given one); empty when no candidate is carried
   std::string supported;  // the carried candidate with the largest reduction, if it lowers the NRMSE; else empty
   json to_json() const;
 };

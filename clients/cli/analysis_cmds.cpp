@@ -239,9 +239,12 @@ int run_confirm(const Options& o) {
     for (const auto& f : r.chosen) j["diagnosis"]["candidates"].push_back({{"name", f.name}, {"extension", r.extension_of(f).to_json()}});
     j["diagnosis"]["separating_measurement"] = r.separating_measurement;
   }
+  int ran = 0;  // ambiguous: the candidates that ran in the coupled scene
+  for (const auto& k : cc.candidates) ran += k.carried && k.error.empty() ? 1 : 0;
+  const bool none_ran = r.verdict == "ambiguous" && ran == 0;
   if (o.json_out) {
     std::cout << j.dump(2) << "\n";
-    return kOk;
+    return none_ran ? 1 : kOk;
   }
   if (r.verdict == "ambiguous") {
     fmt::print("verdict     ambiguous on the reduced model: {}\n", r.summary);
@@ -264,12 +267,15 @@ int run_confirm(const Options& o) {
         fmt::print("            {:<8} {:.3f} → {:.3f}\n", ch, g["heldout_nrmse_before"].get<double>(), g["heldout_nrmse_after"].get<double>());
       for (const auto& w : x.warnings) fmt::print("warning     {}\n", w);
     }
-    int ran = 0;
-    for (const auto& k : cc.candidates) ran += k.carried && k.error.empty() ? 1 : 0;
-    fmt::print("supported   {}\n", cc.supported.empty() ? std::string("none: no candidate the coupled scene ran lowers its held-out NRMSE")
-                                    : ran > 1             ? cc.supported + " (of the candidates run, the coupled model nearest the log)"
-                                                          : cc.supported + " (the only candidate run; it lowers the coupled model's held-out NRMSE)");
+    fmt::print("supported   {}\n", ran == 0              ? std::string("none: no candidate could be run in the coupled scene")
+                                    : cc.supported.empty() ? std::string("none: no candidate run lowers the coupled model's held-out NRMSE")
+                                    : ran > 1              ? cc.supported + " (of the candidates run, the coupled model nearest the log)"
+                                                           : cc.supported + " (the only candidate run; it lowers the coupled model's held-out NRMSE)");
     fmt::print("written     {}\n", (fs::path(o.out) / "confirm.json").string());
+    if (none_ran) {
+      std::cerr << "bedtwin: nothing was confirmed: no candidate of the ambiguous verdict could be run in the coupled scene\n";
+      return 1;
+    }
     return kOk;
   }
   fmt::print("verdict     {} ({})\n", r.verdict, r.extensions.to_json().dump());

@@ -427,6 +427,12 @@ TEST(Confirm, AnAmbiguousVerdictIsTriedInTheCoupledModel) {
   EXPECT_EQ(f.supported, "load_calibration");
   EXPECT_NE(json::parse(read_file((out / "failing" / "confirm.json").string()))["candidates"][0]["error"].get<std::string>().find("load.gain"),
             std::string::npos);
+  // What the candidates share is not a candidate's error: a given base run that is not a
+  // finished run of the scene is refused as before.
+  ConfirmOptions bad_base = o;
+  bad_base.out_dir = (out / "bad-base").string();
+  bad_base.base_run = (out / "no-such-run").string();
+  EXPECT_THROW(confirm_candidates(log, json(), {{"load_calibration", gain}}, scene, src, bad_base), std::invalid_argument);
   // The same name twice (one folder each) is refused before anything runs.
   EXPECT_THROW(confirm_candidates(log, json(), {{"load_calibration", gain}, {"load_calibration", gain}}, scene, src, o),
                std::invalid_argument);

@@ -148,12 +148,16 @@ TEST(BlindDiagnosisCoupled, FindsTheActuatorLagOfACoupledRunWhoseBedGaveWay) {
   // The lag is fitted inside its range; a rival that stands in for the collapse ends at the top
   // of its range and says so (measured: the gap at 6 mm), a sign it is not the mechanism.
   EXPECT_EQ(lag->at_bound.at(0), 0) << d.summary;
+  const CauseFit* gap = nullptr;
+  for (const auto& c : d.ranked)
+    if (c.name == "hanging_sleeper") gap = &c;
+  ASSERT_NE(gap, nullptr);
+  EXPECT_EQ(gap->at_bound.at(0), 1) << d.summary;
   for (const auto& c : d.chosen)
-    if (c.name == "hanging_sleeper") {
-      EXPECT_EQ(c.at_bound.at(0), 1) << d.summary;
-      EXPECT_NE(d.summary.find("mm at the top of its range"), std::string::npos) << d.summary;
-    }
-  EXPECT_TRUE(d.to_json()["candidates"][0].contains("at_bound"));
+    if (c.name == "hanging_sleeper") EXPECT_NE(d.summary.find("mm at the top of its range"), std::string::npos) << d.summary;
+  for (const auto& c : d.to_json()["candidates"])
+    if (c["name"] == "hanging_sleeper") EXPECT_EQ(c["at_bound"]["gap_mm"], "upper");
+    else if (c["name"] == "actuator_dynamics") EXPECT_TRUE(c["at_bound"].empty());
 }
 
 // A discrepancy no cause of the library makes — a 7.3 Hz disturbance of 60 µm on one settlement
