@@ -186,6 +186,17 @@ void check_base_run(const std::string& dir, const json& scene, const std::string
                                 scene["coupling"]["steps"].dump());
 }
 
+// The base run: the given one, which must be a finished run of the scene, or run in OUT/base.
+std::string base_run_of(const json& scene, const std::string& scene_dir, const ConfirmOptions& o) {
+  if (!o.base_run.empty()) {
+    check_base_run(o.base_run, scene, scene_dir);
+    return o.base_run;
+  }
+  const std::string dir = (fs::path(o.out_dir) / "base").string();
+  run_scene("base", scene, scene_dir, dir, o);
+  return dir;
+}
+
 }  // namespace
 
 ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program, const Extensions& e, const json& scene,
@@ -201,13 +212,7 @@ ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program,
   const LogSetup setup = setup_for_log(log, program, {});
   const Comparator cmp(log, setup.program);
 
-  if (o.base_run.empty()) {
-    r.base_run = (fs::path(o.out_dir) / "base").string();
-    run_scene("base", scene, scene_dir, r.base_run, o);
-  } else {
-    r.base_run = o.base_run;
-    check_base_run(o.base_run, scene, scene_dir);
-  }
+  r.base_run = base_run_of(scene, scene_dir, o);
   if (r.scene_changes.empty()) {
     r.extended_run = r.base_run;
   } else {
@@ -286,12 +291,7 @@ CandidatesConfirmation confirm_candidates(const BenchLog& log, const json& progr
     // confirmation's, not a candidate's.
     const LogSetup setup = setup_for_log(log, program, {});
     const Comparator cmp(log, setup.program);
-    if (o.base_run.empty()) {
-      oc.base_run = (fs::path(o.out_dir) / "base").string();
-      run_scene("base", scene, scene_dir, oc.base_run, o);
-    } else {
-      check_base_run(o.base_run, scene, scene_dir);
-    }
+    oc.base_run = base_run_of(scene, scene_dir, o);
     cmp.score(coupled_run_channels((fs::path(oc.base_run) / "series.csv").string(), setup.program));
     r.base_run = oc.base_run;
   }

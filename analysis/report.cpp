@@ -196,7 +196,9 @@ std::string write_diagnosis_report(const std::string& dir, const BenchLog& log, 
   md += "| (base model) | | " + num(d.base_G_held, 4) + " | " + num(d.base_J_held, 4) + " | 0 |\n";
   for (const auto& c : d.ranked) {
     std::string ps;
-    for (std::size_t k = 0; k < c.values.size(); ++k) ps += (k ? ", " : "") + c.parameter_names[k] + " " + num(c.values[k]) + " " + c.units[k];
+    for (std::size_t k = 0; k < c.values.size(); ++k)
+      ps += (k ? ", " : "") + c.parameter_names[k] + " " + num(c.values[k]) + " " + c.units[k] +
+            (k < c.at_bound.size() && c.at_bound[k] != 0 ? (c.at_bound[k] > 0 ? " (top of its range)" : " (bottom of its range)") : "");
     if (!c.variant.empty()) ps += ", " + c.variant;
     md += "| " + c.name + " | " + ps + " | " + num(c.G_held, 4) + " | " + num(c.J_held, 4) + " | " + num(c.delta_aic, 4) + " |\n";
   }
