@@ -3,5 +3,5 @@
 if(BEDTWIN_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(bedtwin-microbench microbench.cpp)
-  target_link_libraries(bedtwin-microbench PRIVATE bedtwin_dem benchmark::benchmark)
+  target_link_libraries(bedtwin-microbench PRIVATE bedtwin_dem bedtwin_mfbd benchmark::benchmark)
 endif()

@@ -47,10 +47,6 @@ std::unique_ptr<mfbd::LinearDynamics> CoupledBody::dynamics(const Vec& kc) const
   return std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);
 }
 
-Vec CoupledBody::effective_stiffness(const Vec& kc, const Vec& cc) const {
-  return o_.implicit_damping ? Vec(kc + cc / (dem_.settings().dt * o_.substeps)) : kc;
-}
-
 void CoupledBody::factorise(const Vec& kc) {
   // The same state, a new effective matrix with the interface stiffness on its diagonal.
   auto next = dynamics(kc);
@@ -78,7 +74,8 @@ nlohmann::json CoupledBody::state() const {
           {"f_dem", vec_json(f_dem_)}, {"kc_sum", vec_json(kc_sum_)},   {"kc_used", vec_json(kc_used_)},
           {"cc_sum", vec_json(cc_sum_)}, {"kc_last", vec_json(kc_last_)}, {"mesh_velocity", vec_json(vel_)},
           {"w_dem", w_dem_},         {"w_fe", w_fe_},                   {"refactorisations", refactorisations_}, {"solver_iterations", iterations_},
-          {"last_iterations", last_iterations_}};
+          {"last_iterations", last_iterations_}, {"direct_steps", direct_steps_}, {"direct_dofs", direct_dofs_},
+          {"direct_dofs_max", direct_dofs_max_}, {"direct_fallbacks", direct_fallbacks_}};
 }
 
 void CoupledBody::restore(const nlohmann::json& st) {
@@ -93,6 +90,9 @@ void CoupledBody::restore(const nlohmann::json& st) {
   kc_last_ = st.contains("kc_last") ? json_vec(st, n, "kc_last") : kc_used_;
   for (auto [v, key] : {std::pair{&cc_sum_, "cc_sum"}, {&vel_, "mesh_velocity"}})
     if (st.contains(key)) *v = json_vec(st, n, key);
+  // The direct way solves on the first factorisation whatever a saved iterative run had
+  // factorised (its steps do not depend on it).
+  if (o_.implicit_interface && o_.direct_interface) kc_used_.setZero();
   if (kc_used_.cwiseAbs().maxCoeff() > 0) fe_ = dynamics(kc_used_);
   fe_->set_raw_state(json_vec(st, n, "u"), json_vec(st, n, "v"), json_vec(st, n, "a"), json_vec(st, n, "F"), st.at("t").get<double>());
   w_dem_ = st.at("w_dem");
@@ -100,6 +100,10 @@ void CoupledBody::restore(const nlohmann::json& st) {
   refactorisations_ = st.at("refactorisations");
   iterations_ = st.value("solver_iterations", std::int64_t{0});
   last_iterations_ = st.value("last_iterations", 0);
+  direct_steps_ = st.value("direct_steps", std::int64_t{0});
+  direct_dofs_ = st.value("direct_dofs", std::int64_t{0});
+  direct_dofs_max_ = st.value("direct_dofs_max", 0);
+  direct_fallbacks_ = st.value("direct_fallbacks", std::int64_t{0});
 }
 
 const Vec& CoupledBody::u() const { return fe_ ? fe_->u() : zero_; }
@@ -123,12 +127,26 @@ void CoupledBody::step() {
   const int n = static_cast<int>(asm_.K.rows());
   auto t0 = Clock::now();
   // The interface's tangent of the last sub-cycle: stiffness K_c and dashpots C_c, in the
-  // matrix as K_c + C_c/Δt. The factorised one is kept while it is within the tolerance; the
-  // step then solves with the exact one (conjugate gradients on the factorisation).
-  Vec kc = Vec::Zero(n), cc = Vec::Zero(n);
+  // matrix as K_c + C_c/Δt. The direct way adds it to the first factorisation exactly; the
+  // iterative way keeps the factorised one while it is within the tolerance and solves with the
+  // exact one by conjugate gradients on it.
+  const double per_step = 1.0 / o_.substeps, per_dt = 1.0 / (dem_.settings().dt * o_.substeps);
+  kc_.setZero(n);
+  cc_.setZero(n);
   if (o_.implicit_interface) {
-    if (o_.implicit_damping) cc = cc_sum_ / o_.substeps;
-    kc = effective_stiffness(kc_sum_ / o_.substeps, cc);
+    kc_.noalias() = per_step * kc_sum_;  // (this is every step's fixed cost: vectorised)
+    if (o_.implicit_damping) {
+      cc_.noalias() = per_step * cc_sum_;
+      kc_.noalias() += per_dt * cc_;
+    }
+  }
+  const bool moved = (kc_.array() != kc_last_.array()).any();
+  const Vec& kc = kc_;
+  const Vec& cc = cc_;
+  // The direct way keeps the first factorisation (without the interface); the iterative way
+  // refactorises by its two settings.
+  const bool direct = o_.implicit_interface && o_.direct_interface;
+  if (o_.implicit_interface && !direct) {
     const double ref = std::max(kc.norm(), kc_used_.norm());
     if (ref > 0 && (last_iterations_ > o_.refactor_iterations || (kc - kc_used_).norm() > o_.refactor_tolerance * ref))
       factorise(kc);
@@ -138,15 +156,34 @@ void CoupledBody::step() {
   //    u_{n+1} part is in the matrix. The stored load at t_n carries the last step's K_c u_{n−1}:
   //    shifted by the change of K_c, it stays the force predicted for t_n.
   const Vec u0 = fe_->u();
-  if (kc != kc_last_) fe_->shift_last_load((kc - kc_last_).cwiseProduct(u0));
+  if (moved) fe_->shift_last_load((kc - kc_last_).cwiseProduct(u0));
   kc_last_ = kc;
   const double t1 = fe_->time() + fe_->dt();
-  const Vec f_interface = f_dem_ + cc.cwiseProduct(vel_);
-  const Vec F = f_gravity_ + f_interface + kc.cwiseProduct(u0) + (load_ ? load_(t1) : Vec::Zero(n));
+  f_interface_.resize(n);
+  F_.resize(n);
+  f_interface_.noalias() = f_dem_ + cc.cwiseProduct(vel_);
+  F_.noalias() = f_gravity_ + f_interface_ + kc.cwiseProduct(u0);
+  if (load_) F_ += load_(t1);
+  const Vec& f_interface = f_interface_;
+  const Vec& F = F_;
   last_iterations_ = 0;
   if (kc == kc_used_)
     fe_->step(F);
-  else {
+  else if (direct) {
+    if (fe_->step_direct(F, kc)) {
+      ++direct_steps_;
+      direct_dofs_ += fe_->last_direct_dofs();
+      direct_dofs_max_ = std::max(direct_dofs_max_, fe_->last_direct_dofs());
+    } else {
+      // The capacitance could not take this tangent: this step alone on a factorisation with
+      // it, the first one kept for the next.
+      auto exact = dynamics(kc);
+      exact->set_raw_state(fe_->u(), fe_->v(), fe_->a(), fe_->last_load(), fe_->time());
+      exact->step(F);
+      fe_->set_raw_state(exact->u(), exact->v(), exact->a(), exact->last_load(), exact->time());
+      ++direct_fallbacks_;
+    }
+  } else {
     try {
       fe_->step(F, kc - kc_used_);
       last_iterations_ = fe_->last_iterations();
@@ -159,10 +196,11 @@ void CoupledBody::step() {
     }
   }
   const Vec du = fe_->u() - u0;
-  w_fe_ += (f_interface - kc.cwiseProduct(du)).dot(du);  // the interface force the MFBD side felt
+  // The interface force the MFBD side felt, and the mesh velocity of the DEM sub-cycles.
+  w_fe_ += (f_interface - kc.cwiseProduct(du)).dot(du);
+  vel_ = du / fe_->dt();
   wall_fe_ += since(t0);
   // 2. The DEM sub-cycles with the mesh moving linearly from u0 to u1.
-  vel_ = du / fe_->dt();
   const Vec& vel = vel_;
   Vec sum = Vec::Zero(n);
   kc_sum_.setZero(n);

@@ -38,6 +38,13 @@ struct CouplingOptions {
   // at). Without it only S_n n nᵀ is (the scheme before; kept for comparisons).
   bool implicit_interface = true;
   bool implicit_damping = true;
+  // How a step solves with the current interface tangent. Direct (default): the matrix is
+  // factorised once without the interface, and every step adds the tangent exactly on the DOFs
+  // it touches (LinearDynamics::step_direct, a dense system of their number), so the result does
+  // not depend on when the matrix was factorised; a step it cannot take (counted as a
+  // fallback) is solved on a factorisation of its own. Iterative: conjugate gradients on the
+  // last factorisation, refactorised by the two settings below.
+  bool direct_interface = true;
   double refactor_tolerance = 0.5;
   int refactor_iterations = 8;
 };
@@ -85,11 +92,15 @@ class CoupledBody {
   double wall_transfer_s() const { return wall_transfer_; }
   int refactorisations() const { return refactorisations_; }
   std::int64_t solver_iterations() const { return iterations_; }  // conjugate-gradient iterations, all steps
+  // Steps solved directly, the DOFs they touched (summed) and the most one step touched.
+  std::int64_t direct_steps() const { return direct_steps_; }
+  std::int64_t direct_dofs() const { return direct_dofs_; }
+  int direct_dofs_max() const { return direct_dofs_max_; }
+  std::int64_t direct_fallbacks() const { return direct_fallbacks_; }  // steps the direct way handed to a refactorisation
 
  private:
   void start();
   void factorise(const Vec& kc);
-  Vec effective_stiffness(const Vec& kc, const Vec& cc) const;  // K_c + C_c/Δt
   std::unique_ptr<mfbd::LinearDynamics> dynamics(const Vec& kc) const;  // K + diag(kc)
   dem::DemSystem& dem_;
   HexMesh mesh_;
@@ -105,10 +116,11 @@ class CoupledBody {
   // Interface stiffness and dashpots summed over the sub-cycle; the effective stiffness
   // K_c + C_c/Δt of the factorised matrix and of the last step; the mesh velocity of the last step.
   Vec kc_sum_, cc_sum_, kc_used_, kc_last_, vel_;
+  Vec kc_, cc_, f_interface_, F_;  // this step's tangent, dashpots, interface force and load (kept to reuse their storage)
   mfbd::SpMat C_;
   int refactorisations_ = 0;
-  std::int64_t iterations_ = 0;
-  int last_iterations_ = 0;
+  std::int64_t iterations_ = 0, direct_steps_ = 0, direct_dofs_ = 0, direct_fallbacks_ = 0;
+  int last_iterations_ = 0, direct_dofs_max_ = 0;
   double w_dem_ = 0, w_fe_ = 0, wall_fe_ = 0, wall_dem_ = 0, wall_transfer_ = 0;
 };
 

@@ -72,9 +72,13 @@ void surface_state(const HexMesh& mesh, const Surface& s, const Vec& u, const Ve
 
 namespace {
 
-// Shape-function weights of a contact point in its element (Eq. 9).
+// Shape-function weights of a contact point in its element (Eq. 9), and (`on_face`) the same on
+// the element's face: the point's face coordinate set to the face's, the others clamped to it,
+// so the weights are ≥ 0 and sit on the face's four nodes alone. The force goes by the first (it
+// keeps the moment); a contact's stiffness and dashpots, lumped on the diagonal, by the second
+// (a lumped stiffness is never negative, and none falls on the nodes behind the face).
 std::array<double, 8> contact_weights(const HexMesh& mesh, const Surface& s, const Vec& u, const dem::DemSystem::MeshLoad& l,
-                                      int& element) {
+                                      int& element, std::array<double, 8>* on_face = nullptr) {
   const int e = s.tri_element.at(l.tri), f = s.tri_face.at(l.tri);
   element = e;
   const auto& el = mesh.elements[e];
@@ -95,10 +99,13 @@ std::array<double, 8> contact_weights(const HexMesh& mesh, const Surface& s, con
   // A point of a triangle lies on the element's bilinear face up to the face's warp; the
   // shape functions at its own ξ reproduce it exactly (so the moment is kept), and only a
   // point clearly outside the element is pulled back onto the face.
-  if (xi.cwiseAbs().maxCoeff() > 1.05) {
-    xi(kFaceCoordinate[f].first) = kFaceCoordinate[f].second;
-    for (int j = 0; j < 3; ++j) xi(j) = std::clamp(xi(j), -1.0, 1.0);
-  }
+  const auto onto_face = [&](mfbd::Vec3 z) {
+    z(kFaceCoordinate[f].first) = kFaceCoordinate[f].second;
+    for (int j = 0; j < 3; ++j) z(j) = std::clamp(z(j), -1.0, 1.0);
+    return z;
+  };
+  if (on_face) *on_face = mfbd::hex8_shape(onto_face(xi));
+  if (xi.cwiseAbs().maxCoeff() > 1.05) xi = onto_face(xi);
   return mfbd::hex8_shape(xi);
 }
 
@@ -108,19 +115,21 @@ void transfer(const HexMesh& mesh, const Surface& s, const Vec& u, const std::ve
               Vec& k, Vec& c) {
   for (const auto& l : loads) {
     int e = 0;
-    const auto N = contact_weights(mesh, s, u, l, e);
+    std::array<double, 8> Nf{};
+    const auto N = contact_weights(mesh, s, u, l, e, k.size() || c.size() ? &Nf : nullptr);
     // Diagonals of a n nᵀ + b (I − n nᵀ).
     const dem::Vec3 nn = l.normal.cwiseProduct(l.normal);
     const auto along_and_across = [&nn](double a, double b) {
-      return dem::Vec3(std::max(0.0, a) * nn + std::max(0.0, b) * (dem::Vec3::Ones() - nn));
+      return dem::Vec3(std::max(0.0, a) * nn + std::max(0.0, b) * (dem::Vec3::Ones() - nn).cwiseMax(0.0));  // |n| may round above 1
     };
     const dem::Vec3 kl = along_and_across(l.stiffness, l.tangent_stiffness);
     const dem::Vec3 cl = along_and_across(l.damping, l.tangent_damping);
     for (int i = 0; i < 8; ++i) {
       const int node = mesh.elements[e][i];
       if (F.size()) F.segment<3>(3 * node) += N[i] * l.force;
-      if (k.size()) k.segment<3>(3 * node) += N[i] * kl;
-      if (c.size()) c.segment<3>(3 * node) += N[i] * cl;
+      if (Nf[i] == 0.0) continue;  // not on the touched face: no stiffness (the entry stays an exact 0)
+      if (k.size()) k.segment<3>(3 * node) += Nf[i] * kl;
+      if (c.size()) c.segment<3>(3 * node) += Nf[i] * cl;
     }
   }
 }

@@ -34,8 +34,8 @@ void surface_state(const HexMesh& mesh, const Surface& s, const Vec& u, const Ve
 Vec nodal_forces(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads);
 
 // The contacts' tangent stiffness, S_n n nᵀ + S_t (I − n nᵀ) (S_t of sticking contacts), lumped
-// on the nodes with the same shape functions (its diagonal, 3 per node): the stiffness the MFBD
-// side feels from the bed.
+// on the nodes of the touched face with the face's bilinear weights at the contact point (its
+// diagonal, 3 per node, never negative): the stiffness the MFBD side feels from the bed.
 Vec interface_stiffness(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads);
 
 // All at once (one inverse map per contact): adds the nodal forces to F, the stiffness to k and

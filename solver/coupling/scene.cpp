@@ -146,6 +146,10 @@ json CoupledSummary::to_json() const {
               {"interface_exchange_error", interface_exchange_error()},
               {"interface_refactorisations", refactorisations},
               {"interface_solver_iterations_per_step", solver_iterations},
+              {"interface_solver", interface_solver},
+              {"interface_direct_steps", direct_steps},
+              {"interface_direct_dofs", {{"mean", direct_dofs_mean}, {"max", direct_dofs_max}}},
+              {"interface_direct_fallbacks", direct_fallbacks},
               {"warnings", warnings()},
               {"wall_settle_s", wall_settle},
               {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
@@ -302,13 +306,19 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
 
   const json& cj = doc["coupling"];
   allow(cj, "coupling",
-        {"substeps", "steps", "integrator", "alpha", "rho_inf", "implicit_interface", "implicit_damping", "refactor_tolerance",
-                         "stability_check"});
+        {"substeps", "steps", "integrator", "alpha", "rho_inf", "implicit_interface", "implicit_damping", "interface_solver",
+         "refactor_tolerance", "stability_check"});
   for (const char* k : {"implicit_interface", "implicit_damping", "stability_check"})
     if (cj.contains(k) && !cj[k].is_boolean()) fail(std::string("coupling.") + k, "expected true or false");
   co.implicit_interface = cj.value("implicit_interface", true);
   co.implicit_damping = cj.value("implicit_damping", true);
   co.refactor_tolerance = num(cj, "coupling", "refactor_tolerance", co.refactor_tolerance, 0.0, 1.0);
+  if (cj.contains("interface_solver")) {
+    const json& v = cj["interface_solver"];
+    if (!v.is_string() || (v != "direct" && v != "iterative"))
+      fail("coupling.interface_solver", "expected \"direct\" or \"iterative\"");
+    co.direct_interface = v == "direct";
+  }
   const bool stability_check = cj.value("stability_check", true);
   co.substeps = static_cast<int>(num(cj, "coupling", "substeps", 10, 1, 1000));
   // With a loading program the steps may be left out: the program's length (known once the
@@ -974,6 +984,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   sum.work_dem = body.work_dem();
   sum.work_fe = body.work_fe();
   sum.refactorisations = body.refactorisations();
+  sum.interface_solver = co.direct_interface ? "direct" : "iterative";
+  sum.direct_steps = body.direct_steps();
+  sum.direct_dofs_mean = body.direct_steps() > 0 ? static_cast<double>(body.direct_dofs()) / static_cast<double>(body.direct_steps()) : 0.0;
+  sum.direct_dofs_max = body.direct_dofs_max();
+  sum.direct_fallbacks = body.direct_fallbacks();
   {
     const double steps = std::round(body.time() / fe_dt);
     sum.solver_iterations = steps > 0 ? static_cast<double>(body.solver_iterations()) / steps : 0.0;

@@ -80,6 +80,11 @@ struct CoupledSummary {
   double work_exchanged = 0;
   int refactorisations = 0;  // of the MFBD matrix with the interface stiffness (implicit interface)
   double solver_iterations = 0;  // conjugate-gradient iterations per MFBD step (implicit interface)
+  std::string interface_solver;  // "direct" or "iterative" (coupling.interface_solver)
+  std::int64_t direct_steps = 0;  // MFBD steps solved directly with the interface tangent
+  double direct_dofs_mean = 0;    // DOFs the tangent touched in those steps
+  int direct_dofs_max = 0;
+  std::int64_t direct_fallbacks = 0;  // direct steps solved on a factorisation of their own
   // |W_dem − W_fe| over the larger of the two net interface works (0 when no work was exchanged).
   double interface_mismatch() const;
   // |W_dem − W_fe| over the largest of the net works and the work exchanged.

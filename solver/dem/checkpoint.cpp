@@ -255,6 +255,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
     r.vec(flat);
     std::size_t at = 0;
     mesh_contacts_.assign(counts.size(), {});
+    mesh_touching_valid_ = false;
     for (std::size_t k = 0; k < counts.size(); ++k) {
       if (flat.size() - at < counts[k]) r.corrupt("mesh contacts");
       for (std::size_t j = at; j < at + counts[k]; ++j) {

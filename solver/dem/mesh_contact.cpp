@@ -127,6 +127,7 @@ void DemSystem::find_mesh_candidates() {
   mesh_cand_first_.assign(n + 1, 0);
   mesh_cand_.clear();
   mesh_contacts_.resize(n);
+  mesh_touching_valid_ = false;
   if (meshes_.empty() || n == 0) return;
   double rmax = 0;
   for (double r : s_r_) rmax = std::max(rmax, r);

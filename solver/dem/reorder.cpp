@@ -108,6 +108,7 @@ void DemSystem::sort_spatially() {
   permute(s_body_, sphere_order);
   permute(s_frozen_, sphere_order);
   if (!mesh_contacts_.empty()) permute(mesh_contacts_, sphere_order);
+  mesh_touching_valid_ = false;
   for (int& b : s_body_) b = new_body[b];
   rebuild_neighbours();  // merges the history above into the new candidate lists
 }

@@ -774,11 +774,15 @@ void DemSystem::compute_forces(double kick_h) {
   if (!meshes_.empty()) {
     // Loads on the meshes, split on vertices by the barycentric weights, in sphere order.
     for (auto& vf : mesh_vertex_forces_) std::fill(vf.begin(), vf.end(), Vec3::Zero());
-    for (int i = 0; i < n; ++i)
+    mesh_touching_.clear();
+    for (int i = 0; i < n; ++i) {
+      if (!mesh_contacts_[i].empty()) mesh_touching_.push_back(i);
       for (const MeshContact& mc : mesh_contacts_[i]) {
         const auto& tr = meshes_[mc.mesh].triangles[mc.tri];
         for (int k = 0; k < 3; ++k) mesh_vertex_forces_[mc.mesh][tr[k]] -= mc.bary[k] * mc.force;
       }
+    }
+    mesh_touching_valid_ = true;
   }
   // Gather per sphere in a fixed order, then per body.
   const int nb = body_count();
@@ -1067,10 +1071,15 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
 
 std::vector<DemSystem::MeshLoad> DemSystem::mesh_loads(int m) const {
   std::vector<MeshLoad> out;
-  for (const auto& list : mesh_contacts_)
+  auto add = [&](const std::vector<MeshContact>& list) {
     for (const MeshContact& mc : list)
       if (mc.mesh == m) out.push_back({mc.tri, mc.point, -mc.force, mc.bary, mc.normal, mc.stiffness, mc.damping, mc.tangent_stiffness,
                       mc.tangent_damping});
+  };
+  if (mesh_touching_valid_)
+    for (int i : mesh_touching_) add(mesh_contacts_[static_cast<std::size_t>(i)]);
+  else
+    for (const auto& list : mesh_contacts_) add(list);
   return out;
 }
 

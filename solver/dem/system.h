@@ -393,6 +393,11 @@ class DemSystem {
   std::vector<int> mesh_cand_first_;
   std::vector<MeshCandidate> mesh_cand_;
   std::vector<std::vector<MeshContact>> mesh_contacts_;  // per sphere
+  // The spheres with mesh contacts, in order, as the last force computation left them (valid
+  // until the contacts change otherwise: a restore, a renumbering, new spheres), so that
+  // mesh_loads does not visit every sphere.
+  std::vector<int> mesh_touching_;
+  bool mesh_touching_valid_ = false;
   double external_work_ = 0.0;
   bool any_external_ = false;  // a body has had an external load (its work is then summed)
   // Thread chunks of equal work (parallel_bounds): frozen stones are cheap, and a heap rained in

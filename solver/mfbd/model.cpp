@@ -4,7 +4,10 @@
 #include <Spectra/MatOp/SymShiftInvert.h>
 #include <Spectra/SymGEigsShiftSolver.h>
 
+#include <Eigen/Dense>
+
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -130,11 +133,122 @@ LinearDynamics::LinearDynamics(const SpMat& M, const SpMat& C, const SpMat& K, s
   K_ = restrict_matrix(K, free_, n_full_);
   const double af = p_.alpha_f;
   S_ = (1 - p_.alpha_m) * M_ + ((1 - af) * p_.gamma * dt_) * C_ + ((1 - af) * p_.beta * dt_ * dt_) * K_;
-  solver_.compute(S_);
-  if (solver_.info() != Eigen::Success) throw std::runtime_error("cannot factorise the effective matrix");
+  factorise_effective();
   const int nf = static_cast<int>(free_.size());
+  // The right-hand side's matrices: with u_α = (1−αf)(u + h v + (½−β)h² a) + αf u and the C term's
+  // (1−αf)(v + (1−γ)h a) + αf v, it is F_α − A_u u − A_v v − A_a a, where
+  // A_u = K, A_v = C + (1−αf)h K, A_a = αm M + (1−αf)(1−γ)h C + (1−αf)(½−β)h² K.
+  {
+    using RowMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+    const double h = dt_, am = p_.alpha_m, b = p_.beta, g = p_.gamma;
+    const RowMat parts[3] = {RowMat(K_), RowMat(C_ + ((1 - af) * h) * K_),
+                             RowMat(am * M_ + ((1 - af) * (1 - g) * h) * C_ + ((1 - af) * (0.5 - b) * h * h) * K_)};
+    rhs_start_.assign(1, 0);
+    std::map<int, std::array<double, 3>> row;
+    for (int i = 0; i < nf; ++i) {
+      row.clear();
+      for (int m = 0; m < 3; ++m)
+        for (RowMat::InnerIterator it(parts[m], i); it; ++it) row[static_cast<int>(it.col())][static_cast<std::size_t>(m)] = it.value();
+      for (const auto& [j, c] : row) {
+        rhs_col_.push_back(j);
+        rhs_coef_.insert(rhs_coef_.end(), c.begin(), c.end());
+      }
+      rhs_start_.push_back(static_cast<int>(rhs_col_.size()));
+    }
+  }
   uf_ = vf_ = af_ = Ff_ = Vec::Zero(nf);
   u_ = v_ = a_ = F_ = Vec::Zero(n_full_);
+}
+
+namespace {
+// Σ_i (i − the first column of row i): the envelope of a symmetric matrix's lower triangle in
+// its own numbering, an upper bound of its Cholesky factor's fill there.
+long long envelope(const SpMat& S) {
+  std::vector<int> first(static_cast<std::size_t>(S.rows()));
+  std::iota(first.begin(), first.end(), 0);
+  for (int c = 0; c < S.outerSize(); ++c)
+    for (SpMat::InnerIterator it(S, c); it; ++it)
+      if (it.col() < it.row()) first[static_cast<std::size_t>(it.row())] = std::min(first[static_cast<std::size_t>(it.row())], static_cast<int>(it.col()));
+  long long e = 0;
+  for (std::size_t i = 0; i < first.size(); ++i) e += static_cast<long long>(i) - first[i];
+  return e;
+}
+}  // namespace
+
+void LinearDynamics::factorise_effective() {
+  Eigen::SimplicialLDLT<SpMat> amd(S_);
+  if (amd.info() != Eigen::Success) throw std::runtime_error("cannot factorise the effective matrix");
+  const auto amd_fill = amd.matrixL().nestedExpression().nonZeros();
+  // The mesh's own numbering is tried where its envelope, which bounds its factor's fill, leaves
+  // it a chance (at most twice the minimum-degree factor, so the try costs little), and kept if
+  // its factor is the smaller.
+  natural_order_ = false;
+  if (envelope(S_) < 2 * amd_fill) {
+    Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::NaturalOrdering<int>> natural(S_);
+    if (natural.info() == Eigen::Success && natural.matrixL().nestedExpression().nonZeros() < amd_fill) {
+      natural_order_ = true;
+      lay_out_factor(natural.matrixL().nestedExpression(), natural.vectorD(), nullptr);
+      return;
+    }
+  }
+  lay_out_factor(amd.matrixL().nestedExpression(), amd.vectorD(), amd.permutationP().size() ? &amd.permutationP().indices() : nullptr);
+}
+
+void LinearDynamics::lay_out_factor(const SpMat& L, const Vec& D, const Eigen::VectorXi* perm) {
+  const int n = static_cast<int>(L.rows());
+  Factor f;
+  f.order.resize(static_cast<std::size_t>(n));
+  if (!perm)
+    std::iota(f.order.begin(), f.order.end(), 0);
+  else
+    for (int i = 0; i < n; ++i) f.order[static_cast<std::size_t>(i)] = (*perm)(i);
+  f.inv_d.resize(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) f.inv_d[static_cast<std::size_t>(i)] = 1.0 / D(i);
+  std::vector<std::vector<std::pair<int, double>>> rows(static_cast<std::size_t>(n));
+  f.col_start.assign(1, 0);
+  for (int j = 0; j < n; ++j) {
+    for (SpMat::InnerIterator it(L, j); it; ++it) {
+      const int i = static_cast<int>(it.row());
+      if (i <= j) continue;  // unit diagonal, not stored (nothing above it)
+      f.col_row.push_back(i);
+      f.col_val.push_back(it.value());
+      rows[static_cast<std::size_t>(i)].emplace_back(j, it.value());
+    }
+    f.col_start.push_back(static_cast<int>(f.col_row.size()));
+  }
+  f.row_start.assign(1, 0);
+  for (const auto& r : rows) {
+    for (const auto& [j, v] : r) {
+      f.row_col.push_back(j);
+      f.row_val.push_back(v);
+    }
+    f.row_start.push_back(static_cast<int>(f.row_col.size()));
+  }
+  factor_ = std::move(f);
+}
+
+Vec LinearDynamics::solve(const Vec& b) {
+  // x = Pᵀ L⁻ᵀ D⁻¹ L⁻¹ P b.
+  const Factor& f = factor_;
+  const int n = static_cast<int>(b.size());
+  scratch_.resize(n);
+  double* y = scratch_.data();
+  for (int i = 0; i < n; ++i) y[f.order[static_cast<std::size_t>(i)]] = b(i);
+  for (int i = 0; i < n; ++i) {  // L y = P b, row by row
+    double s = y[i];
+    for (int p = f.row_start[static_cast<std::size_t>(i)]; p < f.row_start[static_cast<std::size_t>(i) + 1]; ++p)
+      s -= f.row_val[static_cast<std::size_t>(p)] * y[f.row_col[static_cast<std::size_t>(p)]];
+    y[i] = s;
+  }
+  for (int i = n - 1; i >= 0; --i) {  // Lᵀ x = D⁻¹ y, from the last unknown
+    double s = y[i] * f.inv_d[static_cast<std::size_t>(i)];
+    for (int p = f.col_start[static_cast<std::size_t>(i)]; p < f.col_start[static_cast<std::size_t>(i) + 1]; ++p)
+      s -= f.col_val[static_cast<std::size_t>(p)] * y[f.col_row[static_cast<std::size_t>(p)]];
+    y[i] = s;
+  }
+  Vec x(n);
+  for (int i = 0; i < n; ++i) x(i) = y[f.order[static_cast<std::size_t>(i)]];
+  return x;
 }
 
 Vec LinearDynamics::restrict(const Vec& full) const {
@@ -175,32 +289,121 @@ void LinearDynamics::set_raw_state(const Vec& u, const Vec& v, const Vec& a, con
   t_ = t;
 }
 
+Vec LinearDynamics::right_hand_side(const Vec& Fn, const Vec& d) const {
+  const double af = p_.alpha_f, b = p_.beta, h = dt_;
+  Vec rhs = (1 - af) * Fn + af * Ff_;
+  const double *u = uf_.data(), *v = vf_.data(), *a = af_.data(), *c = rhs_coef_.data();
+  const int* col = rhs_col_.data();
+  for (Eigen::Index i = 0; i < rhs.size(); ++i) {
+    double sum = 0.0;
+    for (int p = rhs_start_[static_cast<std::size_t>(i)], end = rhs_start_[static_cast<std::size_t>(i) + 1]; p < end; ++p) {
+      const int j = col[p];
+      sum += c[3 * p] * u[j] + c[3 * p + 1] * v[j] + c[3 * p + 2] * a[j];
+    }
+    rhs(i) -= sum;
+  }
+  if (d.size()) rhs -= d.cwiseProduct((1 - af) * (uf_ + h * vf_ + (0.5 - b) * h * h * af_) + af * uf_);
+  return rhs;
+}
+
 void LinearDynamics::step(const Vec& F_next) {
-  const double am = p_.alpha_m, af = p_.alpha_f, b = p_.beta, g = p_.gamma, h = dt_;
   const Vec Fn = restrict(F_next);
-  const Vec rhs = ((1 - af) * Fn + af * Ff_) - am * (M_ * af_) -
-                  C_ * ((1 - af) * (vf_ + (1 - g) * h * af_) + af * vf_) -
-                  K_ * ((1 - af) * (uf_ + h * vf_ + (0.5 - b) * h * h * af_) + af * uf_);
+  iterations_ = direct_dofs_ = 0;
+  advance(F_next, Fn, solve(right_hand_side(Fn, Vec())));
+}
+
+bool LinearDynamics::step_direct(const Vec& F_next, const Vec& dk) {
+  const double af = p_.alpha_f, b = p_.beta, h = dt_;
+  const Vec d = restrict(dk);
+  std::vector<int> A;
+  for (int k = 0; k < static_cast<int>(d.size()); ++k) {
+    if (d(k) < 0.0 || !std::isfinite(d(k))) return false;
+    if (d(k) > 0.0) A.push_back(k);
+  }
+  const int na = static_cast<int>(A.size());
+  if (column_of_.empty()) column_of_.assign(free_.size(), -1);
+  // The cache is bounded (kColumnCacheBytes): when this step's new columns would pass it, it
+  // starts over. A column is the same whenever it is computed, so this changes no result.
+  std::size_t fresh = 0;
+  for (int k : A) fresh += column_of_[static_cast<std::size_t>(k)] < 0 ? 1 : 0;
+  const std::size_t column_bytes = sizeof(double) * free_.size();
+  if (static_cast<std::size_t>(na) * column_bytes > kColumnCacheBytes) return false;
+  if ((columns_.size() + fresh) * column_bytes > kColumnCacheBytes) {
+    columns_.clear();
+    column_of_.assign(free_.size(), -1);
+  }
+  std::vector<const Vec*> Z;  // S⁻¹e_k for the DOFs of A
+  for (int k : A) {
+    int& c = column_of_[static_cast<std::size_t>(k)];
+    if (c < 0) {
+      Vec e = Vec::Zero(static_cast<Eigen::Index>(free_.size()));
+      e(k) = 1.0;
+      c = static_cast<int>(columns_.size());
+      columns_.push_back(solve(e));
+    }
+  }
+  for (int k : A) Z.push_back(&columns_[static_cast<std::size_t>(column_of_[static_cast<std::size_t>(k)])]);
+  const Vec Fn = restrict(F_next);
+  Vec x = solve(right_hand_side(Fn, d));
+  if (na > 0) {
+    // D = (1 − αf) β h² diag(d) on A; the capacitance matrix I + D^½ G D^½ is symmetric positive
+    // definite for D ≥ 0.
+    Vec sd(na), y(na);
+    Eigen::MatrixXd cap(na, na);
+    for (int i = 0; i < na; ++i) sd(i) = std::sqrt((1 - af) * b * h * h * d(A[static_cast<std::size_t>(i)]));
+    for (int j = 0; j < na; ++j) {
+      for (int i = 0; i < na; ++i) cap(i, j) = sd(i) * (*Z[static_cast<std::size_t>(j)])(A[static_cast<std::size_t>(i)]) * sd(j);
+      cap(j, j) += 1.0;
+      y(j) = sd(j) * x(A[static_cast<std::size_t>(j)]);
+    }
+    Vec s;
+    if (na <= kDenseCapacitance) {
+      const Eigen::LLT<Eigen::MatrixXd> llt(cap);
+      if (llt.info() != Eigen::Success) return false;
+      s = llt.solve(y);
+    } else {
+      // Conjugate gradients on the capacitance system: its eigenvalues are ≥ 1, and a contact
+      // interface adds little to a node's effective mass, so a few iterations reach rounding.
+      s = y;
+      Vec r = y - cap * s, p = r;
+      double rr = r.squaredNorm();
+      const double goal = 1e-28 * y.squaredNorm();
+      for (int it = 0; rr > goal; ++it) {
+        if (it == 200) return false;
+        const Vec q = cap * p;
+        const double pq = p.dot(q);
+        if (!(pq > 0.0)) return false;
+        const double alpha = rr / pq;
+        s += alpha * p;
+        r -= alpha * q;
+        const double next = r.squaredNorm();
+        p = r + (next / rr) * p;
+        rr = next;
+      }
+    }
+    const Vec w = sd.cwiseProduct(s);
+    for (int j = 0; j < na; ++j) x -= w(j) * *Z[static_cast<std::size_t>(j)];
+  }
   iterations_ = 0;
-  advance(F_next, Fn, solver_.solve(rhs));
+  direct_dofs_ = na;
+  advance(F_next, Fn, x);
+  return true;
 }
 
 void LinearDynamics::step(const Vec& F_next, const Vec& dk) {
-  const double am = p_.alpha_m, af = p_.alpha_f, b = p_.beta, g = p_.gamma, h = dt_;
+  const double af = p_.alpha_f, b = p_.beta, h = dt_;
   const Vec Fn = restrict(F_next);
   const Vec d = restrict(dk);
-  const Vec u_alpha = (1 - af) * (uf_ + h * vf_ + (0.5 - b) * h * h * af_) + af * uf_;
-  const Vec rhs = ((1 - af) * Fn + af * Ff_) - am * (M_ * af_) -
-                  C_ * ((1 - af) * (vf_ + (1 - g) * h * af_) + af * vf_) - K_ * u_alpha - d.cwiseProduct(u_alpha);
+  const Vec rhs = right_hand_side(Fn, d);
   const Vec ds = ((1 - af) * b * h * h) * d;  // the change of the effective matrix's diagonal
   auto apply = [&](const Vec& x) { return Vec(S_ * x + ds.cwiseProduct(x)); };
   // Preconditioned conjugate gradients from the factorised matrix's answer.
-  Vec x = solver_.solve(rhs);
+  Vec x = solve(rhs);
   Vec r = rhs - apply(x);
   const double goal = 1e-9 * rhs.norm();
-  iterations_ = 0;
+  iterations_ = direct_dofs_ = 0;
   if (r.norm() > goal) {
-    Vec z = solver_.solve(r), p = z;
+    Vec z = solve(r), p = z;
     double rz = r.dot(z);
     for (;;) {
       if (++iterations_ > 200)
@@ -213,7 +416,7 @@ void LinearDynamics::step(const Vec& F_next, const Vec& dk) {
       x += alpha * p;
       r -= alpha * q;
       if (r.norm() <= goal) break;
-      z = solver_.solve(r);
+      z = solve(r);
       const double rz_next = r.dot(z);
       p = z + (rz_next / rz) * p;
       rz = rz_next;
@@ -229,9 +432,12 @@ void LinearDynamics::advance(const Vec& F_next, const Vec& Fn, const Vec& a1) {
   af_ = a1;
   Ff_ = Fn;
   t_ += h;
-  u_ = expand(uf_);
-  v_ = expand(vf_);
-  a_ = expand(af_);
+  for (std::size_t k = 0; k < free_.size(); ++k) {  // the held DOFs stay at zero
+    const auto i = static_cast<Eigen::Index>(k);
+    u_(free_[k]) = uf_(i);
+    v_(free_[k]) = vf_(i);
+    a_(free_[k]) = af_(i);
+  }
   F_ = F_next;
 }
 

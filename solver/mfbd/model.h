@@ -66,7 +66,26 @@ class LinearDynamics {
   // interface) is exact without a refactorisation. Throws, with the state unchanged, if it does
   // not converge in 200 iterations or meets a matrix that is not positive definite.
   void step(const Vec& F_next, const Vec& dk);
+  // The same step solved directly, for a change dk ≥ 0 on a few DOFs (a contact interface):
+  // (S + D) x = b, D the change of the effective matrix on the DOFs A where dk ≠ 0, by the
+  // capacitance (Woodbury) identity on the one factorisation of S,
+  //   x = S⁻¹b − Z_A w,  w = D^½ (I + D^½ G_AA D^½)⁻¹ D^½ (S⁻¹b)_A,
+  // Z_A the columns S⁻¹e_k of those DOFs and G_AA their rows on A. The capacitance system is
+  // solved by a dense Cholesky up to kDenseCapacitance DOFs, beyond by conjugate gradients to
+  // 1e-14 (its eigenvalues are ≥ 1). A column is computed when its DOF first carries a change
+  // and kept (up to kColumnCacheBytes), so a run that touches the same surface nodes pays for
+  // each once. No refactorisation: the result depends only on this step's dk, whatever came
+  // before, so a resumed run follows bit for bit. Returns false with the state unchanged when dk has a
+  // negative or non-finite entry, its DOFs' columns alone exceed the cache, or the solve fails.
+  bool step_direct(const Vec& F_next, const Vec& dk);
+  // Above 96 DOFs a dense Cholesky of the capacitance system costs more than its iterations
+  // (Eigen's LLT and solve, measured here: 34 µs at 96, 91 µs at 128, 1.3 ms at 192).
+  static constexpr int kDenseCapacitance = 96;
+  static constexpr std::size_t kColumnCacheBytes = std::size_t{256} << 20;  // the cached columns S⁻¹e_k at most
   int last_iterations() const { return iterations_; }  // of the last step(F, dk); 0 otherwise
+  int last_direct_dofs() const { return direct_dofs_; }  // |A| of the last step_direct; 0 otherwise
+  int cached_columns() const { return static_cast<int>(columns_.size()); }
+  bool natural_order() const { return natural_order_; }  // the factor in the mesh's own numbering
   // Adds delta to the stored last load (a load that carries K_x u_n of a stiffness K_x that
   // changes: the load at t_n stays the same force once K_x moves).
   void shift_last_load(const Vec& delta);
@@ -88,9 +107,32 @@ class LinearDynamics {
   int n_full_;
   double dt_, t_ = 0.0;
   AlphaParameters p_;
-  Eigen::SimplicialLDLT<SpMat> solver_;
+  // The effective matrix's LDLᵀ, laid out for solving by rows both ways (each unknown a dot
+  // product of those before it; Eigen's forward pass scatters): L's strict lower part by rows and
+  // by columns, D⁻¹, and the ordering (the unknown at position order[i] of the factor's order is
+  // unknown i). The ordering is approximate minimum degree, or the mesh's own numbering where
+  // that factor is smaller (tried where the envelope, which bounds its fill, is under twice the
+  // minimum-degree factor).
+  struct Factor {
+    std::vector<int> row_start, row_col, col_start, col_row, order;
+    std::vector<double> row_val, col_val, inv_d;
+  } factor_;
+  bool natural_order_ = false;
+  Vec scratch_;
+  void factorise_effective();
+  void lay_out_factor(const SpMat& L, const Vec& D, const Eigen::VectorXi* order);
+  Vec solve(const Vec& b);
   SpMat S_;  // the factorised effective matrix
-  int iterations_ = 0;
+  int iterations_ = 0, direct_dofs_ = 0;
+  // The state's part of the right-hand side, A_u u + A_v v + A_a a (free DOFs), in one pass: per
+  // row, the union of the three matrices' columns with their three coefficients side by side.
+  std::vector<int> rhs_start_, rhs_col_;
+  std::vector<double> rhs_coef_;
+  std::vector<int> column_of_;  // per free DOF: its column S⁻¹e_k in columns_, or −1
+  std::vector<Vec> columns_;
+  // The right-hand side of the effective system for the load Fn (free DOFs) at the next step,
+  // with K + diag(d) in place of K (d empty: K).
+  Vec right_hand_side(const Vec& Fn, const Vec& d) const;
   void advance(const Vec& F_next, const Vec& Fn, const Vec& a1);
   Vec u_, v_, a_, F_;  // full-size state; F_ is the last load
   Vec uf_, vf_, af_, Ff_;  // free DOFs

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <optional>
 #include <random>
+#include <set>
 #include <string>
 
 #include <filesystem>
@@ -37,21 +38,23 @@ TEST(Surface, BoxFacesPointOutward) {
   EXPECT_EQ(bottom.mesh.triangles.size(), 2u * 4 * 2);
 }
 
-TEST(Transfer, ForceAndMomentAreKeptExactly) {
-  mfbd::SleeperGeometry g;
-  g.nx = 12;
-  g.ny = 3;
-  g.nz = 2;
-  const HexMesh m = mfbd::sleeper_mesh(g);
-  const Surface s = extract_surface(m, [](const Vec3&, const Vec3& n) { return n.z() < 0.5; });
-  std::mt19937 rng(5);
-  std::uniform_int_distribution<int> tri(0, static_cast<int>(s.mesh.triangles.size()) - 1);
-  std::uniform_real_distribution<double> u(0.0, 1.0), f(-500.0, 500.0);
-  Vec disp = Vec::Zero(3 * static_cast<int>(m.nodes.size()));
-  for (int i = 0; i < disp.size(); ++i) disp(i) = 1e-4 * (u(rng) - 0.5);  // a deformed body
-  std::vector<dem::DemSystem::MeshLoad> loads;
-  Vec3 F = Vec3::Zero(), M = Vec3::Zero();
-  for (int k = 0; k < 300; ++k) {
+// The suite's coarse type III sleeper (12 × 3 × 2), its faces that do not face up, and random
+// points on them.
+struct CoarseSleeper {
+  HexMesh m;
+  Surface s;
+  CoarseSleeper() {
+    mfbd::SleeperGeometry g;
+    g.nx = 12;
+    g.ny = 3;
+    g.nz = 2;
+    m = mfbd::sleeper_mesh(g);
+    s = extract_surface(m, [](const Vec3&, const Vec3& n) { return n.z() < 0.5; });
+  }
+  // A uniformly random point of a random surface triangle, on the body displaced by `disp`.
+  dem::DemSystem::MeshLoad random_point(std::mt19937& rng, const Vec& disp) const {
+    std::uniform_int_distribution<int> tri(0, static_cast<int>(s.mesh.triangles.size()) - 1);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
     const int t = tri(rng);
     double a = u(rng), b = u(rng);
     if (a + b > 1) {
@@ -60,11 +63,28 @@ TEST(Transfer, ForceAndMomentAreKeptExactly) {
     }
     const auto& tr = s.mesh.triangles[t];
     auto x = [&](int v) { return Vec3(m.nodes[s.nodes[v]] + disp.segment<3>(3 * s.nodes[v])); };
-    const Vec3 p = (1 - a - b) * x(tr[0]) + a * x(tr[1]) + b * x(tr[2]);
-    const Vec3 force(f(rng), f(rng), f(rng));
-    loads.push_back({t, p, force, Vec3(1 - a - b, a, b)});
-    F += force;
-    M += p.cross(force);
+    dem::DemSystem::MeshLoad l{t, (1 - a - b) * x(tr[0]) + a * x(tr[1]) + b * x(tr[2]), Vec3::Zero(), Vec3(1 - a - b, a, b)};
+    l.normal = (x(tr[1]) - x(tr[0])).cross(x(tr[2]) - x(tr[0])).normalized();
+    return l;
+  }
+};
+
+TEST(Transfer, ForceAndMomentAreKeptExactly) {
+  const CoarseSleeper body;
+  const HexMesh& m = body.m;
+  const Surface& s = body.s;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0), f(-500.0, 500.0);
+  Vec disp = Vec::Zero(3 * static_cast<int>(m.nodes.size()));
+  for (int i = 0; i < disp.size(); ++i) disp(i) = 1e-4 * (u(rng) - 0.5);  // a deformed body
+  std::vector<dem::DemSystem::MeshLoad> loads;
+  Vec3 F = Vec3::Zero(), M = Vec3::Zero();
+  for (int k = 0; k < 300; ++k) {
+    auto l = body.random_point(rng, disp);
+    l.force = Vec3(f(rng), f(rng), f(rng));
+    loads.push_back(l);
+    F += l.force;
+    M += l.point.cross(l.force);
   }
   const Vec nodal = nodal_forces(m, s, disp, loads);
   Vec3 Fn = Vec3::Zero(), Mn = Vec3::Zero();
@@ -75,6 +95,45 @@ TEST(Transfer, ForceAndMomentAreKeptExactly) {
   }
   EXPECT_LT((Fn - F).norm(), 1e-9 * F.norm() + 1e-9);
   EXPECT_LT((Mn - M).norm(), 1e-9 * M.norm() + 1e-9);
+}
+
+// A contact's stiffness and dashpots go on the diagonal of the four nodes of the face it
+// touches, with the face's bilinear weights at the point (≥ 0, summing to one): random contacts
+// on a deformed sleeper's bottom and sides, each alone, against S_n n nᵀ + S_t (I − n nᵀ)'s
+// diagonal to 1e-12, with nothing on the nodes behind the face.
+TEST(Transfer, StiffnessIsLumpedOnTheTouchedFace) {
+  const CoarseSleeper body;
+  const HexMesh& m = body.m;
+  const Surface& s = body.s;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Vec disp = Vec::Zero(3 * static_cast<int>(m.nodes.size()));
+  for (int i = 0; i < disp.size(); ++i) disp(i) = 1e-4 * (u(rng) - 0.5);
+  for (int k = 0; k < 200; ++k) {
+    auto l = body.random_point(rng, disp);
+    const int t = l.tri;
+    const auto& tr = s.mesh.triangles[t];
+    l.stiffness = 3e7 * (1 + u(rng));
+    l.tangent_stiffness = 1e7 * u(rng);
+    const Vec kd = interface_stiffness(m, s, disp, {l});
+    const Vec3 nn = l.normal.cwiseProduct(l.normal);
+    const Vec3 expected = l.stiffness * nn + l.tangent_stiffness * (Vec3::Ones() - nn);
+    Vec3 sum = Vec3::Zero();
+    std::set<int> face;  // the nodes of the triangle's face (its two triangles share them)
+    for (int v : tr) face.insert(s.nodes[v]);
+    const int other = (t % 2 == 0) ? t + 1 : t - 1;
+    for (int v : s.mesh.triangles[other]) face.insert(s.nodes[v]);
+    ASSERT_EQ(face.size(), 4u) << t;
+    for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i) {
+      const Vec3 ki = kd.segment<3>(3 * i);
+      EXPECT_GE(ki.minCoeff(), 0.0) << i;
+      if (!face.count(i)) {
+        EXPECT_EQ(ki.norm(), 0.0) << "node " << i << " is not on the face of triangle " << t;
+      }
+      sum += ki;
+    }
+    EXPECT_LT((sum - expected).norm(), 1e-12 * expected.norm()) << t;
+  }
 }
 
 // A full-size type III sleeper (coarse mesh) resting on a single layer of 20 mm spheres on a

@@ -80,6 +80,8 @@ class DiagnosisServiceTest(unittest.TestCase):
         dom = r.stdout
         self.assertIn('data-verdict="cause"', dom)
         self.assertIn('data-cause="subgrade"', dom)
+        if not summary["causes"][0]["at_bound"]:  # a fit inside its range is not flagged (the page's own script has the attribute's template)
+            self.assertIsNone(re.search(r'data-at-bound="(?!\$)', dom))
         lines = re.findall(r'class="overlay" data-line="([a-z ]+)"', dom)
         self.assertGreaterEqual(lines.count("extended model"), 2, dom[:3000])
         self.assertIn("measured", lines)
@@ -88,6 +90,25 @@ class DiagnosisServiceTest(unittest.TestCase):
         r = chromium(f"--screenshot={shot}", url)
         self.assertEqual(r.returncode, 0, r.stderr[-2000:])
         print(f"\ndiagnosis dashboard screenshot: {shot}")
+
+    def test_a_fit_at_the_end_of_its_range_is_flagged(self):
+        # A gap of 6 mm, the top of the hanging sleeper's range: the fit ends there, and the
+        # summary and the dashboard say so instead of showing it as an estimate.
+        log = self.tmp / "hang6"
+        subprocess.run([str(BIN / "bedtwin"), "synth-bench", "--effect", "hanging_sleeper=gap:6,sleeper:4", "--seed", "5",
+                        "--cycles", "20", "--out", str(log)], check=True, capture_output=True)
+        with self.srv.client() as c:
+            m = c.import_log(str(log))
+            job = c.diagnose(m["measurement_id"])
+            self.assertEqual(c.wait(job["job_id"], timeout=600)["state"], "succeeded")
+            s = c.results(job["job_id"])["summary"]
+        self.assertEqual(s["causes"][0]["name"], "hanging_sleeper")
+        self.assertEqual(s["causes"][0]["at_bound"], {"gap_mm": "upper"})
+        self.assertIn("at the top of its range", s["summary"])
+        r = chromium("--dump-dom", f"http://127.0.0.1:{self.srv.http_port}/?job={job['job_id']}")
+        self.assertEqual(r.returncode, 0, r.stderr[-2000:])
+        self.assertIn('data-at-bound="gap_mm"', r.stdout)
+        self.assertIn("at the top of its range", r.stdout)
 
     def test_refusals(self):
         with self.srv.client() as c:

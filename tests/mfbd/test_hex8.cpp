@@ -1,6 +1,9 @@
 // Element-level properties of the hex8 and the assembled body.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <memory>
+#include <numeric>
 #include <random>
 #include <set>
 
@@ -11,6 +14,14 @@ namespace bedtwin::mfbd {
 namespace {
 
 const Elastic kC60{36e9, 0.2, 2500.0};
+
+HexMesh coarse_sleeper() {  // a type III sleeper of 12 × 3 × 2 elements
+  SleeperGeometry g;
+  g.nx = 12;
+  g.ny = 3;
+  g.nz = 2;
+  return sleeper_mesh(g);
+}
 
 ElementNodes distorted() {
   ElementNodes x;
@@ -120,7 +131,9 @@ TEST(Pad, SprungPadIsALayerOfItsOwnJoinedBySpringsOfThePadsStiffness) {
   }
   for (std::size_t e = 0; e < m.elements.size(); ++e)
     for (int n : m.elements[e]) {
-      if (m.element_material[e] == 1) EXPECT_FALSE(sleeper_side.count(n)) << "pad element " << e << " still holds a sleeper node";
+      if (m.element_material[e] == 1) {
+        EXPECT_FALSE(sleeper_side.count(n)) << "pad element " << e << " still holds a sleeper node";
+      }
     }
   double area = 0;
   for (double a : sp.area) area += a;
@@ -149,11 +162,7 @@ TEST(Pad, SprungPadIsALayerOfItsOwnJoinedBySpringsOfThePadsStiffness) {
 // ground springs of 10–100 MN/m under its bottom nodes, the springs 30 % stiffer than those
 // factorised, 200 generalized-α steps under a random load.
 TEST(Dynamics, AStepWithAStiffnessChangeFollowsTheRefactorisedBody) {
-  SleeperGeometry g;
-  g.nx = 12;
-  g.ny = 3;
-  g.nz = 2;
-  const HexMesh m = sleeper_mesh(g);
+  const HexMesh m = coarse_sleeper();
   const Assembled a = assemble(m, {kC60});
   const int n = static_cast<int>(a.K.rows());
   std::mt19937 rng(11);
@@ -191,6 +200,108 @@ TEST(Dynamics, AStepWithAStiffnessChangeFollowsTheRefactorisedBody) {
   plain.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
   for (int k = 0; k < 200; ++k) plain.step(load);
   EXPECT_GT((plain.u() - exact.u()).norm(), 1e-3 * exact.u().norm());
+}
+
+
+// The direct step (capacitance on the factorisation without the springs) follows a body
+// refactorised every step with K + diag(dk_k) for an interface whose springs come and go: a
+// sleeper whose bottom nodes each carry, step by step, a spring of 10–100 MN/m or none (a
+// third of them none each step), 150 generalized-α steps under a random load. On the vertical
+// DOFs alone (52, a dense Cholesky) and on all three (156, conjugate gradients on the
+// capacitance system).
+TEST(Dynamics, ADirectStepIsTheBodyRefactorisedEveryStep) {
+  const HexMesh m = coarse_sleeper();
+  const Assembled a = assemble(m, {kC60});
+  const int n = static_cast<int>(a.K.rows());
+  const auto p = AlphaParameters::from_rho_inf(0.5);
+  const double dt = 1e-5;
+  const SpMat C = rayleigh(a.M, a.K, 20.0, 1e-5);
+  for (const int dofs : {1, 3}) {
+    std::mt19937 rng(5 + dofs);
+    std::uniform_real_distribution<double> ks(1e7, 1e8), f(-1e3, 1e3), u01(0, 1);
+    Vec load(n);
+    for (int i = 0; i < n; ++i) load(i) = f(rng);
+    std::vector<Vec> dk(150, Vec::Zero(n));
+    for (auto& k : dk)
+      for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i)
+        if (m.nodes[i].z() < 1e-9 && u01(rng) > 1.0 / 3.0)
+          for (int d = 3 - dofs; d < 3; ++d) k(3 * i + d) = ks(rng);
+    LinearDynamics direct(a.M, C, a.K, {}, dt, p);
+    direct.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+    auto ref = std::make_unique<LinearDynamics>(a.M, C, a.K, std::vector<char>{}, dt, p);
+    ref->set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+    int most = 0;
+    for (const Vec& k : dk) {
+      SpMat K = a.K;
+      for (int i = 0; i < n; ++i)
+        if (k(i) != 0) K.coeffRef(i, i) += k(i);
+      auto next = std::make_unique<LinearDynamics>(a.M, C, K, std::vector<char>{}, dt, p);
+      next->set_raw_state(ref->u(), ref->v(), ref->a(), ref->last_load(), ref->time());
+      ref = std::move(next);
+      ref->step(load);
+      ASSERT_TRUE(direct.step_direct(load, k));
+      most = std::max(most, direct.last_direct_dofs());
+    }
+    EXPECT_GT(most, dofs == 1 ? 30 : LinearDynamics::kDenseCapacitance) << dofs;
+    EXPECT_LE(direct.cached_columns(), 52 * dofs);
+    EXPECT_GT(ref->u().norm(), 0.0);
+    EXPECT_LT((direct.u() - ref->u()).norm(), 1e-11 * ref->u().norm()) << dofs;
+    EXPECT_LT((direct.v() - ref->v()).norm(), 1e-10 * ref->v().norm()) << dofs;
+    EXPECT_LT((direct.a() - ref->a()).norm(), 1e-10 * ref->a().norm()) << dofs;
+  }
+  // A negative change is refused, the state unchanged.
+  LinearDynamics body(a.M, C, a.K, {}, dt, p);
+  body.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+  Vec neg = Vec::Zero(n);
+  neg(2) = -1e6;
+  EXPECT_FALSE(body.step_direct(Vec::Ones(n), neg));
+  EXPECT_EQ(body.time(), 0.0);
+  EXPECT_EQ(body.u().norm(), 0.0);
+}
+
+
+// The numbering of the nodes does not change the body: the coarse sleeper with its nodes in a
+// random order (its factor then in minimum-degree order, the permuted solve) follows the sleeper
+// in the mesher's order within 1e-11 over 100 generalized-α steps, with and without a direct
+// interface change on its bottom nodes.
+TEST(Dynamics, TheNodeNumberingDoesNotChangeTheBody) {
+  const HexMesh m = coarse_sleeper();
+  const int nn = static_cast<int>(m.nodes.size()), n = 3 * nn;
+  std::vector<int> to(static_cast<std::size_t>(nn));  // old node → new node
+  std::iota(to.begin(), to.end(), 0);
+  std::mt19937 rng(21);
+  std::shuffle(to.begin(), to.end(), rng);
+  HexMesh r = m;
+  for (int i = 0; i < nn; ++i) r.nodes[static_cast<std::size_t>(to[static_cast<std::size_t>(i)])] = m.nodes[static_cast<std::size_t>(i)];
+  for (auto& e : r.elements)
+    for (auto& v : e) v = to[static_cast<std::size_t>(v)];
+  auto dof = [&](int d) { return 3 * to[static_cast<std::size_t>(d / 3)] + d % 3; };
+  const Assembled a = assemble(m, {kC60}), b = assemble(r, {kC60});
+  const auto p = AlphaParameters::from_rho_inf(0.5);
+  std::uniform_real_distribution<double> f(-1e3, 1e3), ks(1e7, 1e8);
+  Vec load(n), load_r(n), dk = Vec::Zero(n), dk_r = Vec::Zero(n);
+  for (int i = 0; i < n; ++i) load_r(dof(i)) = load(i) = f(rng);
+  for (int i = 0; i < nn; ++i)
+    if (m.nodes[static_cast<std::size_t>(i)].z() < 1e-9) dk_r(dof(3 * i + 2)) = dk(3 * i + 2) = ks(rng);
+  for (const bool with_interface : {false, true}) {
+    LinearDynamics x(a.M, rayleigh(a.M, a.K, 20.0, 1e-5), a.K, {}, 1e-5, p), y(b.M, rayleigh(b.M, b.K, 20.0, 1e-5), b.K, {}, 1e-5, p);
+    EXPECT_FALSE(y.natural_order());
+    x.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+    y.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+    for (int k = 0; k < 100; ++k) {
+      if (with_interface) {
+        ASSERT_TRUE(x.step_direct(load, dk));
+        ASSERT_TRUE(y.step_direct(load_r, dk_r));
+      } else {
+        x.step(load);
+        y.step(load_r);
+      }
+    }
+    Vec back(n);
+    for (int i = 0; i < n; ++i) back(i) = y.u()(dof(i));
+    EXPECT_GT(x.u().norm(), 0.0);
+    EXPECT_LT((back - x.u()).norm(), 1e-11 * x.u().norm()) << with_interface;
+  }
 }
 
 }  // namespace
