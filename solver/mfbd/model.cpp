@@ -161,17 +161,23 @@ LinearDynamics::LinearDynamics(const SpMat& M, const SpMat& C, const SpMat& K, s
 }
 
 namespace {
-// Σ_i (i − the first column of row i): the envelope of a symmetric matrix's lower triangle in
-// its own numbering, an upper bound of its Cholesky factor's fill there.
-long long envelope(const SpMat& S) {
-  std::vector<int> first(static_cast<std::size_t>(S.rows()));
-  std::iota(first.begin(), first.end(), 0);
-  for (int c = 0; c < S.outerSize(); ++c)
-    for (SpMat::InnerIterator it(S, c); it; ++it)
-      if (it.col() < it.row()) first[static_cast<std::size_t>(it.row())] = std::min(first[static_cast<std::size_t>(it.row())], static_cast<int>(it.col()));
-  long long e = 0;
-  for (std::size_t i = 0; i < first.size(); ++i) e += static_cast<long long>(i) - first[i];
-  return e;
+// The entries of the strict lower Cholesky factor of a symmetric matrix in its own numbering,
+// counted from its elimination tree without computing the factor (row k of L reaches, from each
+// entry S(i, k), i < k, up the tree to k; Liu's row-subtree count, as a symbolic LDLᵀ does).
+long long natural_fill(const SpMat& S) {
+  const auto n = static_cast<std::size_t>(S.rows());
+  std::vector<int> parent(n, -1), mark(n, -1);
+  long long count = 0;
+  for (int k = 0; k < static_cast<int>(n); ++k) {
+    mark[static_cast<std::size_t>(k)] = k;
+    for (SpMat::InnerIterator it(S, k); it; ++it)
+      for (auto j = static_cast<int>(it.row()); j < k && mark[static_cast<std::size_t>(j)] != k; j = parent[static_cast<std::size_t>(j)]) {
+        if (parent[static_cast<std::size_t>(j)] < 0) parent[static_cast<std::size_t>(j)] = k;
+        mark[static_cast<std::size_t>(j)] = k;
+        ++count;
+      }
+  }
+  return count;
 }
 }  // namespace
 
@@ -179,17 +185,13 @@ void LinearDynamics::factorise_effective() {
   Eigen::SimplicialLDLT<SpMat> amd(S_);
   if (amd.info() != Eigen::Success) throw std::runtime_error("cannot factorise the effective matrix");
   const auto amd_fill = amd.matrixL().nestedExpression().nonZeros();
-  // The mesh's own numbering is tried where its envelope, which bounds its factor's fill, leaves
-  // it a chance (at most twice the minimum-degree factor, so the try costs little), and kept if
-  // its factor is the smaller.
-  natural_order_ = false;
-  if (envelope(S_) < 2 * amd_fill) {
+  // The mesh's own numbering where its factor is the smaller (counted before it is computed).
+  natural_order_ = natural_fill(S_) < amd_fill;
+  if (natural_order_) {
     Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::NaturalOrdering<int>> natural(S_);
-    if (natural.info() == Eigen::Success && natural.matrixL().nestedExpression().nonZeros() < amd_fill) {
-      natural_order_ = true;
-      lay_out_factor(natural.matrixL().nestedExpression(), natural.vectorD(), nullptr);
-      return;
-    }
+    if (natural.info() != Eigen::Success) throw std::runtime_error("cannot factorise the effective matrix");
+    lay_out_factor(natural.matrixL().nestedExpression(), natural.vectorD(), nullptr);
+    return;
   }
   lay_out_factor(amd.matrixL().nestedExpression(), amd.vectorD(), amd.permutationP().size() ? &amd.permutationP().indices() : nullptr);
 }

@@ -111,8 +111,7 @@ class LinearDynamics {
   // product of those before it; Eigen's forward pass scatters): L's strict lower part by rows and
   // by columns, D⁻¹, and the ordering (the unknown at position order[i] of the factor's order is
   // unknown i). The ordering is approximate minimum degree, or the mesh's own numbering where
-  // that factor is smaller (tried where the envelope, which bounds its fill, is under twice the
-  // minimum-degree factor).
+  // that factor is smaller (its fill counted from the elimination tree before it is computed).
   struct Factor {
     std::vector<int> row_start, row_col, col_start, col_row, order;
     std::vector<double> row_val, col_val, inv_d;
