@@ -984,7 +984,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   sum.work_dem = body.work_dem();
   sum.work_fe = body.work_fe();
   sum.refactorisations = body.refactorisations();
-  sum.interface_solver = co.direct_interface ? "direct" : "iterative";
+  sum.interface_solver = !co.implicit_interface ? "none (explicit interface)" : co.direct_interface ? "direct" : "iterative";
   sum.direct_steps = body.direct_steps();
   sum.direct_dofs_mean = body.direct_steps() > 0 ? static_cast<double>(body.direct_dofs()) / static_cast<double>(body.direct_steps()) : 0.0;
   sum.direct_dofs_max = body.direct_dofs_max();

@@ -688,6 +688,7 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
 #include "solver/dem/contact_kernel.inl"
 
 void DemSystem::compute_forces(double kick_h) {
+  mesh_touching_valid_ = false;  // listed again at the end (a blow-up thrown before leaves it so)
   const int n = sphere_count();
   const int nt = settings_.threads;
   const double lim = settings_.max_overlap_fraction;

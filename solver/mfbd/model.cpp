@@ -164,6 +164,8 @@ namespace {
 // The entries of the strict lower Cholesky factor of a symmetric matrix in its own numbering,
 // counted from its elimination tree without computing the factor (row k of L reaches, from each
 // entry S(i, k), i < k, up the tree to k; Liu's row-subtree count, as a symbolic LDLᵀ does).
+// It reads the upper triangle; the effective matrix's pattern is symmetric (M, C, K and a
+// diagonal), so that is the lower triangle Eigen factorises.
 long long natural_fill(const SpMat& S) {
   const auto n = static_cast<std::size_t>(S.rows());
   std::vector<int> parent(n, -1), mark(n, -1);

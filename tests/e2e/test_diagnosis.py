@@ -80,7 +80,7 @@ class DiagnosisServiceTest(unittest.TestCase):
         dom = r.stdout
         self.assertIn('data-verdict="cause"', dom)
         self.assertIn('data-cause="subgrade"', dom)
-        if not summary["causes"][0]["at_bound"]:  # a fit inside its range is not flagged (the page's own script has the attribute's template)
+        if not any(c["at_bound"] for c in summary["causes"]):  # fits inside their ranges are not flagged (the page's own script has the attribute's template)
             self.assertIsNone(re.search(r'data-at-bound="(?!\$)', dom))
         lines = re.findall(r'class="overlay" data-line="([a-z ]+)"', dom)
         self.assertGreaterEqual(lines.count("extended model"), 2, dom[:3000])
