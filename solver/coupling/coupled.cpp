@@ -122,7 +122,7 @@ dem::Vec3 CoupledBody::dem_resultant() const {
   return r;
 }
 
-void CoupledBody::step() {
+void CoupledBody::advance_fe() {
   if (!fe_) start();
   const int n = static_cast<int>(asm_.K.rows());
   auto t0 = Clock::now();
@@ -155,7 +155,8 @@ void CoupledBody::step() {
   //    step as F̄ − K_c Δu − C_c (Δu/Δt − v_n) = F̄ + C_c v_n − (K_c + C_c/Δt) Δu; the last term's
   //    u_{n+1} part is in the matrix. The stored load at t_n carries the last step's K_c u_{n−1}:
   //    shifted by the change of K_c, it stays the force predicted for t_n.
-  const Vec u0 = fe_->u();
+  u0_ = fe_->u();
+  const Vec& u0 = u0_;
   if (moved) fe_->shift_last_load((kc - kc_last_).cwiseProduct(u0));
   kc_last_ = kc;
   const double t1 = fe_->time() + fe_->dt();
@@ -195,41 +196,63 @@ void CoupledBody::step() {
       fe_->step(F);
     }
   }
-  const Vec du = fe_->u() - u0;
+  du_ = fe_->u() - u0;
+  const Vec& du = du_;
   // The interface force the MFBD side felt, and the mesh velocity of the DEM sub-cycles.
   w_fe_ += (f_interface - kc.cwiseProduct(du)).dot(du);
   vel_ = du / fe_->dt();
   wall_fe_ += since(t0);
-  // 2. The DEM sub-cycles with the mesh moving linearly from u0 to u1.
-  const Vec& vel = vel_;
-  Vec sum = Vec::Zero(n);
+  // The DEM sub-cycles with the mesh moving linearly from u0 to u1.
+  sum_.setZero(n);
   kc_sum_.setZero(n);
   cc_sum_.setZero(n);
-  std::vector<dem::Vec3> x, xv;
-  for (int k = 1; k <= o_.substeps; ++k) {
-    t0 = Clock::now();
-    const double s = static_cast<double>(k) / o_.substeps;
-    const Vec uk = u0 + s * du;
-    surface_state(mesh_, surface_, uk, vel, x, xv);
-    dem_.set_mesh_vertices(mesh_id_, x, xv);
-    wall_transfer_ += since(t0);
-    t0 = Clock::now();
-    dem_.step();
-    wall_dem_ += since(t0);
-    t0 = Clock::now();
-    auto loads = dem_.mesh_loads(mesh_id_);
-    if (!o_.implicit_damping)
-      for (auto& l : loads) l.tangent_stiffness = 0.0;
-    Vec fk = Vec::Zero(n), none, none2;
-    transfer(mesh_, surface_, uk, loads, fk, o_.implicit_interface ? kc_sum_ : none,
-             o_.implicit_interface && o_.implicit_damping ? cc_sum_ : none2);
-    // DEM-side work: contact forces times the velocity of the material point under them
-    // (Σ F·Σ N_i v_i = Σ (N_i F)·v_i, so the nodal forces give it exactly).
-    w_dem_ += fk.dot(vel) * dem_.settings().dt;
-    sum += fk;
-    wall_transfer_ += since(t0);
+}
+
+void CoupledBody::place_mesh(int k) {
+  const auto t0 = Clock::now();
+  const double s = static_cast<double>(k) / o_.substeps;
+  uk_ = u0_ + s * du_;
+  surface_state(mesh_, surface_, uk_, vel_, x_, xv_);
+  dem_.set_mesh_vertices(mesh_id_, x_, xv_);
+  wall_transfer_ += since(t0);
+}
+
+void CoupledBody::collect_loads() {
+  const auto t0 = Clock::now();
+  const int n = static_cast<int>(asm_.K.rows());
+  auto loads = dem_.mesh_loads(mesh_id_);
+  if (!o_.implicit_damping)
+    for (auto& l : loads) l.tangent_stiffness = 0.0;
+  fk_.setZero(n);
+  Vec none, none2;
+  transfer(mesh_, surface_, uk_, loads, fk_, o_.implicit_interface ? kc_sum_ : none,
+           o_.implicit_interface && o_.implicit_damping ? cc_sum_ : none2, transfer_scratch_);
+  // DEM-side work: contact forces times the velocity of the material point under them
+  // (Σ F·Σ N_i v_i = Σ (N_i F)·v_i, so the nodal forces give it exactly).
+  w_dem_ += fk_.dot(vel_) * dem_.settings().dt;
+  sum_ += fk_;
+  wall_transfer_ += since(t0);
+}
+
+void CoupledBody::finish_step() { f_dem_ = sum_ / o_.substeps; }
+
+void CoupledBody::step() { step_bodies({this}); }
+
+void step_bodies(const std::vector<CoupledBody*>& bodies) {
+  if (bodies.empty()) return;
+  CoupledBody& first = *bodies.front();
+  for (const CoupledBody* b : bodies)
+    if (&b->dem_ != &first.dem_ || b->o_.substeps != first.o_.substeps)
+      throw std::invalid_argument("bodies stepped together need one DEM system and one number of DEM steps per MFBD step");
+  for (CoupledBody* b : bodies) b->advance_fe();
+  for (int k = 1; k <= first.o_.substeps; ++k) {
+    for (CoupledBody* b : bodies) b->place_mesh(k);
+    const auto t0 = Clock::now();
+    first.dem_.step();
+    first.wall_dem_ += since(t0);
+    for (CoupledBody* b : bodies) b->collect_loads();
   }
-  f_dem_ = sum / o_.substeps;
+  for (CoupledBody* b : bodies) b->finish_step();
 }
 
 }  // namespace bedtwin::coupling

@@ -66,7 +66,7 @@ class CoupledBody {
     return extra_c_;
   }
 
-  void step();  // one coupling step (the DEM advances `substeps` steps)
+  void step();  // one coupling step (the DEM advances `substeps` steps): step_bodies({this})
 
   // The body's state for a checkpoint (the DEM's goes to its own): displacement, velocity,
   // acceleration, last load and time of the MFBD; the averaged DEM forces and the interface
@@ -88,7 +88,7 @@ class CoupledBody {
   double work_dem() const { return w_dem_; }
   double work_fe() const { return w_fe_; }
   double wall_fe_s() const { return wall_fe_; }
-  double wall_dem_s() const { return wall_dem_; }
+  double wall_dem_s() const { return wall_dem_; }  // of bodies stepped together, on the first
   double wall_transfer_s() const { return wall_transfer_; }
   int refactorisations() const { return refactorisations_; }
   std::int64_t solver_iterations() const { return iterations_; }  // conjugate-gradient iterations, all steps
@@ -99,6 +99,13 @@ class CoupledBody {
   std::int64_t direct_fallbacks() const { return direct_fallbacks_; }  // steps the direct way handed to a refactorisation
 
  private:
+  friend void step_bodies(const std::vector<CoupledBody*>& bodies);
+  // The phases of a coupling step: the MFBD step; per DEM sub-step the mesh placed at the
+  // sub-step's displacement before it and the contact loads collected after it; the average.
+  void advance_fe();
+  void place_mesh(int k);
+  void collect_loads();
+  void finish_step();
   void start();
   void factorise(const Vec& kc);
   std::unique_ptr<mfbd::LinearDynamics> dynamics(const Vec& kc) const;  // K + diag(kc)
@@ -116,12 +123,21 @@ class CoupledBody {
   // Interface stiffness and dashpots summed over the sub-cycle; the effective stiffness
   // K_c + C_c/Δt of the factorised matrix and of the last step; the mesh velocity of the last step.
   Vec kc_sum_, cc_sum_, kc_used_, kc_last_, vel_;
+  TransferScratch transfer_scratch_;
   Vec kc_, cc_, f_interface_, F_;  // this step's tangent, dashpots, interface force and load (kept to reuse their storage)
+  Vec u0_, du_, uk_, fk_, sum_;    // the step's start and increment, a sub-step's displacement and nodal forces, their sum
+  std::vector<dem::Vec3> x_, xv_;  // the surface's vertices and their velocities
   mfbd::SpMat C_;
   int refactorisations_ = 0;
   std::int64_t iterations_ = 0, direct_steps_ = 0, direct_dofs_ = 0, direct_fallbacks_ = 0;
   int last_iterations_ = 0, direct_dofs_max_ = 0;
   double w_dem_ = 0, w_fe_ = 0, wall_fe_ = 0, wall_dem_ = 0, wall_transfer_ = 0;
 };
+
+// One coupling step of several bodies on one DEM system (the sleepers of a bed): every body's
+// MFBD step, then each DEM sub-step with every body's mesh in place and every body's loads
+// collected after it. One body stepped alone is CoupledBody::step. The bodies must share the
+// DEM system and the number of DEM steps per MFBD step.
+void step_bodies(const std::vector<CoupledBody*>& bodies);
 
 }  // namespace bedtwin::coupling

@@ -78,12 +78,16 @@ namespace {
 // keeps the moment); a contact's stiffness and dashpots, lumped on the diagonal, by the second
 // (a lumped stiffness is never negative, and none falls on the nodes behind the face).
 std::array<double, 8> contact_weights(const HexMesh& mesh, const Surface& s, const Vec& u, const dem::DemSystem::MeshLoad& l,
-                                      int& element, std::array<double, 8>* on_face = nullptr) {
+                                      int& element, TransferScratch& scratch, std::array<double, 8>* on_face = nullptr) {
   const int e = s.tri_element.at(l.tri), f = s.tri_face.at(l.tri);
   element = e;
-  const auto& el = mesh.elements[e];
-  mfbd::ElementNodes x;
-  for (int i = 0; i < 8; ++i) x[i] = mesh.nodes[el[i]] + u.segment<3>(3 * el[i]);
+  if (scratch.built[e] != scratch.call) {
+    const auto& el = mesh.elements[e];
+    mfbd::ElementNodes x;
+    for (int i = 0; i < 8; ++i) x[i] = mesh.nodes[el[i]] + u.segment<3>(3 * el[i]);
+    scratch.maps[e] = mfbd::Hex8Map(x);
+    scratch.built[e] = scratch.call;
+  }
   // First guess: the triangle's barycentric weights on its corners' natural coordinates
   // (triangles (a, b, c) and (a, c, d) of the face quad a b c d).
   const auto& q = kFaces[f];
@@ -91,7 +95,7 @@ std::array<double, 8> contact_weights(const HexMesh& mesh, const Surface& s, con
   const int corner[3] = {q[0], first ? q[1] : q[2], first ? q[2] : q[3]};
   mfbd::Vec3 xi = mfbd::Vec3::Zero();
   for (int k = 0; k < 3; ++k) xi += l.bary(k) * mfbd::kHex8Natural[corner[k]];
-  if (!mfbd::hex8_natural_coordinates(x, l.point, xi, l.bary.sum() > 0.5)) {
+  if (!scratch.maps[e].natural(l.point, xi, l.bary.sum() > 0.5)) {
     // A point the element map cannot reach (it should not happen on a face): the face centre.
     xi = mfbd::Vec3::Zero();
     xi(kFaceCoordinate[f].first) = kFaceCoordinate[f].second;
@@ -113,10 +117,25 @@ std::array<double, 8> contact_weights(const HexMesh& mesh, const Surface& s, con
 
 void transfer(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads, Vec& F,
               Vec& k, Vec& c) {
+  TransferScratch scratch;
+  transfer(mesh, s, u, loads, F, k, c, scratch);
+}
+
+void transfer(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads, Vec& F,
+              Vec& k, Vec& c, TransferScratch& scratch) {
+  if (scratch.maps.size() != mesh.elements.size()) {
+    scratch.maps.assign(mesh.elements.size(), mfbd::Hex8Map());
+    scratch.built.assign(mesh.elements.size(), 0);
+    scratch.call = 0;
+  }
+  if (++scratch.call == 0) {  // wrapped around: forget every stamp
+    std::fill(scratch.built.begin(), scratch.built.end(), 0u);
+    scratch.call = 1;
+  }
   for (const auto& l : loads) {
     int e = 0;
     std::array<double, 8> Nf{};
-    const auto N = contact_weights(mesh, s, u, l, e, k.size() || c.size() ? &Nf : nullptr);
+    const auto N = contact_weights(mesh, s, u, l, e, scratch, k.size() || c.size() ? &Nf : nullptr);
     // Diagonals of a n nᵀ + b (I − n nᵀ).
     const dem::Vec3 nn = l.normal.cwiseProduct(l.normal);
     const auto along_and_across = [&nn](double a, double b) {

@@ -44,4 +44,13 @@ Vec interface_stiffness(const HexMesh& mesh, const Surface& s, const Vec& u, con
 void transfer(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads, Vec& F,
               Vec& k, Vec& c);
 
+// Room `transfer` reuses from call to call: the map of each touched element, built once a call.
+struct TransferScratch {
+  std::vector<mfbd::Hex8Map> maps;  // per element
+  std::vector<unsigned> built;      // per element: the call that built its map
+  unsigned call = 0;
+};
+void transfer(const HexMesh& mesh, const Surface& s, const Vec& u, const std::vector<dem::DemSystem::MeshLoad>& loads, Vec& F,
+              Vec& k, Vec& c, TransferScratch& scratch);
+
 }  // namespace bedtwin::coupling

@@ -51,12 +51,14 @@ double num(const json& j, const std::string& where, const char* key, double def,
   return v;
 }
 
-std::string fmt17(double v) {
+std::string fmt_digits(double v, int digits) {
   std::ostringstream os;
-  os.precision(17);
+  os.precision(digits);
   os << v;
   return os.str();
 }
+std::string fmt17(double v) { return fmt_digits(v, 17); }
+std::string fmt_g(double v) { return fmt_digits(v, 4); }
 
 }  // namespace
 
@@ -155,6 +157,7 @@ json CoupledSummary::to_json() const {
               {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
               {"critical_mfbd_dt_s", critical_fe_dt},
               {"max_stable_substeps", max_stable_substeps},
+              {"stability_limited_by", stability_limited_by},
               {"sleeper_bottom_start_z_m", placed_at},
               {"stones_set_aside", stones_set_aside},
               {"builds", builds},
@@ -685,13 +688,20 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     sum.stones_set_aside = static_cast<int>(aside.size());
   }
 
-  // Stability of the staggered exchange. The DEM forces reach the body one MFBD step late, so
-  // a light surface node on stiff contacts is an explicit oscillator: stable only while
-  // Δt_MFBD < 2/ω_c, ω_c = √(k_c / m_node). k_c: the tangent Hertz stiffness 2E*√(Rδ) at an
-  // overlap of 1 % of the smallest radius, for the bed material against the sleeper's, taken
-  // four times (contacts per node); m_node: the lightest surface node (row sum of M). Runs
-  // are refused beyond half that step: with a hex8 pad (light nodes) the measured limit was
-  // below the estimate (2 DEM steps per MFBD step blew up where the estimate allowed 3).
+  // Stability of the staggered exchange. The DEM forces reach the body one MFBD step late. With
+  // the explicit interface a light surface node on stiff contacts is then an explicit
+  // oscillator: stable only while Δt_MFBD < 2/ω_c, ω_c = √(k_c / m_node). k_c: the tangent Hertz
+  // stiffness 2E*√(Rδ) at an overlap of 1 % of the smallest radius, for the bed material against
+  // the sleeper's, taken four times (contacts per node); m_node: the lightest surface node (row
+  // sum of M). With the implicit interface the contacts' tangent is in the MFBD step, so that
+  // oscillator is integrated implicitly; what the body still sees one step late is the stones'
+  // own answer on those contacts: the lightest stone on one such contact, ω_s = √(k_c/4 / m_stone).
+  // The bonded hex8 pad keeps the node's limit (its bottom nodes sit between a soft layer and
+  // stiff contacts: measured, 2 DEM steps per MFBD step chattered and 4 blew up where the stones'
+  // limit allows more). Runs are refused beyond half the node's critical step, and beyond a
+  // quarter of the stone's (ω_s Δt > 0.5): the stones' answer comes back late, and on the example
+  // bed with the study's mesh the exchange error grew with the step to 9.3 % at ω_s Δt = 0.47 and
+  // 22.7 % at 0.95, where a run warns from 10 % (docs/mfbd.md).
   {
     double rmin = 1e300;
     int bed_material = 0;
@@ -701,7 +711,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
         bed_material = sys.sphere_material(s);
       }
     const double estar = sys.materials().law(bed_material, dem_material).e_star;
-    const double kc = 4.0 * 2.0 * estar * std::sqrt(rmin * 0.01 * rmin);
+    const double k1 = 2.0 * estar * std::sqrt(rmin * 0.01 * rmin), kc = 4.0 * k1;
     const mfbd::Assembled am = mfbd::assemble(mesh, mats);
     double mmin = 1e300;
     for (int node : body.surface().nodes) {
@@ -709,13 +719,21 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       for (mfbd::SpMat::InnerIterator it(am.M, 3 * node + 2); it; ++it) row += it.value();
       mmin = std::min(mmin, row);
     }
-    sum.critical_fe_dt = 2.0 / std::sqrt(kc / mmin);
-    sum.max_stable_substeps = std::max(0, static_cast<int>(std::floor(0.5 * sum.critical_fe_dt / sys.settings().dt)));
+    double stone = 1e300;
+    for (int b = 0; b < sys.body_count(); ++b)
+      if (!sys.body_frozen(b)) stone = std::min(stone, sys.body_mass(b));
+    const bool by_stones = co.implicit_interface && pad_model != "hex8" && stone < 1e300;
+    sum.stability_limited_by = by_stones ? "stone" : "surface node";
+    sum.critical_fe_dt = by_stones ? 2.0 / std::sqrt(k1 / stone) : 2.0 / std::sqrt(kc / mmin);
+    const double share = by_stones ? 0.25 : 0.5;
+    sum.max_stable_substeps = std::max(0, static_cast<int>(std::floor(share * sum.critical_fe_dt / sys.settings().dt)));
     if (stability_check && co.substeps > sum.max_stable_substeps)
-      fail("coupling.substeps", std::to_string(co.substeps) + " DEM steps per MFBD step is beyond the stable range for this bed "
-                                "and sleeper (at most " + std::to_string(sum.max_stable_substeps) +
-                                ": the lightest surface node, " + std::to_string(mmin) + " kg, on contacts of ~" +
-                                std::to_string(kc) + " N/m)");
+      fail("coupling.substeps",
+           std::to_string(co.substeps) + " DEM steps per MFBD step is beyond the stable range for this bed and sleeper (at most " +
+               std::to_string(sum.max_stable_substeps) + ": " +
+               (by_stones ? "the lightest stone, " + fmt_g(stone) + " kg, on one contact of ~" + fmt_g(k1) + " N/m"
+                          : "the lightest surface node, " + fmt_g(mmin) + " kg, on contacts of ~" + fmt_g(kc) + " N/m") +
+               ")");
   }
   sum.spheres = sys.sphere_count();
   sum.bodies = sys.body_count();

@@ -54,6 +54,9 @@ struct CoupledSummary {
   double wall_settle = 0, wall_dem = 0, wall_fe = 0, wall_transfer = 0;
   double bed_fastest_speed = 0, placed_at = 0, critical_fe_dt = 0;
   int max_stable_substeps = 0;
+  // What the stability estimate took as the explicit oscillator: "surface node" (the explicit
+  // interface, or the bonded hex8 pad) or "stone" (the implicit interface otherwise).
+  std::string stability_limited_by;
   int stones_set_aside = 0;  // saved bed: stones the new sleeper (with a pad) overlapped, taken out
   // The builds that computed the run, oldest first (more than one when it was resumed from a
   // state another build saved: a warning then says so).

@@ -1,5 +1,6 @@
 #include "solver/mfbd/hex8.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -130,21 +131,58 @@ Mat24 hex8_mass(const ElementNodes& x, double density) {
   return M;
 }
 
-bool hex8_natural_coordinates(const ElementNodes& x, const Vec3& p, Vec3& xi, bool use_guess) {
+Hex8Map::Hex8Map(const ElementNodes& x) {
+  for (auto& a : a_) a.setZero();
+  double size2 = 0;
+  for (int i = 0; i < 8; ++i) {
+    const Vec3& c = kHex8Natural[i];
+    const Vec3 y = 0.125 * x[i];
+    a_[0] += y;
+    a_[1] += c.x() * y;
+    a_[2] += c.y() * y;
+    a_[3] += c.z() * y;
+    a_[4] += (c.x() * c.y()) * y;
+    a_[5] += (c.y() * c.z()) * y;
+    a_[6] += (c.z() * c.x()) * y;
+    a_[7] += (c.x() * c.y() * c.z()) * y;
+    if (i) size2 = std::max(size2, (x[i] - x[0]).squaredNorm());
+  }
+  size_ = std::sqrt(size2);
+}
+
+Vec3 Hex8Map::point(const Vec3& xi) const {
+  const double u = xi.x(), v = xi.y(), w = xi.z();
+  return a_[0] + u * a_[1] + v * a_[2] + w * a_[3] + (u * v) * a_[4] + (v * w) * a_[5] + (w * u) * a_[6] + (u * v * w) * a_[7];
+}
+
+Eigen::Matrix3d Hex8Map::jacobian(const Vec3& xi) const {
+  const double u = xi.x(), v = xi.y(), w = xi.z();
+  Eigen::Matrix3d J;
+  J.col(0) = a_[1] + v * a_[4] + w * a_[6] + (v * w) * a_[7];
+  J.col(1) = a_[2] + u * a_[4] + w * a_[5] + (u * w) * a_[7];
+  J.col(2) = a_[3] + v * a_[5] + u * a_[6] + (u * v) * a_[7];
+  return J;
+}
+
+bool Hex8Map::natural(const Vec3& p, Vec3& xi, bool use_guess) const {
   if (!use_guess) xi.setZero();
-  double size = 0;
-  for (int i = 1; i < 8; ++i) size = std::max(size, (x[i] - x[0]).norm());
+  const double tol2 = 1e-26 * size_ * size_;  // (1e-13 of the size)²
   for (int it = 0; it < 50; ++it) {
-    const auto n = hex8_shape(xi);
-    Vec3 r = -p;
-    for (int i = 0; i < 8; ++i) r += n[i] * x[i];
-    if (r.norm() <= 1e-13 * size) return true;
-    const Eigen::Matrix3d J = jacobian(x, hex8_shape_derivatives(xi));
-    if (!(std::abs(J.determinant()) > 0)) return false;
-    xi -= J.inverse() * r;
+    const Vec3 r = point(xi) - p;
+    if (r.squaredNorm() <= tol2) return true;
+    const Eigen::Matrix3d J = jacobian(xi);
+    // J⁻¹ r by cofactors: the rows of J⁻¹ are the cross products of J's columns over det J.
+    const Vec3 c0 = J.col(1).cross(J.col(2)), c1 = J.col(2).cross(J.col(0)), c2 = J.col(0).cross(J.col(1));
+    const double det = J.col(0).dot(c0);
+    if (!(std::abs(det) > 0)) return false;
+    xi -= Vec3(c0.dot(r), c1.dot(r), c2.dot(r)) / det;
     if (!xi.allFinite() || xi.cwiseAbs().maxCoeff() > 1e3) return false;
   }
   return false;
+}
+
+bool hex8_natural_coordinates(const ElementNodes& x, const Vec3& p, Vec3& xi, bool use_guess) {
+  return Hex8Map(x).natural(p, xi, use_guess);
 }
 
 }  // namespace bedtwin::mfbd

@@ -44,9 +44,27 @@ Mat24 hex8_stiffness(const ElementNodes& x, const Elastic& m, Hex8Formulation f 
 Mat24 hex8_mass(const ElementNodes& x, double density);
 double hex8_volume(const ElementNodes& x);
 
-// Natural coordinates of a physical point (Newton on the isoparametric map, from `xi` as the
-// first guess when `use_guess`). Returns false when it does not converge; the point is inside
-// the element when every |ξ_j| <= 1.
+// The isoparametric map of one element in monomial form,
+//   x(ξ, η, ζ) = a₀ + a₁ξ + a₂η + a₃ζ + a₄ξη + a₅ηζ + a₆ζξ + a₇ξηζ,
+// with a_k = ⅛ Σ_i m_k(ξ_i) x_i: the same map as Σ N_i x_i, its point and Jacobian in a few
+// dozen operations (the coupling inverts it for every contact point every step).
+class Hex8Map {
+ public:
+  Hex8Map() = default;
+  explicit Hex8Map(const ElementNodes& x);
+  Vec3 point(const Vec3& xi) const;
+  Eigen::Matrix3d jacobian(const Vec3& xi) const;
+  // Natural coordinates of a physical point (Newton, from `xi` as the first guess when
+  // `use_guess`, until the residual is below 1e-13 of the element's size). Returns false when
+  // it does not converge; the point is inside the element when every |ξ_j| <= 1.
+  bool natural(const Vec3& point, Vec3& xi, bool use_guess = false) const;
+
+ private:
+  std::array<Vec3, 8> a_;
+  double size_ = 0;  // the largest distance from node 0 to another node
+};
+
+// Hex8Map(x).natural(point, xi, use_guess).
 bool hex8_natural_coordinates(const ElementNodes& x, const Vec3& point, Vec3& xi, bool use_guess = false);
 
 }  // namespace bedtwin::mfbd

@@ -2,7 +2,9 @@
 // a sphere bed under a static load (the bed carries load + weight).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
+#include <memory>
 #include <optional>
 #include <random>
 #include <set>
@@ -142,11 +144,13 @@ struct StaticResult {
   double reaction = 0, expected = 0, ripple = 0, work_dem = 0, work_fe = 0, mean_uz = 0, mass = 0;
 };
 
-// A full-size sleeper (guided, as in the study) on a layer of 20 mm spheres under a 20 kN load
-// ramped in 10 ms, run to rest; pad "none", "hex8" (bonded layer) or "springs" (the study's
-// joint). Returns the sub-cycle-averaged bed reaction at the end, its ripple over the last
-// fifth, and the interface works.
-StaticResult sleeper_on_spheres(const std::string& pad_model, int substeps, int steps) {
+// Full-size sleepers (guided, as in the study), each on its own layer of 20 mm spheres (7 rows
+// across it) and each under its load P ramped in 10 ms, run to rest on one DEM system; pad
+// "none", "hex8" (bonded layer) or "springs" (the study's joint). `sleepers`: (y of the centre,
+// P) per sleeper. Returns per sleeper the sub-cycle-averaged bed reaction at the end, its ripple
+// over the last fifth, and the interface works.
+std::vector<StaticResult> sleepers_on_spheres(const std::string& pad_model, int substeps, int steps,
+                                              const std::vector<std::pair<double, double>>& sleepers) {
   dem::MaterialTable mt;
   dem::PairProperties p;
   p.restitution = 0.3;
@@ -160,66 +164,86 @@ StaticResult sleeper_on_spheres(const std::string& pad_model, int substeps, int 
   dem::DemSystem dem(mt, st);
   const double r = 0.02;
   dem.add_plane(dem::Vec3::Zero(), dem::Vec3(0, 0, 1), concrete);
-  for (int i = 0; i < 64; ++i)
-    for (int j = 0; j < 7; ++j) dem.add_sphere(dem::Vec3(-1.26 + 0.04 * i, -0.12 + 0.04 * j, r), r, granite);
+  for (const auto& [y, P] : sleepers)
+    for (int i = 0; i < 64; ++i)
+      for (int j = 0; j < 7; ++j) dem.add_sphere(dem::Vec3(-1.26 + 0.04 * i, y - 0.12 + 0.04 * j, r), r, granite);
   mfbd::SleeperGeometry g;
   g.nx = 20;
   g.ny = 3;
   g.nz = 2;
   const mfbd::PadSpec pad;
   if (pad_model != "none") g.pad_thickness = pad.thickness;
-  HexMesh m = mfbd::sleeper_mesh(g);
-  std::vector<mfbd::Elastic> mats = {mfbd::Elastic{36e9, 0.2, 2500}};
-  std::optional<mfbd::SprungPad> sprung;
-  if (pad_model == "hex8") mats.push_back(mfbd::calibrate_pad(g, pad).material);
-  if (pad_model == "springs") {
-    sprung = mfbd::split_pad(m, g, pad);
-    mats.push_back(sprung->layer);
-  }
-  const double base = 2 * r + g.pad_thickness;  // the sleeper's bottom
-  for (auto& x : m.nodes) x.z() += base;
-  const int n = 3 * static_cast<int>(m.nodes.size());
-  std::vector<char> fixed(n, 0);
-  for (int i = 0; i < n; i += 3) fixed[i] = fixed[i + 1] = 1;  // guided: vertical motion only (the study)
-  CouplingOptions o;
-  o.substeps = substeps;
-  o.rayleigh_alpha = 300.0;  // damps the bounce on the bed so the test reaches rest quickly
-  o.dem_material = concrete;
-  const bool hide = sprung.has_value();
-  CoupledBody body(dem, m, mats, fixed,
-                   [&](const Vec3& x, const Vec3& nrm) { return nrm.z() < 0.5 && !(hide && nrm.z() < -0.5 && std::abs(x.z() - base) < 1e-9); }, o);
-  if (sprung) mfbd::add_pad_joints(body.stiffness(), *sprung);
-  const double P = 2e4;
-  std::vector<int> top_nodes;
-  for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i)
-    if (std::abs(m.nodes[i].y()) < 0.2 && std::abs(m.nodes[i].z() - (base + mfbd::sleeper_section(g, m.nodes[i].x()).height)) < 1e-9)
-      top_nodes.push_back(i);
-  body.set_load([&](double t) {
-    Vec F = Vec::Zero(n);
-    const double ramp = std::min(1.0, t / 0.01);  // 10 ms ramp
-    for (int i : top_nodes) F(3 * i + 2) = -ramp * P / static_cast<double>(top_nodes.size());
-    return F;
-  });
-  double rmin = 1e300, rmax = -1e300;
-  for (int k = 0; k < steps; ++k) {
-    body.step();
-    if (k >= steps - steps / 5) {  // the last fifth, at rest: the force ripple
-      rmin = std::min(rmin, body.dem_resultant().z());
-      rmax = std::max(rmax, body.dem_resultant().z());
+  std::vector<std::unique_ptr<CoupledBody>> bodies;
+  std::vector<CoupledBody*> all;
+  const double base = 2 * r + g.pad_thickness;  // the sleepers' bottom
+  for (const auto& [y, P] : sleepers) {
+    HexMesh m = mfbd::sleeper_mesh(g);
+    std::vector<mfbd::Elastic> mats = {mfbd::Elastic{36e9, 0.2, 2500}};
+    std::optional<mfbd::SprungPad> sprung;
+    if (pad_model == "hex8") mats.push_back(mfbd::calibrate_pad(g, pad).material);
+    if (pad_model == "springs") {
+      sprung = mfbd::split_pad(m, g, pad);
+      mats.push_back(sprung->layer);
     }
+    for (auto& x : m.nodes) x += Vec3(0, y, base);
+    const int n = 3 * static_cast<int>(m.nodes.size());
+    std::vector<char> fixed(n, 0);
+    for (int i = 0; i < n; i += 3) fixed[i] = fixed[i + 1] = 1;  // guided: vertical motion only (the study)
+    CouplingOptions o;
+    o.substeps = substeps;
+    o.rayleigh_alpha = 300.0;  // damps the bounce on the bed so the test reaches rest quickly
+    o.dem_material = concrete;
+    const bool hide = sprung.has_value();
+    auto body = std::make_unique<CoupledBody>(
+        dem, m, mats, fixed,
+        [&](const Vec3& x, const Vec3& nrm) { return nrm.z() < 0.5 && !(hide && nrm.z() < -0.5 && std::abs(x.z() - base) < 1e-9); }, o);
+    if (sprung) mfbd::add_pad_joints(body->stiffness(), *sprung);
+    std::vector<int> top_nodes;
+    for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i)
+      if (std::abs(m.nodes[i].y() - y) < 0.2 &&
+          std::abs(m.nodes[i].z() - (base + mfbd::sleeper_section(g, m.nodes[i].x()).height)) < 1e-9)
+        top_nodes.push_back(i);
+    body->set_load([n, top_nodes, P = P](double t) {
+      Vec F = Vec::Zero(n);
+      const double ramp = std::min(1.0, t / 0.01);  // 10 ms ramp
+      for (int i : top_nodes) F(3 * i + 2) = -ramp * P / static_cast<double>(top_nodes.size());
+      return F;
+    });
+    all.push_back(body.get());
+    bodies.push_back(std::move(body));
   }
-  StaticResult res;
-  res.mass = body.mass();
-  res.reaction = body.dem_resultant().z();
-  res.expected = P + res.mass * 9.81;
-  res.ripple = rmax - rmin;
-  res.work_dem = body.work_dem();
-  res.work_fe = body.work_fe();
-  for (int i = 2; i < n; i += 3) res.mean_uz += body.u()(i) / (n / 3);
-  std::printf("pad %s: reaction %.1f N vs load + weight %.1f N (ripple %.2f N); work DEM %.4g J, MFBD %.4g J; wall DEM %.2f s, MFBD %.3f s, transfer %.3f s\n",
-              pad_model.c_str(), res.reaction, res.expected, res.ripple, res.work_dem, res.work_fe, body.wall_dem_s(), body.wall_fe_s(),
-              body.wall_transfer_s());
-  return res;
+  std::vector<double> rmin(all.size(), 1e300), rmax(all.size(), -1e300);
+  for (int k = 0; k < steps; ++k) {
+    if (all.size() == 1) all[0]->step();
+    else step_bodies(all);
+    if (k >= steps - steps / 5)  // the last fifth, at rest: the force ripple
+      for (std::size_t b = 0; b < all.size(); ++b) {
+        rmin[b] = std::min(rmin[b], all[b]->dem_resultant().z());
+        rmax[b] = std::max(rmax[b], all[b]->dem_resultant().z());
+      }
+  }
+  std::vector<StaticResult> out;
+  for (std::size_t b = 0; b < all.size(); ++b) {
+    const CoupledBody& body = *all[b];
+    StaticResult res;
+    res.mass = body.mass();
+    res.reaction = body.dem_resultant().z();
+    res.expected = sleepers[b].second + res.mass * 9.81;
+    res.ripple = rmax[b] - rmin[b];
+    res.work_dem = body.work_dem();
+    res.work_fe = body.work_fe();
+    const Eigen::Index n = body.u().size();
+    for (Eigen::Index i = 2; i < n; i += 3) res.mean_uz += body.u()(i) / static_cast<double>(n / 3);
+    std::printf("pad %s, sleeper %zu: reaction %.1f N vs load + weight %.1f N (ripple %.2f N); work DEM %.4g J, MFBD %.4g J; wall DEM %.2f s, MFBD %.3f s, transfer %.3f s\n",
+                pad_model.c_str(), b, res.reaction, res.expected, res.ripple, res.work_dem, res.work_fe, body.wall_dem_s(), body.wall_fe_s(),
+                body.wall_transfer_s());
+    out.push_back(res);
+  }
+  return out;
+}
+
+StaticResult sleeper_on_spheres(const std::string& pad_model, int substeps, int steps) {
+  return sleepers_on_spheres(pad_model, substeps, steps, {{0.0, 2e4}}).front();
 }
 
 TEST(Coupled, SleeperOnASphereBedCarriesLoadPlusWeight) {
@@ -251,6 +275,21 @@ TEST(Coupled, SleeperWithAPadCarriesLoadPlusWeightEitherPadModel) {
     EXPECT_NEAR(r.work_fe, r.work_dem, 0.05 * std::abs(r.work_dem)) << model;
     EXPECT_LT(r.mean_uz, none.mean_uz) << model;
   }
+}
+
+// Two sleepers 0.6 m apart on one bed, stepped together (step_bodies), under different loads:
+// each bed reaction is its own sleeper's load plus weight (0.2 %), steady, with the works agreeing,
+// as for one sleeper alone. A body whose mesh is not placed, or whose loads are read off the other
+// body's mesh, carries the wrong load.
+TEST(Coupled, SleepersSteppedTogetherEachCarryTheirLoad) {
+  const auto r = sleepers_on_spheres("none", 10, 2500, {{-0.3, 2e4}, {0.3, 1e4}});
+  ASSERT_EQ(r.size(), 2u);
+  for (std::size_t b = 0; b < r.size(); ++b) {
+    EXPECT_NEAR(r[b].reaction, r[b].expected, 0.002 * r[b].expected) << b;
+    EXPECT_LT(r[b].ripple, 0.005 * r[b].expected) << b;
+    EXPECT_NEAR(r[b].work_fe, r[b].work_dem, 0.02 * std::abs(r[b].work_dem)) << b;
+  }
+  EXPECT_LT(r[0].mean_uz, r[1].mean_uz);  // the heavier load presses its sleeper deeper
 }
 
 // The rows of a series.csv by column name.
@@ -346,6 +385,48 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   } catch (const CoupledSceneError& e) {
     EXPECT_NE(std::string(e.what()).find("subgrade"), std::string::npos) << e.what();
   }
+  fs::remove_all(dir);
+}
+
+// With the implicit interface the stability limit is the lightest stone's on one contact,
+// ω_s Δt_MFBD ≤ 0.5 with ω_s = √(k₁/m), k₁ = 2E*√(R δ) at δ = 1 % of R; with the bonded hex8 pad
+// it stays the lightest surface node's (docs/mfbd.md). The suite's tiny bed: 20 mm granite
+// spheres (E = 2 GPa, ν = 0.25, 2700 kg/m³) under concrete (36 GPa, 0.2), a DEM step of 10 µs.
+TEST(Coupled, TheStabilityLimitIsTheStonesWithTheImplicitInterface) {
+  namespace fs = std::filesystem;
+  using nlohmann::json;
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-stability-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  int run = 0;
+  auto error_of = [&](const std::string& pad, int substeps) {
+    json s = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
+    s["sleeper"]["pad"]["model"] = pad;
+    s["coupling"]["substeps"] = substeps;
+    s["coupling"]["steps"] = 1;
+    s["output"] = {{"every", 1}, {"vtu", false}};
+    CoupledRunOptions o;
+    o.threads = 1;
+    o.out_dir = (dir / std::to_string(run++)).string();
+    try {
+      run_coupled_scene(s, BEDTWIN_SOURCE_DIR, o);
+    } catch (const CoupledSceneError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const double r = 0.02, pi = std::acos(-1.0);
+  const double m = 2700.0 * 4.0 / 3.0 * pi * r * r * r;
+  const double estar = 1.0 / ((1 - 0.25 * 0.25) / 2e9 + (1 - 0.2 * 0.2) / 36e9);
+  const double k1 = 2.0 * estar * std::sqrt(r * 0.01 * r);
+  const int most = static_cast<int>(std::floor(0.5 / std::sqrt(k1 / m) / 1e-5));
+  ASSERT_GT(most, 1);
+  for (const char* pad : {"springs", "none"}) {
+    const std::string e = error_of(pad, 1000);
+    EXPECT_NE(e.find("at most " + std::to_string(most) + ": the lightest stone"), std::string::npos) << pad << ": " << e;
+    EXPECT_EQ(error_of(pad, most), "") << pad;
+    EXPECT_NE(error_of(pad, most + 1).find("coupling.substeps: " + std::to_string(most + 1)), std::string::npos) << pad;
+  }
+  EXPECT_NE(error_of("hex8", 1000).find("the lightest surface node"), std::string::npos);
   fs::remove_all(dir);
 }
 

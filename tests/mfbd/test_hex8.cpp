@@ -76,6 +76,31 @@ TEST(Hex8, StandardElementLocksInBendingTheIncompatibleOneDoesNot) {
   EXPECT_NEAR(w[1] / ref, 1.0, 0.05);     // near beam theory (shear adds ~1 %)
 }
 
+// The monomial form of the map is the map Σ N_i x_i and its Jacobian Σ x_i ∂N_i/∂ξ, at points
+// inside and outside the element, to rounding.
+TEST(Hex8, TheMonomialMapIsTheShapeFunctionMap) {
+  const ElementNodes x = distorted();
+  const Hex8Map map(x);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.5, 1.5);
+  for (int k = 0; k < 200; ++k) {
+    const Vec3 xi(u(rng), u(rng), u(rng));
+    const auto n = hex8_shape(xi);
+    const auto dn = hex8_shape_derivatives(xi);
+    Vec3 p = Vec3::Zero();
+    Eigen::Matrix3d J = Eigen::Matrix3d::Zero();
+    for (int i = 0; i < 8; ++i) {
+      p += n[i] * x[i];
+      J += x[i] * dn.row(i);
+    }
+    EXPECT_LT((map.point(xi) - p).norm(), 1e-15);
+    EXPECT_LT((map.jacobian(xi) - J).norm(), 1e-15);
+    Vec3 back;
+    ASSERT_TRUE(map.natural(p, back));
+    EXPECT_LT((back - xi).norm(), 1e-12);
+  }
+}
+
 TEST(Hex8, InverseMapOutsideTheElement) {
   const ElementNodes x = distorted();
   Vec3 xi;
