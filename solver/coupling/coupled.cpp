@@ -1,5 +1,6 @@
 #include "solver/coupling/coupled.h"
 
+#include <algorithm>
 #include <chrono>
 #include <stdexcept>
 
@@ -241,9 +242,13 @@ void CoupledBody::step() { step_bodies({this}); }
 void step_bodies(const std::vector<CoupledBody*>& bodies) {
   if (bodies.empty()) return;
   CoupledBody& first = *bodies.front();
-  for (const CoupledBody* b : bodies)
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    const CoupledBody* b = bodies[i];
     if (&b->dem_ != &first.dem_ || b->o_.substeps != first.o_.substeps)
       throw std::invalid_argument("bodies stepped together need one DEM system and one number of DEM steps per MFBD step");
+    if (std::find(bodies.begin(), bodies.begin() + static_cast<std::ptrdiff_t>(i), b) != bodies.begin() + static_cast<std::ptrdiff_t>(i))
+      throw std::invalid_argument("a body is listed twice among the bodies stepped together");
+  }
   for (CoupledBody* b : bodies) b->advance_fe();
   for (int k = 1; k <= first.o_.substeps; ++k) {
     for (CoupledBody* b : bodies) b->place_mesh(k);

@@ -691,18 +691,20 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // Stability of the staggered exchange. The DEM forces reach the body one MFBD step late. With
   // the explicit interface a light surface node on stiff contacts is then an explicit
   // oscillator: stable only while Δt_MFBD < 2/ω_c, ω_c = √(k_c / m_node). k_c: the tangent Hertz
-  // stiffness 2E*√(Rδ) at an overlap of 1 % of the smallest radius, for the bed material against
-  // the sleeper's, taken four times (contacts per node); m_node: the lightest surface node (row
-  // sum of M). With the implicit interface the contacts' tangent is in the MFBD step, so that
-  // oscillator is integrated implicitly; what the body still sees one step late is the stones'
-  // own answer on those contacts: the lightest stone on one such contact, ω_s = √(k_c/4 / m_stone).
-  // The bonded hex8 pad keeps the node's limit (its bottom nodes sit between a soft layer and
-  // stiff contacts: measured, 2 DEM steps per MFBD step chattered and 4 blew up where the stones'
-  // limit allows more). Runs are refused beyond half the node's critical step, and beyond a
-  // quarter of the stone's (ω_s Δt > 0.5): the stones' answer comes back late, and on the example
-  // bed with the study's mesh the exchange error grew with the step to 9.3 % at ω_s Δt = 0.47 and
-  // 22.7 % at 0.95, where a run warns from 10 % (docs/mfbd.md).
+  // stiffness k₁ = 2E*√(Rδ) at an overlap δ of 1 % of the smallest radius, for the bed material
+  // against the sleeper's, taken four times (contacts per node); m_node: the lightest surface
+  // node (row sum of M); refused beyond half that step. With the implicit interface the
+  // contacts' tangent is in the MFBD step, so that oscillator is integrated implicitly; what the
+  // body still sees one step late is the stones' own answer on those contacts: per free stone
+  // ω_s = √(k₁/m_stone) on one contact of each of its spheres (δ 1 % of that sphere's radius),
+  // the largest over the bed, refused beyond ω_s Δt = 0.5 (on the example bed with the study's
+  // mesh the exchange error grew with the step to 9.3 % at 10 DEM steps per MFBD step and 22.7 %
+  // at 20, where a run warns from 10 %; docs/mfbd.md). There the larger of the two limits
+  // applies (the node's was measured sound without a pad); the bonded hex8 pad keeps the node's
+  // (its bottom nodes sit between a soft layer and stiff contacts: it chattered at 2 and blew up
+  // at 4 where the node's estimate allowed 3).
   {
+    const double dt = sys.settings().dt;
     double rmin = 1e300;
     int bed_material = 0;
     for (int s = 0; s < sys.sphere_count(); ++s)
@@ -710,8 +712,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
         rmin = sys.sphere_radius(s);
         bed_material = sys.sphere_material(s);
       }
-    const double estar = sys.materials().law(bed_material, dem_material).e_star;
-    const double k1 = 2.0 * estar * std::sqrt(rmin * 0.01 * rmin), kc = 4.0 * k1;
+    const auto contact_stiffness = [&](int material, double r) {
+      return 2.0 * sys.materials().law(material, dem_material).e_star * std::sqrt(r * 0.01 * r);
+    };
+    const double kc = 4.0 * contact_stiffness(bed_material, rmin);
     const mfbd::Assembled am = mfbd::assemble(mesh, mats);
     double mmin = 1e300;
     for (int node : body.surface().nodes) {
@@ -719,20 +723,28 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       for (mfbd::SpMat::InnerIterator it(am.M, 3 * node + 2); it; ++it) row += it.value();
       mmin = std::min(mmin, row);
     }
-    double stone = 1e300;
-    for (int b = 0; b < sys.body_count(); ++b)
-      if (!sys.body_frozen(b)) stone = std::min(stone, sys.body_mass(b));
-    const bool by_stones = co.implicit_interface && pad_model != "hex8" && stone < 1e300;
+    const double node_dt = 2.0 / std::sqrt(kc / mmin);
+    const int node_most = std::max(0, static_cast<int>(std::floor(0.5 * node_dt / dt)));
+    double w2 = 0, stone_mass = 0, stone_k = 0;  // the stiffest stone for its mass
+    for (int s = 0; s < sys.sphere_count(); ++s) {
+      const int b = sys.sphere_body(s);
+      if (sys.body_frozen(b)) continue;
+      const double k = contact_stiffness(sys.sphere_material(s), sys.sphere_radius(s));
+      if (k / sys.body_mass(b) > w2) w2 = k / sys.body_mass(b), stone_mass = sys.body_mass(b), stone_k = k;
+    }
+    const bool implicit_limit = co.implicit_interface && pad_model != "hex8";
+    const int stone_most = w2 > 0 ? std::max(0, static_cast<int>(std::floor(0.5 / (std::sqrt(w2) * dt)))) : 0;
+    const bool by_stones = implicit_limit && w2 > 0 && stone_most > node_most;
     sum.stability_limited_by = by_stones ? "stone" : "surface node";
-    sum.critical_fe_dt = by_stones ? 2.0 / std::sqrt(k1 / stone) : 2.0 / std::sqrt(kc / mmin);
-    const double share = by_stones ? 0.25 : 0.5;
-    sum.max_stable_substeps = std::max(0, static_cast<int>(std::floor(share * sum.critical_fe_dt / sys.settings().dt)));
+    sum.critical_fe_dt = by_stones ? 2.0 / std::sqrt(w2) : node_dt;
+    sum.max_stable_substeps = by_stones ? stone_most : node_most;
     if (stability_check && co.substeps > sum.max_stable_substeps)
       fail("coupling.substeps",
            std::to_string(co.substeps) + " DEM steps per MFBD step is beyond the stable range for this bed and sleeper (at most " +
                std::to_string(sum.max_stable_substeps) + ": " +
-               (by_stones ? "the lightest stone, " + fmt_g(stone) + " kg, on one contact of ~" + fmt_g(k1) + " N/m"
-                          : "the lightest surface node, " + fmt_g(mmin) + " kg, on contacts of ~" + fmt_g(kc) + " N/m") +
+               (by_stones ? "the stones' answer, a stone of " + fmt_g(stone_mass) + " kg on a contact of ~" + fmt_g(stone_k) + " N/m"
+                          : "the lightest surface node, " + fmt_g(mmin) + " kg, on contacts of ~" + fmt_g(kc) + " N/m" +
+                                (implicit_limit && w2 == 0 ? "; no free stone gives the implicit interface's limit" : "")) +
                ")");
   }
   sum.spheres = sys.sphere_count();

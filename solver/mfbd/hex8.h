@@ -50,7 +50,7 @@ double hex8_volume(const ElementNodes& x);
 // dozen operations (the coupling inverts it for every contact point every step).
 class Hex8Map {
  public:
-  Hex8Map() = default;
+  Hex8Map() { for (auto& a : a_) a.setZero(); }
   explicit Hex8Map(const ElementNodes& x);
   Vec3 point(const Vec3& xi) const;
   Eigen::Matrix3d jacobian(const Vec3& xi) const;

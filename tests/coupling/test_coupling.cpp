@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <optional>
 #include <random>
@@ -142,6 +143,7 @@ TEST(Transfer, StiffnessIsLumpedOnTheTouchedFace) {
 // rigid floor, under 20 kN plus its weight: at rest, the bed carries the load and the weight.
 struct StaticResult {
   double reaction = 0, expected = 0, ripple = 0, work_dem = 0, work_fe = 0, mean_uz = 0, mass = 0;
+  double dem_time = 0, fe_time = 0;  // the DEM's and the body's time at the end
 };
 
 // Full-size sleepers (guided, as in the study), each on its own layer of 20 mm spheres (7 rows
@@ -232,6 +234,8 @@ std::vector<StaticResult> sleepers_on_spheres(const std::string& pad_model, int 
     res.ripple = rmax[b] - rmin[b];
     res.work_dem = body.work_dem();
     res.work_fe = body.work_fe();
+    res.dem_time = dem.time();
+    res.fe_time = body.time();
     const Eigen::Index n = body.u().size();
     for (Eigen::Index i = 2; i < n; i += 3) res.mean_uz += body.u()(i) / static_cast<double>(n / 3);
     std::printf("pad %s, sleeper %zu: reaction %.1f N vs load + weight %.1f N (ripple %.2f N); work DEM %.4g J, MFBD %.4g J; wall DEM %.2f s, MFBD %.3f s, transfer %.3f s\n",
@@ -285,6 +289,9 @@ TEST(Coupled, SleepersSteppedTogetherEachCarryTheirLoad) {
   const auto r = sleepers_on_spheres("none", 10, 2500, {{-0.3, 2e4}, {0.3, 1e4}});
   ASSERT_EQ(r.size(), 2u);
   for (std::size_t b = 0; b < r.size(); ++b) {
+    // The DEM advanced once per sub-step, not once per body.
+    EXPECT_NEAR(r[b].dem_time, r[b].fe_time, 1e-9) << b;
+    EXPECT_NEAR(r[b].fe_time, 2500 * 10 * 2e-6, 1e-9) << b;
     EXPECT_NEAR(r[b].reaction, r[b].expected, 0.002 * r[b].expected) << b;
     EXPECT_LT(r[b].ripple, 0.005 * r[b].expected) << b;
     EXPECT_NEAR(r[b].work_fe, r[b].work_dem, 0.02 * std::abs(r[b].work_dem)) << b;
@@ -388,10 +395,11 @@ TEST(Coupled, ABedOnASubgradeCarriesTheSleeperDownWithItsBase) {
   fs::remove_all(dir);
 }
 
-// With the implicit interface the stability limit is the lightest stone's on one contact,
-// ω_s Δt_MFBD ≤ 0.5 with ω_s = √(k₁/m), k₁ = 2E*√(R δ) at δ = 1 % of R; with the bonded hex8 pad
-// it stays the lightest surface node's (docs/mfbd.md). The suite's tiny bed: 20 mm granite
-// spheres (E = 2 GPa, ν = 0.25, 2700 kg/m³) under concrete (36 GPa, 0.2), a DEM step of 10 µs.
+// With the implicit interface the stability limit is the stones' answer on the contacts,
+// ω_s Δt_MFBD ≤ 0.5 with ω_s = √(k₁/m), k₁ = 2E*√(R δ) at δ = 1 % of R, unless the surface
+// node's limit (the explicit interface's) is larger; with the bonded hex8 pad it stays the
+// node's (docs/mfbd.md). The suite's tiny bed: 20 mm granite spheres (E = 2 GPa, ν = 0.25,
+// 2700 kg/m³) under concrete (36 GPa, 0.2), a DEM step of 10 µs.
 TEST(Coupled, TheStabilityLimitIsTheStonesWithTheImplicitInterface) {
   namespace fs = std::filesystem;
   using nlohmann::json;
@@ -420,13 +428,23 @@ TEST(Coupled, TheStabilityLimitIsTheStonesWithTheImplicitInterface) {
   const double k1 = 2.0 * estar * std::sqrt(r * 0.01 * r);
   const int most = static_cast<int>(std::floor(0.5 / std::sqrt(k1 / m) / 1e-5));
   ASSERT_GT(most, 1);
-  for (const char* pad : {"springs", "none"}) {
-    const std::string e = error_of(pad, 1000);
-    EXPECT_NE(e.find("at most " + std::to_string(most) + ": the lightest stone"), std::string::npos) << pad << ": " << e;
-    EXPECT_EQ(error_of(pad, most), "") << pad;
-    EXPECT_NE(error_of(pad, most + 1).find("coupling.substeps: " + std::to_string(most + 1)), std::string::npos) << pad;
-  }
-  EXPECT_NE(error_of("hex8", 1000).find("the lightest surface node"), std::string::npos);
+  const auto most_of = [](const std::string& e) {  // the N of "at most N:"
+    const auto at = e.find("at most ");
+    return at == std::string::npos ? -1 : std::atoi(e.c_str() + at + 8);
+  };
+  // The sprung pad's light layer: its nodes' limit is below the stones', which applies.
+  const std::string springs = error_of("springs", 1000);
+  EXPECT_NE(springs.find("at most " + std::to_string(most) + ": the stones' answer"), std::string::npos) << springs;
+  EXPECT_EQ(error_of("springs", most), "");
+  EXPECT_NE(error_of("springs", most + 1).find("coupling.substeps: " + std::to_string(most + 1)), std::string::npos);
+  // Without a pad the sleeper's heavier nodes allow more: the larger limit, the node's.
+  const std::string none = error_of("none", 1000);
+  EXPECT_NE(none.find("the lightest surface node"), std::string::npos) << none;
+  EXPECT_GT(most_of(none), most) << none;
+  // The bonded pad keeps the node's limit, below the stones'.
+  const std::string hex8 = error_of("hex8", 1000);
+  EXPECT_NE(hex8.find("the lightest surface node"), std::string::npos) << hex8;
+  EXPECT_LT(most_of(hex8), most) << hex8;
   fs::remove_all(dir);
 }
 
