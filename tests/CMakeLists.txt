@@ -84,6 +84,20 @@ add_test(NAME cli_couple_on_saved_bed_resumes COMMAND bash ${PROJECT_SOURCE_DIR}
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
          ${CMAKE_BINARY_DIR}/test-out/couple-resume-saved-bed)
 set_tests_properties(cli_couple_on_saved_bed_resumes PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the same series")
+# Three flexible sleepers stepped together on a saved bench3 bed (the suite's mini one).
+add_test(NAME cli_bed_build_mini_bench3 COMMAND bedtwin bed build --config ${PROJECT_SOURCE_DIR}/tests/data/bed/mini-bench3.json --cycles 1 --threads 2 --quiet --out ${CMAKE_BINARY_DIR}/test-out/mini-bench3)
+set_tests_properties(cli_bed_build_mini_bench3 PROPERTIES FIXTURES_SETUP mini_bench3 PROCESSORS 2
+                     PASS_REGULAR_EXPRESSION "bed bench3: [0-9]+ stones.*saved:")
+add_test(NAME cli_couple_sleepers_on_saved_bed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_sleepers_on_saved_bed.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
+         ${CMAKE_BINARY_DIR}/test-out/coupled-sleepers)
+set_tests_properties(cli_couple_sleepers_on_saved_bed PROPERTIES FIXTURES_REQUIRED mini_bench3
+                     PASS_REGULAR_EXPRESSION "three flexible sleepers on the saved bed carry their loads")
+add_test(NAME cli_couple_sleepers_resume COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume_sleepers.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
+         ${CMAKE_BINARY_DIR}/test-out/couple-resume-sleepers)
+set_tests_properties(cli_couple_sleepers_resume PROPERTIES FIXTURES_REQUIRED mini_bench3
+                     PASS_REGULAR_EXPRESSION "three sleepers resumed: the same series and summary")
 add_test(NAME cli_couple_program_on_saved_bed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_program_on_saved_bed.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
          ${CMAKE_BINARY_DIR}/test-out/coupled-program-saved-bed)

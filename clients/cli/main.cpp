@@ -164,9 +164,15 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
   fmt::print("bed reaction     mean {:.4g} N for a mean load of {:.4g} N (plus the sleeper's weight {:.4g} N)\n", s.mean_reaction,
              s.mean_load, 9.81 * s.sleeper_mass);
   fmt::print("interface work   DEM side {:.4g} J, MFBD side {:.4g} J\n", s.work_dem, s.work_fe);
+  if (s.sleepers.is_array() && s.sleepers.size() > 1)
+    for (const auto& sl : s.sleepers)
+      fmt::print("sleeper {:<8} settlement {:.4g} mm, peak acceleration {:.4g} m/s^2, mean reaction {:.4g} N for {:.4g} N{}\n",
+                 sl.value("sleeper", 0), 1e3 * sl.value("final_settlement_m", 0.0), sl.value("peak_acceleration_m_s2", 0.0),
+                 sl.value("mean_bed_reaction_N", 0.0), sl.value("mean_load_N", 0.0), sl.value("main", false) ? " (main)" : "");
   fmt::print("wall time        DEM {:.2f} s, MFBD {:.2f} s, coupling {:.2f} s ({:.1f} % MFBD + coupling)\n", s.wall_dem, s.wall_fe,
              s.wall_transfer, 100.0 * j["wall_split"]["mfbd_and_coupling_fraction"].get<double>());
-  fmt::print("output           {} (open sleeper.pvd and particles.pvd in ParaView)\n", out);
+  fmt::print("output           {} (open sleeper.pvd{} and particles.pvd in ParaView)\n", out,
+             s.sleepers.is_array() && s.sleepers.size() > 1 ? ", the other sleepers' sleeper<N>.pvd" : "");
   return 0;
 }
 

@@ -99,6 +99,13 @@ double CoupledSummary::interface_exchange_error() const { return exchange_error(
 
 std::vector<std::string> CoupledSummary::warnings() const {
   std::vector<std::string> w = exchange_warnings(work_dem, work_fe, work_exchanged);
+  // The other flexible sleepers' exchanges, each named.
+  for (const auto& sl : sleepers.is_array() ? sleepers : json::array()) {
+    if (!sl.value("main", false))
+      for (const std::string& x : exchange_warnings(sl.value("interface_work_dem_J", 0.0), sl.value("interface_work_fe_J", 0.0),
+                                                    sl.value("interface_work_exchanged_J", 0.0)))
+        w.push_back("sleeper " + std::to_string(sl.value("sleeper", 0)) + ": " + x);
+  }
   if (builds.size() > 1) {
     std::string list;
     for (const std::string& b : builds) list += (list.empty() ? "" : ", ") + b;
@@ -153,6 +160,7 @@ json CoupledSummary::to_json() const {
               {"interface_direct_dofs", {{"mean", direct_dofs_mean}, {"max", direct_dofs_max}}},
               {"interface_direct_fallbacks", direct_fallbacks},
               {"warnings", warnings()},
+              {"sleepers", sleepers},
               {"wall_settle_s", wall_settle},
               {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
               {"critical_mfbd_dt_s", critical_fe_dt},
@@ -405,8 +413,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   std::string bed_hash;
   double bed_dt = 0;        // the DEM step: the saved bed's, or the scene's
   std::vector<int> bed_numbers{4};  // the study's numbers of the bed's sleepers (a scene's one: 4)
+  std::vector<int> flex_indices;    // saved bed: the flexible sleepers (0-based), the main one first
+  std::vector<double> saved_masses;  // saved bed: its sleepers' masses
   if (from_saved) {
-    allow(bj, "bed", {"saved", "sleeper", "bed_job"});
+    allow(bj, "bed", {"saved", "sleeper", "sleepers", "bed_job"});
     if (!bj["saved"].is_string()) fail("bed.saved", "expected the folder of a saved bed (bedtwin bed build --out)");
     fs::path dir = bj["saved"].get<std::string>();
     if (dir.is_relative() && !base_dir.empty()) dir = fs::path(base_dir) / dir;
@@ -419,6 +429,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       meta = json::parse(text);
       saved_options = bed::bed_build_options_from_json(meta.at("options"), "bed.json options");
       for (const auto& sl : meta.at("sleepers")) masses.push_back(sl.at("mass_kg").get<double>());
+      saved_masses = masses;
       sum.spheres = meta.at("report").at("spheres");
       sum.bodies = meta.at("report").at("stones");
       bed_dt = meta.at("report").at("time_step_s");
@@ -434,8 +445,28 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
         fail("bed.sleeper", "expected the number of one of the bed's " + std::to_string(n) + " sleepers (1 to " + std::to_string(n) + ")");
       saved_sleeper = bj["sleeper"].get<int>() - 1;
     }
-    half = bed::bed_preset(saved_options.preset).half_width;
     bed_numbers = probes::sleeper_numbers(bed::bed_preset(saved_options.preset));
+    // Several flexible sleepers: the first listed is the main one (the series' and summary's
+    // main columns are its); the others follow in their own columns.
+    flex_indices = {saved_sleeper};
+    if (bj.contains("sleepers")) {
+      if (bj.contains("sleeper")) fail("bed.sleepers", "give bed.sleeper or bed.sleepers, not both");
+      const json& l = bj["sleepers"];
+      const std::string range = "the bed's " + std::to_string(n) + " sleepers (1 to " + std::to_string(n) + ")";
+      if (!l.is_array() || l.empty()) fail("bed.sleepers", "expected a non-empty array of numbers of " + range);
+      flex_indices.clear();
+      for (std::size_t k = 0; k < l.size(); ++k) {
+        const std::string at = "bed.sleepers[" + std::to_string(k) + "]";
+        if (!l[k].is_number_integer() || l[k].get<int>() < 1 || l[k].get<int>() > n) fail(at, "expected the number of one of " + range);
+        const int idx = l[k].get<int>() - 1;
+        if (std::find(flex_indices.begin(), flex_indices.end(), idx) != flex_indices.end())
+          fail(at, "sleeper " + std::to_string(idx + 1) + " (the study's " + std::to_string(bed_numbers.at(static_cast<std::size_t>(idx))) +
+                       ") is listed twice");
+        flex_indices.push_back(idx);
+      }
+      saved_sleeper = flex_indices.front();
+    }
+    half = bed::bed_preset(saved_options.preset).half_width;
     load_share = half ? 0.5 : 1.0;
     // The rigid sleeper's box, its rail seats at the type III's share of the length.
     const auto& xs = saved_options.section;
@@ -463,7 +494,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if (program) {
     const int number = bed_numbers.at(static_cast<std::size_t>(std::max(0, saved_sleeper)));
     if (number < 3 || number > 5)
-      fail("bed.sleeper", "the flexible sleeper is the study's sleeper " + std::to_string(number) +
+      fail(bj.is_object() && bj.contains("sleepers") ? "bed.sleepers[0]" : "bed.sleeper",
+           "the flexible sleeper is the study's sleeper " + std::to_string(number) +
                               ", which no actuator drives (F3, F4, F5 act on sleepers 3, 4, 5)");
     actuator = number - 3;
     for (std::size_t i = 0; i < program->stages.size(); ++i)
@@ -565,6 +597,33 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     if (!resume_coupled) box_overlap = overlaps_with(rs.mesh, top);
     sys.retire_mesh(rs.mesh);
   }
+  // The other flexible sleepers of a saved bed, each where its rigid sleeper stood, driven by
+  // its own actuator (none for a sleeper F3–F5 do not act on).
+  struct OtherSleeper {
+    int index = 0, number = 0, actuator = -1;  // in the bed (0-based), the study's number, F3–F5 as 0–2 or none
+    double cx = 0, top = 0;
+    std::vector<double> box_overlap;
+    std::string tag;  // "sleeper<number>": its columns and files
+    std::unique_ptr<CoupledBody> body;
+    std::unique_ptr<loading::FirstOrderLag> hydraulics;
+    std::unique_ptr<dem::PvdCollection> pvd;
+    double settlement = 0, peak = 0, peak_after = 0, contacts_max = 0, contacts_sum = 0, reaction_sum = 0, load_sum = 0;
+    double exchanged_dem = 0, exchanged_fe = 0, last_work_dem = 0, last_work_fe = 0;
+  };
+  std::vector<OtherSleeper> others(flex_indices.empty() ? 0 : flex_indices.size() - 1);
+  for (std::size_t k = 0; k < others.size(); ++k) {
+    OtherSleeper& os = others[k];
+    os.index = flex_indices[k + 1];
+    os.number = bed_numbers.at(static_cast<std::size_t>(os.index));
+    os.actuator = os.number >= 3 && os.number <= 5 ? os.number - 3 : -1;
+    os.tag = "sleeper" + std::to_string(os.number);
+    const auto& rs = saved.sleepers[static_cast<std::size_t>(os.index)];
+    os.top = 1e300;
+    for (const auto& v : sys.mesh(rs.mesh).vertices) os.top = std::min(os.top, v.z());
+    os.cx = rs.x_centre;
+    if (!resume_coupled) os.box_overlap = overlaps_with(rs.mesh, os.top);
+    sys.retire_mesh(rs.mesh);
+  }
   for (int s = 0; s < sys.sphere_count() && !resume_coupled && !from_saved; ++s) {
     const dem::Vec3& x = sys.sphere_position(s);
     if (std::abs(x.x() - cx) > 0.5 * g.length) continue;
@@ -651,6 +710,43 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       for (int i : pn) F(3 * i + 2) -= 0.5 * total / static_cast<double>(pn.size());
     return F;
   });
+  // The other flexible sleepers: the same mesh, pad, damping and supports, each with its rigid
+  // sleeper's mass; with a loading program each carries its own actuator's force (none where no
+  // actuator acts), with a load of the scene's own the same load as the main one.
+  std::vector<CoupledBody*> all{&body};
+  for (auto& os : others) {
+    mfbd::HexMesh m = mesh;
+    const double zs = os.top + (with_pad ? pad.thickness : 0.0);
+    for (std::size_t i = 0; i < m.nodes.size(); ++i) m.nodes[i] = mfbd::Vec3(os.cx - local[i].y(), local[i].x(), local[i].z() + zs);
+    std::vector<mfbd::Elastic> om = mats;
+    if (!density_given) {
+      const auto& xs = saved_options.section;
+      om[0].density = saved_masses[static_cast<std::size_t>(os.index)] /
+                      (xs.sleeper_length * (half ? 0.5 : 1.0) * xs.sleeper_width * xs.sleeper_height);
+    }
+    os.body = std::make_unique<CoupledBody>(
+        sys, m, om, fixed,
+        [hide_bottom, zs](const mfbd::Vec3& x, const mfbd::Vec3& nrm) {
+          return nrm.z() < 0.5 && !(hide_bottom && nrm.z() < -0.5 && std::abs(x.z() - zs) < 1e-9);
+        },
+        co);
+    if (sprung) mfbd::add_pad_joints(os.body->stiffness(), *sprung);
+    if (with_pad && pad_loss > 0)
+      os.body->damping() = (pad_loss / (2 * M_PI * pad_loss_hz)) * mfbd::pad_stiffness_matrix(m, om[1], sprung ? &*sprung : nullptr);
+    const int a = os.actuator;
+    os.hydraulics = std::make_unique<loading::FirstOrderLag>(
+        [&, a](double t) { return program ? (a >= 0 ? program->force(t)[static_cast<std::size_t>(a)] : 0.0) : command_at(t); },
+        load_lag, sys.settings().dt * co.substeps);
+    loading::FirstOrderLag* hyd = os.hydraulics.get();
+    os.body->set_load([&, hyd](double t) {
+      Vec F = Vec::Zero(n);
+      const double total = load_gain * (*hyd)(t);
+      for (const auto& pn : plate_nodes)
+        for (int i : pn) F(3 * i + 2) -= 0.5 * total / static_cast<double>(pn.size());
+      return F;
+    });
+    all.push_back(os.body.get());
+  }
 
   // On a saved bed the sleeper (and a pad under it) takes the rigid sleeper's place. A pad raises
   // the sleeper by its thickness, into stones beside the rigid sleeper's top (crib stones, the
@@ -661,28 +757,42 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // sleeper are never moved.
   if (from_saved && resume_coupled) sum.stones_set_aside = resumed.at("placement").value("set_aside", 0);
   if (from_saved && !resume_coupled) {
-    const dem::TriangleMesh& dm = sys.mesh(body.dem_mesh());
-    dem::Vec3 lo = dm.vertices.front(), hi = lo;
-    for (const auto& v : dm.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
-    const std::vector<double> ov = overlaps_with(body.dem_mesh(), top);
-    std::vector<int> aside;
     double zmax = -1e300;
     for (int sp = 0; sp < sys.sphere_count(); ++sp) zmax = std::max(zmax, sys.sphere_position(sp).z() + sys.sphere_radius(sp));
-    for (int sp = 0; sp < sys.sphere_count(); ++sp) {
-      const dem::Vec3& x = sys.sphere_position(sp);
-      const auto k = static_cast<std::size_t>(sp);
-      // Deeper into the new surface than it stood against the box, or with its centre inside the
-      // new sleeper's volume (the DEM does not see its top faces).
-      const bool deeper = ov[k] - box_overlap[k] > 0.02 * sys.sphere_radius(sp);
-      const bool inside = x.z() > top && (x.array() > lo.array()).all() && (x.array() < hi.array()).all();
-      if (deeper || inside) aside.push_back(sys.sphere_body(sp));
-    }
-    std::sort(aside.begin(), aside.end());
-    aside.erase(std::unique(aside.begin(), aside.end()), aside.end());
-    // In rows 0.15 m apart, 0.3 m above the bed, inside its footprint across the track.
+    std::vector<int> aside;
+    const auto take_out = [&](const CoupledBody& b, double top_b, const std::vector<double>& box_ov) {
+      const dem::TriangleMesh& dm = sys.mesh(b.dem_mesh());
+      dem::Vec3 lo = dm.vertices.front(), hi = lo;
+      for (const auto& v : dm.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+      const std::vector<double> ov = overlaps_with(b.dem_mesh(), top_b);
+      std::vector<int> these;
+      for (int sp = 0; sp < sys.sphere_count(); ++sp) {
+        const dem::Vec3& x = sys.sphere_position(sp);
+        const auto k = static_cast<std::size_t>(sp);
+        // Deeper into the new surface than it stood against the box, or with its centre inside the
+        // new sleeper's volume (the DEM does not see its top faces).
+        const bool deeper = ov[k] - box_ov[k] > 0.02 * sys.sphere_radius(sp);
+        const bool inside = x.z() > top_b && (x.array() > lo.array()).all() && (x.array() < hi.array()).all();
+        if (deeper || inside) these.push_back(sys.sphere_body(sp));
+      }
+      std::sort(these.begin(), these.end());
+      these.erase(std::unique(these.begin(), these.end()), these.end());
+      for (int b2 : these)  // a stone two new sleepers overlap is taken out once
+        if (std::find(aside.begin(), aside.end(), b2) == aside.end()) aside.push_back(b2);
+    };
+    take_out(body, top, box_overlap);
+    for (const auto& os : others) take_out(*os.body, os.top, os.box_overlap);
+    // On a grid about 0.15 m apart inside the bed's footprint (clear of its side and end walls),
+    // in layers 0.15 m apart from 0.3 m above the bed.
+    dem::Vec3 blo = sys.sphere_position(0), bhi = blo;
+    for (int sp = 1; sp < sys.sphere_count(); ++sp) blo = blo.cwiseMin(sys.sphere_position(sp)), bhi = bhi.cwiseMax(sys.sphere_position(sp));
+    const double pitch = 0.15;
+    const int nx = std::max(1, static_cast<int>((bhi.x() - blo.x()) / pitch)), ny = std::max(1, static_cast<int>((bhi.y() - blo.y()) / pitch));
     for (std::size_t k = 0; k < aside.size(); ++k) {
-      const double x = cx - 0.2 + 0.15 * static_cast<double>(k % 4), y = 0.1 + 0.15 * static_cast<double>((k / 4) % 8);
-      sys.set_body_position(aside[k], dem::Vec3(x, y, zmax + 0.3 + 0.15 * static_cast<double>(k / 32)));
+      const int i = static_cast<int>(k % static_cast<std::size_t>(nx)), j = static_cast<int>((k / static_cast<std::size_t>(nx)) % static_cast<std::size_t>(ny));
+      const auto layer = static_cast<double>(k / static_cast<std::size_t>(nx * ny));
+      const double x = blo.x() + (bhi.x() - blo.x()) * (i + 0.5) / nx, y = blo.y() + (bhi.y() - blo.y()) * (j + 0.5) / ny;
+      sys.set_body_position(aside[k], dem::Vec3(x, y, zmax + 0.3 + pitch * layer));
       sys.set_body_frozen(aside[k], true);
     }
     sum.stones_set_aside = static_cast<int>(aside.size());
@@ -829,6 +939,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // With a lag, the force the oil pressure stands for (the whole actuator's, before the gain and
   // the load share) is its own column: a bench log reads P4 from it (analysis/synth.cpp).
   if (load_lag > 0) sum.columns.push_back({"actuator_hydraulic", "N"});
+  // The other flexible sleepers' own columns, after the main one's.
+  for (const auto& os : others)
+    for (const auto& [name, unit] : {std::pair<const char*, const char*>{"settlement", "m"}, {"acceleration", "m/s^2"}, {"load", "N"},
+                                     {"reaction", "N"}, {"contacts", "1"}})
+      sum.columns.push_back({os.tag + "_" + name, unit});
   const double fe_dt = sys.settings().dt * co.substeps;
   // Peaks from 0.5 s on, as the study reports accelerations; over the whole of a shorter run.
   const double peaks_after = static_cast<double>(steps) * fe_dt > 0.5 ? 0.5 : 0.0;
@@ -842,6 +957,14 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // run cuts the file back to the rows of its saved state and goes on.
   const fs::path csv_path = out / "series.csv";
   dem::PvdCollection pvd_p((out / "particles.pvd").string()), pvd_s((out / "sleeper.pvd").string());
+  for (auto& os : others) os.pvd = std::make_unique<dem::PvdCollection>((out / (os.tag + ".pvd")).string());
+  // The state of the other sleepers' statistics (a resume point keeps it).
+  const auto other_loop = [](const OtherSleeper& os) {
+    return json{{"settlement", os.settlement}, {"peak", os.peak}, {"peak_after", os.peak_after}, {"contacts_max", os.contacts_max},
+                {"contacts_sum", os.contacts_sum}, {"reaction_sum", os.reaction_sum}, {"load_sum", os.load_sum},
+                {"exchanged_dem", os.exchanged_dem}, {"exchanged_fe", os.exchanged_fe}, {"last_work_dem", os.last_work_dem},
+                {"last_work_fe", os.last_work_fe}};
+  };
   int frame = 0;
   double reaction_sum = 0, load_sum = 0;
   std::int64_t samples = 0, first = 1;
@@ -850,6 +973,22 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if (resume_coupled) {
     sys.read_checkpoint(journal.checkpoint(resumed));
     body.restore(resumed.at("body"));
+    if (!others.empty()) {
+      const json& oj = resumed.at("others");
+      if (oj.size() != others.size())
+        throw std::runtime_error("coupled resume: the state in '" + o.resume_dir + "/resume.json' has " + std::to_string(oj.size()) +
+                                 " other sleepers, the scene " + std::to_string(others.size()));
+      for (std::size_t k = 0; k < others.size(); ++k) {
+        OtherSleeper& os = others[k];
+        os.body->restore(oj[k].at("body"));
+        const json& l = oj[k].at("loop");
+        os.settlement = l.at("settlement"), os.peak = l.at("peak"), os.peak_after = l.at("peak_after");
+        os.contacts_max = l.at("contacts_max"), os.contacts_sum = l.at("contacts_sum");
+        os.reaction_sum = l.at("reaction_sum"), os.load_sum = l.at("load_sum");
+        os.exchanged_dem = l.at("exchanged_dem"), os.exchanged_fe = l.at("exchanged_fe");
+        os.last_work_dem = l.at("last_work_dem"), os.last_work_fe = l.at("last_work_fe");
+      }
+    }
     const json& l = resumed.at("loop");
     first = l.at("step").get<std::int64_t>() + 1;
     reaction_sum = l.at("reaction_sum");
@@ -890,6 +1029,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       pvd_p.add(t, name);
       std::snprintf(name, sizeof name, "sleeper_%05d.vtu", frame);
       pvd_s.add(t, name);
+      for (auto& os : others) {
+        std::snprintf(name, sizeof name, "%s_%05d.vtu", os.tag.c_str(), frame);
+        os.pvd->add(t, name);
+      }
       ++frame;
     }
     const auto bytes = l.at("csv_bytes").get<std::uintmax_t>();
@@ -927,6 +1070,24 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       base_down_max = std::max(base_down_max, -ub);
     }
     if (load_lag > 0) csv << "," << fmt17(hydraulics(t));
+    for (auto& os : others) {
+      const CoupledBody& ob = *os.body;
+      double os_settle = 0;
+      for (int i : bottom_nodes) os_settle -= ob.u()(3 * i + 2) / static_cast<double>(bottom_nodes.size());
+      const double os_acc = ob.a().size() ? ob.a()(3 * acc_node + 2) : 0.0;
+      const double os_contacts = static_cast<double>(sys.mesh_loads(ob.dem_mesh()).size());
+      const double os_load = load_share * load_gain * (*os.hydraulics)(t), os_reaction = ob.dem_resultant().z();
+      csv << "," << fmt17(os_settle) << "," << fmt17(os_acc) << "," << fmt17(os_load) << "," << fmt17(os_reaction) << "," << os_contacts;
+      os.settlement = os_settle;
+      os.peak = std::max(os.peak, std::abs(os_acc));
+      if (t >= peaks_after) os.peak_after = std::max(os.peak_after, std::abs(os_acc));
+      os.contacts_max = std::max(os.contacts_max, os_contacts);
+      os.contacts_sum += os_contacts;
+      os.reaction_sum += os_reaction;
+      os.load_sum += os_load;
+      os.exchanged_dem += std::abs(ob.work_dem() - os.last_work_dem), os.exchanged_fe += std::abs(ob.work_fe() - os.last_work_fe);
+      os.last_work_dem = ob.work_dem(), os.last_work_fe = ob.work_fe();
+    }
     csv << "\n" << std::flush;
     last_t = t;
     sum.final_settlement = settle;
@@ -956,6 +1117,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       std::snprintf(name, sizeof name, "sleeper_%05d.vtu", frame);
       mfbd::write_hex_vtu(body.mesh(), body.u(), body.v(), body.a(), (out / name).string());
       pvd_s.add(t, name);
+      for (auto& os : others) {
+        std::snprintf(name, sizeof name, "%s_%05d.vtu", os.tag.c_str(), frame);
+        mfbd::write_hex_vtu(os.body->mesh(), os.body->u(), os.body->v(), os.body->a(), (out / name).string());
+        os.pvd->add(t, name);
+      }
       frame_times.push_back(t);
       ++frame;
     }
@@ -970,14 +1136,18 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
               {"forces_at_peak", sum.forces_at_peak}, {"force_peak_load", force_peak_load},
               {"point_vz", point_vz}, {"point_amax", point_amax}, {"point_dmax", point_dmax}, {"base_down_max", base_down_max}};
     if (tracker) loop["point_members"] = tracker->members(), loop["point_within"] = tracker->within_radius(), loop["point_z0"] = point_z0;
-    journal.save({{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
-                  {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}, {"set_aside", sum.stones_set_aside}}}, {"body", body.state()},
-                  {"loop", loop}},
-                 sys);
+    json state{{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
+               {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}, {"set_aside", sum.stones_set_aside}}}, {"body", body.state()},
+               {"loop", loop}};
+    if (!others.empty()) {
+      state["others"] = json::array();
+      for (const auto& os : others) state["others"].push_back({{"sleeper", os.number}, {"body", os.body->state()}, {"loop", other_loop(os)}});
+    }
+    journal.save(state, sys);
   };
   if (!resume_coupled) sample(0.0);
   for (std::int64_t k = first; k <= steps; ++k) {
-    body.step();
+    step_bodies(all);
     if (k % every == 0 || k == steps) sample(body.time());
     if (o.on_progress) o.on_progress(k, steps, body.time(), "coupled");
     if (k == steps) break;
@@ -1024,13 +1194,42 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     sum.solver_iterations = steps > 0 ? static_cast<double>(body.solver_iterations()) / steps : 0.0;
   }
   sum.work_exchanged = std::max(exchanged_dem, exchanged_fe);
-  sum.wall_dem = body.wall_dem_s();
+  sum.wall_dem = body.wall_dem_s();  // the DEM's steps are counted on the main body (step_bodies)
   sum.wall_fe = body.wall_fe_s();
   sum.wall_transfer = body.wall_transfer_s();
+  // Every flexible sleeper, the main one first; `actuator` where a stage of the program drives it.
+  const auto drives = [&](int a) {
+    if (!program || a < 0) return false;
+    for (const auto& st : program->stages)
+      if (st.type != "rest" && st.active[static_cast<std::size_t>(a)]) return true;
+    return false;
+  };
+  sum.sleepers = json::array();
+  sum.sleepers.push_back({{"sleeper", bed_numbers.at(static_cast<std::size_t>(std::max(0, saved_sleeper)))}, {"main", true},
+                          {"actuator", drives(actuator) ? json("F" + std::to_string(actuator + 3)) : json()},
+                          {"final_settlement_m", sum.final_settlement}, {"peak_acceleration_m_s2", sum.peak_acceleration},
+                          {"peak_acceleration_after_m_s2", peak_after}, {"mean_bed_reaction_N", sum.mean_reaction},
+                          {"mean_load_N", sum.mean_load}, {"contacts", {{"max", contacts_max}, {"mean", sum.contacts_mean}}},
+                          {"interface_work_dem_J", sum.work_dem}, {"interface_work_fe_J", sum.work_fe},
+                          {"interface_work_exchanged_J", sum.work_exchanged}, {"interface_exchange_error", sum.interface_exchange_error()}});
+  for (const auto& os : others) {
+    const CoupledBody& ob = *os.body;
+    sum.wall_fe += ob.wall_fe_s();
+    sum.wall_transfer += ob.wall_transfer_s();
+    const double ns = static_cast<double>(std::max<std::int64_t>(1, samples));
+    const double ex = std::max(os.exchanged_dem, os.exchanged_fe);
+    sum.sleepers.push_back({{"sleeper", os.number}, {"main", false}, {"actuator", drives(os.actuator) ? json("F" + std::to_string(os.number)) : json()},
+                            {"final_settlement_m", os.settlement}, {"peak_acceleration_m_s2", os.peak},
+                            {"peak_acceleration_after_m_s2", os.peak_after}, {"mean_bed_reaction_N", os.reaction_sum / ns},
+                            {"mean_load_N", os.load_sum / ns}, {"contacts", {{"max", os.contacts_max}, {"mean", os.contacts_sum / ns}}},
+                            {"interface_work_dem_J", ob.work_dem()}, {"interface_work_fe_J", ob.work_fe()},
+                            {"interface_work_exchanged_J", ex}, {"interface_exchange_error", exchange_error(ob.work_dem(), ob.work_fe(), ex)}});
+  }
   sum.files = {(out / "series.csv").string()};
   if (vtu) {
     sum.files.push_back((out / "particles.pvd").string());
     sum.files.push_back((out / "sleeper.pvd").string());
+    for (const auto& os : others) sum.files.push_back((out / (os.tag + ".pvd")).string());
   }
   sum.builds = journal.builds_of_run();
   write_file_atomic((out / "summary.json").string(), sum.to_json().dump(2) + "\n");

@@ -73,6 +73,9 @@ struct CoupledSummary {
   // A saved bed: the stone–stone contact forces under the sleeper by depth (probes::
   // forces_by_depth, 7 layers down to the base) at the sample of the largest load.
   nlohmann::json forces_at_peak;
+  // Every flexible sleeper, the main one first (several on a saved bed, `bed.sleepers`): its
+  // number, settlement, peaks, reaction, load, contacts and interface works.
+  nlohmann::json sleepers;
   // The subgrade under the base, when the scene has one: its values per sleeper and on the base,
   // the base's largest downward and its final displacement (null without one).
   nlohmann::json subgrade;

@@ -194,6 +194,12 @@ int run_coupled(const json& program, const WorkerOptions& o, const ProgramInfo& 
   db::write_xdmf_sidecar(h5.string(), (dir / "results.xmf").string(), rc.snapshot.radius.size());
   summary["files"] = {{"results", "results.h5"}, {"xdmf", "results.xmf"}, {"particles", "output/particles.pvd"},
                       {"sleeper", "output/sleeper.pvd"}, {"series", "output/series.csv"}};
+  // The other flexible sleepers' collections (bed.sleepers), by their study numbers.
+  for (const auto& sl : cs.sleepers.is_array() ? cs.sleepers : json::array())
+    if (!sl.value("main", true)) {
+      const std::string tag = "sleeper" + std::to_string(sl.value("sleeper", 0));
+      if (fs::exists(output / (tag + ".pvd"))) summary["files"][tag] = "output/" + tag + ".pvd";
+    }
   write_file_atomic((dir / "summary.json").string(), summary.dump(2) + "\n");
   if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
   return kExitOk;
