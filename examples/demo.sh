@@ -2,7 +2,8 @@
 # The demo: the largest real pieces that exist, end to end through the service. The DEM
 # engine's verification report, then bedtwin-server on its embedded defaults (loopback, a free
 # port), a DEM program (400 clumps settling) and a coupled program (a flexible sleeper with its
-# pad on a bed), a ballast bed, a loading program and a flexible sleeper on it submitted over JSON-RPC with live progress, their results read back through the
+# pad on a bed), a ballast bed, a loading program and a flexible sleeper on it, the study's cases,
+# and a bench3 bed with F3-F5 on three flexible sleepers, submitted over JSON-RPC with live progress, their results read back through the
 # protocol, a dashboard screenshot, and the server stopped cleanly.
 set -euo pipefail
 BIN="${1:-build/bin}"
@@ -129,7 +130,25 @@ for f in s["findings"]:
     print("    %s: %s" % (f["finding"], "reproduced" if f["reproduced"] else "NOT reproduced"))'
 echo "  report: $DATA/runs/$PJOB/report/report.md"
 echo
-"$BIN/bedtwin" jobs | tail -n 8
+echo "-- the three phased actuators: a small bench3 bed built as a job (examples/programs/bed-bench3-small.json), then F3-F5 on three flexible sleepers (examples/programs/coupled-three-sleepers-on-bench3-small.json) --"
+B3_OUT="$("$BIN/bedtwin" submit examples/programs/bed-bench3-small.json --watch)"
+B3JOB="$(echo "$B3_OUT" | awk '/^job /{print $2; exit}')"
+/usr/bin/python3 -c 'import json, sys; p = json.load(open(sys.argv[1])); p["scene"]["bed"]["bed_job"] = int(sys.argv[2]); json.dump(p, open(sys.argv[3], "w"))' \
+  examples/programs/coupled-three-sleepers-on-bench3-small.json "$B3JOB" "$DATA/three-sleepers-$B3JOB.json"
+TJOB_OUT="$("$BIN/bedtwin" submit "$DATA/three-sleepers-$B3JOB.json" --watch)"
+TJOB="$(echo "$TJOB_OUT" | awk '/^job /{print $2; exit}')"
+"$BIN/bedtwin" results "$TJOB" --json | /usr/bin/python3 -c '
+import json, sys
+s = json.load(sys.stdin)["summary"]
+print("  on bed job %s: %d stones; three sleepers of %d FE nodes each, stepped together" % (sys.argv[1], s["bodies"], s["fe_nodes"]))
+for x in s["sleepers"]:
+    print("    sleeper %d (%s%s): settlement %.3f mm, peak acceleration %.3g m/s2, mean bed reaction %.1f N under a mean load of %.1f N, contacts mean %.1f, exchange error %.1f %%" % (
+        x["sleeper"], x["actuator"] or "no actuator", ", main" if x["main"] else "", 1e3 * x["final_settlement_m"], x["peak_acceleration_m_s2"],
+        x["mean_bed_reaction_N"], x["mean_load_N"], x["contacts"]["mean"], 100 * x["interface_exchange_error"]))
+print("  wall time DEM %.1f s, MFBD + coupling %.1f %%" % (s["wall_split"]["dem_s"], 100 * s["wall_split"]["mfbd_and_coupling_fraction"]))' "$B3JOB"
+echo "  ParaView: $DATA/runs/$TJOB/output/sleeper.pvd, sleeper3.pvd, sleeper5.pvd and particles.pvd"
+echo
+"$BIN/bedtwin" jobs | tail -n 10
 RUN_DIR="$DATA/runs/$JOB"
 if command -v chromium >/dev/null; then
   chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,900 \

@@ -1211,7 +1211,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                           {"peak_acceleration_after_m_s2", peak_after}, {"mean_bed_reaction_N", sum.mean_reaction},
                           {"mean_load_N", sum.mean_load}, {"contacts", {{"max", contacts_max}, {"mean", sum.contacts_mean}}},
                           {"interface_work_dem_J", sum.work_dem}, {"interface_work_fe_J", sum.work_fe},
-                          {"interface_work_exchanged_J", sum.work_exchanged}, {"interface_exchange_error", sum.interface_exchange_error()}});
+                          {"interface_work_exchanged_J", sum.work_exchanged}, {"interface_exchange_error", sum.interface_exchange_error()},
+                          {"interface_direct_steps", body.direct_steps()}, {"interface_direct_fallbacks", body.direct_fallbacks()},
+                          {"interface_refactorisations", body.refactorisations()}});
   for (const auto& os : others) {
     const CoupledBody& ob = *os.body;
     sum.wall_fe += ob.wall_fe_s();
@@ -1223,7 +1225,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                             {"peak_acceleration_after_m_s2", os.peak_after}, {"mean_bed_reaction_N", os.reaction_sum / ns},
                             {"mean_load_N", os.load_sum / ns}, {"contacts", {{"max", os.contacts_max}, {"mean", os.contacts_sum / ns}}},
                             {"interface_work_dem_J", ob.work_dem()}, {"interface_work_fe_J", ob.work_fe()},
-                            {"interface_work_exchanged_J", ex}, {"interface_exchange_error", exchange_error(ob.work_dem(), ob.work_fe(), ex)}});
+                            {"interface_work_exchanged_J", ex}, {"interface_exchange_error", exchange_error(ob.work_dem(), ob.work_fe(), ex)},
+                            {"interface_direct_steps", ob.direct_steps()}, {"interface_direct_fallbacks", ob.direct_fallbacks()},
+                            {"interface_refactorisations", ob.refactorisations()}});
   }
   sum.files = {(out / "series.csv").string()};
   if (vtu) {
