@@ -6,6 +6,7 @@
 # weight within 1 %, without chatter (median change from sample to sample under 0.5 % of it), and
 # each sleeper's interface works agree within 5 %; the summary lists the three, main first.
 # A bed.sleepers that names a sleeper twice, or one the bed has not, is refused naming the entry.
+# Under a program the series is the same on one and two threads.
 set -euo pipefail
 BIN="$1" SCENE="$2" BEDS="$3" OUT="$4"
 rm -rf "$OUT"; mkdir -p "$OUT"
@@ -48,6 +49,10 @@ echo "ok   sleeper.pvd, sleeper3.pvd and sleeper5.pvd, 3 frames each"
 # A program driving F3 and F4 (Eq. 11 phases 0 and -90 degrees): each sleeper's load column is its
 # own actuator's force at every sample, and sleeper 5, whose actuator the program leaves off, carries none.
 "$BIN" couple "$OUT/program.json" --out "$OUT/program" --threads 1 --quiet --json > "$OUT/program.out"
+# The same on two threads: the same series, byte for byte.
+OMP_NUM_THREADS=2 "$BIN" couple "$OUT/program.json" --out "$OUT/program-2" --threads 2 --quiet > /dev/null
+cmp -s "$OUT/program/series.csv" "$OUT/program-2/series.csv" || { echo "FAIL the series on two threads differs from one thread's"; exit 1; }
+echo "ok   one and two threads: the same series"
 /usr/bin/python3 - "$OUT" <<'PY'
 import csv, json, math, sys
 out = sys.argv[1]
