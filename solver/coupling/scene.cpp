@@ -673,15 +673,22 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     for (int i = 0; i < n / 3; ++i)
       if (std::abs(local[static_cast<std::size_t>(i)].x()) < 1e-12) fixed[3 * i + (from_saved ? 1 : 0)] = 1;
   // The DEM sees the faces that do not face up, but not the sleeper's bottom above a sprung pad.
+  // A flexible sleeper with its bottom at zs: the pad's joints and its own damping added.
   const bool hide_bottom = sprung.has_value();
-  CoupledBody body(sys, mesh, mats, fixed,
-                   [hide_bottom, z_shift](const mfbd::Vec3& x, const mfbd::Vec3& nrm) {
-                     return nrm.z() < 0.5 && !(hide_bottom && nrm.z() < -0.5 && std::abs(x.z() - z_shift) < 1e-9);
-                   },
-                   co);
-  if (sprung) mfbd::add_pad_joints(body.stiffness(), *sprung);
-  if (with_pad && pad_loss > 0)
-    body.damping() = (pad_loss / (2 * M_PI * pad_loss_hz)) * mfbd::pad_stiffness_matrix(mesh, mats[1], sprung ? &*sprung : nullptr);
+  const auto make_body = [&](const mfbd::HexMesh& m, const std::vector<mfbd::Elastic>& ms, double zs) {
+    auto b = std::make_unique<CoupledBody>(
+        sys, m, ms, fixed,
+        [hide_bottom, zs](const mfbd::Vec3& x, const mfbd::Vec3& nrm) {
+          return nrm.z() < 0.5 && !(hide_bottom && nrm.z() < -0.5 && std::abs(x.z() - zs) < 1e-9);
+        },
+        co);
+    if (sprung) mfbd::add_pad_joints(b->stiffness(), *sprung);
+    if (with_pad && pad_loss > 0)
+      b->damping() = (pad_loss / (2 * M_PI * pad_loss_hz)) * mfbd::pad_stiffness_matrix(m, ms[1], sprung ? &*sprung : nullptr);
+    return b;
+  };
+  const std::unique_ptr<CoupledBody> main_body = make_body(mesh, mats, z_shift);
+  CoupledBody& body = *main_body;
   // Loading plates: the top nodes within plate_half_length of each rail seat share the load
   // (half a sleeper has the one at +rail_seat_x); each rail seat carries half the actuator load.
   std::vector<int> plate_nodes[2];
@@ -703,13 +710,13 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // actuator's lag on the grid of MFBD steps; the calibration gain scales what reaches the sleeper.
   loading::FirstOrderLag hydraulics(command_at, load_lag, sys.settings().dt * co.substeps);
   auto load_at = [&](double t) { return load_gain * hydraulics(t); };
-  body.set_load([&](double t) {
+  const auto plate_force = [&](double total) {  // on the plates' top nodes, half on each rail seat
     Vec F = Vec::Zero(n);
-    const double total = load_at(t);
     for (const auto& pn : plate_nodes)
       for (int i : pn) F(3 * i + 2) -= 0.5 * total / static_cast<double>(pn.size());
     return F;
-  });
+  };
+  body.set_load([&](double t) { return plate_force(load_at(t)); });
   // The other flexible sleepers: the same mesh, pad, damping and supports, each with its rigid
   // sleeper's mass; with a loading program each carries its own actuator's force (none where no
   // actuator acts), with a load of the scene's own the same load as the main one.
@@ -724,27 +731,13 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       om[0].density = saved_masses[static_cast<std::size_t>(os.index)] /
                       (xs.sleeper_length * (half ? 0.5 : 1.0) * xs.sleeper_width * xs.sleeper_height);
     }
-    os.body = std::make_unique<CoupledBody>(
-        sys, m, om, fixed,
-        [hide_bottom, zs](const mfbd::Vec3& x, const mfbd::Vec3& nrm) {
-          return nrm.z() < 0.5 && !(hide_bottom && nrm.z() < -0.5 && std::abs(x.z() - zs) < 1e-9);
-        },
-        co);
-    if (sprung) mfbd::add_pad_joints(os.body->stiffness(), *sprung);
-    if (with_pad && pad_loss > 0)
-      os.body->damping() = (pad_loss / (2 * M_PI * pad_loss_hz)) * mfbd::pad_stiffness_matrix(m, om[1], sprung ? &*sprung : nullptr);
+    os.body = make_body(m, om, zs);
     const int a = os.actuator;
     os.hydraulics = std::make_unique<loading::FirstOrderLag>(
         [&, a](double t) { return program ? (a >= 0 ? program->force(t)[static_cast<std::size_t>(a)] : 0.0) : command_at(t); },
         load_lag, sys.settings().dt * co.substeps);
     loading::FirstOrderLag* hyd = os.hydraulics.get();
-    os.body->set_load([&, hyd](double t) {
-      Vec F = Vec::Zero(n);
-      const double total = load_gain * (*hyd)(t);
-      for (const auto& pn : plate_nodes)
-        for (int i : pn) F(3 * i + 2) -= 0.5 * total / static_cast<double>(pn.size());
-      return F;
-    });
+    os.body->set_load([&, hyd](double t) { return plate_force(load_gain * (*hyd)(t)); });
     all.push_back(os.body.get());
   }
 
@@ -1046,11 +1039,17 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     for (const auto& [name, unit] : sum.columns) h += (h.empty() ? "" : ",") + name + (unit == "1" ? "" : "_" + unit);
     csv << h << "\n";
   }
-  auto sample = [&](double t) {
+  // A sleeper's settlement (the mean sinking of its bottom nodes), acceleration (at the top
+  // centre) and contact count.
+  const auto settlement_of = [&](const CoupledBody& b) {
     double settle = 0;
-    for (int i : bottom_nodes) settle -= body.u()(3 * i + 2) / static_cast<double>(bottom_nodes.size());
-    const double acc = body.a().size() ? body.a()(3 * acc_node + 2) : 0.0;
-    const double contacts = static_cast<double>(sys.mesh_loads(body.dem_mesh()).size());
+    for (int i : bottom_nodes) settle -= b.u()(3 * i + 2) / static_cast<double>(bottom_nodes.size());
+    return settle;
+  };
+  const auto acceleration_of = [&](const CoupledBody& b) { return b.a().size() ? b.a()(3 * acc_node + 2) : 0.0; };
+  const auto contacts_of = [&](const CoupledBody& b) { return static_cast<double>(sys.mesh_loads(b.dem_mesh()).size()); };
+  auto sample = [&](double t) {
+    const double settle = settlement_of(body), acc = acceleration_of(body), contacts = contacts_of(body);
     const double load = load_share * load_at(t), reaction = body.dem_resultant().z();
     csv << fmt17(t) << "," << fmt17(settle) << "," << fmt17(acc) << "," << fmt17(load) << "," << fmt17(reaction) << ","
         << contacts << "," << fmt17(body.work_dem()) << "," << fmt17(body.work_fe());
@@ -1072,10 +1071,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     if (load_lag > 0) csv << "," << fmt17(hydraulics(t));
     for (auto& os : others) {
       const CoupledBody& ob = *os.body;
-      double os_settle = 0;
-      for (int i : bottom_nodes) os_settle -= ob.u()(3 * i + 2) / static_cast<double>(bottom_nodes.size());
-      const double os_acc = ob.a().size() ? ob.a()(3 * acc_node + 2) : 0.0;
-      const double os_contacts = static_cast<double>(sys.mesh_loads(ob.dem_mesh()).size());
+      const double os_settle = settlement_of(ob), os_acc = acceleration_of(ob), os_contacts = contacts_of(ob);
       const double os_load = load_share * load_gain * (*os.hydraulics)(t), os_reaction = ob.dem_resultant().z();
       csv << "," << fmt17(os_settle) << "," << fmt17(os_acc) << "," << fmt17(os_load) << "," << fmt17(os_reaction) << "," << os_contacts;
       os.settlement = os_settle;
