@@ -16,6 +16,7 @@ add_executable(bedtwin_tests
   common/test_folder_lock.cpp
   mfbd/test_hex8.cpp
   mfbd/test_rail.cpp
+  mfbd/test_modal.cpp
   coupling/test_coupling.cpp
   bed/test_stones.cpp
   bed/test_calibrate.cpp

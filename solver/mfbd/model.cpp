@@ -106,7 +106,6 @@ AlphaParameters AlphaParameters::from_rho_inf(double r) {
   return {am, af, 0.25 * (1 - am + af) * (1 - am + af), 0.5 - am + af};
 }
 
-namespace {
 SpMat restrict_matrix(const SpMat& A, const std::vector<int>& free, int n_full) {
   std::vector<int> map(n_full, -1);
   for (int k = 0; k < static_cast<int>(free.size()); ++k) map[free[k]] = k;
@@ -118,7 +117,6 @@ SpMat restrict_matrix(const SpMat& A, const std::vector<int>& free, int n_full) 
   R.setFromTriplets(t.begin(), t.end());
   return R;
 }
-}  // namespace
 
 LinearDynamics::LinearDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std::vector<char> fixed, double dt,
                                AlphaParameters p)
@@ -316,6 +314,34 @@ void LinearDynamics::step(const Vec& F_next) {
   advance(F_next, Fn, solve(right_hand_side(Fn, Vec())));
 }
 
+bool solve_capacitance(const Eigen::MatrixXd& cap, const Vec& y, Vec& s) {
+  if (cap.rows() <= LinearDynamics::kDenseCapacitance) {
+    const Eigen::LLT<Eigen::MatrixXd> llt(cap);
+    if (llt.info() != Eigen::Success) return false;
+    s = llt.solve(y);
+    return true;
+  }
+  // Conjugate gradients: the eigenvalues are ≥ 1, and a contact interface adds little to a
+  // node's effective mass, so a few iterations reach rounding.
+  s = y;
+  Vec r = y - cap * s, p = r;
+  double rr = r.squaredNorm();
+  const double goal = 1e-28 * y.squaredNorm();
+  for (int it = 0; rr > goal; ++it) {
+    if (it == 200) return false;
+    const Vec q = cap * p;
+    const double pq = p.dot(q);
+    if (!(pq > 0.0)) return false;
+    const double alpha = rr / pq;
+    s += alpha * p;
+    r -= alpha * q;
+    const double next = r.squaredNorm();
+    p = r + (next / rr) * p;
+    rr = next;
+  }
+  return true;
+}
+
 bool LinearDynamics::step_direct(const Vec& F_next, const Vec& dk) {
   const double af = p_.alpha_f, b = p_.beta, h = dt_;
   const Vec d = restrict(dk);
@@ -361,30 +387,7 @@ bool LinearDynamics::step_direct(const Vec& F_next, const Vec& dk) {
       y(j) = sd(j) * x(A[static_cast<std::size_t>(j)]);
     }
     Vec s;
-    if (na <= kDenseCapacitance) {
-      const Eigen::LLT<Eigen::MatrixXd> llt(cap);
-      if (llt.info() != Eigen::Success) return false;
-      s = llt.solve(y);
-    } else {
-      // Conjugate gradients on the capacitance system: its eigenvalues are ≥ 1, and a contact
-      // interface adds little to a node's effective mass, so a few iterations reach rounding.
-      s = y;
-      Vec r = y - cap * s, p = r;
-      double rr = r.squaredNorm();
-      const double goal = 1e-28 * y.squaredNorm();
-      for (int it = 0; rr > goal; ++it) {
-        if (it == 200) return false;
-        const Vec q = cap * p;
-        const double pq = p.dot(q);
-        if (!(pq > 0.0)) return false;
-        const double alpha = rr / pq;
-        s += alpha * p;
-        r -= alpha * q;
-        const double next = r.squaredNorm();
-        p = r + (next / rr) * p;
-        rr = next;
-      }
-    }
+    if (!solve_capacitance(cap, y, s)) return false;
     const Vec w = sd.cwiseProduct(s);
     for (int j = 0; j < na; ++j) x -= w(j) * *Z[static_cast<std::size_t>(j)];
   }

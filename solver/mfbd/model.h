@@ -137,6 +137,14 @@ class LinearDynamics {
   Vec uf_, vf_, af_, Ff_;  // free DOFs
 };
 
+// The capacitance system (I + D^½ G D^½) s = y of a direct interface step (symmetric positive
+// definite, eigenvalues ≥ 1): a dense Cholesky up to LinearDynamics::kDenseCapacitance unknowns,
+// beyond by conjugate gradients to 1e-14. False when it fails.
+bool solve_capacitance(const Eigen::MatrixXd& cap, const Vec& y, Vec& s);
+
+// A's rows and columns of the DOFs `free` (in that order), of a matrix of n_full DOFs.
+SpMat restrict_matrix(const SpMat& A, const std::vector<int>& free, int n_full);
+
 // Static solution of K u = F with the DOFs marked in `fixed` held at `prescribed` (zero when
 // `prescribed` is empty). Returns the full displacement vector.
 Vec solve_static(const SpMat& K, const Vec& F, const std::vector<char>& fixed, const Vec& prescribed = Vec());
