@@ -85,6 +85,10 @@ add_test(NAME cli_couple_on_saved_bed_resumes COMMAND bash ${PROJECT_SOURCE_DIR}
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
          ${CMAKE_BINARY_DIR}/test-out/couple-resume-saved-bed)
 set_tests_properties(cli_couple_on_saved_bed_resumes PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the same series")
+add_test(NAME cli_couple_modal_resumes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume_saved_bed.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
+         ${CMAKE_BINARY_DIR}/test-out/couple-resume-modal 16)
+set_tests_properties(cli_couple_modal_resumes PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the same series")
 # Three flexible sleepers stepped together on a saved bench3 bed (the suite's mini one).
 add_test(NAME cli_bed_build_mini_bench3 COMMAND bedtwin bed build --config ${PROJECT_SOURCE_DIR}/tests/data/bed/mini-bench3.json --cycles 1 --threads 2 --quiet --out ${CMAKE_BINARY_DIR}/test-out/mini-bench3)
 set_tests_properties(cli_bed_build_mini_bench3 PROPERTIES FIXTURES_SETUP mini_bench3 PROCESSORS 2

@@ -157,7 +157,9 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
   const json j = s.to_json();
   fmt::print("coupled scene    {}\n", s.name);
   fmt::print("bed              {} spheres in {} bodies, settled {} steps\n", s.spheres, s.bodies, s.settle_steps);
-  fmt::print("sleeper          {} nodes, {} hex8 elements, {:.1f} kg\n", s.fe_nodes, s.fe_elements, s.sleeper_mass);
+  fmt::print("sleeper          {} nodes, {} hex8 elements, {:.1f} kg{}\n", s.fe_nodes, s.fe_elements, s.sleeper_mass,
+             s.mfbd_modes > 0 ? fmt::format("; reduced to {} modes (to {:.0f} Hz) with a static correction", s.mfbd_modes, s.mfbd_highest_mode_hz)
+                              : std::string());
   fmt::print("coupling         {} MFBD steps of {:.3g} s, {} DEM steps each ({:.3g} s)\n", s.coupling_steps, s.fe_dt, s.substeps, s.dem_dt);
   fmt::print("settlement       {:.4g} mm at t = {:.4g} s; peak sleeper acceleration {:.4g} m/s^2\n", 1e3 * s.final_settlement,
              s.sim_time, s.peak_acceleration);

@@ -17,6 +17,9 @@ CoupledBody::CoupledBody(dem::DemSystem& dem, HexMesh mesh, const std::vector<mf
     : dem_(dem), mesh_(std::move(mesh)), asm_(mfbd::assemble(mesh_, materials)), fixed_(std::move(fixed)), o_(o),
       surface_(extract_surface(mesh_, keep)) {
   if (o_.substeps < 1) throw std::invalid_argument("coupling needs at least one DEM step per MFBD step");
+  if (o_.modes < 0) throw std::invalid_argument("a modal body needs at least one mode");
+  if (o_.modes > 0 && !(o_.implicit_interface && o_.direct_interface))
+    throw std::invalid_argument("a modal body needs the implicit interface, solved directly");
   const int n = static_cast<int>(asm_.K.rows());
   if (fixed_.empty()) fixed_.assign(n, 0);
   Vec g = Vec::Zero(n);
@@ -36,8 +39,14 @@ void CoupledBody::start() {
   kc_sum_ = Vec::Zero(n);
   cc_sum_ = Vec::Zero(n);
   vel_ = Vec::Zero(n);
-  fe_ = std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, asm_.K, fixed_, dem_.settings().dt * o_.substeps, o_.integrator);
   const Vec F0 = f_gravity_ + (load_ ? load_(0.0) : Vec::Zero(n));
+  const double h = dem_.settings().dt * o_.substeps;
+  if (o_.modes > 0) {
+    modal_ = std::make_unique<mfbd::ModalDynamics>(asm_.M, C_, asm_.K, fixed_, h, o_.modes, o_.integrator, o_.modal_residual_tau);
+    modal_->set_state(Vec::Zero(n), Vec::Zero(n), F0);
+    return;
+  }
+  fe_ = std::make_unique<mfbd::LinearDynamics>(asm_.M, C_, asm_.K, fixed_, h, o_.integrator);
   fe_->set_state(Vec::Zero(n), Vec::Zero(n), F0);
 }
 
@@ -69,19 +78,24 @@ Vec json_vec(const nlohmann::json& j, Eigen::Index n, const char* what) {
 }  // namespace
 
 nlohmann::json CoupledBody::state() const {
-  if (!fe_) return {{"started", false}};
-  return {{"started", true},       {"u", vec_json(fe_->u())},        {"v", vec_json(fe_->v())},
-          {"a", vec_json(fe_->a())}, {"F", vec_json(fe_->last_load())}, {"t", fe_->time()},
+  if (!fe_ && !modal_) return {{"started", false}};
+  nlohmann::json st = {{"started", true},       {"u", vec_json(u())},        {"v", vec_json(v())},
+          {"a", vec_json(a())}, {"F", vec_json(fe_ ? fe_->last_load() : modal_->last_load())}, {"t", time()},
           {"f_dem", vec_json(f_dem_)}, {"kc_sum", vec_json(kc_sum_)},   {"kc_used", vec_json(kc_used_)},
           {"cc_sum", vec_json(cc_sum_)}, {"kc_last", vec_json(kc_last_)}, {"mesh_velocity", vec_json(vel_)},
           {"w_dem", w_dem_},         {"w_fe", w_fe_},                   {"refactorisations", refactorisations_}, {"solver_iterations", iterations_},
           {"last_iterations", last_iterations_}, {"direct_steps", direct_steps_}, {"direct_dofs", direct_dofs_},
           {"direct_dofs_max", direct_dofs_max_}, {"direct_fallbacks", direct_fallbacks_}};
+  if (modal_) st["modal"] = modal_->state();
+  return st;
 }
 
 void CoupledBody::restore(const nlohmann::json& st) {
   if (!st.at("started").get<bool>()) return;
   const Eigen::Index n = asm_.K.rows();
+  if (st.contains("modal") != (o_.modes > 0))
+    throw std::runtime_error(o_.modes > 0 ? "coupled state: saved by the full body, to be continued by a modal one (coupling.modes)"
+                                          : "coupled state: saved by a modal body, to be continued by the full one (coupling.modes)");
   start();
   kc_used_ = json_vec(st, n, "kc_used");
   kc_sum_ = json_vec(st, n, "kc_sum");
@@ -94,8 +108,12 @@ void CoupledBody::restore(const nlohmann::json& st) {
   // The direct way solves on the first factorisation whatever a saved iterative run had
   // factorised (its steps do not depend on it).
   if (o_.implicit_interface && o_.direct_interface) kc_used_.setZero();
-  if (kc_used_.cwiseAbs().maxCoeff() > 0) fe_ = dynamics(kc_used_);
-  fe_->set_raw_state(json_vec(st, n, "u"), json_vec(st, n, "v"), json_vec(st, n, "a"), json_vec(st, n, "F"), st.at("t").get<double>());
+  if (modal_) {
+    modal_->restore(st.at("modal"));
+  } else {
+    if (kc_used_.cwiseAbs().maxCoeff() > 0) fe_ = dynamics(kc_used_);
+    fe_->set_raw_state(json_vec(st, n, "u"), json_vec(st, n, "v"), json_vec(st, n, "a"), json_vec(st, n, "F"), st.at("t").get<double>());
+  }
   w_dem_ = st.at("w_dem");
   w_fe_ = st.at("w_fe");
   refactorisations_ = st.at("refactorisations");
@@ -107,9 +125,9 @@ void CoupledBody::restore(const nlohmann::json& st) {
   direct_fallbacks_ = st.value("direct_fallbacks", std::int64_t{0});
 }
 
-const Vec& CoupledBody::u() const { return fe_ ? fe_->u() : zero_; }
-const Vec& CoupledBody::v() const { return fe_ ? fe_->v() : zero_; }
-const Vec& CoupledBody::a() const { return fe_ ? fe_->a() : zero_; }
+const Vec& CoupledBody::u() const { return fe_ ? fe_->u() : modal_ ? modal_->u() : zero_; }
+const Vec& CoupledBody::v() const { return fe_ ? fe_->v() : modal_ ? modal_->v() : zero_; }
+const Vec& CoupledBody::a() const { return fe_ ? fe_->a() : modal_ ? modal_->a() : zero_; }
 
 double CoupledBody::mass() const {
   Vec ones = Vec::Zero(asm_.M.rows());
@@ -124,7 +142,7 @@ dem::Vec3 CoupledBody::dem_resultant() const {
 }
 
 void CoupledBody::advance_fe() {
-  if (!fe_) start();
+  if (!fe_ && !modal_) start();
   const int n = static_cast<int>(asm_.K.rows());
   auto t0 = Clock::now();
   // The interface's tangent of the last sub-cycle: stiffness K_c and dashpots C_c, in the
@@ -144,6 +162,14 @@ void CoupledBody::advance_fe() {
   const bool moved = (kc_.array() != kc_last_.array()).any();
   const Vec& kc = kc_;
   const Vec& cc = cc_;
+  if (modal_) {
+    advance_modal();
+    wall_fe_ += since(t0);
+    sum_.setZero(n);
+    kc_sum_.setZero(n);
+    cc_sum_.setZero(n);
+    return;
+  }
   // The direct way keeps the first factorisation (without the interface); the iterative way
   // refactorises by its two settings.
   const bool direct = o_.implicit_interface && o_.direct_interface;
@@ -207,6 +233,30 @@ void CoupledBody::advance_fe() {
   sum_.setZero(n);
   kc_sum_.setZero(n);
   cc_sum_.setZero(n);
+}
+
+// The modal body's step: the same prediction of the interface force, the load split into its
+// spread part (gravity, the plates) and its local part (the interface) for the static correction.
+void CoupledBody::advance_modal() {
+  const int n = static_cast<int>(asm_.K.rows());
+  const bool moved = (kc_.array() != kc_last_.array()).any();
+  u0_ = modal_->u();
+  if (moved) modal_->shift_last_load((kc_ - kc_last_).cwiseProduct(u0_));
+  kc_last_ = kc_;
+  const double t1 = modal_->time() + modal_->dt();
+  f_interface_.resize(n);
+  local_.resize(n);
+  f_interface_.noalias() = f_dem_ + cc_.cwiseProduct(vel_);
+  local_.noalias() = f_interface_ + kc_.cwiseProduct(u0_);
+  F_ = f_gravity_;
+  if (load_) F_ += load_(t1);
+  if (!modal_->step(F_, local_, kc_)) throw std::runtime_error("the modal body could not take the interface's tangent");
+  ++direct_steps_;
+  direct_dofs_ += modal_->last_dofs();
+  direct_dofs_max_ = std::max(direct_dofs_max_, modal_->last_dofs());
+  du_ = modal_->u() - u0_;
+  w_fe_ += (f_interface_ - kc_.cwiseProduct(du_)).dot(du_);
+  vel_ = du_ / modal_->dt();
 }
 
 void CoupledBody::place_mesh(int k) {

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "solver/coupling/interface.h"
+#include "solver/mfbd/modal.h"
 
 namespace bedtwin::coupling {
 
@@ -45,6 +46,13 @@ struct CouplingOptions {
   // fallback) is solved on a factorisation of its own. Iterative: conjugate gradients on the
   // last factorisation, refactorised by the two settings below.
   bool direct_interface = true;
+  // > 0: the body reduced to its lowest `modes` modes with a static correction
+  // (mfbd::ModalDynamics), the interface solved directly on it; needs the implicit interface.
+  // 0: the full body.
+  int modes = 0;
+  // The modal body's modes left out answer as a Kelvin body with this time constant (s): the
+  // stiffness-proportional damping there (Rayleigh β plus a pad's own). 0: quasi-statically.
+  double modal_residual_tau = 0.0;
   double refactor_tolerance = 0.5;
   int refactor_iterations = 8;
 };
@@ -75,7 +83,8 @@ class CoupledBody {
   nlohmann::json state() const;
   void restore(const nlohmann::json& state);
 
-  double time() const { return fe_ ? fe_->time() : 0.0; }
+  double time() const { return fe_ ? fe_->time() : modal_ ? modal_->time() : 0.0; }
+  const mfbd::ModalDynamics* modal() const { return modal_.get(); }  // the reduced body, once started with modes
   const HexMesh& mesh() const { return mesh_; }
   const Surface& surface() const { return surface_; }
   int dem_mesh() const { return mesh_id_; }
@@ -117,14 +126,16 @@ class CoupledBody {
   CouplingOptions o_;
   Surface surface_;
   int mesh_id_ = -1;
-  std::unique_ptr<mfbd::LinearDynamics> fe_;
+  std::unique_ptr<mfbd::LinearDynamics> fe_;     // the full body, or
+  std::unique_ptr<mfbd::ModalDynamics> modal_;   // the reduced one (CouplingOptions::modes)
+  void advance_modal();
   std::function<Vec(double)> load_;
   Vec f_gravity_, f_dem_, zero_;  // zero_: the state before the first step
   // Interface stiffness and dashpots summed over the sub-cycle; the effective stiffness
   // K_c + C_c/Δt of the factorised matrix and of the last step; the mesh velocity of the last step.
   Vec kc_sum_, cc_sum_, kc_used_, kc_last_, vel_;
   TransferScratch transfer_scratch_;
-  Vec kc_, cc_, f_interface_, F_;  // this step's tangent, dashpots, interface force and load (kept to reuse their storage)
+  Vec kc_, cc_, f_interface_, F_, local_;  // this step's tangent, dashpots, interface force and load (kept to reuse their storage)
   Vec u0_, du_, uk_, fk_, sum_;    // the step's start and increment, a sub-step's displacement and nodal forces, their sum
   std::vector<dem::Vec3> x_, xv_;  // the surface's vertices and their velocities
   mfbd::SpMat C_;

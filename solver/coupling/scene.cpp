@@ -156,6 +156,9 @@ json CoupledSummary::to_json() const {
               {"interface_refactorisations", refactorisations},
               {"interface_solver_iterations_per_step", solver_iterations},
               {"interface_solver", interface_solver},
+              {"mfbd_body", mfbd_modes > 0 ? json{{"reduction", "modal with static correction"}, {"modes", mfbd_modes},
+                                                  {"highest_mode_hz", mfbd_highest_mode_hz}}
+                                           : json{{"reduction", "none"}}},
               {"interface_direct_steps", direct_steps},
               {"interface_direct_dofs", {{"mean", direct_dofs_mean}, {"max", direct_dofs_max}}},
               {"interface_direct_fallbacks", direct_fallbacks},
@@ -318,7 +321,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   const json& cj = doc["coupling"];
   allow(cj, "coupling",
         {"substeps", "steps", "integrator", "alpha", "rho_inf", "implicit_interface", "implicit_damping", "interface_solver",
-         "refactor_tolerance", "stability_check"});
+         "refactor_tolerance", "stability_check", "modes"});
   for (const char* k : {"implicit_interface", "implicit_damping", "stability_check"})
     if (cj.contains(k) && !cj[k].is_boolean()) fail(std::string("coupling.") + k, "expected true or false");
   co.implicit_interface = cj.value("implicit_interface", true);
@@ -330,6 +333,12 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       fail("coupling.interface_solver", "expected \"direct\" or \"iterative\"");
     co.direct_interface = v == "direct";
   }
+  // The MFBD body reduced to its lowest modes with a static correction (docs/mfbd.md "Modal
+  // reduction"); it solves the interface directly, so it needs the implicit interface.
+  co.modes = static_cast<int>(num(cj, "coupling", "modes", 0, 0, 2000));
+  if (cj.contains("modes") && cj["modes"].get<double>() != co.modes) fail("coupling.modes", "expected a whole number of modes");
+  if (co.modes > 0 && !co.implicit_interface) fail("coupling.modes", "a modal body needs the implicit interface (implicit_interface true)");
+  if (co.modes > 0 && !co.direct_interface) fail("coupling.modes", "a modal body solves its interface directly (interface_solver \"direct\")");
   const bool stability_check = cj.value("stability_check", true);
   co.substeps = static_cast<int>(num(cj, "coupling", "substeps", 10, 1, 1000));
   // With a loading program the steps may be left out: the program's length (known once the
@@ -672,9 +681,17 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if (half)  // the symmetry plane at the sleeper's centre: no motion across it
     for (int i = 0; i < n / 3; ++i)
       if (std::abs(local[static_cast<std::size_t>(i)].x()) < 1e-12) fixed[3 * i + (from_saved ? 1 : 0)] = 1;
+  if (co.modes > 0) {
+    const auto free_dofs = std::count(fixed.begin(), fixed.end(), 0);
+    if (co.modes > free_dofs)
+      fail("coupling.modes", std::to_string(co.modes) + " modes, but the sleeper has " + std::to_string(free_dofs) + " free degrees of freedom");
+  }
   // The DEM sees the faces that do not face up, but not the sleeper's bottom above a sprung pad.
   // A flexible sleeper with its bottom at zs: the pad's joints and its own damping added.
   const bool hide_bottom = sprung.has_value();
+  // A modal body's modes left out keep the stiffness-proportional damping: the sleeper's
+  // Rayleigh β and, under a stone, the pad's own (docs/mfbd.md "Modal reduction").
+  co.modal_residual_tau = co.rayleigh_beta + (with_pad && pad_loss > 0 ? pad_loss / (2 * M_PI * pad_loss_hz) : 0.0);
   const auto make_body = [&](const mfbd::HexMesh& m, const std::vector<mfbd::Elastic>& ms, double zs) {
     auto b = std::make_unique<CoupledBody>(
         sys, m, ms, fixed,
@@ -835,9 +852,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       const double k = contact_stiffness(sys.sphere_material(s), sys.sphere_radius(s));
       if (k / sys.body_mass(b) > w2) w2 = k / sys.body_mass(b), stone_mass = sys.body_mass(b), stone_k = k;
     }
-    const bool implicit_limit = co.implicit_interface && pad_model != "hex8";
+    // A modal body's surface nodes carry no inertia of their own (the static correction answers
+    // at once), so the stones' limit alone applies to it, whatever the pad.
+    const bool implicit_limit = co.implicit_interface && (pad_model != "hex8" || co.modes > 0);
     const int stone_most = w2 > 0 ? std::max(0, static_cast<int>(std::floor(0.5 / (std::sqrt(w2) * dt)))) : 0;
-    const bool by_stones = implicit_limit && w2 > 0 && stone_most > node_most;
+    const bool by_stones = implicit_limit && w2 > 0 && (stone_most > node_most || co.modes > 0);
     sum.stability_limited_by = by_stones ? "stone" : "surface node";
     sum.critical_fe_dt = by_stones ? 2.0 / std::sqrt(w2) : node_dt;
     sum.max_stable_substeps = by_stones ? stone_most : node_most;
@@ -1181,6 +1200,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   sum.work_fe = body.work_fe();
   sum.refactorisations = body.refactorisations();
   sum.interface_solver = !co.implicit_interface ? "none (explicit interface)" : co.direct_interface ? "direct" : "iterative";
+  if (const mfbd::ModalDynamics* md = body.modal()) {
+    sum.mfbd_modes = md->modes();
+    sum.mfbd_highest_mode_hz = md->highest_mode_hz();
+  }
   sum.direct_steps = body.direct_steps();
   sum.direct_dofs_mean = body.direct_steps() > 0 ? static_cast<double>(body.direct_dofs()) / static_cast<double>(body.direct_steps()) : 0.0;
   sum.direct_dofs_max = body.direct_dofs_max();

@@ -87,6 +87,9 @@ struct CoupledSummary {
   int refactorisations = 0;  // of the MFBD matrix with the interface stiffness (implicit interface)
   double solver_iterations = 0;  // conjugate-gradient iterations per MFBD step (implicit interface)
   std::string interface_solver;  // "direct" or "iterative" (coupling.interface_solver)
+  // The MFBD body: its modes (0: the full body; coupling.modes) and the highest kept mode's frequency.
+  int mfbd_modes = 0;
+  double mfbd_highest_mode_hz = 0;
   std::int64_t direct_steps = 0;  // MFBD steps solved directly with the interface tangent
   double direct_dofs_mean = 0;    // DOFs the tangent touched in those steps
   int direct_dofs_max = 0;

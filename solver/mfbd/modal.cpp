@@ -27,9 +27,11 @@ Vec from_json(const nlohmann::json& j, const char* key, Eigen::Index n) {
 }  // namespace
 
 ModalDynamics::ModalDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std::vector<char> fixed, double dt, int modes,
-                             AlphaParameters p)
+                             AlphaParameters p, double residual_tau)
     : n_full_(static_cast<int>(K.rows())), dt_(dt), p_(p) {
   if (!(dt > 0)) throw std::invalid_argument("time step must be > 0");
+  if (!(residual_tau >= 0.0) || !std::isfinite(residual_tau)) throw std::invalid_argument("the residual's time constant must be >= 0");
+  keep_ = residual_tau / (residual_tau + dt);
   if (fixed.empty()) fixed.assign(static_cast<std::size_t>(n_full_), 0);
   if (static_cast<int>(fixed.size()) != n_full_) throw std::invalid_argument("fixed-DOF list has the wrong size");
   slot_.assign(static_cast<std::size_t>(n_full_), -1);
@@ -57,7 +59,7 @@ ModalDynamics::ModalDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std
     lambda_ = md.omega2;
     phi_ = md.shapes;
   }
-  sigma_ = std::max(1e-3 * lambda_.maxCoeff(), 1.0);
+  sigma_ = std::max(1e-4 * lambda_.maxCoeff(), 1.0);
   shifted_.compute(Kf + sigma_ * Mf_);
   if (shifted_.info() != Eigen::Success) throw std::runtime_error("cannot factorise the shifted stiffness of the modal body");
   phi_rows_ = phi_.transpose();
@@ -75,7 +77,7 @@ ModalDynamics::ModalDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std
   if (llt.info() != Eigen::Success) throw std::runtime_error("the modal effective matrix is not positive definite");
   Sinv_ = llt.solve(Eigen::MatrixXd::Identity(modes, modes));
   q_ = qd_ = qdd_ = phiF_ = Vec::Zero(modes);
-  r_ = Vec::Zero(nf);
+  r_ = r_before_ = Vec::Zero(nf);
   u_ = v_ = a_ = F_ = Vec::Zero(n_full_);
   column_of_.assign(static_cast<std::size_t>(nf), -1);
 }
@@ -95,7 +97,7 @@ Vec ModalDynamics::residual(const Vec& load) const {
     const Vec next = clean(shifted_.solve(Vec(psi + sigma_ * (Mf_ * x))));
     const double change = (next - x).norm(), size = next.norm();
     x = next;
-    if (change <= 1e-15 * size) break;
+    if (change <= 1e-12 * size) break;  // the error left is this change times the contraction (≤ 1e-4)
   }
   return x;
 }
@@ -123,11 +125,28 @@ void ModalDynamics::add_spread_shape(const Vec& x) {
 
 void ModalDynamics::expand_state() {
   const Vec uf = phi_ * q_ + r_;
-  const Vec af = phi_ * qdd_;
-  for (std::size_t k = 0; k < free_.size(); ++k) {
-    u_(free_[k]) = uf(static_cast<Eigen::Index>(k));
-    a_(free_[k]) = af(static_cast<Eigen::Index>(k));
+  for (std::size_t k = 0; k < free_.size(); ++k) u_(free_[k]) = uf(static_cast<Eigen::Index>(k));
+  v_made_ = a_made_ = false;
+}
+
+const Vec& ModalDynamics::v() const {
+  if (!v_made_) {
+    const OneEigenThread one;
+    const Vec vf = phi_ * qd_ + (r_ - r_before_) / dt_;
+    for (std::size_t k = 0; k < free_.size(); ++k) v_(free_[k]) = vf(static_cast<Eigen::Index>(k));
+    v_made_ = true;
   }
+  return v_;
+}
+
+const Vec& ModalDynamics::a() const {
+  if (!a_made_) {
+    const OneEigenThread one;
+    const Vec af = phi_ * qdd_;
+    for (std::size_t k = 0; k < free_.size(); ++k) a_(free_[k]) = af(static_cast<Eigen::Index>(k));
+    a_made_ = true;
+  }
+  return a_;
 }
 
 void ModalDynamics::set_state(const Vec& u0, const Vec& v0, const Vec& F0) {
@@ -143,12 +162,10 @@ void ModalDynamics::set_state(const Vec& u0, const Vec& v0, const Vec& F0) {
   phiF_ = phi_rows_ * Ff;
   qdd_ = phiF_ - Cq_ * qd_ - lambda_.cwiseProduct(q_);
   r_ = residual(Ff);
+  r_before_ = r_;
   F_ = F0;
   t_ = 0.0;
   expand_state();
-  const Vec vfull = phi_ * qd_;
-  v_.setZero();
-  for (std::size_t k = 0; k < free_.size(); ++k) v_(free_[k]) = vfull(static_cast<Eigen::Index>(k));
 }
 
 bool ModalDynamics::step(const Vec& spread, const Vec& local, const Vec& dk) {
@@ -232,21 +249,21 @@ bool ModalDynamics::step(const Vec& spread, const Vec& local, const Vec& dk) {
       while (L[static_cast<std::size_t>(p)] != A[static_cast<std::size_t>(j)]) ++p;
       at[static_cast<std::size_t>(j)] = p;
     }
+    // The static correction at t + h is keep r_n + (1 − keep) G_r P_{n+1}.
     Vec sd(na), y(na);
-    Eigen::MatrixXd cap(na, na);
     for (int i = 0; i < na; ++i) {
       const int ki = A[static_cast<std::size_t>(i)];
-      double u0 = PA.col(i).dot(q0) + r1(ki);
-      for (std::size_t p = 0; p < L.size(); ++p) u0 += (*G[p])(ki)*l(L[p]);
+      double g = r1(ki);
+      for (std::size_t p = 0; p < L.size(); ++p) g += (*G[p])(ki)*l(L[p]);
       sd(i) = std::sqrt(d(ki));
-      y(i) = sd(i) * u0;
+      y(i) = sd(i) * (PA.col(i).dot(q0) + keep_ * r_(ki) + (1 - keep_) * g);
     }
-    const double flex = (1 - af) * b * h * h;
-    for (int j = 0; j < na; ++j)
-      for (int i = 0; i < na; ++i) {
-        const double H = flex * PA.col(i).dot(T.col(j)) + (*G[static_cast<std::size_t>(at[static_cast<std::size_t>(j)])])(A[static_cast<std::size_t>(i)]);
-        cap(i, j) = sd(i) * H * sd(j) + (i == j ? 1.0 : 0.0);
-      }
+    Eigen::MatrixXd cap = ((1 - af) * b * h * h) * (PA.transpose() * T);
+    for (int j = 0; j < na; ++j) {
+      const Vec& Gj = *G[static_cast<std::size_t>(at[static_cast<std::size_t>(j)])];
+      for (int i = 0; i < na; ++i) cap(i, j) = sd(i) * (cap(i, j) + (1 - keep_) * Gj(A[static_cast<std::size_t>(i)])) * sd(j);
+      cap(j, j) += 1.0;
+    }
     Vec z;
     if (!solve_capacitance(cap, y, z)) return false;
     w = sd.cwiseProduct(z);
@@ -260,18 +277,17 @@ bool ModalDynamics::step(const Vec& spread, const Vec& local, const Vec& dk) {
     if (j < A.size() && A[j] == L[p]) P -= w(static_cast<Eigen::Index>(j++));
     r1 += P * *G[p];
   }
-  const Vec qd1 = qd_ + h * ((1 - g) * qdd_ + g * qdd1);
+  if (keep_ > 0) r1 = keep_ * r_ + (1 - keep_) * r1;
+  qd_ += h * ((1 - g) * qdd_ + g * qdd1);
   q_ = qhat + (b * h * h) * qdd1;
-  const Vec vf = phi_ * qd1 + (r1 - r_) / h;
-  qd_ = qd1;
   qdd_ = qdd1;
+  r_before_ = std::move(r_);
   r_ = std::move(r1);
   phiF_ = phiF;
   F_ = spread;
   if (local.size()) F_ += local;
   t_ += h;
   expand_state();
-  for (std::size_t k = 0; k < free_.size(); ++k) v_(free_[k]) = vf(static_cast<Eigen::Index>(k));
   last_dofs_ = na;
   return true;
 }
@@ -285,10 +301,8 @@ void ModalDynamics::shift_last_load(const Vec& delta) {
 nlohmann::json ModalDynamics::state() const {
   nlohmann::json basis = nlohmann::json::array();
   for (const Vec& e : spread_basis_) basis.push_back(to_json(e));
-  Vec vf(static_cast<Eigen::Index>(free_.size()));
-  for (std::size_t k = 0; k < free_.size(); ++k) vf(static_cast<Eigen::Index>(k)) = v_(free_[k]);
   return {{"modes", modes()},  {"q", to_json(q_)},   {"qd", to_json(qd_)},         {"qdd", to_json(qdd_)},
-          {"r", to_json(r_)},   {"v", to_json(vf)},   {"phi_F", to_json(phiF_)},    {"F", to_json(F_)},
+          {"r", to_json(r_)},   {"r_before", to_json(r_before_)},   {"phi_F", to_json(phiF_)},    {"F", to_json(F_)},
           {"t", t_},            {"spread_basis", basis}, {"spread_solves", spread_solves_}};
 }
 
@@ -304,7 +318,7 @@ void ModalDynamics::restore(const nlohmann::json& s) {
   qdd_ = from_json(s, "qdd", m);
   phiF_ = from_json(s, "phi_F", m);
   r_ = from_json(s, "r", nf);
-  const Vec vf = from_json(s, "v", nf);
+  r_before_ = from_json(s, "r_before", nf);
   F_ = from_json(s, "F", n_full_);
   t_ = s.at("t").get<double>();
   spread_solves_ = s.value("spread_solves", 0LL);
@@ -319,8 +333,6 @@ void ModalDynamics::restore(const nlohmann::json& s) {
     spread_modal_.push_back(phi_rows_ * spread_basis_.back());
   }
   expand_state();
-  v_.setZero();
-  for (std::size_t k = 0; k < free_.size(); ++k) v_(free_[k]) = vf(static_cast<Eigen::Index>(k));
 }
 
 }  // namespace bedtwin::mfbd

@@ -9,7 +9,9 @@
 // Φᵀ C Φ, and G_r the residual flexibility: the static answer of the modes left out, so a load
 // anywhere is answered exactly in the static limit and the local give under a contact (a pad
 // under one stone) is kept without its modes. The left-out modes answer quasi-statically: their
-// inertia and damping are dropped (they lie far above the loads' frequencies).
+// inertia is dropped (they lie far above the loads' frequencies); their damping may be kept as
+// a Kelvin body, r + τ ṙ = G_r P (backward Euler), τ the stiffness-proportional part of the
+// damping there (a pad's own loss under one stone): `residual_tau`, 0 for none.
 //
 // Craig–Bampton does not fit a sleeper on ballast: its interface is the whole bottom surface
 // (hundreds of nodes). Here the interface stays physical through G_r's columns, one per loaded
@@ -22,7 +24,7 @@
 //
 // G_r is applied as (K + σM)⁻¹ on loads made orthogonal to the kept modes (ψ = (I − MΦΦᵀ) e),
 // iterated to the unshifted answer (x ← (K + σM)⁻¹(ψ + σ M x), contracting by σ/(ω_{m+1}² + σ))
-// and cleaned of the kept modes; σ = 10⁻³ ω_m² (a held body's K may be singular: the heave of a
+// and cleaned of the kept modes; σ = 10⁻⁴ ω_m² (a held body's K may be singular: the heave of a
 // sleeper resting on ballast).
 #include <nlohmann/json.hpp>
 #include <vector>
@@ -37,7 +39,7 @@ class ModalDynamics {
   // for small bodies, by shift-and-invert Lanczos otherwise. Throws std::invalid_argument when m
   // is not in [1, free DOFs].
   ModalDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std::vector<char> fixed, double dt, int modes,
-                AlphaParameters p = AlphaParameters::newmark_average_acceleration());
+                AlphaParameters p = AlphaParameters::newmark_average_acceleration(), double residual_tau = 0.0);
 
   // The initial state: q = Φᵀ M u0, q̇ = Φᵀ M v0, the modal accelerations from the load F0, and
   // the static correction of F0 in place (u = Φ q + G_r F0).
@@ -57,8 +59,10 @@ class ModalDynamics {
   void restore(const nlohmann::json& s);
 
   const Vec& u() const { return u_; }
-  const Vec& v() const { return v_; }  // Φ q̇ plus the static correction's change over the step
-  const Vec& a() const { return a_; }  // Φ q̈ (the static correction carries no acceleration)
+  // Φ q̇ plus the static correction's change over the step, and Φ q̈ (the static correction
+  // carries no acceleration): made when first asked for after a step.
+  const Vec& v() const;
+  const Vec& a() const;
   const Vec& last_load() const { return F_; }
   double time() const { return t_; }
   double dt() const { return dt_; }
@@ -80,6 +84,7 @@ class ModalDynamics {
   std::vector<int> free_, slot_;  // free DOF k → full DOF; full DOF → free index or −1
   int n_full_;
   double dt_, t_ = 0.0, sigma_ = 0.0;
+  double keep_ = 0.0;  // τ/(τ + h): the share of the static correction kept from the step before
   AlphaParameters p_;
   SpMat Mf_;
   Eigen::SimplicialLDLT<SpMat> shifted_;  // K + σM on the free DOFs
@@ -87,8 +92,10 @@ class ModalDynamics {
   Eigen::MatrixXd Mphi_;                  // M Φ
   Vec lambda_;                            // ω² of the kept modes
   Eigen::MatrixXd Cq_, Sinv_;             // Φᵀ C Φ and the inverse of the modal effective matrix
-  Vec q_, qd_, qdd_, r_, phiF_;           // modal state, static correction (free DOFs), Φᵀ F of the last load
-  Vec u_, v_, a_, F_;                     // full-size
+  Vec q_, qd_, qdd_, r_, r_before_, phiF_;  // modal state, static correction now and a step before (free DOFs), Φᵀ F of the last load
+  Vec u_, F_;                               // full-size
+  mutable Vec v_, a_;                       // full-size, made on demand
+  mutable bool v_made_ = false, a_made_ = false;
   std::vector<int> column_of_;            // per free DOF: its column in columns_, or −1
   std::vector<Vec> columns_;
   std::vector<Vec> spread_basis_, spread_answer_;  // orthonormal spread shapes and G_r of each

@@ -152,7 +152,7 @@ struct StaticResult {
 // P) per sleeper. Returns per sleeper the sub-cycle-averaged bed reaction at the end, its ripple
 // over the last fifth, and the interface works.
 std::vector<StaticResult> sleepers_on_spheres(const std::string& pad_model, int substeps, int steps,
-                                              const std::vector<std::pair<double, double>>& sleepers) {
+                                              const std::vector<std::pair<double, double>>& sleepers, int modes = 0) {
   dem::MaterialTable mt;
   dem::PairProperties p;
   p.restitution = 0.3;
@@ -193,6 +193,7 @@ std::vector<StaticResult> sleepers_on_spheres(const std::string& pad_model, int 
     for (int i = 0; i < n; i += 3) fixed[i] = fixed[i + 1] = 1;  // guided: vertical motion only (the study)
     CouplingOptions o;
     o.substeps = substeps;
+    o.modes = modes;
     o.rayleigh_alpha = 300.0;  // damps the bounce on the bed so the test reaches rest quickly
     o.dem_material = concrete;
     const bool hide = sprung.has_value();
@@ -238,16 +239,16 @@ std::vector<StaticResult> sleepers_on_spheres(const std::string& pad_model, int 
     res.fe_time = body.time();
     const Eigen::Index n = body.u().size();
     for (Eigen::Index i = 2; i < n; i += 3) res.mean_uz += body.u()(i) / static_cast<double>(n / 3);
-    std::printf("pad %s, sleeper %zu: reaction %.1f N vs load + weight %.1f N (ripple %.2f N); work DEM %.4g J, MFBD %.4g J; wall DEM %.2f s, MFBD %.3f s, transfer %.3f s\n",
-                pad_model.c_str(), b, res.reaction, res.expected, res.ripple, res.work_dem, res.work_fe, body.wall_dem_s(), body.wall_fe_s(),
+    std::printf("pad %s, sleeper %zu: reaction %.1f N vs load + weight %.1f N (ripple %.2f N); mean uz %.6g m; work DEM %.4g J, MFBD %.4g J; wall DEM %.2f s, MFBD %.3f s, transfer %.3f s\n",
+                pad_model.c_str(), b, res.reaction, res.expected, res.ripple, res.mean_uz, res.work_dem, res.work_fe, body.wall_dem_s(), body.wall_fe_s(),
                 body.wall_transfer_s());
     out.push_back(res);
   }
   return out;
 }
 
-StaticResult sleeper_on_spheres(const std::string& pad_model, int substeps, int steps) {
-  return sleepers_on_spheres(pad_model, substeps, steps, {{0.0, 2e4}}).front();
+StaticResult sleeper_on_spheres(const std::string& pad_model, int substeps, int steps, int modes = 0) {
+  return sleepers_on_spheres(pad_model, substeps, steps, {{0.0, 2e4}}, modes).front();
 }
 
 TEST(Coupled, SleeperOnASphereBedCarriesLoadPlusWeight) {
@@ -278,6 +279,22 @@ TEST(Coupled, SleeperWithAPadCarriesLoadPlusWeightEitherPadModel) {
     EXPECT_LT(r.ripple, 0.01 * r.expected) << model;
     EXPECT_NEAR(r.work_fe, r.work_dem, 0.05 * std::abs(r.work_dem)) << model;
     EXPECT_LT(r.mean_uz, none.mean_uz) << model;
+  }
+}
+
+// The sleeper on the sprung pad reduced to 20 modes with the static correction: the bed carries
+// load + weight within 1 %, steady, the interface works agree within 5 %, and it sits where the
+// full body sits (its mean displacement within 1 % of the full body's). Its surface nodes have no
+// inertia of their own, so it also runs at five DEM steps per MFBD step, to the same rest.
+TEST(Coupled, AModalSleeperRestsWhereTheFullOneDoes) {
+  const StaticResult full = sleeper_on_spheres("springs", 1, 25000);
+  for (const int substeps : {1, 5}) {
+    const StaticResult r = sleeper_on_spheres("springs", substeps, 25000 / substeps, 20);
+    EXPECT_NEAR(r.mass, full.mass, 1e-9 * full.mass);
+    EXPECT_NEAR(r.reaction, r.expected, 0.01 * r.expected) << substeps;
+    EXPECT_LT(r.ripple, 0.01 * r.expected) << substeps;
+    EXPECT_NEAR(r.work_fe, r.work_dem, 0.05 * std::abs(r.work_dem)) << substeps;
+    EXPECT_NEAR(r.mean_uz, full.mean_uz, 0.01 * std::abs(full.mean_uz)) << substeps;
   }
 }
 
@@ -406,10 +423,11 @@ TEST(Coupled, TheStabilityLimitIsTheStonesWithTheImplicitInterface) {
   const fs::path dir = fs::temp_directory_path() / ("bedtwin-stability-" + std::to_string(::getpid()));
   fs::remove_all(dir);
   int run = 0;
-  auto error_of = [&](const std::string& pad, int substeps) {
+  auto error_of = [&](const std::string& pad, int substeps, int modes = 0) {
     json s = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"));
     s["sleeper"]["pad"]["model"] = pad;
     s["coupling"]["substeps"] = substeps;
+    if (modes) s["coupling"]["modes"] = modes;
     s["coupling"]["steps"] = 1;
     s["output"] = {{"every", 1}, {"vtu", false}};
     CoupledRunOptions o;
@@ -445,6 +463,15 @@ TEST(Coupled, TheStabilityLimitIsTheStonesWithTheImplicitInterface) {
   const std::string hex8 = error_of("hex8", 1000);
   EXPECT_NE(hex8.find("the lightest surface node"), std::string::npos) << hex8;
   EXPECT_LT(most_of(hex8), most) << hex8;
+  // A modal body's surface nodes have no inertia of their own: the stones' limit, whatever the pad.
+  for (const char* pad : {"hex8", "none"}) {
+    const std::string modal = error_of(pad, 1000, 12);
+    EXPECT_NE(modal.find("at most " + std::to_string(most) + ": the stones' answer"), std::string::npos) << pad << ": " << modal;
+  }
+  EXPECT_EQ(error_of("hex8", most, 12), "");
+  // More modes than the guided sleeper has free DOFs (one per node).
+  const std::string too_many = error_of("hex8", 1, 2000);
+  EXPECT_NE(too_many.find("coupling.modes: 2000 modes, but the sleeper has"), std::string::npos) << too_many;
   fs::remove_all(dir);
 }
 
@@ -500,6 +527,24 @@ TEST(Coupled, ASummaryWarnsWhenTheRunWasResumedByAnotherBuild) {
   EXPECT_NE(w.back().find("0.1.0+aaaaaaaaaaaa, 0.1.0+bbbbbbbbbbbb"), std::string::npos) << w.back();
   EXPECT_EQ(two.to_json().at("builds"), nlohmann::json::array({"0.1.0+aaaaaaaaaaaa", "0.1.0+bbbbbbbbbbbb"}));
   EXPECT_EQ(summary_warnings(two.to_json()), w);
+}
+
+TEST(Coupled, AModalBodyIsChecked) {
+  using nlohmann::json;
+  auto error_of = [](const json& coupling) {
+    json c = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/tests/data/coupled/tiny.json"))["coupling"];
+    c.update(coupling);
+    return tiny_scene_error("coupling", c);
+  };
+  EXPECT_EQ(error_of({{"modes", 12}}), "");
+  EXPECT_EQ(error_of({{"modes", 0}}), "");  // the full body
+  EXPECT_NE(error_of({{"modes", -1}}).find("coupling.modes"), std::string::npos);
+  EXPECT_NE(error_of({{"modes", 2.5}}).find("coupling.modes: expected a whole number"), std::string::npos);
+  EXPECT_NE(error_of({{"modes", "twelve"}}).find("coupling.modes: expected a number"), std::string::npos);
+  EXPECT_NE(error_of({{"modes", 12}, {"implicit_interface", false}}).find("coupling.modes: a modal body needs the implicit interface"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"modes", 12}, {"interface_solver", "iterative"}}).find("coupling.modes: a modal body solves its interface directly"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -185,6 +185,51 @@ TEST(Modal, FewModesFollowTheFullBody) {
   EXPECT_LT(worst[1], 0.5 * worst[0]) << worst[1] << " against " << worst[0];
 }
 
+// The modes left out keep their damping as a Kelvin body: under stiffness-proportional damping
+// C = βK (a pad's own loss, β = 3.2e-4 s) the modes above 2/β are overdamped and creep with time
+// constant β. The guided coarse sleeper on a Winkler bed, a step load on one bottom node: its
+// displacement over the first 300 steps of 10 µs with 12 modes and τ = β follows the full body's
+// within 2 % of its final value (measured 0.8 %); with τ = 0 (the quasi-static answer) it
+// jumps ahead (measured 45 %).
+TEST(Modal, ResidualDampingFollowsTheFullBody) {
+  const HexMesh m = coarse_sleeper();
+  const Assembled a = assemble(m, {kC60});
+  const int n = static_cast<int>(a.K.rows());
+  const std::vector<char> fixed = guided(n);
+  const double beta = 0.2 / (2 * M_PI * 100), dt = 1e-5;
+  const SpMat C = rayleigh(a.M, a.K, 0.0, beta);
+  Vec k = Vec::Zero(n), local = Vec::Zero(n);
+  int loaded = -1;
+  for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i)
+    if (m.nodes[static_cast<std::size_t>(i)].z() < 1e-9) {
+      k(3 * i + 2) = 5e7;
+      if (loaded < 0 && std::abs(m.nodes[static_cast<std::size_t>(i)].x()) < 0.15) loaded = 3 * i + 2;
+    }
+  ASSERT_GE(loaded, 0);
+  local(loaded) = 1e4;
+  LinearDynamics full(a.M, C, a.K, fixed, dt);
+  full.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+  std::vector<double> ref;
+  for (int s = 0; s < 300; ++s) {
+    ASSERT_TRUE(full.step_direct(local, k));
+    ref.push_back(full.u()(loaded));
+  }
+  double err[2] = {0, 0};
+  for (const int with_tau : {0, 1}) {
+    ModalDynamics modal(a.M, C, a.K, fixed, dt, 12, AlphaParameters::newmark_average_acceleration(), with_tau ? beta : 0.0);
+    modal.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+    for (int s = 0; s < 300; ++s) {
+      ASSERT_TRUE(modal.step(Vec::Zero(n), local, k));
+      err[with_tau] = std::max(err[with_tau], std::abs(modal.u()(loaded) - ref[static_cast<std::size_t>(s)]));
+    }
+  }
+  const double final = std::abs(ref.back());
+  std::printf("residual damping: worst %.4g of %.4g with tau, %.4g without\n", err[1], final, err[0]);
+  EXPECT_GT(final, 1e-5);
+  EXPECT_LT(err[1], 0.02 * final);
+  EXPECT_GT(err[0], 3 * err[1]);
+}
+
 // A modal body saved and restored continues bit for bit, with its column cache empty.
 TEST(Modal, ARestoredBodyContinuesBitForBit) {
   const HexMesh m = coarse_sleeper();
