@@ -251,9 +251,11 @@ void CoupledBody::advance_modal() {
   F_ = f_gravity_;
   if (load_) F_ += load_(t1);
   if (!modal_->step(F_, local_, kc_)) throw std::runtime_error("the modal body could not take the interface's tangent");
-  ++direct_steps_;
-  direct_dofs_ += modal_->last_dofs();
-  direct_dofs_max_ = std::max(direct_dofs_max_, modal_->last_dofs());
+  if (modal_->last_dofs() > 0) {  // counted as the full body counts its direct steps: those with a tangent
+    ++direct_steps_;
+    direct_dofs_ += modal_->last_dofs();
+    direct_dofs_max_ = std::max(direct_dofs_max_, modal_->last_dofs());
+  }
   du_ = modal_->u() - u0_;
   w_fe_ += (f_interface_ - kc_.cwiseProduct(du_)).dot(du_);
   vel_ = du_ / modal_->dt();

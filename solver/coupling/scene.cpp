@@ -852,11 +852,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       const double k = contact_stiffness(sys.sphere_material(s), sys.sphere_radius(s));
       if (k / sys.body_mass(b) > w2) w2 = k / sys.body_mass(b), stone_mass = sys.body_mass(b), stone_k = k;
     }
-    // A modal body's surface nodes carry no inertia of their own (the static correction answers
-    // at once), so the stones' limit alone applies to it, whatever the pad.
-    const bool implicit_limit = co.implicit_interface && (pad_model != "hex8" || co.modes > 0);
+    // A modal body takes the same limits (its run at the stones' limit on the example was
+    // measured; the bonded pad's node limit is kept for it too, unmeasured there).
+    const bool implicit_limit = co.implicit_interface && pad_model != "hex8";
     const int stone_most = w2 > 0 ? std::max(0, static_cast<int>(std::floor(0.5 / (std::sqrt(w2) * dt)))) : 0;
-    const bool by_stones = implicit_limit && w2 > 0 && (stone_most > node_most || co.modes > 0);
+    const bool by_stones = implicit_limit && w2 > 0 && stone_most > node_most;
     sum.stability_limited_by = by_stones ? "stone" : "surface node";
     sum.critical_fe_dt = by_stones ? 2.0 / std::sqrt(w2) : node_dt;
     sum.max_stable_substeps = by_stones ? stone_most : node_most;

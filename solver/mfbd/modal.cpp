@@ -3,19 +3,12 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace bedtwin::mfbd {
 
 namespace {
-// Eigen's dense products run on OpenMP threads when the program has them; the reduction's
-// matrices are built on one, so a run's numbers do not depend on the thread count.
-struct OneEigenThread {
-  int before = Eigen::nbThreads();
-  OneEigenThread() { Eigen::setNbThreads(1); }
-  ~OneEigenThread() { Eigen::setNbThreads(before); }
-};
-
 nlohmann::json to_json(const Vec& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 Vec from_json(const nlohmann::json& j, const char* key, Eigen::Index n) {
   const auto x = j.at(key).get<std::vector<double>>();
@@ -44,21 +37,30 @@ ModalDynamics::ModalDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std
   if (modes < 1 || modes > nf)
     throw std::invalid_argument("a modal body needs between 1 and " + std::to_string(nf) + " modes (its free DOFs), not " +
                                 std::to_string(modes));
-  const OneEigenThread one;
   Mf_ = restrict_matrix(M, free_, n_full_);
   const SpMat Cf = C.size() ? restrict_matrix(C, free_, n_full_) : SpMat(nf, nf);
   const SpMat Kf = restrict_matrix(K, free_, n_full_);
+  // One mode more than kept: the first mode left out must carry strain energy (a rigid motion
+  // left out has no static answer).
+  const int count = std::min(modes + 1, nf);
+  double next = std::numeric_limits<double>::infinity();  // ω² of the first mode left out
   if (nf <= 600 || 2 * modes >= nf) {  // small: every mode at once
     const Eigen::MatrixXd Kd(Kf), Md(Mf_);
     const Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(Kd, Md);
     if (es.info() != Eigen::Success) throw std::runtime_error("modal analysis of the body failed");
     lambda_ = es.eigenvalues().head(modes);
     phi_ = es.eigenvectors().leftCols(modes);  // mass-normalised
+    if (count > modes) next = es.eigenvalues()(modes);
   } else {
-    const Modes md = lowest_modes(Kf, Mf_, modes, -std::pow(2 * M_PI * 1.0, 2));
-    lambda_ = md.omega2;
-    phi_ = md.shapes;
+    const Modes md = lowest_modes(Kf, Mf_, count, -std::pow(2 * M_PI * 1.0, 2));
+    lambda_ = md.omega2.head(modes);
+    phi_ = md.shapes.leftCols(modes);
+    next = md.omega2(modes);
   }
+  // Below 0.16 Hz (ω² < 1) a mode is taken for a rigid motion.
+  if (next < 1.0)
+    throw std::invalid_argument("the first mode left out of a modal body is a rigid-body motion (" + std::to_string(modes) +
+                                " modes kept): keep every rigid mode of the body, or hold it");
   sigma_ = std::max(1e-4 * lambda_.maxCoeff(), 1.0);
   shifted_.compute(Kf + sigma_ * Mf_);
   if (shifted_.info() != Eigen::Success) throw std::runtime_error("cannot factorise the shifted stiffness of the modal body");
@@ -92,14 +94,19 @@ Vec ModalDynamics::residual(const Vec& load) const {
     x -= phi_ * (Mphi_.transpose() * x);
     return x;
   };
+  // Each pass contracts the error by σ/(ω_{m+1}² + σ) ≤ 10⁻⁴: done when the change is 1e-12 of the
+  // answer (the error left is that times the contraction), or when it stops falling, at rounding
+  // (a load the kept modes carry whole, as gravity on a guided sleeper, leaves only rounding).
   Vec x = clean(shifted_.solve(psi));
+  double last = std::numeric_limits<double>::infinity();
   for (int it = 0; it < 40; ++it) {
     const Vec next = clean(shifted_.solve(Vec(psi + sigma_ * (Mf_ * x))));
     const double change = (next - x).norm(), size = next.norm();
     x = next;
-    if (change <= 1e-12 * size) break;  // the error left is this change times the contraction (≤ 1e-4)
+    if (change <= 1e-12 * size || change >= 0.5 * last) return x;
+    last = change;
   }
-  return x;
+  throw std::runtime_error("the static correction of the modal body did not converge in 40 iterations");
 }
 
 const Vec& ModalDynamics::column(int k) {
@@ -131,7 +138,6 @@ void ModalDynamics::expand_state() {
 
 const Vec& ModalDynamics::v() const {
   if (!v_made_) {
-    const OneEigenThread one;
     const Vec vf = phi_ * qd_ + (r_ - r_before_) / dt_;
     for (std::size_t k = 0; k < free_.size(); ++k) v_(free_[k]) = vf(static_cast<Eigen::Index>(k));
     v_made_ = true;
@@ -141,7 +147,6 @@ const Vec& ModalDynamics::v() const {
 
 const Vec& ModalDynamics::a() const {
   if (!a_made_) {
-    const OneEigenThread one;
     const Vec af = phi_ * qdd_;
     for (std::size_t k = 0; k < free_.size(); ++k) a_(free_[k]) = af(static_cast<Eigen::Index>(k));
     a_made_ = true;
@@ -150,7 +155,6 @@ const Vec& ModalDynamics::a() const {
 }
 
 void ModalDynamics::set_state(const Vec& u0, const Vec& v0, const Vec& F0) {
-  const OneEigenThread one;
   Vec uf(static_cast<Eigen::Index>(free_.size())), vf(uf.size()), Ff(uf.size());
   for (std::size_t k = 0; k < free_.size(); ++k) {
     uf(static_cast<Eigen::Index>(k)) = u0(free_[k]);
@@ -183,8 +187,9 @@ bool ModalDynamics::step(const Vec& spread, const Vec& local, const Vec& dk) {
     if (d(k) > 0.0) A.push_back(k);
     if (d(k) > 0.0 || l(k) != 0.0) L.push_back(k);
   }
-  const OneEigenThread one;
   const int m = modes(), na = static_cast<int>(A.size());
+  const std::size_t column_bytes = sizeof(double) * static_cast<std::size_t>(nf);
+  if (L.size() * column_bytes > kColumnCacheBytes) return false;
   // The spread load as a combination of the shapes met so far (a new shape joins the basis).
   const double s_norm = s.norm();
   auto split = [&](Vec& c) {
@@ -220,7 +225,6 @@ bool ModalDynamics::step(const Vec& spread, const Vec& local, const Vec& dk) {
   // The columns of G_r for L, all present before any is read (the cache may start over).
   std::size_t fresh = 0;
   for (int k : L) fresh += column_of_[static_cast<std::size_t>(k)] < 0 ? 1 : 0;
-  const std::size_t column_bytes = sizeof(double) * static_cast<std::size_t>(nf);
   if ((columns_.size() + fresh) * column_bytes > kColumnCacheBytes) {
     columns_.clear();
     column_of_.assign(static_cast<std::size_t>(nf), -1);
@@ -253,10 +257,10 @@ bool ModalDynamics::step(const Vec& spread, const Vec& local, const Vec& dk) {
     Vec sd(na), y(na);
     for (int i = 0; i < na; ++i) {
       const int ki = A[static_cast<std::size_t>(i)];
-      double g = r1(ki);
-      for (std::size_t p = 0; p < L.size(); ++p) g += (*G[p])(ki)*l(L[p]);
+      double static_answer = r1(ki);
+      for (std::size_t p = 0; p < L.size(); ++p) static_answer += (*G[p])(ki)*l(L[p]);
       sd(i) = std::sqrt(d(ki));
-      y(i) = sd(i) * (PA.col(i).dot(q0) + keep_ * r_(ki) + (1 - keep_) * g);
+      y(i) = sd(i) * (PA.col(i).dot(q0) + keep_ * r_(ki) + (1 - keep_) * static_answer);
     }
     Eigen::MatrixXd cap = ((1 - af) * b * h * h) * (PA.transpose() * T);
     for (int j = 0; j < na; ++j) {
@@ -312,7 +316,6 @@ void ModalDynamics::restore(const nlohmann::json& s) {
   if (s.at("modes").get<int>() != m)
     throw std::runtime_error("modal state: saved with " + std::to_string(s.at("modes").get<int>()) + " modes, the body has " +
                              std::to_string(m));
-  const OneEigenThread one;
   q_ = from_json(s, "q", m);
   qd_ = from_json(s, "qd", m);
   qdd_ = from_json(s, "qdd", m);

@@ -19,13 +19,13 @@
 //
 // The contact interface enters as in LinearDynamics::step_direct: K + diag(dk) in place of K for
 // the step, dk ≥ 0 on a few DOFs A, solved exactly through a capacitance system of |A| unknowns
-// (the step's flexibility H_AA = (1−αf) β h² Φ_A S_q⁻¹ Φ_Aᵀ + G_r,AA, S_q the modal effective
-// matrix). The modes are integrated by the same generalized-α method.
+// (the step's flexibility H_AA = (1−αf) β h² Φ_A S_q⁻¹ Φ_Aᵀ + (1 − κ) G_r,AA, S_q the modal
+// effective matrix, κ = τ/(τ + h) with the residual's time constant τ below). The modes are integrated by the same generalized-α method.
 //
 // G_r is applied as (K + σM)⁻¹ on loads made orthogonal to the kept modes (ψ = (I − MΦΦᵀ) e),
 // iterated to the unshifted answer (x ← (K + σM)⁻¹(ψ + σ M x), contracting by σ/(ω_{m+1}² + σ))
-// and cleaned of the kept modes; σ = 10⁻⁴ ω_m² (a held body's K may be singular: the heave of a
-// sleeper resting on ballast).
+// and cleaned of the kept modes; σ = 10⁻⁴ ω_m², at least 1 s⁻² (a held body's K may be singular:
+// the heave of a sleeper resting on ballast). Every rigid mode must be kept.
 #include <nlohmann/json.hpp>
 #include <vector>
 
@@ -36,8 +36,9 @@ namespace bedtwin::mfbd {
 class ModalDynamics {
  public:
   // The m lowest modes of the free DOFs (those not marked in `fixed`); by a dense eigensolver
-  // for small bodies, by shift-and-invert Lanczos otherwise. Throws std::invalid_argument when m
-  // is not in [1, free DOFs].
+  // up to 600 free DOFs (or m at least half of them), by shift-and-invert Lanczos otherwise.
+  // Throws std::invalid_argument when m is not in [1, free DOFs] or the first mode left out is
+  // a rigid motion (below 0.16 Hz).
   ModalDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std::vector<char> fixed, double dt, int modes,
                 AlphaParameters p = AlphaParameters::newmark_average_acceleration(), double residual_tau = 0.0);
 
@@ -48,8 +49,9 @@ class ModalDynamics {
   // (full-size vectors). `spread` is a load spread over the body (gravity, a loading plate): its
   // static correction comes from a basis of the spread loads met so far (each new shape one
   // solve, at most kSpreadShapes). `local` loads few DOFs (the contact interface), each answered
-  // by its own column of G_r. Returns false, the state unchanged, when dk has a negative or
-  // non-finite entry.
+  // by its own column of G_r. Returns false, the state unchanged (its caches may have grown),
+  // when dk has a negative or non-finite entry, the loaded DOFs' columns alone exceed the column
+  // cache, or the capacitance system fails.
   bool step(const Vec& spread, const Vec& local, const Vec& dk);
   void shift_last_load(const Vec& delta);  // as LinearDynamics::shift_last_load
 

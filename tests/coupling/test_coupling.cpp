@@ -463,12 +463,11 @@ TEST(Coupled, TheStabilityLimitIsTheStonesWithTheImplicitInterface) {
   const std::string hex8 = error_of("hex8", 1000);
   EXPECT_NE(hex8.find("the lightest surface node"), std::string::npos) << hex8;
   EXPECT_LT(most_of(hex8), most) << hex8;
-  // A modal body's surface nodes have no inertia of their own: the stones' limit, whatever the pad.
-  for (const char* pad : {"hex8", "none"}) {
-    const std::string modal = error_of(pad, 1000, 12);
-    EXPECT_NE(modal.find("at most " + std::to_string(most) + ": the stones' answer"), std::string::npos) << pad << ": " << modal;
-  }
-  EXPECT_EQ(error_of("hex8", most, 12), "");
+  // A modal body takes the same limit as the full one, for each pad.
+  EXPECT_EQ(error_of("springs", 1000, 12), springs);
+  EXPECT_EQ(error_of("none", 1000, 12), none);
+  EXPECT_EQ(error_of("hex8", 1000, 12), hex8);
+  EXPECT_EQ(error_of("springs", most, 12), "");
   // More modes than the guided sleeper has free DOFs (one per node).
   const std::string too_many = error_of("hex8", 1, 2000);
   EXPECT_NE(too_many.find("coupling.modes: 2000 modes, but the sleeper has"), std::string::npos) << too_many;

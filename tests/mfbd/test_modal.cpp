@@ -43,8 +43,8 @@ double relative(const Vec& a, const Vec& b) { return (a - b).norm() / b.norm(); 
 // With every mode kept the static correction is empty and the modal body is the full body: the
 // unheld coarse sleeper (six rigid modes), 150 generalized-α steps under a spread load and a
 // local load on the bottom nodes, with an interface that changes every step on all three DOFs
-// of the bottom nodes, against LinearDynamics::step_direct (itself checked against the body
-// refactorised every step).
+// of the bottom nodes and the stored last load shifted every step, against
+// LinearDynamics::step_direct (itself checked against the body refactorised every step).
 TEST(Modal, AllModesAreTheFullBody) {
   const HexMesh m = coarse_sleeper();
   const Assembled a = assemble(m, {kC60});
@@ -62,9 +62,12 @@ TEST(Modal, AllModesAreTheFullBody) {
   full.set_state(Vec::Zero(n), Vec::Zero(n), spread);
   modal.set_state(Vec::Zero(n), Vec::Zero(n), spread);
   for (const Vec& k : dk) {
-    Vec local = Vec::Zero(n);
+    Vec local = Vec::Zero(n), shift = Vec::Zero(n);
     for (int i = 0; i < n; ++i)
-      if (k(i) > 0) local(i) = f(rng);
+      if (k(i) > 0) local(i) = f(rng), shift(i) = 0.1 * f(rng);
+    // The stored last load shifted as a coupled body shifts it when its tangent moves.
+    full.shift_last_load(shift);
+    modal.shift_last_load(shift);
     ASSERT_TRUE(full.step_direct(spread + local, k));
     ASSERT_TRUE(modal.step(spread, local, k));
   }
@@ -74,55 +77,69 @@ TEST(Modal, AllModesAreTheFullBody) {
   EXPECT_LT(relative(modal.a(), full.a()), 1e-8);
 }
 
-// Few modes with the static correction are exact in the static limit: the guided coarse sleeper
-// on a Winkler bed (springs on its bottom nodes, through the interface), loaded at the rail seats
-// and by point loads on its bottom, heavily damped, settles to the static answer of the full
-// body, (K + k) u = F. The modes alone (a Rayleigh–Ritz answer on the same four modes) miss it.
+// Few modes with the static correction are exact in the static limit: the guided sleeper on a
+// Winkler bed (springs on its bottom nodes, through the interface), loaded at the rail seats and
+// by point loads on its bottom and on its sides (DOFs without a spring), heavily damped, settles
+// to the static answer of the full body, (K + k) u = F. The modes alone (a Rayleigh–Ritz answer
+// on the same four modes) miss it. On the coarse sleeper (156 free DOFs, dense eigensolver) and
+// on a longer mesh of 732 (Lanczos).
 TEST(Modal, FewModesWithTheStaticCorrectionAreStaticallyExact) {
-  const HexMesh m = coarse_sleeper();
-  const Assembled a = assemble(m, {kC60});
-  const int n = static_cast<int>(a.K.rows());
-  const std::vector<char> fixed = guided(n);
-  Vec k = Vec::Zero(n), spread = Vec::Zero(n), local = Vec::Zero(n);
-  std::mt19937 rng(4);
-  std::uniform_real_distribution<double> ks(1e7, 1e8), f(1e3, 5e3);
-  int seats = 0;
-  for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i) {
-    const Vec3& x = m.nodes[static_cast<std::size_t>(i)];
-    if (x.z() < 1e-9) {
-      k(3 * i + 2) = ks(rng);
-      if (i % 5 == 0) local(3 * i + 2) = -f(rng);
+  for (const int nx : {12, 60}) {
+    SleeperGeometry geo;
+    geo.nx = nx;
+    geo.ny = 3;
+    geo.nz = 2;
+    const HexMesh m = sleeper_mesh(geo);
+    const Assembled a = assemble(m, {kC60});
+    const int n = static_cast<int>(a.K.rows());
+    const std::vector<char> fixed = guided(n);
+    Vec k = Vec::Zero(n), spread = Vec::Zero(n), local = Vec::Zero(n);
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> ks(1e7, 1e8), f(1e3, 5e3);
+    int seats = 0, sides = 0;
+    for (int i = 0; i < static_cast<int>(m.nodes.size()); ++i) {
+      const Vec3& x = m.nodes[static_cast<std::size_t>(i)];
+      const Section sec = sleeper_section(geo, x.x());
+      if (x.z() < 1e-9) {
+        k(3 * i + 2) = ks(rng);
+        if (i % 5 == 0) local(3 * i + 2) = -f(rng);
+      } else if (x.z() < sec.height - 1e-9 && i % 7 == 0) {
+        local(3 * i + 2) = f(rng);  // on a side or inside: no spring there
+        ++sides;
+      }
+      if (x.z() > sec.height - 1e-9 && std::abs(std::abs(x.x()) - 0.754) < 0.12) {
+        spread(3 * i + 2) = -2e4;
+        ++seats;
+      }
     }
-    if (x.z() > sleeper_section(SleeperGeometry{}, x.x()).height - 1e-9 && std::abs(std::abs(x.x()) - 0.754) < 0.12) {
-      spread(3 * i + 2) = -2e4;
-      ++seats;
-    }
+    ASSERT_GT(seats, 4);
+    ASSERT_GT(sides, 2);
+    SpMat Kk = a.K;
+    for (int i = 0; i < n; ++i)
+      if (k(i) > 0) Kk.coeffRef(i, i) += k(i);
+    const Vec exact = solve_static(Kk, spread + local, fixed);
+    // Critically damped about the body's heave on its springs and beyond: C = αM + βK.
+    const SpMat C = rayleigh(a.M, a.K, 3000.0, 1e-4);
+    ModalDynamics modal(a.M, C, a.K, fixed, 1e-4, 4);
+    modal.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
+    for (int s = 0; s < 3000; ++s) ASSERT_TRUE(modal.step(spread, local, k));
+    EXPECT_LT(relative(modal.u(), exact), 1e-9) << nx;
+    EXPECT_GT(modal.cached_columns(), modal.last_dofs()) << nx;  // the side loads' columns too
+    // The four modes alone: u = Φ (Φᵀ(K + k)Φ)⁻¹ Φᵀ F.
+    std::vector<int> free;
+    for (int i = 0; i < n; ++i)
+      if (!fixed[static_cast<std::size_t>(i)]) free.push_back(i);
+    const SpMat Kf = restrict_matrix(Kk, free, n), Mf = restrict_matrix(a.M, free, n);
+    const Eigen::MatrixXd Kd(restrict_matrix(a.K, free, n)), Md(Mf);
+    const Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(Kd, Md);
+    const Eigen::MatrixXd phi = es.eigenvectors().leftCols(4);
+    Vec Ff(static_cast<Eigen::Index>(free.size()));
+    for (std::size_t j = 0; j < free.size(); ++j) Ff(static_cast<Eigen::Index>(j)) = (spread + local)(free[j]);
+    const Vec ritz_f = phi * (phi.transpose() * Kf * phi).ldlt().solve(phi.transpose() * Ff);
+    Vec ritz = Vec::Zero(n);
+    for (std::size_t j = 0; j < free.size(); ++j) ritz(free[j]) = ritz_f(static_cast<Eigen::Index>(j));
+    EXPECT_GT(relative(ritz, exact), 1e-2) << nx;
   }
-  ASSERT_GT(seats, 4);
-  SpMat Kk = a.K;
-  for (int i = 0; i < n; ++i)
-    if (k(i) > 0) Kk.coeffRef(i, i) += k(i);
-  const Vec exact = solve_static(Kk, spread + local, fixed);
-  // Critically damped about the body's heave on its springs and beyond: C = αM + βK.
-  const SpMat C = rayleigh(a.M, a.K, 3000.0, 1e-4);
-  ModalDynamics modal(a.M, C, a.K, fixed, 1e-4, 4);
-  modal.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
-  for (int s = 0; s < 3000; ++s) ASSERT_TRUE(modal.step(spread, local, k));
-  EXPECT_LT(relative(modal.u(), exact), 1e-9);
-  // The four modes alone: u = Φ (Φᵀ(K + k)Φ)⁻¹ Φᵀ F.
-  std::vector<int> free;
-  for (int i = 0; i < n; ++i)
-    if (!fixed[static_cast<std::size_t>(i)]) free.push_back(i);
-  const SpMat Kf = restrict_matrix(Kk, free, n), Mf = restrict_matrix(a.M, free, n);
-  const Eigen::MatrixXd Kd(restrict_matrix(a.K, free, n)), Md(Mf);
-  const Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(Kd, Md);
-  const Eigen::MatrixXd phi = es.eigenvectors().leftCols(4);
-  Vec Ff(static_cast<Eigen::Index>(free.size()));
-  for (std::size_t j = 0; j < free.size(); ++j) Ff(static_cast<Eigen::Index>(j)) = (spread + local)(free[j]);
-  const Vec ritz_f = phi * (phi.transpose() * Kf * phi).ldlt().solve(phi.transpose() * Ff);
-  Vec ritz = Vec::Zero(n);
-  for (std::size_t j = 0; j < free.size(); ++j) ritz(free[j]) = ritz_f(static_cast<Eigen::Index>(j));
-  EXPECT_GT(relative(ritz, exact), 1e-2);
 }
 
 // Few modes follow the full body in time: the guided sleeper under gravity and a 10 Hz load at
@@ -266,6 +283,9 @@ TEST(Modal, BadInputIsRefused) {
   EXPECT_THROW(ModalDynamics(a.M, SpMat(), a.K, guided(n), 1e-4, 0), std::invalid_argument);
   EXPECT_THROW(ModalDynamics(a.M, SpMat(), a.K, guided(n), 1e-4, n / 3 + 1), std::invalid_argument);
   EXPECT_THROW(ModalDynamics(a.M, SpMat(), a.K, guided(n), 0.0, 4), std::invalid_argument);
+  // The unheld sleeper has six rigid modes: all of them must be kept.
+  EXPECT_THROW(ModalDynamics(a.M, SpMat(), a.K, {}, 1e-4, 5), std::invalid_argument);
+  EXPECT_NO_THROW(ModalDynamics(a.M, SpMat(), a.K, {}, 1e-4, 6));
   ModalDynamics body(a.M, SpMat(), a.K, guided(n), 1e-4, 4);
   body.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
   Vec neg = Vec::Zero(n);
