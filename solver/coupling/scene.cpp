@@ -157,7 +157,8 @@ json CoupledSummary::to_json() const {
               {"interface_solver_iterations_per_step", solver_iterations},
               {"interface_solver", interface_solver},
               {"mfbd_body", mfbd_modes > 0 ? json{{"reduction", "modal with static correction"}, {"modes", mfbd_modes},
-                                                  {"highest_mode_hz", mfbd_highest_mode_hz}}
+                                                  {"highest_mode_hz", mfbd_highest_mode_hz}, {"static_correction_columns", mfbd_columns},
+                                                  {"spread_load_shapes", mfbd_spread_shapes}}
                                            : json{{"reduction", "none"}}},
               {"interface_direct_steps", direct_steps},
               {"interface_direct_dofs", {{"mean", direct_dofs_mean}, {"max", direct_dofs_max}}},
@@ -1203,6 +1204,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   if (const mfbd::ModalDynamics* md = body.modal()) {
     sum.mfbd_modes = md->modes();
     sum.mfbd_highest_mode_hz = md->highest_mode_hz();
+    sum.mfbd_columns = md->cached_columns();
+    sum.mfbd_spread_shapes = md->spread_shapes();
   }
   sum.direct_steps = body.direct_steps();
   sum.direct_dofs_mean = body.direct_steps() > 0 ? static_cast<double>(body.direct_dofs()) / static_cast<double>(body.direct_steps()) : 0.0;

@@ -90,6 +90,7 @@ struct CoupledSummary {
   // The MFBD body: its modes (0: the full body; coupling.modes) and the highest kept mode's frequency.
   int mfbd_modes = 0;
   double mfbd_highest_mode_hz = 0;
+  int mfbd_columns = 0, mfbd_spread_shapes = 0;  // the static correction's columns kept and spread shapes met
   std::int64_t direct_steps = 0;  // MFBD steps solved directly with the interface tangent
   double direct_dofs_mean = 0;    // DOFs the tangent touched in those steps
   int direct_dofs_max = 0;

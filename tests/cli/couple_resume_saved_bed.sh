@@ -9,6 +9,16 @@ mkdir -p "$OUT"
 import json
 d = json.load(open('$SCENE'))
 d['bed']['saved'] = '$BEDS/' + d['bed']['saved']; d['sleeper']['pad']['model'] = 'springs'; d['coupling']['steps'] = 2000
-if $MODES > 0: d['coupling']['modes'] = $MODES
+if $MODES > 0: d['coupling']['modes'] = $MODES; d['coupling']['steps'] = 8000  # long enough to be stopped twice
 json.dump(d, open('$OUT/scene.json', 'w'))"
+if [ "$MODES" -gt 0 ]; then
+  bash "$(dirname "$0")/couple_resume.sh" "$BIN" "$OUT/scene.json" "$OUT/runs" || exit 1
+  # The resumed run says it was the modal body, with the static correction's columns it kept.
+  /usr/bin/python3 -c "
+import json, sys
+b = json.load(open('$OUT/runs/run/summary.json'))['mfbd_body']
+ok = b['modes'] == $MODES and b['reduction'].startswith('modal') and b['static_correction_columns'] > 0 and b['spread_load_shapes'] == 2
+sys.exit(0 if ok else 'mfbd_body is not the modal body asked for: %s' % b)" || exit 1
+  exit 0
+fi
 exec bash "$(dirname "$0")/couple_resume.sh" "$BIN" "$OUT/scene.json" "$OUT/runs"
