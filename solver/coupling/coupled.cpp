@@ -162,18 +162,10 @@ void CoupledBody::advance_fe() {
   const bool moved = (kc_.array() != kc_last_.array()).any();
   const Vec& kc = kc_;
   const Vec& cc = cc_;
-  if (modal_) {
-    advance_modal();
-    wall_fe_ += since(t0);
-    sum_.setZero(n);
-    kc_sum_.setZero(n);
-    cc_sum_.setZero(n);
-    return;
-  }
   // The direct way keeps the first factorisation (without the interface); the iterative way
   // refactorises by its two settings.
   const bool direct = o_.implicit_interface && o_.direct_interface;
-  if (o_.implicit_interface && !direct) {
+  if (o_.implicit_interface && !direct && !modal_) {
     const double ref = std::max(kc.norm(), kc_used_.norm());
     if (ref > 0 && (last_iterations_ > o_.refactor_iterations || (kc - kc_used_).norm() > o_.refactor_tolerance * ref))
       factorise(kc);
@@ -182,83 +174,77 @@ void CoupledBody::advance_fe() {
   //    step as F̄ − K_c Δu − C_c (Δu/Δt − v_n) = F̄ + C_c v_n − (K_c + C_c/Δt) Δu; the last term's
   //    u_{n+1} part is in the matrix. The stored load at t_n carries the last step's K_c u_{n−1}:
   //    shifted by the change of K_c, it stays the force predicted for t_n.
-  u0_ = fe_->u();
+  u0_ = u();
   const Vec& u0 = u0_;
-  if (moved) fe_->shift_last_load((kc - kc_last_).cwiseProduct(u0));
+  if (moved) {
+    if (modal_) modal_->shift_last_load((kc - kc_last_).cwiseProduct(u0));
+    else fe_->shift_last_load((kc - kc_last_).cwiseProduct(u0));
+  }
   kc_last_ = kc;
-  const double t1 = fe_->time() + fe_->dt();
+  const double h = modal_ ? modal_->dt() : fe_->dt(), t1 = time() + h;
   f_interface_.resize(n);
   F_.resize(n);
   f_interface_.noalias() = f_dem_ + cc.cwiseProduct(vel_);
-  F_.noalias() = f_gravity_ + f_interface_ + kc.cwiseProduct(u0);
-  if (load_) F_ += load_(t1);
   const Vec& f_interface = f_interface_;
   const Vec& F = F_;
   last_iterations_ = 0;
-  if (kc == kc_used_)
-    fe_->step(F);
-  else if (direct) {
-    if (fe_->step_direct(F, kc)) {
+  if (modal_) {
+    // The load split for the static correction: spread (gravity, the plates), local (the interface).
+    local_.resize(n);
+    local_.noalias() = f_interface_ + kc.cwiseProduct(u0);
+    F_ = f_gravity_;
+    if (load_) F_ += load_(t1);
+    if (!modal_->step(F_, local_, kc))
+      throw std::runtime_error(
+          "the modal body could not take this step: a negative or non-finite interface tangent, more loaded DOFs than its "
+          "column cache holds, or a failed capacitance solve");
+    if (modal_->last_dofs() > 0) {  // counted as the full body counts its direct steps: those with a tangent
       ++direct_steps_;
-      direct_dofs_ += fe_->last_direct_dofs();
-      direct_dofs_max_ = std::max(direct_dofs_max_, fe_->last_direct_dofs());
-    } else {
-      // The capacitance could not take this tangent: this step alone on a factorisation with
-      // it, the first one kept for the next.
-      auto exact = dynamics(kc);
-      exact->set_raw_state(fe_->u(), fe_->v(), fe_->a(), fe_->last_load(), fe_->time());
-      exact->step(F);
-      fe_->set_raw_state(exact->u(), exact->v(), exact->a(), exact->last_load(), exact->time());
-      ++direct_fallbacks_;
+      direct_dofs_ += modal_->last_dofs();
+      direct_dofs_max_ = std::max(direct_dofs_max_, modal_->last_dofs());
     }
   } else {
-    try {
-      fe_->step(F, kc - kc_used_);
-      last_iterations_ = fe_->last_iterations();
-      iterations_ += last_iterations_;
-    } catch (const std::runtime_error&) {
-      // The factorised matrix is too far from the current one to precondition it: factorise
-      // the current one (the stored load is already shifted to it) and take the plain step.
-      factorise(kc);
+    F_.noalias() = f_gravity_ + f_interface_ + kc.cwiseProduct(u0);
+    if (load_) F_ += load_(t1);
+    if (kc == kc_used_)
       fe_->step(F);
+    else if (direct) {
+      if (fe_->step_direct(F, kc)) {
+        ++direct_steps_;
+        direct_dofs_ += fe_->last_direct_dofs();
+        direct_dofs_max_ = std::max(direct_dofs_max_, fe_->last_direct_dofs());
+      } else {
+        // The capacitance could not take this tangent: this step alone on a factorisation with
+        // it, the first one kept for the next.
+        auto exact = dynamics(kc);
+        exact->set_raw_state(fe_->u(), fe_->v(), fe_->a(), fe_->last_load(), fe_->time());
+        exact->step(F);
+        fe_->set_raw_state(exact->u(), exact->v(), exact->a(), exact->last_load(), exact->time());
+        ++direct_fallbacks_;
+      }
+    } else {
+      try {
+        fe_->step(F, kc - kc_used_);
+        last_iterations_ = fe_->last_iterations();
+        iterations_ += last_iterations_;
+      } catch (const std::runtime_error&) {
+        // The factorised matrix is too far from the current one to precondition it: factorise
+        // the current one (the stored load is already shifted to it) and take the plain step.
+        factorise(kc);
+        fe_->step(F);
+      }
     }
   }
-  du_ = fe_->u() - u0;
+  du_ = u() - u0;
   const Vec& du = du_;
   // The interface force the MFBD side felt, and the mesh velocity of the DEM sub-cycles.
   w_fe_ += (f_interface - kc.cwiseProduct(du)).dot(du);
-  vel_ = du / fe_->dt();
+  vel_ = du / h;
   wall_fe_ += since(t0);
   // The DEM sub-cycles with the mesh moving linearly from u0 to u1.
   sum_.setZero(n);
   kc_sum_.setZero(n);
   cc_sum_.setZero(n);
-}
-
-// The modal body's step: the same prediction of the interface force, the load split into its
-// spread part (gravity, the plates) and its local part (the interface) for the static correction.
-void CoupledBody::advance_modal() {
-  const int n = static_cast<int>(asm_.K.rows());
-  const bool moved = (kc_.array() != kc_last_.array()).any();
-  u0_ = modal_->u();
-  if (moved) modal_->shift_last_load((kc_ - kc_last_).cwiseProduct(u0_));
-  kc_last_ = kc_;
-  const double t1 = modal_->time() + modal_->dt();
-  f_interface_.resize(n);
-  local_.resize(n);
-  f_interface_.noalias() = f_dem_ + cc_.cwiseProduct(vel_);
-  local_.noalias() = f_interface_ + kc_.cwiseProduct(u0_);
-  F_ = f_gravity_;
-  if (load_) F_ += load_(t1);
-  if (!modal_->step(F_, local_, kc_)) throw std::runtime_error("the modal body could not take the interface's tangent");
-  if (modal_->last_dofs() > 0) {  // counted as the full body counts its direct steps: those with a tangent
-    ++direct_steps_;
-    direct_dofs_ += modal_->last_dofs();
-    direct_dofs_max_ = std::max(direct_dofs_max_, modal_->last_dofs());
-  }
-  du_ = modal_->u() - u0_;
-  w_fe_ += (f_interface_ - kc_.cwiseProduct(du_)).dot(du_);
-  vel_ = du_ / modal_->dt();
 }
 
 void CoupledBody::place_mesh(int k) {

@@ -128,7 +128,6 @@ class CoupledBody {
   int mesh_id_ = -1;
   std::unique_ptr<mfbd::LinearDynamics> fe_;     // the full body, or
   std::unique_ptr<mfbd::ModalDynamics> modal_;   // the reduced one (CouplingOptions::modes)
-  void advance_modal();
   std::function<Vec(double)> load_;
   Vec f_gravity_, f_dem_, zero_;  // zero_: the state before the first step
   // Interface stiffness and dashpots summed over the sub-cycle; the effective stiffness

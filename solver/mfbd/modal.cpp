@@ -39,7 +39,8 @@ ModalDynamics::ModalDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std
                                 std::to_string(modes));
   Mf_ = restrict_matrix(M, free_, n_full_);
   const SpMat Cf = C.size() ? restrict_matrix(C, free_, n_full_) : SpMat(nf, nf);
-  const SpMat Kf = restrict_matrix(K, free_, n_full_);
+  Kf_ = restrict_matrix(K, free_, n_full_);
+  const SpMat& Kf = Kf_;
   // One mode more than kept: the first mode left out must carry strain energy (a rigid motion
   // left out has no static answer).
   const int count = std::min(modes + 1, nf);
@@ -94,19 +95,25 @@ Vec ModalDynamics::residual(const Vec& load) const {
     x -= phi_ * (Mphi_.transpose() * x);
     return x;
   };
-  // Each pass contracts the error by σ/(ω_{m+1}² + σ) ≤ 10⁻⁴: done when the change is 1e-12 of the
-  // answer (the error left is that times the contraction), or when it stops falling, at rounding
-  // (a load the kept modes carry whole, as gravity on a guided sleeper, leaves only rounding).
+  // Each pass contracts the error by σ/(ω_{m+1}² + σ) (≤ 10⁻⁴ unless σ is at its floor of 1):
+  // done when the change is 1e-12 of the answer (the error left is that times the contraction), or
+  // when it stops falling, at rounding (a load the kept modes carry whole, as gravity on a guided
+  // sleeper, leaves only rounding). The answer solves K x = ψ; a stall that does not (a rigid
+  // motion among the modes left out) is an error.
   Vec x = clean(shifted_.solve(psi));
   double last = std::numeric_limits<double>::infinity();
   for (int it = 0; it < 40; ++it) {
     const Vec next = clean(shifted_.solve(Vec(psi + sigma_ * (Mf_ * x))));
     const double change = (next - x).norm(), size = next.norm();
     x = next;
-    if (change <= 1e-12 * size || change >= 0.5 * last) return x;
+    if (change <= 1e-12 * size) return x;
+    if (change >= 0.5 * last) {
+      if ((Kf_ * x - psi).norm() <= 1e-9 * load.norm()) return x;
+      break;
+    }
     last = change;
   }
-  throw std::runtime_error("the static correction of the modal body did not converge in 40 iterations");
+  throw std::runtime_error("the static correction of the modal body did not converge (a rigid motion among the modes left out?)");
 }
 
 const Vec& ModalDynamics::column(int k) {

@@ -88,7 +88,7 @@ class ModalDynamics {
   double dt_, t_ = 0.0, sigma_ = 0.0;
   double keep_ = 0.0;  // τ/(τ + h): the share of the static correction kept from the step before
   AlphaParameters p_;
-  SpMat Mf_;
+  SpMat Mf_, Kf_;
   Eigen::SimplicialLDLT<SpMat> shifted_;  // K + σM on the free DOFs
   Eigen::MatrixXd phi_, phi_rows_;        // Φ (free DOFs × m) and Φᵀ (m × free DOFs, a DOF's modal row contiguous)
   Eigen::MatrixXd Mphi_;                  // M Φ

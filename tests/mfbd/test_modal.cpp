@@ -286,6 +286,17 @@ TEST(Modal, BadInputIsRefused) {
   // The unheld sleeper has six rigid modes: all of them must be kept.
   EXPECT_THROW(ModalDynamics(a.M, SpMat(), a.K, {}, 1e-4, 5), std::invalid_argument);
   EXPECT_NO_THROW(ModalDynamics(a.M, SpMat(), a.K, {}, 1e-4, 6));
+  // The same on a body of 2196 DOFs (Lanczos): refused at once, or at the first static correction.
+  SleeperGeometry longer;
+  longer.nx = 60;
+  longer.ny = 3;
+  longer.nz = 2;
+  const Assembled b = assemble(sleeper_mesh(longer), {kC60});
+  const int nb = static_cast<int>(b.K.rows());
+  EXPECT_ANY_THROW({
+    ModalDynamics big(b.M, SpMat(), b.K, {}, 1e-4, 5);
+    big.set_state(Vec::Zero(nb), Vec::Zero(nb), Vec::LinSpaced(nb, -1.0, 2.0));
+  });
   ModalDynamics body(a.M, SpMat(), a.K, guided(n), 1e-4, 4);
   body.set_state(Vec::Zero(n), Vec::Zero(n), Vec::Zero(n));
   Vec neg = Vec::Zero(n);
