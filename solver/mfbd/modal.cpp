@@ -254,7 +254,9 @@ bool ModalDynamics::step(const Vec& spread, const Vec& local, const Vec& dk) {
     const Vec q0 = qhat + (b * h * h) * qdd0;
     Eigen::MatrixXd PA(m, na);
     for (int j = 0; j < na; ++j) PA.col(j) = phi_rows_.col(A[static_cast<std::size_t>(j)]);
-    const Eigen::MatrixXd T = Sinv_ * PA;
+    // Coefficient-wise products: a blocked matrix product's summation order may depend on the
+    // thread count where a translation unit with OpenMP instantiated it; these do not.
+    const Eigen::MatrixXd T = Sinv_.lazyProduct(PA);
     std::vector<int> at(static_cast<std::size_t>(na));  // A's entries' places in L
     for (int j = 0, p = 0; j < na; ++j) {
       while (L[static_cast<std::size_t>(p)] != A[static_cast<std::size_t>(j)]) ++p;
@@ -269,7 +271,7 @@ bool ModalDynamics::step(const Vec& spread, const Vec& local, const Vec& dk) {
       sd(i) = std::sqrt(d(ki));
       y(i) = sd(i) * (PA.col(i).dot(q0) + keep_ * r_(ki) + (1 - keep_) * static_answer);
     }
-    Eigen::MatrixXd cap = ((1 - af) * b * h * h) * (PA.transpose() * T);
+    Eigen::MatrixXd cap = ((1 - af) * b * h * h) * PA.transpose().lazyProduct(T);
     for (int j = 0; j < na; ++j) {
       const Vec& Gj = *G[static_cast<std::size_t>(at[static_cast<std::size_t>(j)])];
       for (int i = 0; i < na; ++i) cap(i, j) = sd(i) * (cap(i, j) + (1 - keep_) * Gj(A[static_cast<std::size_t>(i)])) * sd(j);
