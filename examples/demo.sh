@@ -130,7 +130,7 @@ for f in s["findings"]:
     print("    %s: %s" % (f["finding"], "reproduced" if f["reproduced"] else "NOT reproduced"))'
 echo "  report: $DATA/runs/$PJOB/report/report.md"
 echo
-echo "-- the three phased actuators: a small bench3 bed built as a job (examples/programs/bed-bench3-small.json), then F3-F5 on three flexible sleepers (examples/programs/coupled-three-sleepers-on-bench3-small.json) --"
+echo "-- the three phased actuators: a small bench3 bed built as a job (examples/programs/bed-bench3-small.json), then F3-F5 on three flexible sleepers under rails (examples/programs/coupled-three-sleepers-on-bench3-small.json) --"
 B3_OUT="$("$BIN/bedtwin" submit examples/programs/bed-bench3-small.json --watch)"
 B3JOB="$(echo "$B3_OUT" | awk '/^job /{print $2; exit}')"
 /usr/bin/python3 -c 'import json, sys; p = json.load(open(sys.argv[1])); p["scene"]["bed"]["bed_job"] = int(sys.argv[2]); json.dump(p, open(sys.argv[3], "w"))' \
@@ -142,9 +142,14 @@ import json, sys
 s = json.load(sys.stdin)["summary"]
 print("  on bed job %s: %d stones; three sleepers of %d FE nodes each, stepped together" % (sys.argv[1], s["bodies"], s["fe_nodes"]))
 for x in s["sleepers"]:
-    print("    sleeper %d (%s%s): settlement %.3f mm, peak acceleration %.3g m/s2, mean bed reaction %.1f N under a mean load of %.1f N, contacts mean %.1f, exchange error %.1f %%" % (
+    print("    sleeper %d (%s%s): settlement %.3f mm, peak acceleration %.3g m/s2, mean bed reaction %.1f N under a mean load of %.1f N%s, contacts mean %.1f, exchange error %.1f %%" % (
         x["sleeper"], x["actuator"] or "no actuator", ", main" if x["main"] else "", 1e3 * x["final_settlement_m"], x["peak_acceleration_m_s2"],
-        x["mean_bed_reaction_N"], x["mean_load_N"], x["contacts"]["mean"], 100 * x["interface_exchange_error"]))
+        x["mean_bed_reaction_N"], x["mean_load_N"], " and %.1f N from the rails" % x["mean_rail_seat_force_N"] if "mean_rail_seat_force_N" in x else "",
+        x["contacts"]["mean"], 100 * x["interface_exchange_error"]))
+if s.get("rails"):
+    r = s["rails"]
+    print("  rails: %d over sleepers %s, %.2f m, %d elements, %.2f kg, on pads of %.3g N/m" % (
+        r["rails"], [x["sleeper"] for x in r["seats_on"]], r["length_m"], r["elements"], r["mass_kg"], r["pad"]["stiffness_N_per_m"]))
 print("  wall time DEM %.1f s, MFBD + coupling %.1f %%" % (s["wall_split"]["dem_s"], 100 * s["wall_split"]["mfbd_and_coupling_fraction"]))' "$B3JOB"
 echo "  ParaView: $DATA/runs/$TJOB/output/sleeper.pvd, sleeper3.pvd, sleeper5.pvd and particles.pvd"
 echo

@@ -18,6 +18,7 @@ add_executable(bedtwin_tests
   mfbd/test_rail.cpp
   mfbd/test_modal.cpp
   coupling/test_coupling.cpp
+  coupling/test_rails.cpp
   bed/test_stones.cpp
   bed/test_calibrate.cpp
   bed/test_builder.cpp
@@ -102,6 +103,17 @@ add_test(NAME cli_couple_sleepers_resume COMMAND bash ${PROJECT_SOURCE_DIR}/test
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
          ${CMAKE_BINARY_DIR}/test-out/couple-resume-sleepers)
 set_tests_properties(cli_couple_sleepers_resume PROPERTIES FIXTURES_REQUIRED mini_bench3
+                     PASS_REGULAR_EXPRESSION "three sleepers resumed: the same series and summary")
+# Rails over the three (solver/coupling/rails.h): the load carried between them, and resumed.
+add_test(NAME cli_couple_rails_on_saved_bed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_rails_on_saved_bed.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
+         ${CMAKE_BINARY_DIR}/test-out/coupled-rails)
+set_tests_properties(cli_couple_rails_on_saved_bed PROPERTIES FIXTURES_REQUIRED "mini_bench3;mini_bed"
+                     PASS_REGULAR_EXPRESSION "the rails carry the load between the sleepers")
+add_test(NAME cli_couple_rails_resume COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_resume_sleepers.sh
+         $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out
+         ${CMAKE_BINARY_DIR}/test-out/couple-resume-rails rails)
+set_tests_properties(cli_couple_rails_resume PROPERTIES FIXTURES_REQUIRED mini_bench3
                      PASS_REGULAR_EXPRESSION "three sleepers resumed: the same series and summary")
 add_test(NAME cli_couple_program_on_saved_bed COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/couple_program_on_saved_bed.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/on-saved-bed.json ${CMAKE_BINARY_DIR}/test-out

@@ -161,6 +161,10 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
              s.mfbd_modes > 0 ? fmt::format("; reduced to {} modes (to {:.0f} Hz) with a static correction", s.mfbd_modes, s.mfbd_highest_mode_hz)
                               : std::string());
   fmt::print("coupling         {} MFBD steps of {:.3g} s, {} DEM steps each ({:.3g} s)\n", s.coupling_steps, s.fe_dt, s.substeps, s.dem_dt);
+  if (s.rails.is_object())
+    fmt::print("rails            {} over {} sleepers, {:.3g} m, {} elements, {:.1f} kg, pads {:.3g} N/m\n", s.rails.value("rails", 0),
+               s.rails["seats_on"].size(), s.rails.value("length_m", 0.0), s.rails.value("elements", 0), s.rails.value("mass_kg", 0.0),
+               s.rails["pad"].value("stiffness_N_per_m", 0.0));
   fmt::print("settlement       {:.4g} mm at t = {:.4g} s; peak sleeper acceleration {:.4g} m/s^2\n", 1e3 * s.final_settlement,
              s.sim_time, s.peak_acceleration);
   fmt::print("bed reaction     mean {:.4g} N for a mean load of {:.4g} N (plus the sleeper's weight {:.4g} N)\n", s.mean_reaction,
@@ -170,7 +174,9 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
     for (const auto& sl : s.sleepers)
       fmt::print("sleeper {:<8} settlement {:.4g} mm, peak acceleration {:.4g} m/s^2, mean reaction {:.4g} N for {:.4g} N{}\n",
                  sl.value("sleeper", 0), 1e3 * sl.value("final_settlement_m", 0.0), sl.value("peak_acceleration_m_s2", 0.0),
-                 sl.value("mean_bed_reaction_N", 0.0), sl.value("mean_load_N", 0.0), sl.value("main", false) ? " (main)" : "");
+                 sl.value("mean_bed_reaction_N", 0.0), sl.value("mean_load_N", 0.0),
+                 (sl.contains("mean_rail_seat_force_N") ? fmt::format(" and {:.4g} N from the rails", sl.value("mean_rail_seat_force_N", 0.0)) : std::string()) +
+                     (sl.value("main", false) ? " (main)" : ""));
   fmt::print("wall time        DEM {:.2f} s, MFBD {:.2f} s, coupling {:.2f} s ({:.1f} % MFBD + coupling)\n", s.wall_dem, s.wall_fe,
              s.wall_transfer, 100.0 * j["wall_split"]["mfbd_and_coupling_fraction"].get<double>());
   fmt::print("output           {} (open sleeper.pvd{} and particles.pvd in ParaView)\n", out,

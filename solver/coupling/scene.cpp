@@ -13,6 +13,7 @@
 #include "solver/common/atomic_file.h"
 #include "solver/bed/builder.h"
 #include "solver/coupling/coupled.h"
+#include "solver/coupling/rails.h"
 #include "solver/dem/mesh.h"
 #include "solver/dem/scene.h"
 #include "solver/dem/vtk_writer.h"
@@ -165,6 +166,7 @@ json CoupledSummary::to_json() const {
               {"interface_direct_fallbacks", direct_fallbacks},
               {"warnings", warnings()},
               {"sleepers", sleepers},
+              {"rails", rails},
               {"wall_settle_s", wall_settle},
               {"bed_fastest_speed_under_sleeper_m_s", bed_fastest_speed},
               {"critical_mfbd_dt_s", critical_fe_dt},
@@ -195,7 +197,7 @@ std::vector<std::pair<std::string, std::string>> coupled_series_columns() {
 
 CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, const CoupledRunOptions& o) {
   using Clock = std::chrono::steady_clock;
-  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "loading", "coupling", "output", "subgrade", "points"});
+  allow(doc, "", {"name", "description", "bed", "sleeper", "load", "loading", "coupling", "output", "subgrade", "points", "rails"});
   if (!doc.contains("bed")) fail("bed", "missing (a DEM scene, docs/scene-format.md)");
   if (!doc.contains("sleeper")) fail("sleeper", "missing");
   if (!doc.contains("load") && !doc.contains("loading"))
@@ -378,6 +380,39 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                                  num(gj, "subgrade", "damping", 0.0, 0.0, 1e9)};
   }
 
+  // Rails over the bed's sleepers (docs/coupled-scene.md "Rails"): Euler–Bernoulli beams on the
+  // rail pads at every sleeper's rail seats, free ends `overhang` beyond the outer sleepers; the
+  // flexible sleepers carry them on their loading plates, the fixed ones hold their seats still.
+  struct RailsSpec {
+    mfbd::RailSection section;
+    RailPad pad;
+    double overhang = -1;     // m; < 0: half the bed's sleeper spacing
+    double max_element = 0.1;  // m
+  };
+  std::optional<RailsSpec> rails_spec;
+  if (doc.contains("rails")) {
+    const json& rj = doc["rails"];
+    if (!rj.is_object()) fail("rails", "expected {section, pad, overhang, max_element} (each optional: CHN60 on the rail pads of Zhai et al.)");
+    allow(rj, "rails", {"section", "pad", "overhang", "max_element"});
+    RailsSpec r;
+    if (rj.contains("section")) {
+      const json& x = rj["section"];
+      allow(x, "rails.section", {"youngs_modulus", "inertia", "mass_per_m"});
+      r.section.youngs_modulus = num(x, "rails.section", "youngs_modulus", r.section.youngs_modulus, 1e6, 1e13);
+      r.section.inertia = num(x, "rails.section", "inertia", r.section.inertia, 1e-14, 1.0);
+      r.section.mass_per_m = num(x, "rails.section", "mass_per_m", r.section.mass_per_m, 1e-3, 1e4);
+    }
+    if (rj.contains("pad")) {
+      const json& x = rj["pad"];
+      allow(x, "rails.pad", {"stiffness", "damping"});
+      r.pad.stiffness = num(x, "rails.pad", "stiffness", r.pad.stiffness, 1.0, 1e12);
+      r.pad.damping = num(x, "rails.pad", "damping", r.pad.damping, 0.0, 1e9);
+    }
+    r.overhang = num(rj, "rails", "overhang", -1.0, 0.0, 100.0);
+    r.max_element = num(rj, "rails", "max_element", r.max_element, 1e-3, 10.0);
+    rails_spec = r;
+  }
+
   // Monitoring points of the scene's own under the flexible sleeper (a ballast displacement
   // transducer, or the study's points on a bed of another depth): each the stones around a point
   // `depth` below the sleeper's bottom, `along` it from its centre (default: the rail seat) and
@@ -499,6 +534,10 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     settle_total = bed.info.steps;
     bed_dt = bed.system->settings().dt;
   }
+  if (rails_spec && !from_saved)
+    fail("rails", "rails run over a saved bed's sleepers (bed.saved or bed.bed_job); a DEM scene's bed has one sleeper");
+  if (rails_spec && saved_masses.size() < 2)
+    fail("rails", "the bed has one sleeper; rails run between two or more (on a periodic slice every sleeper moves alike)");
   // A loading program drives the sleeper through its actuator (F3–F5 on sleepers 3–5).
   int actuator = -1;
   if (program) {
@@ -734,7 +773,13 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       for (int i : pn) F(3 * i + 2) -= 0.5 * total / static_cast<double>(pn.size());
     return F;
   };
-  body.set_load([&](double t) { return plate_force(load_at(t)); });
+  // The rails (built once every sleeper is): their pads' far ends join each flexible sleeper's load.
+  std::unique_ptr<TrackRails> rails;
+  body.set_load([&](double t) {
+    Vec F = plate_force(load_at(t));
+    if (rails) rails->add_sleeper_load(0, t, F);
+    return F;
+  });
   // The other flexible sleepers: the same mesh, pad, damping and supports, each with its rigid
   // sleeper's mass; with a loading program each carries its own actuator's force (none where no
   // actuator acts), with a load of the scene's own the same load as the main one.
@@ -755,8 +800,56 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
         [&, a](double t) { return program ? (a >= 0 ? program->force(t)[static_cast<std::size_t>(a)] : 0.0) : command_at(t); },
         load_lag, sys.settings().dt * co.substeps);
     loading::FirstOrderLag* hyd = os.hydraulics.get();
-    os.body->set_load([&, hyd](double t) { return plate_force(load_gain * (*hyd)(t)); });
+    const int which = static_cast<int>(all.size());
+    os.body->set_load([&, hyd, which](double t) {
+      Vec F = plate_force(load_gain * (*hyd)(t));
+      if (rails) rails->add_sleeper_load(which, t, F);
+      return F;
+    });
     all.push_back(os.body.get());
+  }
+  std::vector<int> bed_to_flexible;  // saved bed: each bed sleeper's index in `all`, or −1 (a fixed rigid one)
+  if (rails_spec) {
+    const int nb = static_cast<int>(saved.sleepers.size());
+    bed_to_flexible.assign(static_cast<std::size_t>(nb), -1);
+    for (std::size_t k = 0; k < flex_indices.size(); ++k) bed_to_flexible[static_cast<std::size_t>(flex_indices[k])] = static_cast<int>(k);
+    double xlo = 1e300, xhi = -1e300;
+    for (const auto& rs : saved.sleepers) xlo = std::min(xlo, rs.x_centre), xhi = std::max(xhi, rs.x_centre);
+    const double spacing = (xhi - xlo) / std::max(1, nb - 1);
+    const double overhang = rails_spec->overhang >= 0 ? rails_spec->overhang : 0.5 * spacing;
+    // The seats: the plates' top nodes, weighted as the actuator's load spreads over them; on a
+    // half-width bed the one rail over the half sleeper's seat.
+    std::vector<RailSeat> seats;
+    for (int j = 0; j < nb; ++j)
+      for (int s = half ? 1 : 0; s < 2; ++s) {
+        RailSeat seat{half ? 0 : s, saved.sleepers[static_cast<std::size_t>(j)].x_centre - xlo + overhang, bed_to_flexible[static_cast<std::size_t>(j)], {}};
+        if (seat.sleeper >= 0)
+          for (int i : plate_nodes[s]) seat.weights.push_back({3 * i + 2, 1.0 / static_cast<double>(plate_nodes[s].size())});
+        seats.push_back(std::move(seat));
+      }
+    try {
+      rails = std::make_unique<TrackRails>(rails_spec->section, rails_spec->pad, half ? 1 : 2, xhi - xlo + 2 * overhang, rails_spec->max_element,
+                                           std::move(seats), sys.settings().dt * co.substeps, co.integrator, -sys.settings().gravity.z());
+    } catch (const std::invalid_argument& e) {
+      fail("rails", e.what());
+    }
+    // The pad between the rail and the lighter of what it joins (a bay of rail, the sleeper's
+    // share at one seat) is integrated one step apart: refused beyond ω Δt = 0.5, where the
+    // neighbour sleeper's seat was 3.8 % off the track solved as one (tests/coupling/test_rails.cpp).
+    const double bay = rails_spec->section.mass_per_m * spacing, seat_mass = body.mass() / (half ? 1.0 : 2.0);
+    const double w = std::sqrt(rails_spec->pad.stiffness / std::min(bay, seat_mass)), wdt = w * rails->dt();
+    if (wdt > 0.5)
+      fail("rails.pad.stiffness", "the rail pad of " + fmt_g(rails_spec->pad.stiffness) + " N/m on " + fmt_g(std::min(bay, seat_mass)) +
+                                      " kg has ω Δt = " + fmt_g(wdt) + " at this MFBD step (at most 0.5): a softer pad or fewer DEM steps per MFBD step");
+    for (std::size_t k = 0; k < all.size(); ++k) rails->add_seat_terms(static_cast<int>(k), all[k]->stiffness(), all[k]->damping());
+    sum.rails = {{"rails", rails->rails()}, {"length_m", xhi - xlo + 2 * overhang}, {"overhang_m", overhang}, {"elements", rails->elements()},
+                 {"mass_kg", rails->mass()}, {"pad_omega_dt", wdt},
+                 {"section", {{"youngs_modulus_Pa", rails_spec->section.youngs_modulus}, {"inertia_m4", rails_spec->section.inertia},
+                              {"mass_per_m_kg", rails_spec->section.mass_per_m}}},
+                 {"pad", {{"stiffness_N_per_m", rails_spec->pad.stiffness}, {"damping_Ns_per_m", rails_spec->pad.damping}}},
+                 {"seats_on", json::array()}};
+    for (int j = 0; j < nb; ++j)
+      sum.rails["seats_on"].push_back({{"sleeper", bed_numbers.at(static_cast<std::size_t>(j))}, {"flexible", bed_to_flexible[static_cast<std::size_t>(j)] >= 0}});
   }
 
   // On a saved bed the sleeper (and a pad under it) takes the rigid sleeper's place. A pad raises
@@ -957,6 +1050,13 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     for (const auto& [name, unit] : {std::pair<const char*, const char*>{"settlement", "m"}, {"acceleration", "m/s^2"}, {"load", "N"},
                                      {"reaction", "N"}, {"contacts", "1"}})
       sum.columns.push_back({os.tag + "_" + name, unit});
+  // The rails: their deflection over the main sleeper's seats (mean, down positive) and each
+  // flexible sleeper's pad force from them (down positive).
+  if (rails) {
+    sum.columns.push_back({"rail_deflection", "m"});
+    sum.columns.push_back({"rail_seat_force", "N"});
+    for (const auto& os : others) sum.columns.push_back({os.tag + "_rail_seat_force", "N"});
+  }
   const double fe_dt = sys.settings().dt * co.substeps;
   // Peaks from 0.5 s on, as the study reports accelerations; over the whole of a shorter run.
   const double peaks_after = static_cast<double>(steps) * fe_dt > 0.5 ? 0.5 : 0.0;
@@ -980,6 +1080,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   };
   int frame = 0;
   double reaction_sum = 0, load_sum = 0;
+  std::vector<double> seat_force_sum(all.size(), 0.0);  // each flexible sleeper's rail pad force, summed over the samples
   std::int64_t samples = 0, first = 1;
   std::vector<double> frame_times;
   std::ofstream csv;
@@ -1003,6 +1104,12 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       }
     }
     const json& l = resumed.at("loop");
+    if (rails) {
+      rails->restore(resumed.at("rails"));
+      seat_force_sum = l.at("seat_force_sum").get<std::vector<double>>();
+      if (seat_force_sum.size() != all.size())
+        throw std::runtime_error("coupled resume: the rails' state in '" + o.resume_dir + "/resume.json' does not fit this scene's sleepers");
+    }
     first = l.at("step").get<std::int64_t>() + 1;
     reaction_sum = l.at("reaction_sum");
     load_sum = l.at("load_sum");
@@ -1104,6 +1211,20 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       os.exchanged_dem += std::abs(ob.work_dem() - os.last_work_dem), os.exchanged_fe += std::abs(ob.work_fe() - os.last_work_fe);
       os.last_work_dem = ob.work_dem(), os.last_work_fe = ob.work_fe();
     }
+    if (rails) {
+      double defl = 0;
+      int count = 0;
+      for (std::size_t q = 0; q < rails->seats().size(); ++q)
+        if (rails->seats()[q].sleeper == 0) defl += rails->deflection(static_cast<int>(q)), ++count;
+      const double f0 = rails->seat_force(0, body.u(), body.v());
+      csv << "," << fmt17(defl / std::max(1, count)) << "," << fmt17(f0);
+      seat_force_sum[0] += f0;
+      for (std::size_t q = 0; q < others.size(); ++q) {
+        const double f = rails->seat_force(static_cast<int>(q + 1), others[q].body->u(), others[q].body->v());
+        csv << "," << fmt17(f);
+        seat_force_sum[q + 1] += f;
+      }
+    }
     csv << "\n" << std::flush;
     last_t = t;
     sum.final_settlement = settle;
@@ -1155,6 +1276,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     json state{{"stage", "coupled"}, {"detail", "coupling step " + std::to_string(k) + " of " + std::to_string(steps)},
                {"simulated_s", body.time()}, {"placement", {{"top", top}, {"fastest", fastest}, {"set_aside", sum.stones_set_aside}}}, {"body", body.state()},
                {"loop", loop}};
+    if (rails) state["rails"] = rails->state(), state["loop"]["seat_force_sum"] = seat_force_sum;
     if (!others.empty()) {
       state["others"] = json::array();
       for (const auto& os : others) state["others"].push_back({{"sleeper", os.number}, {"body", os.body->state()}, {"loop", other_loop(os)}});
@@ -1162,7 +1284,16 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     journal.save(state, sys);
   };
   if (!resume_coupled) sample(0.0);
+  double wall_rails = 0;  // this session's (the MFBD side's wall time counts it)
+  std::vector<const Vec*> sleeper_u, sleeper_v;
+  for (const CoupledBody* b : all) sleeper_u.push_back(&b->u()), sleeper_v.push_back(&b->v());
   for (std::int64_t k = first; k <= steps; ++k) {
+    if (rails) {  // the rails first, to t + Δt, on the sleepers' seats at t (u(), v() before a body's first step are its zeros)
+      const auto tr = Clock::now();
+      for (std::size_t q = 0; q < all.size(); ++q) sleeper_u[q] = &all[q]->u(), sleeper_v[q] = &all[q]->v();
+      rails->step(sleeper_u, sleeper_v);
+      wall_rails += std::chrono::duration<double>(Clock::now() - tr).count();
+    }
     step_bodies(all);
     if (k % every == 0 || k == steps) sample(body.time());
     if (o.on_progress) o.on_progress(k, steps, body.time(), "coupled");
@@ -1236,7 +1367,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                           {"interface_work_exchanged_J", sum.work_exchanged}, {"interface_exchange_error", sum.interface_exchange_error()},
                           {"interface_direct_steps", body.direct_steps()}, {"interface_direct_fallbacks", body.direct_fallbacks()},
                           {"interface_refactorisations", body.refactorisations()}});
-  for (const auto& os : others) {
+  if (rails) sum.sleepers.back()["mean_rail_seat_force_N"] = samples ? seat_force_sum[0] / static_cast<double>(samples) : 0.0;
+  for (std::size_t q = 0; q < others.size(); ++q) {
+    const auto& os = others[q];
     const CoupledBody& ob = *os.body;
     sum.wall_fe += ob.wall_fe_s();
     sum.wall_transfer += ob.wall_transfer_s();
@@ -1250,6 +1383,12 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                             {"interface_work_exchanged_J", ex}, {"interface_exchange_error", exchange_error(ob.work_dem(), ob.work_fe(), ex)},
                             {"interface_direct_steps", ob.direct_steps()}, {"interface_direct_fallbacks", ob.direct_fallbacks()},
                             {"interface_refactorisations", ob.refactorisations()}});
+    if (rails) sum.sleepers.back()["mean_rail_seat_force_N"] = seat_force_sum[q + 1] / ns;
+  }
+  if (rails) {
+    sum.wall_fe += wall_rails;
+    sum.rails["final_deflection_m"] = json::array();
+    for (std::size_t q = 0; q < rails->seats().size(); ++q) sum.rails["final_deflection_m"].push_back(rails->deflection(static_cast<int>(q)));
   }
   sum.files = {(out / "series.csv").string()};
   if (vtu) {

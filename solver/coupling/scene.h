@@ -79,6 +79,9 @@ struct CoupledSummary {
   // The subgrade under the base, when the scene has one: its values per sleeper and on the base,
   // the base's largest downward and its final displacement (null without one).
   nlohmann::json subgrade;
+  // The rails, when the scene has them: their section, pads, length and elements, which bed
+  // sleepers carry them, the deflection at every seat at the end (null without rails).
+  nlohmann::json rails;
   std::vector<std::pair<std::string, std::string>> columns;  // of series.csv (name, unit)
   std::vector<std::string> files;
   // The work exchanged at the interface both ways over the run (the larger side's total variation

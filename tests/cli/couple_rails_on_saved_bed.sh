@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# Rails over the three flexible sleepers of the suite's mini bench3 bed (a rail scaled to its
+# 0.1 m spacing), the middle sleeper (the study's 4) loaded by F4 alone up to 120 N and held at the
+# peak (2.5 Hz for 0.2 s): sleepers 3 and 5 carry none of the actuator's load but what the rails
+# bring them. Over the last fifth of the run each sleeper's bed reaction is its load + weight +
+# the rail pads' force on it − the mass-proportional damping's pull on a sinking sleeper
+# (α m v̄, with v̄ its mean sinking rate there) within 0.5 %; the pads' forces on the three add up
+# to the rails' weight within 1 %; the neighbours each take more than a tenth of the load.
+# Refused: rails on a bed of one sleeper, an unknown rails key, a pad too stiff for the MFBD step.
+set -euo pipefail
+BIN="$1" SCENE="$2" BEDS="$3" OUT="$4"
+rm -rf "$OUT"; mkdir -p "$OUT"
+/usr/bin/python3 - "$SCENE" "$BEDS" "$OUT" <<'PY'
+import json, sys
+scene, beds, out = sys.argv[1:4]
+d = json.load(open(scene))
+d['bed'] = {'saved': beds + '/mini-bench3', 'sleepers': [2, 1, 3]}
+d['sleeper']['pad']['model'] = 'springs'
+d['load'] = {'plate_half_length': d['load']['plate_half_length']}
+d['loading'] = {'stages': [{'type': 'cyclic', 'amplitude_kN': 0.12, 'frequency_Hz': 2.5, 'duration_s': 0.2, 'actuators': ['F4']}]}
+del d['coupling']['steps']
+d['output'] = {'every': 40, 'vtu': False}
+d['rails'] = {'section': {'youngs_modulus': 2e11, 'inertia': 3e-9, 'mass_per_m': 1.0}, 'pad': {'stiffness': 1e6, 'damping': 500.0}}
+json.dump(d, open(out + '/rails.json', 'w'))
+bad = json.loads(json.dumps(d)); bad['rails']['gauge'] = 1.435
+json.dump(bad, open(out + '/unknown.json', 'w'))
+bad = json.loads(json.dumps(d)); bad['rails']['pad']['stiffness'] = 1e12
+json.dump(bad, open(out + '/stiff.json', 'w'))
+one = json.load(open(scene)); one['bed']['saved'] = beds + '/mini-bed'; one['rails'] = {}
+json.dump(one, open(out + '/one.json', 'w'))
+PY
+for bad in unknown:rails.gauge stiff:rails.pad.stiffness one:rails; do
+  name="${bad%%:*}" key="${bad#*:}"
+  if "$BIN" couple "$OUT/$name.json" --out "$OUT/$name" --quiet > "$OUT/$name.out" 2>&1; then echo "FAIL $name ran"; exit 1; fi
+  grep -q "'$key'\|$key:" "$OUT/$name.out" || { cat "$OUT/$name.out"; echo "FAIL the refusal does not name $key"; exit 1; }
+  echo "ok   refused: $(cat "$OUT/$name.out")"
+done
+"$BIN" couple "$OUT/rails.json" --out "$OUT/rails" --threads 1 --quiet --json > "$OUT/rails.out"
+/usr/bin/python3 - "$OUT" <<'PY'
+import csv, json, sys
+out = sys.argv[1]
+s = json.load(open(f'{out}/rails.out'))
+scene = json.load(open(f'{out}/rails.json'))
+alpha = scene['sleeper']['damping']['rayleigh_alpha']
+rows = list(csv.DictReader(open(f'{out}/rails/series.csv')))
+tail = rows[len(rows) - len(rows) // 5:]
+m = s['sleeper_mass_kg']
+load_peak = float(tail[-1]['actuator_load_N'])
+ok = s['rails'] is not None and s['rails']['rails'] == 2 and [x['sleeper'] for x in s['rails']['seats_on']] == [3, 4, 5]
+ok = ok and abs(load_peak - 120.0) < 0.01
+print(f"{'ok  ' if ok else 'FAIL'} rails: {s['rails']['rails']} over sleepers {[x['sleeper'] for x in s['rails']['seats_on']]}, "
+      f"{s['rails']['elements']} elements, {s['rails']['mass_kg']:.3f} kg; load at the end {load_peak:.3f} N")
+seats = 0.0
+for p in ('', 'sleeper3_', 'sleeper5_'):
+    col = {'reaction': 'bed_reaction_N', 'load': 'actuator_load_N', 'seat': 'rail_seat_force_N', 'settle': 'sleeper_settlement_m'} if not p else \
+          {'reaction': p + 'reaction_N', 'load': p + 'load_N', 'seat': p + 'rail_seat_force_N', 'settle': p + 'settlement_m'}
+    v = (float(tail[-1][col['settle']]) - float(tail[0][col['settle']])) / (float(tail[-1]['time_s']) - float(tail[0]['time_s']))
+    mean = lambda c: sum(float(r[col[c]]) for r in tail) / len(tail)
+    expected = mean('load') + m * 9.81 + mean('seat') - alpha * m * v
+    without = mean('load') + m * 9.81
+    err = (mean('reaction') - expected) / expected
+    good = abs(err) < 0.005
+    ok = ok and good
+    seats += float(rows[-1][col['seat']])
+    name = p.rstrip('_') or 'sleeper4'
+    print(f"{'ok  ' if good else 'FAIL'} {name}: reaction {mean('reaction'):.3f} N against load {mean('load'):.3f} + weight {m * 9.81:.3f} "
+          f"+ rail pads {mean('seat'):.3f} - damping {alpha * m * v:.3f} N ({100 * err:+.3f} %; without the rails' share {100 * (mean('reaction') - without) / without:+.1f} %)")
+    if p:
+        share = (float(tail[-1][col['seat']]) - s['rails']['mass_kg'] * 9.81 / 3) / load_peak
+        good = share > 0.1
+        ok = ok and good
+        print(f"{'ok  ' if good else 'FAIL'} {name} carries {100 * share:.1f} % of F4's load through the rails")
+weight = s['rails']['mass_kg'] * 9.81
+good = abs(seats - weight) < 0.01 * weight
+ok = ok and good
+print(f"{'ok  ' if good else 'FAIL'} the pads' forces on the three sleepers add up to {seats:.4f} N, the rails' weight {weight:.4f} N")
+print("the rails carry the load between the sleepers" if ok else "rails: checks failed")
+sys.exit(0 if ok else 1)
+PY
