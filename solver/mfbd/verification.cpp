@@ -7,6 +7,7 @@
 #include "solver/mfbd/beam_theory.h"
 #include "solver/mfbd/model.h"
 #include "solver/mfbd/pad.h"
+#include "solver/mfbd/rail.h"
 
 namespace bedtwin::mfbd {
 
@@ -347,6 +348,32 @@ std::vector<Result> shape_function_transfer() {
                    (Mn - Mo).norm(), 1e-9, "N m")};
 }
 
+// The CHN60 rail (rail.h): simply supported under an off-centre point load, exact for nodal
+// loads (w = P a² b² / (3 EI L)); on rail pads of 65 MN/m every 600 mm under a 100 kN wheel load
+// over one sleeper against Zimmermann's continuous approximation (a discrete support differs
+// from it; measured 0.5 % below, bound 1 %).
+std::vector<Result> rail() {
+  const RailSection s;
+  const double L = 3.0, P = 1e5, a = L / 3.0, b = L - a;
+  const RailOnSupports beam(s, L, 12, {{0.0, 1e16}, {L, 1e16}});
+  const Vec u = beam.static_deflection({{a, P}});
+  std::vector<Result> out;
+  out.push_back(relative("mfbd/rail/simply_supported_deflection", "P a^2 b^2 / (3 EI L), 12 Hermite elements", P * a * a * b * b / (3 * s.EI() * L),
+                         u(RailOnSupports::w_dof(beam.node_at(a))), 1e-8, "m"));
+  const double spacing = 0.6, k = 65e6;
+  const int bays = 30;
+  std::vector<RailSupport> sup;
+  for (int i = 0; i <= bays; ++i) sup.push_back({i * spacing, k, 75e3});
+  const RailOnSupports track(s, bays * spacing, 6 * bays, sup);
+  const Vec w = track.static_deflection({{15 * spacing, P}});
+  const ZimmermannRail z(s.EI(), k, spacing);
+  out.push_back(relative("mfbd/rail/zimmermann_deflection", "Zimmermann: w0 = P beta a / (2 k), CHN60 on 65 MN/m pads at 600 mm",
+                         P * z.deflection_per_N, w(RailOnSupports::w_dof(track.node_at(15 * spacing))), 0.01, "m"));
+  out.push_back(relative("mfbd/rail/zimmermann_share", "Zimmermann: the loaded seat carries beta a / 2 of the load", z.support_share,
+                         track.support_forces(w)[15] / P, 0.01));
+  return out;
+}
+
 }  // namespace
 
 std::vector<verify::Case> verification_cases() {
@@ -357,7 +384,8 @@ std::vector<verify::Case> verification_cases() {
           {"mfbd/usp", pad},
           {"mfbd/winkler_bar", winkler},
           {"mfbd/time_integration", time_integration},
-          {"mfbd/shape_function_transfer", shape_function_transfer}};
+          {"mfbd/shape_function_transfer", shape_function_transfer},
+          {"mfbd/rail", rail}};
 }
 
 }  // namespace bedtwin::mfbd

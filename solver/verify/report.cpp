@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "solver/bed/verification.h"
+#include "solver/coupling/verification.h"
 #include "solver/dem/verification.h"
 #include "solver/mfbd/verification.h"
 
@@ -14,6 +15,7 @@ const std::vector<Case>& all_cases() {
     for (auto& k : dem::verification_cases()) c.push_back(k);
     for (auto& k : mfbd::verification_cases()) c.push_back(k);
     for (auto& k : bed::verification_cases()) c.push_back(k);
+    for (auto& k : coupling::verification_cases()) c.push_back(k);
     return c;
   }();
   return cases;

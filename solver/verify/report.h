@@ -40,7 +40,7 @@ struct Case {
   std::function<std::vector<Result>()> run;
 };
 
-// All registered cases: DEM and MFBD (bedtwin_verify).
+// All registered cases: DEM, MFBD, bed and coupling (bedtwin_verify).
 const std::vector<Case>& all_cases();
 std::vector<Result> run(const std::string& filter = "");
 
