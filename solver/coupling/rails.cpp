@@ -30,13 +30,15 @@ TrackRails::TrackRails(const mfbd::RailSection& section, const RailPad& pad, int
   const auto on_nodes = [&](int e) {
     for (const auto& s : seats_) {
       const double i = s.x / (length / e);
-      if (std::abs(i - std::round(i)) > 1e-6) return false;
+      if (std::abs(i - std::round(i)) > 1e-9) return false;  // RailOnSupports::node_at's tolerance
     }
     return true;
   };
   const int limit = elements * 64;
   while (elements <= limit && !on_nodes(elements)) ++elements;
-  if (elements > limit) throw std::invalid_argument("rails: the seats do not fall on a common grid of the rail (sleepers not evenly spaced?)");
+  if (elements > limit) throw std::invalid_argument(
+        "rails: the seats do not fall on a common grid of the rail (sleepers not evenly spaced, or an overhang that is no whole "
+        "division of their spacing)");
   for (const auto& s : seats_) {
     if (s.rail < 0 || s.rail >= rails) throw std::invalid_argument("rails: a seat on rail " + std::to_string(s.rail));
     if (s.x < -1e-9 || s.x > length + 1e-9) throw std::invalid_argument("rails: a seat at " + std::to_string(s.x) + " m, off the rail");
@@ -63,15 +65,18 @@ TrackRails::TrackRails(const mfbd::RailSection& section, const RailPad& pad, int
   for (const auto& s : seats_) seat_node_.push_back(rails_[static_cast<std::size_t>(s.rail)].beam.node_at(s.x));
 }
 
-void TrackRails::add_seat_terms(int sleeper, mfbd::SpMat& K, mfbd::SpMat& C) const {
+void TrackRails::add_seat_terms(int sleeper, mfbd::SpMat& K, mfbd::SpMat& C, double rayleigh_beta) const {
   std::vector<Eigen::Triplet<double>> tk, tc;
+  const double c = pad_.damping - rayleigh_beta * pad_.stiffness;
   for (const auto& s : seats_) {
     if (s.sleeper != sleeper) continue;
-    for (const auto& [i, bi] : s.weights)
+    for (const auto& [i, bi] : s.weights) {
+      if (i < 0 || i >= K.rows()) throw std::invalid_argument("rails: a seat's plate DOF " + std::to_string(i) + " is not on its sleeper");
       for (const auto& [j, bj] : s.weights) {
         tk.emplace_back(i, j, pad_.stiffness * bi * bj);
-        if (pad_.damping > 0) tc.emplace_back(i, j, pad_.damping * bi * bj);
+        if (c != 0.0) tc.emplace_back(i, j, c * bi * bj);
       }
+    }
   }
   mfbd::SpMat dk(K.rows(), K.cols()), dc(K.rows(), K.cols());
   dk.setFromTriplets(tk.begin(), tk.end());

@@ -46,8 +46,10 @@ class TrackRails {
              std::vector<RailSeat> seats, double dt, const mfbd::AlphaParameters& integrator, double gravity);
 
   // The pads' own parts on flexible sleeper `sleeper`: k b bᵀ into its stiffness, c b bᵀ into
-  // its damping (both full-size, before its first step).
-  void add_seat_terms(int sleeper, mfbd::SpMat& K, mfbd::SpMat& C) const;
+  // its damping (both full-size, before its first step). A body whose Rayleigh damping β K is
+  // formed from the stiffness after this (CoupledBody) would give the pad β k b bᵀ more, a
+  // dashpot to ground: `rayleigh_beta` takes it off again, so the pad's dashpot stays c.
+  void add_seat_terms(int sleeper, mfbd::SpMat& K, mfbd::SpMat& C, double rayleigh_beta = 0.0) const;
   // One step of the rails to t + Δt; u[i], v[i]: flexible sleeper i's displacement and velocity at t.
   void step(const std::vector<const mfbd::Vec*>& u, const std::vector<const mfbd::Vec*>& v);
   // The pads' load on flexible sleeper `sleeper` that its matrices do not hold, b (k z_r + c ż_r)

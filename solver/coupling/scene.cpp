@@ -460,8 +460,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   std::vector<int> bed_numbers{4};  // the study's numbers of the bed's sleepers (a scene's one: 4)
   std::vector<int> flex_indices;    // saved bed: the flexible sleepers (0-based), the main one first
   std::vector<double> saved_masses;  // saved bed: its sleepers' masses
+  std::vector<double> hanging_gaps;  // saved bed: each flexible sleeper's void below it (m), in the order of flex_indices
   if (from_saved) {
-    allow(bj, "bed", {"saved", "sleeper", "sleepers", "bed_job"});
+    allow(bj, "bed", {"saved", "sleeper", "sleepers", "bed_job", "gaps"});
     if (!bj["saved"].is_string()) fail("bed.saved", "expected the folder of a saved bed (bedtwin bed build --out)");
     fs::path dir = bj["saved"].get<std::string>();
     if (dir.is_relative() && !base_dir.empty()) dir = fs::path(base_dir) / dir;
@@ -511,6 +512,22 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       }
       saved_sleeper = flex_indices.front();
     }
+    // Hanging sleepers: each flexible sleeper (in the order of bed.sleepers, or the one of
+    // bed.sleeper) placed `gaps[k]` m above where its rigid box stood, over a void; the rails
+    // hold it there (docs/coupled-scene.md "A hanging sleeper").
+    hanging_gaps.assign(flex_indices.size(), 0.0);
+    if (bj.contains("gaps")) {
+      const json& l = bj["gaps"];
+      if (!l.is_array() || l.size() != flex_indices.size())
+        fail("bed.gaps", "expected " + std::to_string(flex_indices.size()) + " gap" + (flex_indices.size() == 1 ? "" : "s") +
+                             " (m), one per flexible sleeper in the order of " + (bj.contains("sleepers") ? "bed.sleepers" : "bed.sleeper"));
+      for (std::size_t k = 0; k < l.size(); ++k) {
+        const std::string at = "bed.gaps[" + std::to_string(k) + "]";
+        if (!l[k].is_number() || !std::isfinite(l[k].get<double>()) || l[k].get<double>() < 0 || l[k].get<double>() > 0.05)
+          fail(at, "expected a gap from 0 to 0.05 m");
+        hanging_gaps[k] = l[k].get<double>();
+      }
+    }
     half = bed::bed_preset(saved_options.preset).half_width;
     load_share = half ? 0.5 : 1.0;
     // The rigid sleeper's box, its rail seats at the type III's share of the length.
@@ -536,6 +553,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   if (rails_spec && !from_saved)
     fail("rails", "rails run over a saved bed's sleepers (bed.saved or bed.bed_job); a DEM scene's bed has one sleeper");
+  if (std::any_of(hanging_gaps.begin(), hanging_gaps.end(), [](double x) { return x > 0; }) && !rails_spec)
+    fail("bed.gaps", "a hanging sleeper hangs from the rails: give `rails` too (without them it would only drop onto the bed)");
   if (rails_spec && saved_masses.size() < 2)
     fail("rails", "the bed has one sleeper; rails run between two or more (on a periodic slice every sleeper moves alike)");
   // A loading program drives the sleeper through its actuator (F3–F5 on sleepers 3–5).
@@ -708,7 +727,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   std::vector<mfbd::Elastic> mats = {concrete};
   if (pad_model == "hex8") mats.push_back(mfbd::calibrate_pad(g, pad).material);
   if (sprung) mats.push_back(sprung->layer);
-  const double z_shift = (from_saved ? top : top + gap) + (with_pad ? pad.thickness : 0.0);
+  const double z_shift = (from_saved ? top + hanging_gaps.front() : top + gap) + (with_pad ? pad.thickness : 0.0);
   // The sleeper's own frame (x along it, z up from its bottom) to the bed's: shifted, and on a
   // saved bed turned a quarter about z (its length across the track, along y).
   const std::vector<mfbd::Vec3> local = mesh.nodes;
@@ -758,8 +777,11 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   if ((!half && plate_nodes[0].empty()) || plate_nodes[1].empty())
     fail("load.plate_half_length", "no top nodes under the loading plates; refine the mesh");
+  // The program's forces; the run's last step ends within half a step of the program's end (the
+  // steps are its length rounded), where the program holds its last force, not zero.
+  const auto program_force = [&](double t) { return program->force(std::min(t, program->duration())); };
   auto command_at = [&](double t) {
-    if (program) return program->force(t)[static_cast<std::size_t>(actuator)];
+    if (program) return program_force(t)[static_cast<std::size_t>(actuator)];
     const double r = ramp > 0 ? std::min(1.0, t / ramp) : 1.0;
     return r * 0.5 * A0 * (std::sin(2 * M_PI * freq * t + phase) + 1.0);
   };
@@ -786,7 +808,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   std::vector<CoupledBody*> all{&body};
   for (auto& os : others) {
     mfbd::HexMesh m = mesh;
-    const double zs = os.top + (with_pad ? pad.thickness : 0.0);
+    const double zs = os.top + hanging_gaps[static_cast<std::size_t>(&os - others.data()) + 1] + (with_pad ? pad.thickness : 0.0);
     for (std::size_t i = 0; i < m.nodes.size(); ++i) m.nodes[i] = mfbd::Vec3(os.cx - local[i].y(), local[i].x(), local[i].z() + zs);
     std::vector<mfbd::Elastic> om = mats;
     if (!density_given) {
@@ -797,7 +819,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     os.body = make_body(m, om, zs);
     const int a = os.actuator;
     os.hydraulics = std::make_unique<loading::FirstOrderLag>(
-        [&, a](double t) { return program ? (a >= 0 ? program->force(t)[static_cast<std::size_t>(a)] : 0.0) : command_at(t); },
+        [&, a](double t) { return program ? (a >= 0 ? program_force(t)[static_cast<std::size_t>(a)] : 0.0) : command_at(t); },
         load_lag, sys.settings().dt * co.substeps);
     loading::FirstOrderLag* hyd = os.hydraulics.get();
     const int which = static_cast<int>(all.size());
@@ -841,7 +863,9 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     if (wdt > 0.5)
       fail("rails.pad.stiffness", "the rail pad of " + fmt_g(rails_spec->pad.stiffness) + " N/m on " + fmt_g(std::min(bay, seat_mass)) +
                                       " kg has ω Δt = " + fmt_g(wdt) + " at this MFBD step (at most 0.5): a softer pad or fewer DEM steps per MFBD step");
-    for (std::size_t k = 0; k < all.size(); ++k) rails->add_seat_terms(static_cast<int>(k), all[k]->stiffness(), all[k]->damping());
+    // (CoupledBody forms its Rayleigh β K from the stiffness with the seats in it: taken off here.)
+    for (std::size_t k = 0; k < all.size(); ++k)
+      rails->add_seat_terms(static_cast<int>(k), all[k]->stiffness(), all[k]->damping(), co.rayleigh_beta);
     sum.rails = {{"rails", rails->rails()}, {"length_m", xhi - xlo + 2 * overhang}, {"overhang_m", overhang}, {"elements", rails->elements()},
                  {"mass_kg", rails->mass()}, {"pad_omega_dt", wdt},
                  {"section", {{"youngs_modulus_Pa", rails_spec->section.youngs_modulus}, {"inertia_m4", rails_spec->section.inertia},
@@ -1368,6 +1392,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                           {"interface_direct_steps", body.direct_steps()}, {"interface_direct_fallbacks", body.direct_fallbacks()},
                           {"interface_refactorisations", body.refactorisations()}});
   if (rails) sum.sleepers.back()["mean_rail_seat_force_N"] = samples ? seat_force_sum[0] / static_cast<double>(samples) : 0.0;
+  if (from_saved) sum.sleepers.back()["hanging_gap_m"] = hanging_gaps.front();
   for (std::size_t q = 0; q < others.size(); ++q) {
     const auto& os = others[q];
     const CoupledBody& ob = *os.body;
@@ -1384,6 +1409,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
                             {"interface_direct_steps", ob.direct_steps()}, {"interface_direct_fallbacks", ob.direct_fallbacks()},
                             {"interface_refactorisations", ob.refactorisations()}});
     if (rails) sum.sleepers.back()["mean_rail_seat_force_N"] = seat_force_sum[q + 1] / ns;
+    sum.sleepers.back()["hanging_gap_m"] = hanging_gaps[q + 1];
   }
   if (rails) {
     sum.wall_fe += wall_rails;

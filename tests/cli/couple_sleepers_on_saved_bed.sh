@@ -58,8 +58,8 @@ import csv, json, math, sys
 out = sys.argv[1]
 s = json.load(open(f'{out}/program.out'))
 rows = list(csv.DictReader(open(f'{out}/program/series.csv')))
-def f(t, phase):  # the model's load: the whole of Eq. 11 (full width), one cycle at 20 Hz
-    return 0.0 if t > 0.05 + 1e-12 else 60.0 * (math.sin(2 * math.pi * 20 * t + phase) + 1)
+def f(t, phase):  # the model's load: the whole of Eq. 11 (full width), one cycle at 20 Hz, its end held
+    return 60.0 * (math.sin(2 * math.pi * 20 * min(t, 0.05) + phase) + 1)  # over the last step's overshoot
 worst = max(max(abs(float(r['sleeper3_load_N']) - f(float(r['time_s']), 0.0)), abs(float(r['actuator_load_N']) - f(float(r['time_s']), -math.pi / 2)),
                 abs(float(r['sleeper5_load_N']))) for r in rows)
 acts = [x['actuator'] for x in s['sleepers']]

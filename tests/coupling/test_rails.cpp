@@ -30,6 +30,30 @@ TEST(Rails, SteppedApartFollowTheTrackSolvedAsOne) {
               a.loaded, a.neighbour, a.rail, b.loaded, b.neighbour, b.rail, 1e3 * a.loaded_peak, 1e3 * a.neighbour_peak);
 }
 
+// A body that forms its Rayleigh damping β K after the seats are in K (CoupledBody) keeps the
+// pad's dashpot at c: C_Rayleigh(K + k b bᵀ) + the seat terms = C_Rayleigh(K) + c b bᵀ.
+TEST(Rails, TheSeatsDashpotIsThePadsUnderRayleighDamping) {
+  const mfbd::RailSection sec;
+  const RailPad pad;
+  const auto p = mfbd::AlphaParameters::newmark_average_acceleration();
+  const int n = 12;
+  const std::vector<RailSeat> seats = {{0, 0.3, 0, {{2, 0.25}, {5, 0.75}}}, {0, 0.9, -1, {}}};
+  const TrackRails rails(sec, pad, 1, 1.2, 0.1, seats, 1e-4, p, 9.81);
+  mfbd::SpMat K(n, n), M(n, n), C(n, n);
+  for (int i = 0; i < n; ++i) K.coeffRef(i, i) = 1e8 * (1 + i), M.coeffRef(i, i) = 10.0;
+  const double beta = 2e-3;  // β k = 1.3e5 N·s/m, more than the pad's own 7.5e4
+  const mfbd::SpMat before = mfbd::rayleigh(M, K, 0.0, beta);
+  rails.add_seat_terms(0, K, C, beta);
+  const Eigen::MatrixXd total = Eigen::MatrixXd(mfbd::rayleigh(M, K, 0.0, beta) + C) - Eigen::MatrixXd(before);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+  b(2) = 0.25, b(5) = 0.75;
+  EXPECT_LT((total - pad.damping * b * b.transpose()).norm(), 1e-9 * pad.damping);
+  const Eigen::MatrixXd dk = Eigen::MatrixXd(K) - Eigen::MatrixXd(Eigen::VectorXd(Eigen::VectorXd::LinSpaced(n, 1, n) * 1e8).asDiagonal());
+  EXPECT_LT((dk - pad.stiffness * b * b.transpose()).norm(), 1e-9 * pad.stiffness);
+  mfbd::SpMat small(3, 3), small_c(3, 3);  // the seat's DOF 5 is not on a body of three
+  EXPECT_THROW(rails.add_seat_terms(0, small, small_c), std::invalid_argument);
+}
+
 // Bad rails are refused: seats off a common grid, one seat on a rail, a pad without stiffness.
 TEST(Rails, BadInputIsRefused) {
   const mfbd::RailSection sec;
