@@ -8,6 +8,7 @@
 #include "analysis/compare.h"
 #include "analysis/diagnose.h"
 #include "analysis/synth.h"
+#include "solver/bed/geometry.h"
 #include "solver/common/atomic_file.h"
 #include "solver/coupling/scene.h"
 #include "solver/dem/resume_journal.h"
@@ -31,16 +32,65 @@ json ConfirmResult::to_json() const {
           {"reduction", reduction()}, {"channels", ch}, {"warnings", warnings}};
 }
 
-json scene_with_extension(const json& scene, const Extensions& e, Extensions& sensors, json& changes) {
+namespace {
+// A hanging sleeper in the coupled scene: the gap under the named sleeper (the study's number),
+// which must be one of the scene's flexible sleepers on a saved bed with rails (bed.gaps in the
+// order of bed.sleepers, docs/coupled-scene.md "A hanging sleeper").
+void hang_sleeper(json& s, const Extensions& e, const std::string& scene_dir, json& changes) {
+  const auto refuse = [](const std::string& why) {
+    throw std::invalid_argument("the coupled scene cannot carry hanging_sleeper (" + why +
+                                "): confirm it on the reduced model (bedtwin diagnose) or in the bench scenario");
+  };
+  if (!s.contains("bed") || !s["bed"].is_object() || !s["bed"].contains("saved") || !s["bed"]["saved"].is_string())
+    refuse("its sleeper is placed on a DEM scene's bed, with no rails to hang from: it needs a saved bed and `rails`");
+  if (!s.contains("rails")) refuse("the scene has no `rails` to hold the sleeper up");
+  json& bed = s["bed"];
+  fs::path dir = bed["saved"].get<std::string>();
+  if (dir.is_relative() && !scene_dir.empty()) dir = fs::path(scene_dir) / dir;
+  std::vector<int> numbers;
+  try {
+    const json meta = json::parse(read_file((dir / "bed.json").string()));
+    numbers = probes::sleeper_numbers(bed::bed_preset(meta.at("options").at("preset").get<std::string>()));
+  } catch (const std::exception& err) {
+    refuse("its bed.saved '" + dir.string() + "' has no readable bed.json: " + err.what());
+  }
+  std::vector<int> flexible;  // bed positions, 1-based, in the order of bed.sleepers
+  const json one = bed.contains("sleeper") ? bed["sleeper"] : json(static_cast<int>(numbers.size()) / 2 + 1);
+  for (const auto& k : bed.contains("sleepers") && bed["sleepers"].is_array() ? bed["sleepers"] : json::array({one})) {
+    if (!k.is_number_integer()) refuse("its bed.sleepers is not a list of sleeper numbers");
+    flexible.push_back(k.get<int>());
+  }
+  std::size_t which = flexible.size();
+  for (std::size_t k = 0; k < flexible.size(); ++k)
+    if (flexible[k] >= 1 && flexible[k] <= static_cast<int>(numbers.size()) && numbers[static_cast<std::size_t>(flexible[k] - 1)] == e.hanging_sleeper)
+      which = k;
+  if (which == flexible.size())
+    refuse("sleeper " + std::to_string(e.hanging_sleeper) + " is not one of its flexible sleepers (bed.sleepers)");
+  const json from = bed.contains("gaps") ? bed["gaps"] : json();
+  std::vector<double> gaps(flexible.size(), 0.0);
+  if (bed.contains("gaps")) {
+    if (!bed["gaps"].is_array() || bed["gaps"].size() != flexible.size()) refuse("its bed.gaps does not match bed.sleepers");
+    for (std::size_t k = 0; k < gaps.size(); ++k) {
+      if (!bed["gaps"][k].is_number()) refuse("its bed.gaps is not a list of numbers");
+      gaps[k] = bed["gaps"][k].get<double>();
+    }
+  }
+  gaps[which] = e.hanging_gap;
+  bed["gaps"] = gaps;
+  changes["bed.gaps"] = {{"from", from}, {"to", gaps}, {"cause", "hanging_sleeper"}, {"sleeper", e.hanging_sleeper}};
+}
+}  // namespace
+
+json scene_with_extension(const json& scene, const Extensions& e, Extensions& sensors, json& changes, const std::string& scene_dir) {
   auto refuse = [](const std::string& cause, const std::string& why) {
     throw std::invalid_argument("the coupled scene cannot carry " + cause + " yet (" + why +
                                 "): confirm it on the reduced model (bedtwin diagnose) or in the bench scenario");
   };
   if (e.breakage) refuse("breakage", "its stones do not break");
   if (e.usp_viscoelastic) refuse("usp_viscoelastic", "its pad is linear elastic");
-  if (e.hanging) refuse("hanging_sleeper", "its sleeper is placed on the bed and settles onto it");
   json s = scene;
   changes = json::object();
+  if (e.hanging) hang_sleeper(s, e, scene_dir, changes);
   if (e.calibration) {
     if (!s.contains("load")) s["load"] = json::object();
     const double g0 = s["load"].value("gain", 1.0);
@@ -205,7 +255,7 @@ ConfirmResult confirm_in_coupled_model(const BenchLog& log, const json& program,
   ConfirmResult r;
   fs::create_directories(o.out_dir);
   Extensions sensors;
-  const json extended = scene_with_extension(scene, e, sensors, r.scene_changes);
+  const json extended = scene_with_extension(scene, e, sensors, r.scene_changes, scene_dir);
   r.sensor_effects = sensors.to_json();
   if (r.scene_changes.empty() && r.sensor_effects.empty())
     throw std::invalid_argument("confirm: the diagnosis named no cause to confirm (verdict none or unexplained)");
@@ -274,7 +324,7 @@ CandidatesConfirmation confirm_candidates(const BenchLog& log, const json& progr
     try {
       Extensions sensors;
       json changes;
-      scene_with_extension(scene, e, sensors, changes);
+      scene_with_extension(scene, e, sensors, changes, scene_dir);
       k.carried = true;
     } catch (const std::invalid_argument& err) {
       k.why_not = err.what();

@@ -45,8 +45,10 @@ struct ConfirmResult {
 };
 
 // The coupled scene with the physical part of `e`; its sensor-side part goes to `sensors`.
-// Throws std::invalid_argument naming a cause the coupled scene cannot express.
-json scene_with_extension(const json& scene, const Extensions& e, Extensions& sensors, json& changes);
+// Throws std::invalid_argument naming a cause the coupled scene cannot express. `scene_dir`: where
+// a relative bed.saved is read from (a hanging sleeper needs the bed's numbering of its sleepers).
+json scene_with_extension(const json& scene, const Extensions& e, Extensions& sensors, json& changes,
+                          const std::string& scene_dir = "");
 
 // `program`: the bench program the log was recorded with (missing: the log's own). `scene_dir`:
 // the folder relative paths in the scene are read from.

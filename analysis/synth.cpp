@@ -3,9 +3,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <random>
+#include <sstream>
 #include <stdexcept>
+#include <tuple>
 
 #include "analysis/causes.h"
 #include "analysis/signal.h"
@@ -220,6 +221,27 @@ SimResult coupled_run_channels(const std::string& series_csv, const loading::Loa
   for (std::size_t i = 0; i < cols.size(); ++i)
     if (cols[i] == "pointb4_displacement_m") cb = i;
   if (cb < cols.size()) r.quantity["disp_b4"] = "ballast_displacement";
+  // The neighbours, where the run made sleepers 3 and 5 flexible too (bed.sleepers): their
+  // actuators' forces and their settlement transducers.
+  struct Neighbour {
+    std::size_t settle, load;
+    double s0;
+    const char* force;
+    const char* set;
+  };
+  std::vector<Neighbour> neighbours;
+  for (const auto& [tag, force, set] : {std::tuple{"sleeper3", "F3", "set_s3"}, std::tuple{"sleeper5", "F5", "set_s5"}}) {
+    std::size_t ns = cols.size(), nl = cols.size();
+    for (std::size_t i = 0; i < cols.size(); ++i) {
+      if (cols[i] == std::string(tag) + "_settlement_m") ns = i;
+      if (cols[i] == std::string(tag) + "_load_N") nl = i;
+    }
+    if (ns < cols.size() && nl < cols.size()) {
+      neighbours.push_back({ns, nl, std::nan(""), force, set});
+      r.quantity[force] = "force";
+      r.quantity[set] = "settlement";
+    }
+  }
   // The oil pressure follows the hydraulics: the command, or where the scene's actuator lags, the
   // lagged command the run writes as its own column (the calibration gain is not in it).
   std::size_t ch = cols.size();
@@ -258,6 +280,11 @@ SimResult coupled_run_channels(const std::string& series_csv, const loading::Loa
     if (cb < cols.size()) {
       if (std::isnan(b0)) b0 = v[cb];
       r.channels["disp_b4"].push_back(v[cb] - b0);
+    }
+    for (auto& nb : neighbours) {
+      if (std::isnan(nb.s0)) nb.s0 = v[nb.settle];
+      r.channels[nb.force].push_back(v[nb.load] / load_share);
+      r.channels[nb.set].push_back(v[nb.settle] - nb.s0);
     }
   }
   if (r.time.size() < 16) throw std::invalid_argument(series_csv + ": fewer than 16 rows");

@@ -56,7 +56,8 @@ BenchLog read_through_sensors(const SimResult& sim, const SensorModel& s, double
 
 // A coupled DEM–MFBD run (`bedtwin couple`, its series.csv) as a model result with the bench's
 // channels of the middle sleeper: F4 (actuator load), P4 (the program's command through the
-// calibration: the oil pressure the operator set), acc_s4, set_s4. Sensor-side effects
+// calibration: the oil pressure the operator set), acc_s4, set_s4; disp_b4 from the scene's
+// point b4; F3, F5, set_s3, set_s5 where sleepers 3 and 5 are flexible too (bed.sleepers). Sensor-side effects
 // (accelerometer_mount, transducer_drift) may be applied to it.
 SimResult coupled_run_channels(const std::string& series_csv, const loading::LoadingProgram& program);
 

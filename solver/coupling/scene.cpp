@@ -777,9 +777,14 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   }
   if ((!half && plate_nodes[0].empty()) || plate_nodes[1].empty())
     fail("load.plate_half_length", "no top nodes under the loading plates; refine the mesh");
-  // The program's forces; the run's last step ends within half a step of the program's end (the
-  // steps are its length rounded), where the program holds its last force, not zero.
-  const auto program_force = [&](double t) { return program->force(std::min(t, program->duration())); };
+  // The program's forces. A run of the program's length ends within half an MFBD step of its end
+  // (the steps are its length rounded): there the program's last force holds, rather than zero;
+  // a run given more steps than the program has nothing on the actuators after that.
+  const double program_hold = 0.5 * bed_dt * co.substeps;
+  const auto program_force = [&](double t) {
+    const double end = program->duration();
+    return program->force(t >= end && t < end + program_hold ? std::nextafter(end, 0.0) : t);
+  };
   auto command_at = [&](double t) {
     if (program) return program_force(t)[static_cast<std::size_t>(actuator)];
     const double r = ramp > 0 ? std::min(1.0, t / ramp) : 1.0;

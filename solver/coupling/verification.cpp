@@ -186,16 +186,14 @@ RailsDeviation rails_against_joined(double dt, double duration) {
 std::vector<verify::Case> verification_cases() {
   return {{"coupling/rails", [] {
     // At the MFBD step of the study's mesh in the coupled examples (8 DEM steps of 8 µs: ω Δt =
-    // 0.09 for the pad on a 0.6 m bay of rail) and at half of it: within 1 % of each seat's motion,
-    // and first order (the error halves with the step).
-    const RailsDeviation a = rails_against_joined(64e-6, 0.15), b = rails_against_joined(32e-6, 0.15);
+    // 0.09 for the pad on a 0.6 m bay of rail): within 1 % of each seat's motion (the suite's
+    // Rails.SteppedApartFollowTheTrackSolvedAsOne checks the order too).
+    const RailsDeviation a = rails_against_joined(64e-6, 0.15);
     const std::string ref = "rails stepped apart from three sleepers vs the track solved as one, 64 us: largest difference / largest motion";
     return std::vector<verify::Result>{
         verify::absolute("coupling/rails/loaded_seat", ref + ", the loaded sleeper's seat", 0.0, a.loaded, 0.01),
         verify::absolute("coupling/rails/neighbour_seat", ref + ", the unloaded neighbour's seat", 0.0, a.neighbour, 0.01),
-        verify::absolute("coupling/rails/rail", ref + ", the rail over the load", 0.0, a.rail, 0.01),
-        verify::absolute("coupling/rails/first_order", "the neighbour's difference at 32 us over that at 64 us (first order: 0.5)", 0.5,
-                         b.neighbour / a.neighbour, 0.1)};
+        verify::absolute("coupling/rails/rail", ref + ", the rail over the load", 0.0, a.rail, 0.01)};
   }}};
 }
 

@@ -107,9 +107,7 @@ const Stage& LoadingProgram::stage_at(double t, std::size_t* index) const {
 
 std::array<double, 3> LoadingProgram::force(double t) const {
   std::array<double, 3> f{0.0, 0.0, 0.0};
-  const double end = duration();
-  if (stages.empty() || t < 0.0 || t > end + 1e-9) return f;
-  t = std::min(t, end);
+  if (stages.empty() || t < 0.0 || t >= duration()) return f;
   const Stage& s = stage_at(t);
   const double tau = t - s.start_s;
   const double w = 2.0 * std::numbers::pi * s.frequency_Hz;

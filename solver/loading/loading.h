@@ -80,9 +80,7 @@ struct LoadingProgram {
   ActuatorLimits limits;
 
   double duration() const;
-  // The commanded force of actuators F3, F4, F5 (N, pressing down) at program time t: zero
-  // before 0 and after the end; at the end itself (within 1e-9 s, a time summed step by step)
-  // the last stage's force as it ends, so a run's last step does not drop the load.
+  // The commanded force of actuators F3, F4, F5 (N, pressing down) at program time t.
   std::array<double, 3> force(double t) const;
   // The stage running at time t (the last one after the end), and its index.
   const Stage& stage_at(double t, std::size_t* index = nullptr) const;

@@ -349,7 +349,8 @@ std::vector<Result> shape_function_transfer() {
 }
 
 // The CHN60 rail (rail.h): simply supported under an off-centre point load, exact for nodal
-// loads (w = P a² b² / (3 EI L)); on rail pads of 65 MN/m every 600 mm under a 100 kN wheel load
+// loads (w = P a² b² / (3 EI L); measured 8.3e-10 off it, the give of its stiff end supports); on
+// rail pads of 65 MN/m every 600 mm under a 100 kN wheel load
 // over one sleeper against Zimmermann's continuous approximation (a discrete support differs
 // from it; measured 0.5 % below, bound 1 %).
 std::vector<Result> rail() {

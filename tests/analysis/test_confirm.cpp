@@ -161,6 +161,35 @@ TEST(Confirm, TheLogsOilPressureFollowsTheLaggedHydraulics) {
   fs::remove_all(dir);
 }
 
+// A run with sleepers 3 and 5 flexible too gives the log their actuators' forces (the whole
+// actuator's, from a half-width run too) and their settlement transducers, zeroed at the start.
+TEST(Confirm, TheNeighboursChannelsComeFromTheirSleepers) {
+  const json program = json::parse(read_file(std::string(BEDTWIN_SOURCE_DIR) + "/examples/programs/bench-coupled-40kN.json"));
+  const loading::LoadingProgram prog = loading::parse_loading(program["loading"], "loading");
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-neighbours-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  write_file_atomic((dir / "summary.json").string(), json{{"load_share", 0.5}}.dump());
+  {
+    std::ofstream out(dir / "series.csv");
+    out << "time_s,sleeper_settlement_m,sleeper_acceleration_m/s^2,actuator_load_N,bed_reaction_N,"
+           "sleeper3_settlement_m,sleeper3_acceleration_m/s^2,sleeper3_load_N,sleeper3_reaction_N,sleeper3_contacts,"
+           "sleeper5_settlement_m,sleeper5_acceleration_m/s^2,sleeper5_load_N,sleeper5_reaction_N,sleeper5_contacts\n";
+    for (int k = 0; k < 20; ++k)
+      out << 0.01 * k << ",0,0,100,0," << 1e-4 * (1 + k) << ",0," << 10.0 * k << ",0,3," << 2e-4 * (1 + k) << ",0," << 20.0 * k << ",0,4\n";
+  }
+  const SimResult r = coupled_run_channels((dir / "series.csv").string(), prog);
+  for (const char* c : {"F3", "F5", "set_s3", "set_s5"}) ASSERT_EQ(r.channels.count(c), 1u) << c;
+  for (int k = 0; k < 20; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    EXPECT_DOUBLE_EQ(r.channels.at("F3")[i], 20.0 * k);  // half an actuator on the half-width bed
+    EXPECT_DOUBLE_EQ(r.channels.at("F5")[i], 40.0 * k);
+    EXPECT_NEAR(r.channels.at("set_s3")[i], 1e-4 * k, 1e-15);
+    EXPECT_NEAR(r.channels.at("set_s5")[i], 2e-4 * k, 1e-15);
+  }
+  EXPECT_EQ(r.quantity.at("set_s5"), "settlement");
+  fs::remove_all(dir);
+}
+
 // A calibration gain goes into the scene (on top of a gain it has), a subgrade under the bed's
 // base, the sensor-side causes go to the readings, and a cause the coupled scene cannot carry is refused by name.
 TEST(Confirm, TheSceneCarriesWhatItCanAndRefusesTheRest) {
@@ -208,6 +237,45 @@ TEST(Confirm, TheSceneCarriesWhatItCanAndRefusesTheRest) {
       EXPECT_NE(std::string(err.what()).find(cause), std::string::npos) << err.what();
     }
   }
+}
+
+// A hanging sleeper goes into a scene on a saved bed with rails as the gap under that sleeper,
+// found by the study's number among the flexible ones (bed.gaps in the order of bed.sleepers);
+// without rails, or when the sleeper is not flexible there, it is refused naming why.
+TEST(Confirm, AHangingSleeperHangsFromTheScenesRails) {
+  const fs::path dir = fs::temp_directory_path() / ("bedtwin-confirm-hang-" + std::to_string(::getpid()));
+  fs::create_directories(dir / "bed");
+  write_file_atomic((dir / "bed" / "bed.json").string(), json{{"options", {{"preset", "bench3"}}}}.dump());
+  json scene = tiny_scene();
+  scene["bed"] = {{"saved", "bed"}, {"sleepers", {2, 1, 3}}};
+  scene["rails"] = json::object();
+  Extensions e, sensors;
+  e.hanging = true, e.hanging_sleeper = 5, e.hanging_gap = 0.0012;
+  json changes;
+  const json s = scene_with_extension(scene, e, sensors, changes, dir.string());
+  EXPECT_EQ(s["bed"]["gaps"], (json{0.0, 0.0, 0.0012}));  // bench3's third sleeper is the study's 5
+  EXPECT_EQ(changes["bed.gaps"]["cause"], "hanging_sleeper");
+  EXPECT_TRUE(changes["bed.gaps"]["from"].is_null());
+  EXPECT_EQ(s["rails"], scene["rails"]);
+  e.hanging_sleeper = 4;
+  scene["bed"]["gaps"] = {0.0, 0.0003, 0.0};
+  EXPECT_EQ(scene_with_extension(scene, e, sensors, changes, dir.string())["bed"]["gaps"], (json{0.0012, 0.0003, 0.0}));
+  const auto refused = [&](json sc, const char* why, const std::string& from = "") {
+    try {
+      scene_with_extension(sc, e, sensors, changes, from.empty() ? dir.string() : from);
+      ADD_FAILURE() << "accepted: " << sc["bed"].dump();
+    } catch (const std::invalid_argument& err) {
+      EXPECT_NE(std::string(err.what()).find(why), std::string::npos) << err.what();
+    }
+  };
+  json no_rails = scene;
+  no_rails.erase("rails");
+  refused(no_rails, "rails");
+  json only_three = scene;
+  only_three["bed"] = {{"saved", "bed"}, {"sleepers", {1}}};
+  refused(only_three, "sleeper 4 is not one of its flexible sleepers");
+  refused(scene, "no readable bed.json", (dir / "elsewhere").string());
+  fs::remove_all(dir);
 }
 
 // Nothing to confirm, or a base run of another scene: refused before anything runs, naming why;

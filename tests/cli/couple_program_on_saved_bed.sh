@@ -43,7 +43,8 @@ t = [float(r['time_s']) for r in rows]
 load = [float(r['actuator_load_N']) for r in rows]
 worst = max(abs(l - 0.5 * 0.5 * A0 * (math.sin(2 * math.pi * f * x - math.pi / 2) + 1)) for x, l in zip(t, load) if x < 0.2)
 check(worst < 1e-9 * A0, f'the load follows Eq. 11 on the half sleeper until the program ends (largest difference {worst:.2e} N)')
-check(load[-1] == 0.0 and t[-1] >= 0.2, f'and is off after it ends ({load[-1]} N at {t[-1]:.6f} s)')
+end = 0.5 * 0.5 * A0 * (math.sin(2 * math.pi * f * 0.2 - math.pi / 2) + 1)  # F4 at its trough as the program ends
+check(abs(load[-1] - end) < 1e-9 * A0 and t[-1] >= 0.2, f'and holds its last value over the last step ({load[-1]} N at {t[-1]:.6f} s)')
 check(abs(s['sim_time_s'] - 0.2) < 2 * s['fe_dt_s'], f"the program's length is the run's: {s['sim_time_s']:.6f} s")
 mean_load = sum(load[1:]) / len(load[1:])
 check(abs(mean_load - A0 / 4) < 0.01 * A0 / 4, f'mean load {mean_load:.3f} N against A0/4 = {A0 / 4:.3f} N')

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Rails over the three flexible sleepers of the suite's mini bench3 bed (a rail scaled to its
 # 0.1 m spacing). The program rests 50 ms, then F4 alone drives the middle sleeper (the study's 4)
-# up to 120 N and holds it at the peak (2.5 Hz for 0.2 s): sleepers 3 and 5 carry none of the
+# up to 120 N, ending at the peak (2.5 Hz for 0.2 s): sleepers 3 and 5 carry none of the
 # actuator's load but what the rails bring them. Over the last fifth of the run each sleeper's
 # bed reaction is its load + weight + the rail pads' force on it − the mass-proportional
 # damping's pull on a sinking sleeper (α m v̄, v̄ its mean sinking rate there) within 0.5 %; the
@@ -102,13 +102,17 @@ good = h['sleepers'][0]['hanging_gap_m'] == 0.0005 and held > 0.4 and abs(balanc
 ok = ok and good
 print(f"{'ok  ' if good else 'FAIL'} hanging 0.5 mm at t = {float(rest['time_s']):.3f} s: the rails hold {100 * held:.1f} % of its weight "
       f"(without the gap they press on it with {float(rest0['rail_seat_force_N']):.3f} N), reaction {float(rest['bed_reaction_N']):.3f} N "
-      f"+ their pull = its weight {100 * balance:+.3f} %, sunk {1e3 * float(rest['sleeper_settlement_m']):.4f} mm")
+      f"+ their pull = its weight {100 * balance:+.3f} %, sunk {1e3 * float(rest['sleeper_settlement_m']):.4f} mm, {rest['sleeper_contacts']} contacts")
 more = [float(hrows[-1][c]) / float(rows[-1][c]) - 1 for c in ('sleeper3_rail_seat_force_N', 'sleeper5_rail_seat_force_N')]
 sink = (float(hrows[-1]['sleeper_settlement_m']) - float(rows[-1]['sleeper_settlement_m']))
 good = min(more) > 0.1 and sink > 0
 ok = ok and good
-print(f"{'ok  ' if good else 'FAIL'} under 120 N the neighbours take {100 * more[0]:+.1f} % / {100 * more[1]:+.1f} % through the rails, "
-      f"the hanging sleeper sinks {1e3 * sink:+.4f} mm more than without its gap")
+print(f"{'ok  ' if good else 'FAIL'} under 120 N the neighbours take {100 * more[0]:+.1f} % / {100 * more[1]:+.1f} % through the rails "
+      f"({float(hrows[-1]['sleeper3_rail_seat_force_N']):.2f} / {float(hrows[-1]['sleeper5_rail_seat_force_N']):.2f} N against "
+      f"{float(rows[-1]['sleeper3_rail_seat_force_N']):.2f} / {float(rows[-1]['sleeper5_rail_seat_force_N']):.2f} N), "
+      f"the hanging sleeper sinks {1e3 * sink:+.4f} mm more than without its gap; sleepers 3 / 5 settle "
+      f"{1e3 * float(hrows[-1]['sleeper3_settlement_m']):.3f} / {1e3 * float(hrows[-1]['sleeper5_settlement_m']):.3f} mm against "
+      f"{1e3 * float(rows[-1]['sleeper3_settlement_m']):.3f} / {1e3 * float(rows[-1]['sleeper5_settlement_m']):.3f} mm")
 print("the rails carry the load between the sleepers" if ok else "rails: checks failed")
 sys.exit(0 if ok else 1)
 PY
