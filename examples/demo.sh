@@ -165,6 +165,9 @@ if command -v chromium >/dev/null; then
   chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,1400 \
     --virtual-time-budget=6000 --screenshot="$DATA/paper.png" "http://127.0.0.1:$HTTP_PORT/?job=$PJOB" \
     >/dev/null 2>&1 && echo "Dashboard screenshot (the study's cases, job $PJOB): $DATA/paper.png"
+  chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1400,1400 \
+    --virtual-time-budget=6000 --screenshot="$DATA/three-sleepers.png" "http://127.0.0.1:$HTTP_PORT/?job=$TJOB" \
+    >/dev/null 2>&1 && echo "Dashboard screenshot (three sleepers under rails, job $TJOB): $DATA/three-sleepers.png"
 fi
 echo
 echo "Open in ParaView: $RUN_DIR/output/particles.pvd (particles), $RUN_DIR/output/contacts.pvd"
