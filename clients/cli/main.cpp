@@ -176,6 +176,7 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
                  sl.value("sleeper", 0), 1e3 * sl.value("final_settlement_m", 0.0), sl.value("peak_acceleration_m_s2", 0.0),
                  sl.value("mean_bed_reaction_N", 0.0), sl.value("mean_load_N", 0.0),
                  (sl.contains("mean_rail_seat_force_N") ? fmt::format(" and {:.4g} N from the rails", sl.value("mean_rail_seat_force_N", 0.0)) : std::string()) +
+                     (sl.value("hanging_gap_m", 0.0) > 0 ? fmt::format(", hung {:.3g} mm above the bed", 1e3 * sl.value("hanging_gap_m", 0.0)) : std::string()) +
                      (sl.value("main", false) ? " (main)" : ""));
   fmt::print("wall time        DEM {:.2f} s, MFBD {:.2f} s, coupling {:.2f} s ({:.1f} % MFBD + coupling)\n", s.wall_dem, s.wall_fe,
              s.wall_transfer, 100.0 * j["wall_split"]["mfbd_and_coupling_fraction"].get<double>());
