@@ -858,7 +858,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       rails = std::make_unique<TrackRails>(rails_spec->section, rails_spec->pad, half ? 1 : 2, xhi - xlo + 2 * overhang, rails_spec->max_element,
                                            std::move(seats), sys.settings().dt * co.substeps, co.integrator, -sys.settings().gravity.z());
     } catch (const std::invalid_argument& e) {
-      fail("rails", e.what());
+      const std::string why = e.what();
+      fail("rails", why.rfind("rails: ", 0) == 0 ? why.substr(7) : why);
     }
     // The pad between the rail and the lighter of what it joins (a bay of rail, the sleeper's
     // share at one seat) is integrated one step apart: refused beyond ω Δt = 0.5, where the
