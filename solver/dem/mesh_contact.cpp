@@ -8,6 +8,7 @@
 // plane's. Contact history is matched to the previous step's contacts of the same sphere and
 // mesh by nearest contact point, so it survives crossing from triangle to triangle.
 #include <algorithm>
+#include <limits>
 #include <unordered_map>
 
 #include "solver/dem/system.h"
@@ -141,12 +142,16 @@ void DemSystem::find_mesh_candidates() {
   for (int m = 0; m < mesh_count(); ++m) {
     const TriangleMesh& mesh = meshes_[m];
     std::unordered_map<std::uint64_t, std::vector<int>> grid;
+    // The mesh's bounds: a sphere farther than its reach outside them has no candidate (most of a
+    // bed, around a sleeper), so it is not looked up in the grid at all.
+    Vec3 mlo = Vec3::Constant(std::numeric_limits<double>::infinity()), mhi = -mlo;
     for (int t = 0; t < static_cast<int>(mesh.triangles.size()); ++t) {
       Vec3 lo = mesh.vertices[mesh.triangles[t][0]], hi = lo;
       for (int k = 1; k < 3; ++k) {
         lo = lo.cwiseMin(mesh.vertices[mesh.triangles[t][k]]);
         hi = hi.cwiseMax(mesh.vertices[mesh.triangles[t][k]]);
       }
+      mlo = mlo.cwiseMin(lo), mhi = mhi.cwiseMax(hi);
       for (auto i = cell(lo.x()); i <= cell(hi.x()); ++i)
         for (auto j = cell(lo.y()); j <= cell(hi.y()); ++j)
           for (auto k = cell(lo.z()); k <= cell(hi.z()); ++k) grid[key(i, j, k)].push_back(t);
@@ -155,6 +160,7 @@ void DemSystem::find_mesh_candidates() {
       for (int s = lo_; s < hi_; ++s) {
         const Vec3 x = s_x_[s];
         const double reach = s_r_[s] + skin_;
+        if ((x.array() < mlo.array() - reach).any() || (x.array() > mhi.array() + reach).any()) continue;
         std::vector<int> tris;
         for (int di = -1; di <= 1; ++di)
           for (int dj = -1; dj <= 1; ++dj)
