@@ -157,9 +157,11 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
   const json j = s.to_json();
   fmt::print("coupled scene    {}\n", s.name);
   fmt::print("bed              {} spheres in {} bodies, settled {} steps\n", s.spheres, s.bodies, s.settle_steps);
-  fmt::print("sleeper          {} nodes, {} hex8 elements, {:.1f} kg{}\n", s.fe_nodes, s.fe_elements, s.sleeper_mass,
+  const double main_gap = s.sleepers.is_array() && !s.sleepers.empty() ? s.sleepers[0].value("hanging_gap_m", 0.0) : 0.0;
+  fmt::print("sleeper          {} nodes, {} hex8 elements, {:.1f} kg{}{}\n", s.fe_nodes, s.fe_elements, s.sleeper_mass,
              s.mfbd_modes > 0 ? fmt::format("; reduced to {} modes (to {:.0f} Hz) with a static correction", s.mfbd_modes, s.mfbd_highest_mode_hz)
-                              : std::string());
+                              : std::string(),
+             main_gap > 0 ? fmt::format("; hung {:.3g} mm above the bed", 1e3 * main_gap) : std::string());
   fmt::print("coupling         {} MFBD steps of {:.3g} s, {} DEM steps each ({:.3g} s)\n", s.coupling_steps, s.fe_dt, s.substeps, s.dem_dt);
   if (s.rails.is_object())
     fmt::print("rails            {} over {} sleepers, {:.3g} m, {} elements, {:.1f} kg, pads {:.3g} N/m\n", s.rails.value("rails", 0),
