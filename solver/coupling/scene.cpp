@@ -861,10 +861,12 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       const std::string why = e.what();
       fail("rails", why.rfind("rails: ", 0) == 0 ? why.substr(7) : why);
     }
-    // The pad between the rail and the lighter of what it joins (a bay of rail, the sleeper's
+    // The pad between the rail and the lighter of what it joins (a bay of rail, a sleeper's
     // share at one seat) is integrated one step apart: refused beyond ω Δt = 0.5, where the
     // neighbour sleeper's seat was 3.8 % off the track solved as one (tests/coupling/test_rails.cpp).
-    const double bay = rails_spec->section.mass_per_m * spacing, seat_mass = body.mass() / (half ? 1.0 : 2.0);
+    double seat_mass = 1e300;  // the lightest flexible sleeper's share at one seat
+    for (const CoupledBody* b : all) seat_mass = std::min(seat_mass, b->mass() / (half ? 1.0 : 2.0));
+    const double bay = rails_spec->section.mass_per_m * spacing;
     const double w = std::sqrt(rails_spec->pad.stiffness / std::min(bay, seat_mass)), wdt = w * rails->dt();
     if (wdt > 0.5)
       fail("rails.pad.stiffness", "the rail pad of " + fmt_g(rails_spec->pad.stiffness) + " N/m on " + fmt_g(std::min(bay, seat_mass)) +
