@@ -4,6 +4,8 @@
 #include <chrono>
 #include <stdexcept>
 
+#include "solver/mfbd/state_json.h"
+
 namespace bedtwin::coupling {
 
 namespace {
@@ -67,14 +69,8 @@ void CoupledBody::factorise(const Vec& kc) {
 }
 
 namespace {
-nlohmann::json vec_json(const Vec& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
-Vec json_vec(const nlohmann::json& j, Eigen::Index n, const char* what) {
-  const auto x = j.at(what).get<std::vector<double>>();
-  if (static_cast<Eigen::Index>(x.size()) != n)
-    throw std::runtime_error(std::string("coupled state: '") + what + "' has " + std::to_string(x.size()) + " values, the body " +
-                             std::to_string(n) + " degrees of freedom");
-  return Eigen::Map<const Vec>(x.data(), n);
-}
+nlohmann::json vec_json(const Vec& v) { return mfbd::vector_to_json(v); }
+Vec json_vec(const nlohmann::json& j, Eigen::Index n, const char* what) { return mfbd::vector_from_json(j, what, n, "coupled state"); }
 }  // namespace
 
 nlohmann::json CoupledBody::state() const {

@@ -4,17 +4,12 @@
 #include <stdexcept>
 #include <string>
 
+#include "solver/mfbd/state_json.h"
+
 namespace bedtwin::coupling {
 
 namespace {
-nlohmann::json vec_json(const mfbd::Vec& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
-mfbd::Vec json_vec(const nlohmann::json& j, const char* key, Eigen::Index n) {
-  const auto x = j.at(key).get<std::vector<double>>();
-  if (static_cast<Eigen::Index>(x.size()) != n)
-    throw std::runtime_error(std::string("rails state: '") + key + "' has " + std::to_string(x.size()) + " values, the rail " +
-                             std::to_string(n) + " degrees of freedom");
-  return Eigen::Map<const mfbd::Vec>(x.data(), n);
-}
+mfbd::Vec json_vec(const nlohmann::json& j, const char* key, Eigen::Index n) { return mfbd::vector_from_json(j, key, n, "rails state"); }
 }  // namespace
 
 TrackRails::TrackRails(const mfbd::RailSection& section, const RailPad& pad, int rails, double length, double max_element,
@@ -182,8 +177,8 @@ double TrackRails::mass() const {
 nlohmann::json TrackRails::state() const {
   nlohmann::json st = {{"t", t_}, {"t_prev", t_prev_}, {"rails", nlohmann::json::array()}};
   for (const auto& r : rails_)
-    st["rails"].push_back({{"u", vec_json(r.dyn->u())}, {"v", vec_json(r.dyn->v())}, {"a", vec_json(r.dyn->a())},
-                           {"F", vec_json(r.dyn->last_load())}, {"u_prev", vec_json(r.u_prev)}, {"v_prev", vec_json(r.v_prev)}});
+    st["rails"].push_back({{"u", mfbd::vector_to_json(r.dyn->u())}, {"v", mfbd::vector_to_json(r.dyn->v())}, {"a", mfbd::vector_to_json(r.dyn->a())},
+                           {"F", mfbd::vector_to_json(r.dyn->last_load())}, {"u_prev", mfbd::vector_to_json(r.u_prev)}, {"v_prev", mfbd::vector_to_json(r.v_prev)}});
   return st;
 }
 

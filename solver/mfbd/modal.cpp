@@ -6,17 +6,13 @@
 #include <limits>
 #include <stdexcept>
 
+#include "solver/mfbd/state_json.h"
+
 namespace bedtwin::mfbd {
 
 namespace {
-nlohmann::json to_json(const Vec& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
-Vec from_json(const nlohmann::json& j, const char* key, Eigen::Index n) {
-  const auto x = j.at(key).get<std::vector<double>>();
-  if (static_cast<Eigen::Index>(x.size()) != n)
-    throw std::runtime_error(std::string("modal state: '") + key + "' has " + std::to_string(x.size()) + " values, expected " +
-                             std::to_string(n));
-  return Eigen::Map<const Vec>(x.data(), n);
-}
+nlohmann::json to_json(const Vec& v) { return vector_to_json(v); }
+Vec from_json(const nlohmann::json& j, const char* key, Eigen::Index n) { return vector_from_json(j, key, n, "modal state"); }
 }  // namespace
 
 ModalDynamics::ModalDynamics(const SpMat& M, const SpMat& C, const SpMat& K, std::vector<char> fixed, double dt, int modes,
