@@ -287,10 +287,17 @@ void print_bed(const json& r) {
              r["stones"].get<int>(), r["spheres"].get<int>(), r["rained_stones"].get<double>(), r["levelled_out"].get<double>(),
              r["trimmed_out"].get<double>());
   fmt::print("  gradation of the bed: max deviation {:.2f} percentage points from the target\n", r["max_gradation_deviation_pp"].get<double>());
-  fmt::print("  void ratio in the control volume ({:.4f} m³ under the middle sleeper): stones {:.3f} → {:.3f} after compaction "
-             "(sphere model {:.3f} → {:.3f}; the study: 0.332)\n",
-             a["volume_m3"].get<double>(), b["void_ratio_stones"].get<double>(), a["void_ratio_stones"].get<double>(),
-             b["void_ratio_spheres"].get<double>(), a["void_ratio_spheres"].get<double>());
+  // The stones' figure is scaled up from their spheres; where that fills the box it says nothing.
+  const auto stones = [](const json& v) {
+    return v["solid_stones_m3"].get<double>() < v["volume_m3"].get<double>() ? fmt::format("{:.3f}", v["void_ratio_stones"].get<double>())
+                                                                              : std::string("n/a");
+  };
+  fmt::print("  void ratio in the control volume ({:.4f} m³ under the middle sleeper): stones {} → {} after compaction "
+             "(sphere model {:.3f} → {:.3f}; the study: 0.332){}\n",
+             a["volume_m3"].get<double>(), stones(b), stones(a), b["void_ratio_spheres"].get<double>(), a["void_ratio_spheres"].get<double>(),
+             (stones(a) == "n/a" || stones(b) == "n/a") ? "\n    stones n/a: their spheres, scaled up to each stone's volume, fill the whole box (too few spheres a stone "
+                                  "for that estimate; the sphere model's figure stands)"
+                                : "");
   fmt::print("  sleeper settlement during the preload {:.2f} mm over {} cycles; {} ballast contacts on the sleeper\n",
              r["sleeper_settlement_mm"].get<double>(), r["preload_cycles"].get<double>(), r["sleeper_contacts"].get<double>());
   fmt::print("  {:.3g} s simulated at dt {:.3g} s, {:.3g} sphere-steps, {:.0f} s wall\n", r["simulated_s"].get<double>(),
@@ -600,7 +607,9 @@ int run_bed_info(const Options& o) {
     return 0;
   }
   print_bed(saved["report"]);
-  fmt::print("  reloaded from the checkpoint: {} stones, void ratio (stones) {:.3f}\n", bed.sys->body_count(), v.void_ratio_stones);
+  out["reloaded_void_ratio_spheres"] = v.void_ratio_spheres;
+  fmt::print("  reloaded from the checkpoint: {} stones, void ratio (stones) {}, (sphere model) {:.3f}\n", bed.sys->body_count(),
+             v.stones_resolved() ? fmt::format("{:.3f}", v.void_ratio_stones) : std::string("n/a"), v.void_ratio_spheres);
   return 0;
 }
 

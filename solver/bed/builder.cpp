@@ -262,7 +262,8 @@ json VoidRatio::to_json() const {
           {"solid_spheres_m3", solid_spheres},
           {"solid_stones_m3", solid_stones},
           {"void_ratio_spheres", void_ratio_spheres},
-          {"void_ratio_stones", void_ratio_stones}};
+          {"void_ratio_stones", void_ratio_stones},
+          {"void_ratio_stones_resolved", stones_resolved()}};
 }
 
 

@@ -87,6 +87,9 @@ struct VoidRatio {
   double solid_stones = 0;      // the same scaled to the stones' own volume (each clump's
                                 // spheres stand for a stone that is larger than their union)
   double void_ratio_spheres = 0, void_ratio_stones = 0;
+  // Whether the stones' estimate says anything: with few spheres a stone the scaled-up volume
+  // can reach the whole box (it is capped there, and its void ratio is then 0 by construction).
+  bool stones_resolved() const { return solid_stones < box.volume(); }
   nlohmann::json to_json() const;
 };
 

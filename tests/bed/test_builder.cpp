@@ -60,6 +60,14 @@ TEST(VoidRatio, SimpleCubicLatticeGivesSixOverPiMinusOne) {
   // Each sphere standing for a stone 10 % larger than itself scales the solid by 1.1.
   const auto f = bb::void_ratio_in_box(sys, box, R / 12, std::vector<double>(216, 1.1));
   EXPECT_NEAR(f.solid_stones, 1.1 * v.solid_spheres, 1e-12);
+  EXPECT_TRUE(f.stones_resolved());
+  EXPECT_TRUE(f.to_json().at("void_ratio_stones_resolved").get<bool>());
+  // Scaled by 2 the cubic packing's 52 % solid would be 105 % of the box: the estimate is capped
+  // at the box and said to be unresolved, not reported as a void ratio of zero that it is not.
+  const auto g = bb::void_ratio_in_box(sys, box, R / 12, std::vector<double>(216, 2.0));
+  EXPECT_DOUBLE_EQ(g.solid_stones, box.volume());
+  EXPECT_FALSE(g.stones_resolved());
+  EXPECT_FALSE(g.to_json().at("void_ratio_stones_resolved").get<bool>());
 }
 
 TEST(VoidRatio, CountsPeriodicImagesAcrossTheBoundary) {
