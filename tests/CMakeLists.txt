@@ -120,10 +120,17 @@ add_test(NAME cli_couple_program_on_saved_bed COMMAND bash ${PROJECT_SOURCE_DIR}
          ${CMAKE_BINARY_DIR}/test-out/coupled-program-saved-bed)
 set_tests_properties(cli_couple_program_on_saved_bed PROPERTIES FIXTURES_REQUIRED mini_bed
                      PASS_REGULAR_EXPRESSION "the loading program drives the flexible sleeper on the saved bed")
-# The study's cases on the mini bed, shortened, and their report (docs/paper.md).
+# The study's cases on the mini bed and two other packings of it, shortened, and their report
+# (docs/paper.md): three of the study's four findings decided on the three beds' means.
+foreach(seed 8 9)
+  add_test(NAME cli_bed_build_mini_seed${seed} COMMAND bedtwin bed build --config ${PROJECT_SOURCE_DIR}/tests/data/bed/mini-bed.json --cycles 1
+           --seed ${seed} --threads 1 --quiet --out ${CMAKE_BINARY_DIR}/test-out/mini-bed-seed${seed})
+  set_tests_properties(cli_bed_build_mini_seed${seed} PROPERTIES FIXTURES_SETUP mini_bed_packings PASS_REGULAR_EXPRESSION "bed slice: [0-9]+ stones.*saved:")
+endforeach()
 add_test(NAME cli_paper_mini COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/paper_mini.sh
-         $<TARGET_FILE:bedtwin> ${CMAKE_BINARY_DIR}/test-out/mini-bed ${CMAKE_BINARY_DIR}/test-out/paper-mini)
-set_tests_properties(cli_paper_mini PROPERTIES FIXTURES_REQUIRED mini_bed PASS_REGULAR_EXPRESSION "the paper cases and their report")
+         $<TARGET_FILE:bedtwin> ${CMAKE_BINARY_DIR}/test-out/mini-bed ${CMAKE_BINARY_DIR}/test-out/paper-mini
+         ${CMAKE_BINARY_DIR}/test-out/mini-bed-seed8 ${CMAKE_BINARY_DIR}/test-out/mini-bed-seed9)
+set_tests_properties(cli_paper_mini PROPERTIES FIXTURES_REQUIRED "mini_bed;mini_bed_packings" PASS_REGULAR_EXPRESSION "the paper cases and their report")
 add_test(NAME cli_couple_refuses_unstable COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/coupled_refuses_unstable.sh
          $<TARGET_FILE:bedtwin> ${PROJECT_SOURCE_DIR}/tests/data/coupled/tiny.json ${CMAKE_BINARY_DIR}/test-out/coupled-unstable)
 set_tests_properties(cli_couple_refuses_unstable PROPERTIES PASS_REGULAR_EXPRESSION "refused as expected")

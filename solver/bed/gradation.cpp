@@ -67,6 +67,17 @@ double passing_at(const SieveCurve& c, double d) {
   return c.passing[k - 1] + t * (c.passing[k] - c.passing[k - 1]);
 }
 
+double size_passing(const SieveCurve& c, double fraction) {
+  if (!(fraction >= 0.0 && fraction <= 1.0)) throw std::invalid_argument("size_passing: the fraction must be within [0, 1]");
+  if (fraction <= c.passing.front()) return c.sizes.front();
+  for (std::size_t k = 1; k < c.sizes.size(); ++k)
+    if (fraction <= c.passing[k]) {
+      const double t = (fraction - c.passing[k - 1]) / (c.passing[k] - c.passing[k - 1]);
+      return c.sizes[k - 1] * std::pow(c.sizes[k] / c.sizes[k - 1], t);
+    }
+  return c.sizes.back();
+}
+
 std::vector<double> sieve_analysis(const SieveCurve& c, const std::vector<StoneDraw>& stones) {
   std::vector<double> out(c.sizes.size(), 0.0);
   double total = 0.0;

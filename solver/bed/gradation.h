@@ -28,6 +28,10 @@ SieveCurve parse_sieve_curve(const nlohmann::json& j, const std::string& where);
 // Fraction passing at size d: linear in log d between sieves (how sieve curves are drawn).
 double passing_at(const SieveCurve& c, double d);
 
+// Its inverse: the size that `fraction` of the mass passes (0.5: the median size d50), on the
+// same log-linear curve; the smallest such size where the curve is flat.
+double size_passing(const SieveCurve& c, double fraction);
+
 struct TemplateSize {
   double volume = 0;      // m³ at the template's own scale
   double sieve_size = 0;  // m at the template's own scale

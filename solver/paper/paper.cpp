@@ -125,9 +125,17 @@ json case_scene(const PaperOptions& o, const json& bed_options, double pressure_
   const bed::BedBuildOptions bo = bed::bed_build_options_from_json(bed_options, "bed options");
   // The sleeper's mesh: along its whole length at least mesh_along elements and no longer than
   // 0.1625 m (16 on the study's 2.6 m sleeper: a node within 0.1 m of each rail seat), an even
-  // number (a half-width bed cuts it at the centre); two across and two high.
-  const int along = std::max(o.mesh_along, 2 * static_cast<int>(std::ceil(bo.section.sleeper_length / 0.325 - 1e-9)));
-  json sleeper{{"mesh", {along + along % 2, 2, 2}}, {"damping", {{"rayleigh_alpha", 20.0}, {"rayleigh_beta", 1e-5}}}, {"guided", true},
+  // number (a half-width bed cuts it at the centre); two across at least, two high. The base's
+  // elements are also no larger than element_d50 × the bed's median stone size, so that the pad
+  // under it meets each stone with nodes of its own (on the mini bed the pad's effect on the
+  // contact count changed sign between 8 × 2 and 16 × 4 elements: docs/paper.md).
+  const double h = o.element_d50 > 0 ? o.element_d50 * bed::size_passing(bo.curve, 0.5) : 0.0;
+  auto count = [h](double length, int least) {
+    return h > 0 ? std::max(least, static_cast<int>(std::ceil(length / h - 1e-9))) : least;
+  };
+  const int along = count(bo.section.sleeper_length, std::max(o.mesh_along, 2 * static_cast<int>(std::ceil(bo.section.sleeper_length / 0.325 - 1e-9))));
+  const int across = count(bo.section.sleeper_width, 2);
+  json sleeper{{"mesh", {along + along % 2, across, 2}}, {"damping", {{"rayleigh_alpha", 20.0}, {"rayleigh_beta", 1e-5}}}, {"guided", true},
                {"pad", {{"model", usp ? o.pad_model : std::string("none")}, {"stiffness", s * o.pad_stiffness}, {"thickness", o.pad_thickness}}}};
   return json{{"name", "paper case " + case_name(pressure_MPa, usp)},
               {"description", "The study's case at " + f(pressure_MPa) + " MPa " + (usp ? "with" : "without") +
@@ -142,6 +150,20 @@ json case_scene(const PaperOptions& o, const json& bed_options, double pressure_
               {"output", {{"vtu", false}}}};
 }
 
+namespace {
+
+// bed.json of a saved bed and the hash of its text; the error names the folder.
+std::pair<json, std::string> read_bed_meta(const std::string& dir) {
+  try {
+    const std::string text = read_file((fs::path(dir) / "bed.json").string());
+    return {json::parse(text), probes::fnv1a_hex(text)};
+  } catch (const std::exception& e) {
+    throw std::invalid_argument("paper: '" + dir + "' is not a saved bed: " + e.what());
+  }
+}
+
+}  // namespace
+
 json run_paper(const PaperOptions& o) {
   if (o.pressures_MPa.empty()) throw std::invalid_argument("paper: no pressures");
   for (double p : o.pressures_MPa)
@@ -150,68 +172,87 @@ json run_paper(const PaperOptions& o) {
   if (!(o.cycles > 0 && o.cycles <= 1000)) throw std::invalid_argument("paper: cycles must be in (0, 1000]");
   if (!(o.sample_hz > 0)) throw std::invalid_argument("paper: sample_hz must be positive");
   if (o.pad_model != "springs" && o.pad_model != "hex8") throw std::invalid_argument("paper: pad model '" + o.pad_model + "' (accepted: springs, hex8)");
-  json bed_meta;
-  std::string bed_hash;
-  try {
-    const std::string text = read_file((fs::path(o.bed_dir) / "bed.json").string());
-    bed_hash = probes::fnv1a_hex(text);
-    bed_meta = json::parse(text);
-  } catch (const std::exception& e) {
-    throw std::invalid_argument("paper: '" + o.bed_dir + "' is not a saved bed: " + e.what());
+  // The beds: the first, then its other packings, each the same build but for the seed.
+  std::vector<std::string> dirs{o.bed_dir};
+  dirs.insert(dirs.end(), o.replicas.begin(), o.replicas.end());
+  std::vector<std::pair<json, std::string>> metas;
+  for (const auto& d : dirs) metas.push_back(read_bed_meta(d));
+  auto without_seed = [](json options) {
+    options.erase("seed");
+    return options;
+  };
+  for (std::size_t k = 1; k < metas.size(); ++k) {
+    const json& a = metas[0].first.at("options");
+    const json& b = metas[k].first.at("options");
+    if (without_seed(a) != without_seed(b))
+      throw std::invalid_argument("paper: replica '" + dirs[k] + "' was not built with the options of '" + o.bed_dir +
+                                  "' (only the seed may differ: it would not be another packing of the same bed)");
+    for (std::size_t i = 0; i < k; ++i)
+      if (metas[i].second == metas[k].second || a.value("seed", json()) == b.value("seed", json()))
+        throw std::invalid_argument("paper: replica '" + dirs[k] + "' is the same packing as '" + dirs[i] + "' (the same seed)");
   }
-  const json& opts = bed_meta.at("options");
-  const double dem_dt = bed_meta.at("report").at("time_step_s");
   json cases = json::array();
-  const int count = static_cast<int>(2 * o.pressures_MPa.size());
+  const int count = static_cast<int>(2 * o.pressures_MPa.size() * dirs.size());
   int index = 0;
-  for (double p : o.pressures_MPa)
-    for (bool usp : {false, true}) {
-      ++index;
-      const std::string name = case_name(p, usp);
-      const fs::path dir = fs::path(o.out_dir) / "cases" / name;
-      json scene = case_scene(o, opts, p, usp);
-      // Samples at sample_hz.
-      scene["output"]["every"] = std::max<std::int64_t>(1, std::llround(1.0 / (o.sample_hz * dem_dt * o.substeps)));
-      const std::string text = scene.dump(2) + "\n";
-      const fs::path scene_file = dir / "scene.json", summary_file = dir / "output" / "summary.json";
-      // A finished case is kept when its scene and its bed (bed.json's hash) are the same.
-      const bool same_scene = fs::exists(scene_file) && read_file(scene_file.string()) == text;
-      bool done = !o.fresh && same_scene && fs::exists(summary_file);
-      if (done) {
-        const json old = json::parse(read_file(summary_file.string()));
-        done = old.contains("saved_bed") && old["saved_bed"].is_object() && old["saved_bed"].value("bed_json_hash", "") == bed_hash;
-      }
-      if (!done) {
-        coupling::CoupledRunOptions co;
-        co.out_dir = (dir / "output").string();
-        co.resume_dir = (dir / "resume").string();
-        co.threads = o.threads;
-        co.should_stop = o.should_stop;
-        // No figures of another scene or bed may stand for this case; a stopped run of another
-        // scene cannot continue (a stopped run of this scene on another bed is refused by its
-        // journal, which holds the bed's hash: start it over).
-        fs::remove(summary_file);
-        if (o.fresh || !same_scene) fs::remove_all(co.resume_dir);
-        fs::create_directories(dir);
-        write_file_atomic(scene_file.string(), text);
-        co.on_progress = [&](std::int64_t, std::int64_t, double t, const char*) {
-          if (o.on_progress) o.on_progress(name, index, count, t, o.cycles / o.frequency_Hz);
-        };
-        try {
-          coupling::run_coupled_scene(scene, "", co);
-        } catch (const dem::BlowUpError& e) {
-          // A case whose run blows up (a body too fast, an overlap beyond the guard) does not
-          // stop the others; the report marks it failed and the next run tries it again. Any
-          // other error (the scene, the disk) stops the command.
-          write_file_atomic((dir / "error.txt").string(), std::string(e.what()) + "\n");
-          cases.push_back({{"name", name}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()}, {"error", e.what()}});
-          continue;
+  for (std::size_t k = 0; k < dirs.size(); ++k) {
+    PaperOptions ok = o;
+    ok.bed_dir = dirs[k];
+    const json& opts = metas[k].first.at("options");
+    const std::string& bed_hash = metas[k].second;
+    const double dem_dt = metas[k].first.at("report").at("time_step_s");
+    const fs::path base = k == 0 ? fs::path(o.out_dir) : fs::path(o.out_dir) / "replicas" / std::to_string(k);
+    for (double p : o.pressures_MPa)
+      for (bool usp : {false, true}) {
+        ++index;
+        const std::string name = case_name(p, usp);
+        const std::string label = k == 0 ? name : name + " (replica " + std::to_string(k) + ")";
+        const fs::path dir = base / "cases" / name;
+        json scene = case_scene(ok, opts, p, usp);
+        // Samples at sample_hz.
+        scene["output"]["every"] = std::max<std::int64_t>(1, std::llround(1.0 / (o.sample_hz * dem_dt * o.substeps)));
+        const std::string text = scene.dump(2) + "\n";
+        const fs::path scene_file = dir / "scene.json", summary_file = dir / "output" / "summary.json";
+        // A finished case is kept when its scene and its bed (bed.json's hash) are the same.
+        const bool same_scene = fs::exists(scene_file) && read_file(scene_file.string()) == text;
+        bool done = !o.fresh && same_scene && fs::exists(summary_file);
+        if (done) {
+          const json old = json::parse(read_file(summary_file.string()));
+          done = old.contains("saved_bed") && old["saved_bed"].is_object() && old["saved_bed"].value("bed_json_hash", "") == bed_hash;
         }
-        fs::remove(dir / "error.txt");
+        json entry{{"name", name}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()}, {"replica", k}, {"bed_dir", dirs[k]}};
+        if (!done) {
+          coupling::CoupledRunOptions co;
+          co.out_dir = (dir / "output").string();
+          co.resume_dir = (dir / "resume").string();
+          co.threads = o.threads;
+          co.should_stop = o.should_stop;
+          // No figures of another scene or bed may stand for this case; a stopped run of another
+          // scene cannot continue (a stopped run of this scene on another bed is refused by its
+          // journal, which holds the bed's hash: start it over).
+          fs::remove(summary_file);
+          if (o.fresh || !same_scene) fs::remove_all(co.resume_dir);
+          fs::create_directories(dir);
+          write_file_atomic(scene_file.string(), text);
+          co.on_progress = [&](std::int64_t, std::int64_t, double t, const char*) {
+            if (o.on_progress) o.on_progress(label, index, count, t, o.cycles / o.frequency_Hz);
+          };
+          try {
+            coupling::run_coupled_scene(scene, "", co);
+          } catch (const dem::BlowUpError& e) {
+            // A case whose run blows up (a body too fast, an overlap beyond the guard) does not
+            // stop the others; the report marks it failed and the next run tries it again. Any
+            // other error (the scene, the disk) stops the command.
+            write_file_atomic((dir / "error.txt").string(), std::string(e.what()) + "\n");
+            entry["error"] = e.what();
+            cases.push_back(entry);
+            continue;
+          }
+          fs::remove(dir / "error.txt");
+        }
+        entry["summary"] = json::parse(read_file(summary_file.string()));
+        cases.push_back(entry);
       }
-      cases.push_back({{"name", name}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()},
-                       {"summary", json::parse(read_file(summary_file.string()))}});
-    }
+  }
   bool any = false;
   for (const auto& c : cases) any = any || !c.contains("error");
   if (!any) throw std::runtime_error("paper: every case failed; the first: " + cases.front().at("error").get<std::string>());
@@ -236,11 +277,13 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     std::string error;  // a case that failed: no figures (NaN), its error instead
     std::vector<double> layer_mean;  // mean stone–stone contact force by depth under the sleeper at peak load, N
     std::vector<std::array<double, 2>> layer_depth;  // mm
+    int replica = 0;  // which packing of the bed (0: the first)
   };
   std::vector<Row> rows;
   for (const auto& c : cases) {
     if (c.contains("error")) {
-      rows.push_back({c.at("pressure_MPa"), c.at("usp"), NAN, NAN, NAN, NAN, NAN, {}, {}, {}, {}, c.at("error").get<std::string>(), {}, {}});
+      rows.push_back({c.at("pressure_MPa"), c.at("usp"), NAN, NAN, NAN, NAN, NAN, {}, {}, {}, {}, c.at("error").get<std::string>(), {}, {},
+                      c.value("replica", 0)});
       continue;
     }
     const json& sm = c.at("summary");
@@ -261,7 +304,68 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
         r.layer_mean.push_back(l.at("mean_N"));
         r.layer_depth.push_back({l.at("depth_mm")[0].get<double>(), l.at("depth_mm")[1].get<double>()});
       }
+    r.replica = c.value("replica", 0);
     rows.push_back(std::move(r));
+  }
+  // Several packings of the bed: each case's figures are their means over the beds (failed if it
+  // failed on any), the plots show the first bed's curves, and each bed's figures stay in
+  // `bed_rows` for the report.
+  int beds = 1;
+  for (const auto& r : rows) beds = std::max(beds, r.replica + 1);
+  const std::vector<Row> bed_rows = rows;
+  if (beds > 1) {
+    std::vector<Row> means;
+    for (const auto& first : bed_rows) {
+      if (first.replica != 0) continue;
+      std::vector<const Row*> all;
+      for (const auto& r : bed_rows)
+        if (std::abs(r.p - first.p) < 1e-9 && r.usp == first.usp) all.push_back(&r);
+      Row m = first;
+      if (static_cast<int>(all.size()) != beds) m.error = "not run on every bed";
+      for (const Row* r : all)
+        if (!r->error.empty()) m.error += (m.error.empty() ? "" : "; ") + std::string(r->replica ? "replica " + std::to_string(r->replica) : "the first bed") + ": " + r->error;
+      auto mean = [&](double Row::*field) {
+        double sum = 0;
+        for (const Row* r : all) sum += r->*field;
+        return m.error.empty() ? sum / static_cast<double>(all.size()) : NAN;
+      };
+      m.settlement_mm = mean(&Row::settlement_mm);
+      m.cmax = mean(&Row::cmax);
+      m.cmean = mean(&Row::cmean);
+      m.sleeper_acc = mean(&Row::sleeper_acc);
+      m.mismatch = NAN;  // the worst bed's: a chattering case on any bed is not sound
+      if (m.error.empty()) {
+        m.mismatch = 0;
+        for (const Row* r : all) m.mismatch = std::max(m.mismatch, r->mismatch);
+      }
+      using PointMap = std::map<std::string, double> Row::*;
+      for (PointMap acc : {&Row::point_acc, &Row::point_acc_raw}) {
+        std::map<std::string, double> avg;
+        for (const auto& [pt, v] : first.*acc) {
+          double sum = 0;
+          bool everywhere = true;
+          for (const Row* r : all) {
+            const auto it = (r->*acc).find(pt);
+            everywhere = everywhere && it != (r->*acc).end();
+            if (it != (r->*acc).end()) sum += it->second;
+          }
+          if (everywhere) avg[pt] = sum / static_cast<double>(all.size());
+        }
+        m.*acc = m.error.empty() ? avg : std::map<std::string, double>{};
+      }
+      bool layers = m.error.empty();
+      for (const Row* r : all) layers = layers && r->layer_mean.size() == first.layer_mean.size();
+      if (layers)
+        for (std::size_t l = 0; l < m.layer_mean.size(); ++l) {
+          double sum = 0;
+          for (const Row* r : all) sum += r->layer_mean[l];
+          m.layer_mean[l] = sum / static_cast<double>(all.size());
+        }
+      else
+        m.layer_mean.clear();
+      means.push_back(std::move(m));
+    }
+    rows = std::move(means);
   }
   auto find = [&](double p, bool usp) -> const Row* {
     for (const auto& r : rows)
@@ -270,6 +374,18 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   };
   // Per cent change from a to b; NaN (null in JSON, "–" in the report) where a is zero.
   auto change = [](double a, double b) { return std::abs(a) > 1e-12 ? 100.0 * (b - a) / std::abs(a) : NAN; };
+  // With several packings: each bed's per cent change from the case without the pad to the one
+  // with it, at pressure p.
+  auto bed_changes = [&](double p, double Row::*field) {
+    json per = json::array();
+    for (int k = 0; k < beds; ++k) {
+      const Row *a = nullptr, *b = nullptr;
+      for (const auto& r : bed_rows)
+        if (r.replica == k && std::abs(r.p - p) < 1e-9) (r.usp ? b : a) = &r;
+      per.push_back(a && b ? figure(change(a->*field, b->*field)) : json());
+    }
+    return per;
+  };
 
   // The findings.
   json findings = json::array();
@@ -280,6 +396,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       const Row *a = find(p, false), *b = find(p, true);
       const double red = -change(a->settlement_mm, b->settlement_mm);
       per.push_back({{"pressure_MPa", p}, {"reduction_percent", figure(red)}});
+      if (beds > 1) per.back()["per_bed_change_percent"] = bed_changes(p, &Row::settlement_mm);
       all = all && b->settlement_mm < a->settlement_mm;
     }
     findings.push_back({{"finding", "USP lowers settlement"}, {"reproduced", all}, {"per_pressure", per}});
@@ -291,6 +408,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       const Row *a = find(p, false), *b = find(p, true);
       per.push_back({{"pressure_MPa", p}, {"max_change_percent", figure(change(a->cmax, b->cmax))},
                      {"mean_change_percent", figure(change(a->cmean, b->cmean))}});
+      if (beds > 1) per.back()["per_bed_mean_change_percent"] = bed_changes(p, &Row::cmean);
       all = all && b->cmean > a->cmean;
     }
     findings.push_back({{"finding", "USP raises the sleeper-ballast contact count (mean)"}, {"reproduced", all}, {"per_pressure", per}});
@@ -565,6 +683,27 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   }
   // The exchange's soundness: the interface works of the two sides agree within a few per cent
   // when the staggered exchange is stable; far apart, the case's figures are not to be trusted.
+  if (beds > 1) {
+    md << "\n## Several packings\n\nEvery figure above is the mean over " << beds << " packings of the bed (the first, `" << o.bed_dir
+       << "`, and";
+    for (std::size_t k = 0; k < o.replicas.size(); ++k) md << (k ? ", `" : " `") << o.replicas[k] << "`";
+    md << "; the same build but for the seed); the findings are decided on the means. Each bed's own:\n\n| case |";
+    for (int k = 0; k < beds; ++k) md << (k ? " replica " + std::to_string(k) : std::string(" first bed")) << " |";
+    md << "\n|---|";
+    for (int k = 0; k < beds; ++k) md << "---|";
+    md << "\n";
+    for (const auto& m : rows) {
+      md << "| " << case_name(m.p, m.usp) << " |";
+      for (int k = 0; k < beds; ++k) {
+        const Row* r = nullptr;
+        for (const auto& b : bed_rows)
+          if (b.replica == k && std::abs(b.p - m.p) < 1e-9 && b.usp == m.usp) r = &b;
+        if (!r || !r->error.empty()) md << " failed |";
+        else md << " " << f(r->settlement_mm) << " mm, " << f(r->cmean, 3) << " contacts (max " << f(r->cmax) << ") |";
+      }
+      md << "\n";
+    }
+  }
   md << "\n## Soundness of each case\n\n| case | interface works apart |\n|---|---|\n";
   bool sound = true;
   for (const auto& r : rows) {
@@ -592,6 +731,10 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
               {"findings", findings},
               {"sound", sound},
               {"report", (out / "report.md").string()}};
+  if (beds > 1) {
+    result["replicas"] = o.replicas;
+    result["beds"] = beds;
+  }
   for (const auto& r : rows)
     result["cases"].push_back({{"name", case_name(r.p, r.usp)}, {"pressure_MPa", r.p}, {"usp", r.usp}, {"settlement_mm", figure(r.settlement_mm)},
                                {"contacts_max", figure(r.cmax)}, {"contacts_mean", figure(r.cmean)},
@@ -600,6 +743,16 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
                                {"point_peak_acceleration_unfiltered_m_s2", r.point_acc_raw},
                                {"contact_force_by_depth_N", r.layer_mean},
                                {"error", r.error.empty() ? json() : json(r.error)}});
+  if (beds > 1)
+    for (auto& c : result["cases"]) {
+      json per = json::array();
+      for (const auto& b : bed_rows)
+        if (std::abs(b.p - c["pressure_MPa"].get<double>()) < 1e-9 && b.usp == c["usp"].get<bool>())
+          per.push_back({{"replica", b.replica}, {"settlement_mm", figure(b.settlement_mm)}, {"contacts_mean", figure(b.cmean)},
+                         {"contacts_max", figure(b.cmax)}, {"interface_work_mismatch", figure(b.mismatch)},
+                         {"error", b.error.empty() ? json() : json(b.error)}});
+      c["per_bed"] = per;
+    }
   write_file_atomic((out / "paper.json").string(), result.dump(2) + "\n");
   return result;
 }

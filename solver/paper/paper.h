@@ -13,6 +13,11 @@ namespace bedtwin::paper {
 
 struct PaperOptions {
   std::string bed_dir;  // a saved bed (bedtwin bed build --out)
+  // Other packings of the same bed (built with the same options and another seed): every case
+  // runs on each as well (OUT/replicas/K/cases/NAME), and the report's figures and findings are
+  // the means over all the beds, with each bed's figures beside them (docs/paper.md "Several
+  // packings"). One packing of a small bed scatters by more than the pad or the load moves it.
+  std::vector<std::string> replicas;
   std::string out_dir;  // cases/NAME/ (scene.json, series.csv, summary.json), report.md, plots/, paper.json
   std::vector<double> pressures_MPa{15.0, 20.0, 25.0};
   double frequency_Hz = 2.0;  // [paper]
@@ -22,6 +27,10 @@ struct PaperOptions {
   double pad_thickness = 0.011;       // m [paper]
   int substeps = 1;                   // DEM steps per MFBD step
   int mesh_along = 8;                 // at least this many elements along the whole sleeper (see case_scene)
+  // No element of the sleeper's base (and so of its pad) longer or wider than this fraction of
+  // the bed's median stone size d50: a pad conforms to the stones under it only where its
+  // nodes resolve them (docs/paper.md "The pad's mesh"). 0: the sleeper's own mesh rule alone.
+  double element_d50 = 1.0;
   double sample_hz = 1000;            // series sampling
   // Point accelerations are low-passed here before their peaks are taken (0: not filtered): the
   // mean of a few stones still carries single knocks far above the load's harmonics.

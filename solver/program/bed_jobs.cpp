@@ -26,7 +26,8 @@ namespace {
 const std::set<std::string> kBedKeys = {"type", "name", "description", "bed"};
 const std::set<std::string> kBedRunKeys = {"type", "name", "description", "bed_job", "bed_dir", "loading", "sample_hz"};
 const std::set<std::string> kPaperKeys = {"type",     "name",         "description", "bed_job",   "bed_dir",  "pressures_MPa",
-                                          "cycles",   "frequency_Hz", "pad_model",   "substeps",  "sample_hz", "accel_lowpass_Hz"};
+                                          "cycles",   "frequency_Hz", "pad_model",   "substeps",  "sample_hz", "accel_lowpass_Hz",
+                                          "element_d50"};
 
 
 
@@ -100,6 +101,7 @@ paper::PaperOptions paper_options(const json& p) {
   number("frequency_Hz", po.frequency_Hz, 0.01, 30, "a frequency in [0.01, 30] Hz");
   number("sample_hz", po.sample_hz, 10, 20000, "a number from 10 to 20000");
   number("accel_lowpass_Hz", po.accel_lowpass_Hz, 0, 1e4, "a frequency in [0, 10000] Hz (0: unfiltered)");
+  number("element_d50", po.element_d50, 0, 10, "a fraction of the bed's median stone size in [0, 10] (0: the sleeper's own mesh rule)");
   if (p.contains("substeps")) {
     if (!p["substeps"].is_number_integer() || p["substeps"].get<int>() < 1 || p["substeps"].get<int>() > 100)
       throw ProgramError("substeps", "'substeps' must be an integer from 1 to 100");

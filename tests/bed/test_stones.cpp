@@ -230,6 +230,14 @@ TEST(Gradation, SampledStonesFollowTheTargetSieveCurve) {
   const auto s3 = bb::sample_gradation(user, t, 0.3, r3);
   EXPECT_LT(s3.max_deviation, 0.02);
   EXPECT_NEAR(bb::passing_at(user, std::sqrt(0.02 * 0.04)), 0.15, 1e-12);
+  // The size a fraction passes is its inverse: 15 % halfway in log d between 20 and 40 mm,
+  // 30 % at the 40 mm sieve, the median a fifth of the way in log d from 40 to 60 mm.
+  EXPECT_NEAR(bb::size_passing(user, 0.15), std::sqrt(0.02 * 0.04), 1e-15);
+  EXPECT_NEAR(bb::size_passing(user, 0.30), 0.04, 1e-15);
+  EXPECT_NEAR(bb::size_passing(user, 0.5), 0.04 * std::pow(1.5, 2.0 / 7.0), 1e-15);
+  EXPECT_NEAR(bb::passing_at(user, bb::size_passing(user, 0.77)), 0.77, 1e-12);
+  EXPECT_DOUBLE_EQ(bb::size_passing(user, 0.0), 0.02);
+  EXPECT_DOUBLE_EQ(bb::size_passing(user, 1.0), 0.06);
 }
 
 TEST(Gradation, BadCurvesAreRefusedNamingTheField) {

@@ -34,8 +34,9 @@ struct FakeCases {
     o.out_dir = (root / "out").string();
   }
   void add(double p, bool usp, double settlement_mm, double contacts_mean, std::array<double, 3> points, double mismatch = 0.01,
-           std::vector<double> layers = {}) {
-    const fs::path dir = root / "out" / "cases" / (std::to_string(static_cast<int>(p)) + (usp ? "-usp" : "-none"));
+           std::vector<double> layers = {}, int replica = 0) {
+    const fs::path base = replica ? root / "out" / "replicas" / std::to_string(replica) : root / "out";
+    const fs::path dir = base / "cases" / (std::to_string(static_cast<int>(p)) + (usp ? "-usp" : "-none"));
     fs::create_directories(dir / "output");
     json pts = json::array();
     const char* names[] = {"2", "3", "4"};
@@ -51,7 +52,7 @@ struct FakeCases {
     std::ofstream(dir / "output" / "summary.json") << s.dump();
     std::ofstream(dir / "output" / "series.csv") << "time_s,sleeper_settlement_m,sleeper_contacts\n0,0,0\n0.5," << 1e-3 * settlement_mm << ","
                                                  << contacts_mean << "\n";
-    cases.push_back({{"name", dir.filename().string()}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()}, {"summary", s}});
+    cases.push_back({{"name", dir.filename().string()}, {"pressure_MPa", p}, {"usp", usp}, {"dir", dir.string()}, {"summary", s}, {"replica", replica}});
   }
   ~FakeCases() { fs::remove_all(root); }
 };
@@ -196,4 +197,83 @@ TEST(Paper, AFailedCaseIsMarkedAndDecidesNothing) {
   EXPECT_NEAR(r["cases"][0]["settlement_mm"].get<double>(), 4.55 * std::pow(axle_weight(15) / axle_weight(20), 2.5), 1e-9);
   const std::string md = read_text(fs::path(fc.o.out_dir) / "report.md");
   EXPECT_NE(md.find("25MPa-none | **failed**: overlap beyond max_overlap_fraction at step 12"), std::string::npos);
+}
+
+TEST(Paper, SeveralPackingsAreDecidedOnTheirMeans) {
+  // Three packings: on the first the pad lowers the contact count, on the other two it raises
+  // it by 10 %; the mean (+5.6 %) decides, each bed's own change stays beside it. The settlement
+  // and the contacts of each case are the means over the beds, and one chattering bed makes its
+  // case unsound.
+  FakeCases fc("replicas");
+  fc.o.replicas = {(fc.root / "bed-8").string(), (fc.root / "bed-9").string()};
+  fc.o.pressures_MPa = {20.0, 25.0};
+  for (int k = 0; k < 3; ++k)
+    for (double p : {20.0, 25.0}) {
+      const double q = p / 20;
+      fc.add(p, false, (k + 1) * q, 30, {3 * q, 2 * q, 1 * q}, 0.01, {900, 300}, k);
+      fc.add(p, true, 0.9 * (k + 1) * q, k == 0 ? 29 : 33, {2 * q, 1.5 * q, 0.5 * q}, k == 2 && p == 25 ? 0.3 : 0.01, {800, 300}, k);
+    }
+  const json r = paper::write_paper_report(fc.o, fc.cases);
+  EXPECT_EQ(r["beds"], 3);
+  ASSERT_EQ(r["cases"].size(), 4u);
+  EXPECT_NEAR(r["cases"][0]["settlement_mm"].get<double>(), 2.0, 1e-12);
+  EXPECT_NEAR(r["cases"][1]["contacts_mean"].get<double>(), (29.0 + 33 + 33) / 3, 1e-12);
+  ASSERT_EQ(r["cases"][1]["per_bed"].size(), 3u);
+  EXPECT_NEAR(r["cases"][1]["per_bed"][0]["contacts_mean"].get<double>(), 29.0, 1e-12);
+  const json& contacts = r["findings"][1];
+  EXPECT_TRUE(contacts["reproduced"].get<bool>()) << contacts.dump();
+  EXPECT_NEAR(contacts["per_pressure"][0]["mean_change_percent"].get<double>(), 100.0 * (95.0 / 3 - 30) / 30, 1e-9);
+  EXPECT_NEAR(contacts["per_pressure"][0]["per_bed_mean_change_percent"][0].get<double>(), -100.0 / 30, 1e-9);
+  EXPECT_NEAR(contacts["per_pressure"][0]["per_bed_mean_change_percent"][2].get<double>(), 10.0, 1e-9);
+  EXPECT_NEAR(r["findings"][0]["per_pressure"][1]["reduction_percent"].get<double>(), 10.0, 1e-9);
+  EXPECT_FALSE(r["sound"].get<bool>());  // the third bed's 25 MPa pad case chattered
+  EXPECT_NEAR(r["cases"][3]["interface_work_mismatch"].get<double>(), 0.3, 1e-12);
+  const std::string md = read_text(fs::path(fc.o.out_dir) / "report.md");
+  EXPECT_NE(md.find("## Several packings"), std::string::npos);
+  EXPECT_NE(md.find("| 20MPa-usp | 0.9 mm, 29 contacts (max 34) | 1.8 mm, 33 contacts (max 38) |"), std::string::npos) << md;
+}
+
+TEST(Paper, ACaseFailedOnOnePackingIsFailedInTheMean) {
+  FakeCases fc("replica-failed");
+  fc.o.replicas = {(fc.root / "bed-8").string()};
+  fc.o.pressures_MPa = {20.0};
+  fc.add(20, false, 1.0, 30, {3, 2, 1});
+  fc.add(20, true, 0.9, 31, {2, 1.5, 0.5});
+  fc.add(20, false, 1.2, 30, {3, 2, 1}, 0.01, {}, 1);
+  fc.cases.push_back({{"name", "20-usp"}, {"pressure_MPa", 20.0}, {"usp", true}, {"dir", (fc.root / "x").string()},
+                      {"error", "overlap beyond max_overlap_fraction at step 12"}, {"replica", 1}});
+  const json r = paper::write_paper_report(fc.o, fc.cases);
+  EXPECT_EQ(r["cases"][1]["error"], "replica 1: overlap beyond max_overlap_fraction at step 12");
+  EXPECT_TRUE(r["cases"][1]["settlement_mm"].is_null());
+  EXPECT_NEAR(r["cases"][0]["settlement_mm"].get<double>(), 1.1, 1e-12);
+  EXPECT_FALSE(r["findings"][0]["reproduced"].get<bool>());
+  EXPECT_FALSE(r["sound"].get<bool>());
+}
+
+TEST(Paper, AReplicaMustBeAnotherPackingOfTheSameBed) {
+  FakeCases fc("replica-refused");
+  const json bed = json::parse(read_text(fs::path(fc.o.bed_dir) / "bed.json"));
+  auto replica = [&](const std::string& name, json options) {
+    const fs::path d = fc.root / name;
+    fs::create_directories(d);
+    json b = bed;
+    b["options"] = std::move(options);
+    std::ofstream(d / "bed.json") << b.dump();
+    return d.string();
+  };
+  auto error = [&](std::vector<std::string> replicas) {
+    paper::PaperOptions o = fc.o;
+    o.replicas = std::move(replicas);
+    try {
+      paper::run_paper(o);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  json other = bed["options"];
+  other["ballast"]["youngs_modulus_Pa"] = 2e8;
+  EXPECT_NE(error({replica("stiffer", other)}).find("replica '" + (fc.root / "stiffer").string() + "' was not built with the options"), std::string::npos);
+  EXPECT_NE(error({replica("same", bed["options"])}).find("is the same packing"), std::string::npos);
+  EXPECT_NE(error({(fc.root / "nothing").string()}).find("is not a saved bed"), std::string::npos);
 }
