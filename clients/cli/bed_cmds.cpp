@@ -574,12 +574,13 @@ int run_paper(Options& o) {
   }
   fmt::print("the study's cases on {} (load factor {:.4g}, {} cycles at {} Hz)\n", o.bed_dir, r["load_scale"].get<double>(),
              r["cycles"].get<double>(), r["frequency_Hz"].get<double>());
+  if (r.contains("beds")) fmt::print("  figures: means over {} packings of the bed (each bed's in the report)\n", r["beds"].get<int>());
   for (const auto& c : r["cases"]) {
     if (c["error"].is_string()) {
       fmt::print("  {:<12} FAILED: {}\n", c["name"].get<std::string>(), c["error"].get<std::string>());
       continue;
     }
-    fmt::print("  {:<12} settlement {:.3f} mm, contacts max {} mean {:.1f}, sleeper peak acceleration {:.3g} m/s²\n", c["name"].get<std::string>(),
+    fmt::print("  {:<12} settlement {:.3f} mm, contacts max {:.4g} mean {:.1f}, sleeper peak acceleration {:.3g} m/s²\n", c["name"].get<std::string>(),
                c["settlement_mm"].get<double>(), c["contacts_max"].get<double>(), c["contacts_mean"].get<double>(),
                c["sleeper_peak_acceleration_m_s2"].get<double>());
   }
@@ -601,13 +602,14 @@ int run_bed_info(const Options& o) {
   const json saved = read_json_file(o.bed_dir + "/bed.json");
   json out = saved["report"];
   out["reloaded_void_ratio_stones"] = v.void_ratio_stones;
+  out["reloaded_void_ratio_stones_resolved"] = v.stones_resolved();
+  out["reloaded_void_ratio_spheres"] = v.void_ratio_spheres;
   out["reloaded_stones"] = bed.sys->body_count();
   if (o.json_out) {
     std::cout << out.dump(2) << "\n";
     return 0;
   }
   print_bed(saved["report"]);
-  out["reloaded_void_ratio_spheres"] = v.void_ratio_spheres;
   fmt::print("  reloaded from the checkpoint: {} stones, void ratio (stones) {}, (sphere model) {:.3f}\n", bed.sys->body_count(),
              v.stones_resolved() ? fmt::format("{:.3f}", v.void_ratio_stones) : std::string("n/a"), v.void_ratio_spheres);
   return 0;

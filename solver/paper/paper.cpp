@@ -135,6 +135,9 @@ json case_scene(const PaperOptions& o, const json& bed_options, double pressure_
   };
   const int along = count(bo.section.sleeper_length, std::max(o.mesh_along, 2 * static_cast<int>(std::ceil(bo.section.sleeper_length / 0.325 - 1e-9))));
   const int across = count(bo.section.sleeper_width, 2);
+  if (along + along % 2 > 400 || across > 400)
+    throw std::invalid_argument("paper: element_d50 " + f(o.element_d50) + " asks for " + std::to_string(along + along % 2) + " × " +
+                                std::to_string(across) + " elements under the sleeper (at most 400 each way): a larger element_d50");
   json sleeper{{"mesh", {along + along % 2, across, 2}}, {"damping", {{"rayleigh_alpha", 20.0}, {"rayleigh_beta", 1e-5}}}, {"guided", true},
                {"pad", {{"model", usp ? o.pad_model : std::string("none")}, {"stiffness", s * o.pad_stiffness}, {"thickness", o.pad_thickness}}}};
   return json{{"name", "paper case " + case_name(pressure_MPa, usp)},
@@ -172,6 +175,9 @@ json run_paper(const PaperOptions& o) {
   if (!(o.cycles > 0 && o.cycles <= 1000)) throw std::invalid_argument("paper: cycles must be in (0, 1000]");
   if (!(o.sample_hz > 0)) throw std::invalid_argument("paper: sample_hz must be positive");
   if (o.pad_model != "springs" && o.pad_model != "hex8") throw std::invalid_argument("paper: pad model '" + o.pad_model + "' (accepted: springs, hex8)");
+  for (std::size_t i = 0; i < o.pressures_MPa.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (o.pressures_MPa[i] == o.pressures_MPa[j]) throw std::invalid_argument("paper: the pressure " + f(o.pressures_MPa[i]) + " MPa is listed twice");
   // The beds: the first, then its other packings, each the same build but for the seed.
   std::vector<std::string> dirs{o.bed_dir};
   dirs.insert(dirs.end(), o.replicas.begin(), o.replicas.end());
@@ -181,14 +187,21 @@ json run_paper(const PaperOptions& o) {
     options.erase("seed");
     return options;
   };
+  // What was done to a bed after it was built (further compaction, a stiffer modulus) and its
+  // step must match too.
+  auto history = [](const json& meta) {
+    const json& r = meta.at("report");
+    return json{{"preload_cycles", r.value("preload_cycles", json())}, {"stiffening", r.value("stiffening", json::array())},
+                {"time_step_s", r.value("time_step_s", json())}};
+  };
   for (std::size_t k = 1; k < metas.size(); ++k) {
-    const json& a = metas[0].first.at("options");
     const json& b = metas[k].first.at("options");
-    if (without_seed(a) != without_seed(b))
+    if (without_seed(metas[0].first.at("options")) != without_seed(b) || history(metas[0].first) != history(metas[k].first))
       throw std::invalid_argument("paper: replica '" + dirs[k] + "' was not built with the options of '" + o.bed_dir +
-                                  "' (only the seed may differ: it would not be another packing of the same bed)");
+                                  "', or was compacted or stiffened otherwise since (only the seed may differ: it would not be "
+                                  "another packing of the same bed)");
     for (std::size_t i = 0; i < k; ++i)
-      if (metas[i].second == metas[k].second || a.value("seed", json()) == b.value("seed", json()))
+      if (metas[i].second == metas[k].second || metas[i].first.at("options").value("seed", json()) == b.value("seed", json()))
         throw std::invalid_argument("paper: replica '" + dirs[k] + "' is the same packing as '" + dirs[i] + "' (the same seed)");
   }
   json cases = json::array();
@@ -681,8 +694,6 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     if (!tested) figs = "one load level in these cases (give two pressures or more)";
     md << "| " << fd.at("finding").get<std::string>() << " | " << (!tested ? "not tested" : fd.at("reproduced").get<bool>() ? "yes" : "**no**") << " | " << figs << " |\n";
   }
-  // The exchange's soundness: the interface works of the two sides agree within a few per cent
-  // when the staggered exchange is stable; far apart, the case's figures are not to be trusted.
   if (beds > 1) {
     md << "\n## Several packings\n\nEvery figure above is the mean over " << beds << " packings of the bed (the first, `" << o.bed_dir
        << "`, and";
@@ -704,6 +715,8 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
       md << "\n";
     }
   }
+  // The exchange's soundness: the interface works of the two sides agree within a few per cent
+  // when the staggered exchange is stable; far apart, the case's figures are not to be trusted.
   md << "\n## Soundness of each case\n\n| case | interface works apart |\n|---|---|\n";
   bool sound = true;
   for (const auto& r : rows) {

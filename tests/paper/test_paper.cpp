@@ -211,7 +211,7 @@ TEST(Paper, SeveralPackingsAreDecidedOnTheirMeans) {
     for (double p : {20.0, 25.0}) {
       const double q = p / 20;
       fc.add(p, false, (k + 1) * q, 30, {3 * q, 2 * q, 1 * q}, 0.01, {900, 300}, k);
-      fc.add(p, true, 0.9 * (k + 1) * q, k == 0 ? 29 : 33, {2 * q, 1.5 * q, 0.5 * q}, k == 2 && p == 25 ? 0.3 : 0.01, {800, 300}, k);
+      fc.add(p, true, 0.9 * (k + 1) * q, k == 0 ? 29 : 33, {2 * q, 1.5 * q, 0.5 * q}, k == 2 && p == 25 ? 0.12 : 0.01, {800, 300}, k);
     }
   const json r = paper::write_paper_report(fc.o, fc.cases);
   EXPECT_EQ(r["beds"], 3);
@@ -226,8 +226,10 @@ TEST(Paper, SeveralPackingsAreDecidedOnTheirMeans) {
   EXPECT_NEAR(contacts["per_pressure"][0]["per_bed_mean_change_percent"][0].get<double>(), -100.0 / 30, 1e-9);
   EXPECT_NEAR(contacts["per_pressure"][0]["per_bed_mean_change_percent"][2].get<double>(), 10.0, 1e-9);
   EXPECT_NEAR(r["findings"][0]["per_pressure"][1]["reduction_percent"].get<double>(), 10.0, 1e-9);
-  EXPECT_FALSE(r["sound"].get<bool>());  // the third bed's 25 MPa pad case chattered
-  EXPECT_NEAR(r["cases"][3]["interface_work_mismatch"].get<double>(), 0.3, 1e-12);
+  // The third bed's 25 MPa pad case chattered (12 %): the case is unsound, though the three
+  // beds' mean (4.7 %) is not above the 5 % bound.
+  EXPECT_FALSE(r["sound"].get<bool>());
+  EXPECT_NEAR(r["cases"][3]["interface_work_mismatch"].get<double>(), 0.12, 1e-12);
   const std::string md = read_text(fs::path(fc.o.out_dir) / "report.md");
   EXPECT_NE(md.find("## Several packings"), std::string::npos);
   EXPECT_NE(md.find("| 20MPa-usp | 0.9 mm, 29 contacts (max 34) | 1.8 mm, 33 contacts (max 38) |"), std::string::npos) << md;
@@ -247,7 +249,45 @@ TEST(Paper, ACaseFailedOnOnePackingIsFailedInTheMean) {
   EXPECT_TRUE(r["cases"][1]["settlement_mm"].is_null());
   EXPECT_NEAR(r["cases"][0]["settlement_mm"].get<double>(), 1.1, 1e-12);
   EXPECT_FALSE(r["findings"][0]["reproduced"].get<bool>());
-  EXPECT_FALSE(r["sound"].get<bool>());
+  const std::string md = read_text(fs::path(fc.o.out_dir) / "report.md");
+  EXPECT_NE(md.find("20MPa-usp | **failed**: replica 1: overlap"), std::string::npos) << md;
+}
+
+TEST(Paper, ACaseMissingOnOnePackingIsNotAveraged) {
+  FakeCases fc("replica-missing");
+  fc.o.replicas = {(fc.root / "bed-8").string()};
+  fc.o.pressures_MPa = {20.0};
+  fc.add(20, false, 1.0, 30, {3, 2, 1});
+  fc.add(20, true, 0.9, 31, {2, 1.5, 0.5});
+  fc.add(20, false, 1.2, 30, {3, 2, 1}, 0.01, {}, 1);
+  const json r = paper::write_paper_report(fc.o, fc.cases);
+  EXPECT_EQ(r["cases"][0]["error"], nullptr);
+  EXPECT_EQ(r["cases"][1]["error"], "not run on every bed");
+  EXPECT_TRUE(r["cases"][1]["contacts_mean"].is_null());
+}
+
+TEST(Paper, TheSleepersBaseElementsAreNoLargerThanTheMedianStone) {
+  // The suite's mini bed: d50 14.86 mm of its 10/14/20 mm curve; a 0.2 × 0.06 m sleeper base
+  // gets 14 × 5 elements (8 × 2 by the sleeper's own rule), the study's bed keeps its 16 along
+  // a 2.6 m sleeper only without the rule.
+  const json mini = json::parse(read_text(fs::path(BEDTWIN_SOURCE_DIR) / "tests/data/bed/mini-bed.json"));
+  const json options = bed::to_json(bed::bed_build_options_from_json(mini, "mini-bed.json"));
+  paper::PaperOptions o;
+  o.bed_dir = "/nowhere";
+  EXPECT_EQ(paper::case_scene(o, options, 20, true)["sleeper"]["mesh"], json::array({14, 5, 2}));
+  o.element_d50 = 0;
+  EXPECT_EQ(paper::case_scene(o, options, 20, true)["sleeper"]["mesh"], json::array({8, 2, 2}));
+  const json study = bed::to_json(bed::BedBuildOptions{});
+  EXPECT_EQ(paper::case_scene(o, study, 20, true)["sleeper"]["mesh"], json::array({16, 2, 2}));
+  o.element_d50 = 1;  // d50 40.6 mm: 2.6 m / 40.6 mm = 64.1, 0.30 m / 40.6 mm = 7.4
+  EXPECT_EQ(paper::case_scene(o, study, 20, true)["sleeper"]["mesh"], json::array({66, 8, 2}));
+  o.element_d50 = 0.05;  // 1281 elements along: refused, naming the option
+  try {
+    paper::case_scene(o, study, 20, true);
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("element_d50 0.05 asks for 1282 × 148 elements"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Paper, AReplicaMustBeAnotherPackingOfTheSameBed) {
@@ -275,5 +315,9 @@ TEST(Paper, AReplicaMustBeAnotherPackingOfTheSameBed) {
   other["ballast"]["youngs_modulus_Pa"] = 2e8;
   EXPECT_NE(error({replica("stiffer", other)}).find("replica '" + (fc.root / "stiffer").string() + "' was not built with the options"), std::string::npos);
   EXPECT_NE(error({replica("same", bed["options"])}).find("is the same packing"), std::string::npos);
+  json seed8 = bed["options"];
+  seed8["seed"] = 8;
+  const std::string a = replica("seed8", seed8), b = replica("seed8-again", seed8);
+  EXPECT_NE(error({a, b}).find("replica '" + b + "' is the same packing as '" + a + "'"), std::string::npos);
   EXPECT_NE(error({(fc.root / "nothing").string()}).find("is not a saved bed"), std::string::npos);
 }
