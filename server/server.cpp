@@ -823,6 +823,23 @@ void Server::register_methods() {
                        "program.bed_job");
       json out = prog;
       out["bed_dir"] = bed_folder(prog["bed_job"].get<std::int64_t>(), "program.bed_job");
+      // The study's cases may also run on other packings of the bed, named by their jobs.
+      if (type == "paper" && prog.contains("replica_dirs"))
+        throw RpcError(code::kInvalidProgram, "invalid_program", "program.replica_dirs: set by the server; name the beds by replica_bed_jobs",
+                       "program.replica_dirs");
+      if (type == "paper" && prog.contains("replica_bed_jobs")) {
+        const json& r = prog["replica_bed_jobs"];
+        if (!r.is_array() || r.empty() || r.size() > 5)
+          throw RpcError(code::kInvalidProgram, "invalid_program", "program.replica_bed_jobs: a list of one to five bed jobs",
+                         "program.replica_bed_jobs");
+        out["replica_dirs"] = json::array();
+        for (std::size_t i = 0; i < r.size(); ++i) {
+          const std::string field = "program.replica_bed_jobs[" + std::to_string(i) + "]";
+          if (!r[i].is_number_integer())
+            throw RpcError(code::kInvalidProgram, "invalid_program", field + ": expected the id of a job that built a bed", field);
+          out["replica_dirs"].push_back(bed_folder(r[i].get<std::int64_t>(), field));
+        }
+      }
       return out;
     }
     if (type == "coupled" && prog.contains("scene") && prog["scene"].is_object() && prog["scene"].contains("bed") &&

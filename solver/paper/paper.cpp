@@ -167,20 +167,10 @@ std::pair<json, std::string> read_bed_meta(const std::string& dir) {
 
 }  // namespace
 
-json run_paper(const PaperOptions& o) {
-  if (o.pressures_MPa.empty()) throw std::invalid_argument("paper: no pressures");
-  for (double p : o.pressures_MPa)
-    if (!(std::isfinite(p) && p > 0)) throw std::invalid_argument("paper: pressures must be positive");
-  if (!(o.frequency_Hz > 0 && o.frequency_Hz <= 30)) throw std::invalid_argument("paper: frequency must be in (0, 30] Hz");
-  if (!(o.cycles > 0 && o.cycles <= 1000)) throw std::invalid_argument("paper: cycles must be in (0, 1000]");
-  if (!(o.sample_hz > 0)) throw std::invalid_argument("paper: sample_hz must be positive");
-  if (o.pad_model != "springs" && o.pad_model != "hex8") throw std::invalid_argument("paper: pad model '" + o.pad_model + "' (accepted: springs, hex8)");
-  for (std::size_t i = 0; i < o.pressures_MPa.size(); ++i)
-    for (std::size_t j = 0; j < i; ++j)
-      if (o.pressures_MPa[i] == o.pressures_MPa[j]) throw std::invalid_argument("paper: the pressure " + f(o.pressures_MPa[i]) + " MPa is listed twice");
-  // The beds: the first, then its other packings, each the same build but for the seed.
-  std::vector<std::string> dirs{o.bed_dir};
-  dirs.insert(dirs.end(), o.replicas.begin(), o.replicas.end());
+void check_replicas(const std::string& bed_dir, const std::vector<std::string>& replicas) {
+  // Each the same build as the first bed but for the seed.
+  std::vector<std::string> dirs{bed_dir};
+  dirs.insert(dirs.end(), replicas.begin(), replicas.end());
   std::vector<std::pair<json, std::string>> metas;
   for (const auto& d : dirs) metas.push_back(read_bed_meta(d));
   auto without_seed = [](json options) {
@@ -197,13 +187,32 @@ json run_paper(const PaperOptions& o) {
   for (std::size_t k = 1; k < metas.size(); ++k) {
     const json& b = metas[k].first.at("options");
     if (without_seed(metas[0].first.at("options")) != without_seed(b) || history(metas[0].first) != history(metas[k].first))
-      throw std::invalid_argument("paper: replica '" + dirs[k] + "' was not built with the options of '" + o.bed_dir +
+      throw std::invalid_argument("paper: replica '" + dirs[k] + "' was not built with the options of '" + bed_dir +
                                   "', or was compacted or stiffened otherwise since (only the seed may differ: it would not be "
                                   "another packing of the same bed)");
     for (std::size_t i = 0; i < k; ++i)
       if (metas[i].second == metas[k].second || metas[i].first.at("options").value("seed", json()) == b.value("seed", json()))
         throw std::invalid_argument("paper: replica '" + dirs[k] + "' is the same packing as '" + dirs[i] + "' (the same seed)");
   }
+}
+
+json run_paper(const PaperOptions& o) {
+  if (o.pressures_MPa.empty()) throw std::invalid_argument("paper: no pressures");
+  for (double p : o.pressures_MPa)
+    if (!(std::isfinite(p) && p > 0)) throw std::invalid_argument("paper: pressures must be positive");
+  if (!(o.frequency_Hz > 0 && o.frequency_Hz <= 30)) throw std::invalid_argument("paper: frequency must be in (0, 30] Hz");
+  if (!(o.cycles > 0 && o.cycles <= 1000)) throw std::invalid_argument("paper: cycles must be in (0, 1000]");
+  if (!(o.sample_hz > 0)) throw std::invalid_argument("paper: sample_hz must be positive");
+  if (o.pad_model != "springs" && o.pad_model != "hex8") throw std::invalid_argument("paper: pad model '" + o.pad_model + "' (accepted: springs, hex8)");
+  for (std::size_t i = 0; i < o.pressures_MPa.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (o.pressures_MPa[i] == o.pressures_MPa[j]) throw std::invalid_argument("paper: the pressure " + f(o.pressures_MPa[i]) + " MPa is listed twice");
+  check_replicas(o.bed_dir, o.replicas);
+  // The beds: the first, then its other packings.
+  std::vector<std::string> dirs{o.bed_dir};
+  dirs.insert(dirs.end(), o.replicas.begin(), o.replicas.end());
+  std::vector<std::pair<json, std::string>> metas;
+  for (const auto& d : dirs) metas.push_back(read_bed_meta(d));
   json cases = json::array();
   const int count = static_cast<int>(2 * o.pressures_MPa.size() * dirs.size());
   int index = 0;

@@ -50,6 +50,11 @@ double load_scale(const nlohmann::json& bed_options);
 // The coupled scene of one case (docs/coupled-scene.md).
 nlohmann::json case_scene(const PaperOptions& o, const nlohmann::json& bed_options, double pressure_MPa, bool usp);
 
+// Refuses (std::invalid_argument, naming the folder) a replica that is not another packing of
+// the bed in `bed_dir`: other build options, compaction, stiffening or step, a seed another of the
+// beds has, or no saved bed at all. run_paper checks this first; a job checks it at submission.
+void check_replicas(const std::string& bed_dir, const std::vector<std::string>& replicas);
+
 // Runs the cases (those not yet finished), writes the report; returns paper.json's content.
 // Throws std::invalid_argument on bad options, and what the coupled runs throw.
 nlohmann::json run_paper(const PaperOptions& o);

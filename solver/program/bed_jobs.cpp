@@ -27,7 +27,7 @@ const std::set<std::string> kBedKeys = {"type", "name", "description", "bed"};
 const std::set<std::string> kBedRunKeys = {"type", "name", "description", "bed_job", "bed_dir", "loading", "sample_hz"};
 const std::set<std::string> kPaperKeys = {"type",     "name",         "description", "bed_job",   "bed_dir",  "pressures_MPa",
                                           "cycles",   "frequency_Hz", "pad_model",   "substeps",  "sample_hz", "accel_lowpass_Hz",
-                                          "element_d50"};
+                                          "element_d50", "replica_bed_jobs", "replica_dirs"};
 
 
 
@@ -48,6 +48,29 @@ fs::path bed_dir_of(const json& p, const std::string& base_dir) {
   if (dir.is_relative()) dir = fs::path(base_dir) / dir;
   if (!fs::exists(dir / "bed.json")) throw ProgramError("bed_job", "no built bed in '" + dir.string() + "' (bed.json missing)");
   return dir;
+}
+
+// The other packings of a paper program's bed (`replica_dirs`, which the server sets from
+// `replica_bed_jobs`), each checked to be another packing of the bed in `bed`.
+std::vector<std::string> replica_dirs_of(const json& p, const std::string& base_dir, const fs::path& bed) {
+  std::vector<std::string> out;
+  if (!p.contains("replica_dirs")) return out;
+  const json& r = p["replica_dirs"];
+  if (!r.is_array() || r.size() > 5) throw ProgramError("replica_bed_jobs", "'replica_bed_jobs' must list at most five bed jobs");
+  for (std::size_t i = 0; i < r.size(); ++i) {
+    const std::string field = "replica_bed_jobs[" + std::to_string(i) + "]";
+    if (!r[i].is_string()) throw ProgramError(field, "expected the folder the server gives for a bed job");
+    fs::path d = r[i].get<std::string>();
+    if (d.is_relative()) d = fs::path(base_dir) / d;
+    if (!fs::exists(d / "bed.json")) throw ProgramError(field, "no built bed in '" + d.string() + "' (bed.json missing)");
+    out.push_back(d.string());
+  }
+  try {
+    paper::check_replicas(bed.string(), out);
+  } catch (const std::invalid_argument& e) {
+    throw ProgramError("replica_bed_jobs", e.what());
+  }
+  return out;
 }
 
 loading::LoadingProgram loading_program(const json& p) {
@@ -122,6 +145,7 @@ paper::PaperOptions paper_options(const json& p) {
 int run_paper_job(const json& p, const WorkerOptions& o, const ProgramInfo& info, const std::string& text, const fs::path& dir) {
   paper::PaperOptions po = paper_options(p);
   po.bed_dir = bed_dir_of(p, o.base_dir).string();
+  po.replicas = replica_dirs_of(p, o.base_dir, po.bed_dir);
   po.out_dir = (dir / "report").string();
   po.threads = o.threads;
   po.fresh = o.fresh;
@@ -312,7 +336,8 @@ ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
     info.name = name_of(p, "the study's cases on bed " + doc.at("preset").at("name").get<std::string>());
     info.dt = doc.at("time_step_s").get<double>() * po.substeps;
     const double per_case = std::ceil(po.cycles / po.frequency_Hz / info.dt);
-    info.total_steps = static_cast<std::int64_t>(2 * po.pressures_MPa.size() * per_case);
+    const std::size_t beds = 1 + replica_dirs_of(p, base_dir, bdir).size();
+    info.total_steps = static_cast<std::int64_t>(2 * po.pressures_MPa.size() * beds * per_case);
     info.spheres = doc.at("report").at("spheres").get<int>();
     info.bodies = doc.at("report").at("stones").get<int>();
     return info;

@@ -134,6 +134,36 @@ class BedServiceTest(unittest.TestCase):
             self.assertIn("20MPa-usp", dom)
             self.assertEqual(len(re.findall(r'<img alt="(settlement|acceleration-depth)"', dom)), 2, dom[-3000:])
 
+            # The same cases on two packings of the bed: another bed job, the same build with the
+            # next seed, named by replica_bed_jobs; the figures are the two beds' means.
+            other = json.loads(json.dumps(build))
+            other["bed"]["seed"] = build["bed"].get("seed", 7) + 1
+            other["name"] = "mini bed, another packing"
+            oj = c.submit(other)
+            self.assertEqual(c.wait(oj["job_id"], timeout=600)["state"], "succeeded")
+            with self.assertRaises(RpcError) as e:
+                c.submit({**paper, "replica_dirs": ["/etc"]})
+            self.assertEqual(e.exception.data.get("field"), "program.replica_dirs")
+            with self.assertRaises(RpcError) as e:
+                c.submit({**paper, "replica_bed_jobs": [oj["job_id"], rj["job_id"]]})  # a bed_run job is no bed
+            self.assertEqual(e.exception.data.get("field"), "program.replica_bed_jobs[1]")
+            with self.assertRaises(RpcError) as e:
+                c.submit({**paper, "replica_bed_jobs": [job["job_id"]]})  # the bed itself: the same packing
+            self.assertEqual(e.exception.data.get("field"), "program.replica_bed_jobs")
+            self.assertIn("the same packing", e.exception.message)
+            two = c.submit({**paper, "name": "the study's cases on two packings", "replica_bed_jobs": [oj["job_id"]]})
+            done = c.wait(two["job_id"], timeout=300)
+            self.assertEqual(done["state"], "succeeded", done)
+            ts = c.results(two["job_id"])["summary"]
+            self.assertEqual(ts["beds"], 2)
+            for case, first in zip(ts["cases"], ps["cases"]):
+                per = case["per_bed"]
+                self.assertEqual(len(per), 2)
+                self.assertAlmostEqual(per[0]["settlement_mm"], first["settlement_mm"], places=9)  # the first bed's case again
+                self.assertAlmostEqual(case["settlement_mm"], (per[0]["settlement_mm"] + per[1]["settlement_mm"]) / 2, places=9)
+                self.assertNotAlmostEqual(per[0]["settlement_mm"], per[1]["settlement_mm"], places=6)  # another packing
+            self.assertIn("## Several packings", (self.srv.data / "runs" / str(two["job_id"]) / "report" / "report.md").read_text())
+
     def test_cancel_stops_a_build(self):
         # A bed build polls for the stop signal while it runs: cancelled within seconds, not at
         # the end of the build.
