@@ -2,7 +2,8 @@
 # The demo: the largest real pieces that exist, end to end through the service. The DEM
 # engine's verification report, then bedtwin-server on its embedded defaults (loopback, a free
 # port), a DEM program (400 clumps settling) and a coupled program (a flexible sleeper with its
-# pad on a bed), a ballast bed, a loading program and a flexible sleeper on it, the study's cases,
+# pad on a bed), a ballast bed, a loading program and a flexible sleeper on it, the study's cases
+# on it and on another packing of it,
 # and a bench3 bed with F3-F5 on three flexible sleepers, submitted over JSON-RPC with live progress, their results read back through the
 # protocol, a dashboard screenshot, and the server stopped cleanly.
 set -euo pipefail
@@ -115,19 +116,24 @@ print("  interface work DEM %.4g J, MFBD %.4g J; wall time DEM %.1f s, MFBD + co
     s["interface_work_dem_J"], s["interface_work_fe_J"], s["wall_split"]["dem_s"], 100 * s["wall_split"]["mfbd_and_coupling_fraction"]))' "$BJOB"
 echo "  ParaView: $DATA/runs/$FJOB/output/sleeper.pvd and particles.pvd"
 echo
-echo "-- the study's cases on that bed as one job, shortened (a paper program: 20 and 25 MPa, without and with the pad, one cycle at 10 Hz; docs/paper.md) --"
-/usr/bin/python3 -c 'import json, sys; json.dump({"type": "paper", "name": "the study'"'"'s cases on the demo bed, shortened", "bed_job": int(sys.argv[1]),
-  "pressures_MPa": [20, 25], "cycles": 1, "frequency_Hz": 10}, open(sys.argv[2], "w"))' "$BJOB" "$DATA/paper-$BJOB.json"
+echo "-- the study's cases on that bed and on another packing of it as one job, shortened (a paper program: 20 and 25 MPa, without and with the pad, one cycle at 10 Hz, on both beds; docs/paper.md) --"
+/usr/bin/python3 -c 'import json, sys; p = json.load(open(sys.argv[1])); p["bed"]["seed"] += 1; p["name"] += ", another packing"; json.dump(p, open(sys.argv[2], "w"))' \
+  examples/programs/bed-small.json "$DATA/bed-small-packing2.json"
+B2JOB_OUT="$("$BIN/bedtwin" submit "$DATA/bed-small-packing2.json" --watch)"
+B2JOB="$(echo "$B2JOB_OUT" | awk '/^job /{print $2; exit}')"
+/usr/bin/python3 -c 'import json, sys; json.dump({"type": "paper", "name": "the study'"'"'s cases on two packings of the demo bed, shortened", "bed_job": int(sys.argv[1]),
+  "replica_bed_jobs": [int(sys.argv[2])], "pressures_MPa": [20, 25], "cycles": 1, "frequency_Hz": 10}, open(sys.argv[3], "w"))' "$BJOB" "$B2JOB" "$DATA/paper-$BJOB.json"
 PJOB_OUT="$("$BIN/bedtwin" submit "$DATA/paper-$BJOB.json" --watch)"
 PJOB="$(echo "$PJOB_OUT" | awk '/^job /{print $2; exit}')"
 "$BIN/bedtwin" results "$PJOB" --json | /usr/bin/python3 -c '
 import json, sys
 s = json.load(sys.stdin)["summary"]
-print("  load factor %.4g on bed job %s; %d cases" % (s["load_scale"], s["bed"]["job"], len(s["cases"])))
+print("  load factor %.4g on bed job %s and its other packing, job %s; %d cases, each the mean of the two beds" % (s["load_scale"], s["bed"]["job"], sys.argv[1], len(s["cases"])))
 for c in s["cases"]:
-    print("    %-12s " % c["name"] + ("FAILED: %s" % c["error"] if c["error"] else "settlement %.3f mm, contacts max %d mean %.1f" % (c["settlement_mm"], c["contacts_max"], c["contacts_mean"])))
+    per = " (per bed: %s)" % " / ".join("%.3f mm, %.1f" % (b["settlement_mm"], b["contacts_mean"]) for b in c.get("per_bed", []) if b["settlement_mm"] is not None)
+    print("    %-12s " % c["name"] + ("FAILED: %s" % c["error"] if c["error"] else "settlement %.3f mm, contacts max %.1f mean %.1f" % (c["settlement_mm"], c["contacts_max"], c["contacts_mean"]) + per))
 for f in s["findings"]:
-    print("    %s: %s" % (f["finding"], "reproduced" if f["reproduced"] else "NOT reproduced"))'
+    print("    %s: %s" % (f["finding"], "reproduced" if f["reproduced"] else "NOT reproduced"))' "$B2JOB"
 echo "  report: $DATA/runs/$PJOB/report/report.md"
 echo
 echo "-- the three phased actuators: a small bench3 bed built as a job (examples/programs/bed-bench3-small.json), then F3-F5 on three flexible sleepers under rails (examples/programs/coupled-three-sleepers-on-bench3-small.json) --"

@@ -163,6 +163,8 @@ class BedServiceTest(unittest.TestCase):
                 self.assertAlmostEqual(case["settlement_mm"], (per[0]["settlement_mm"] + per[1]["settlement_mm"]) / 2, places=9)
                 self.assertNotAlmostEqual(per[0]["settlement_mm"], per[1]["settlement_mm"], places=6)  # another packing
             self.assertIn("## Several packings", (self.srv.data / "runs" / str(two["job_id"]) / "report" / "report.md").read_text())
+            dom = chromium("--dump-dom", f"http://127.0.0.1:{self.srv.http_port}/?job={two['job_id']}").stdout
+            self.assertIn("the mean over 2 packings of the bed", dom, dom[-3000:])
 
     def test_cancel_stops_a_build(self):
         # A bed build polls for the stop signal while it runs: cancelled within seconds, not at
