@@ -54,6 +54,9 @@ fs::path bed_dir_of(const json& p, const std::string& base_dir) {
 // `replica_bed_jobs`), each checked to be another packing of the bed in `bed`.
 std::vector<std::string> replica_dirs_of(const json& p, const std::string& base_dir, const fs::path& bed) {
   std::vector<std::string> out;
+  if (p.contains("replica_bed_jobs") && !p.contains("replica_dirs"))
+    throw ProgramError("replica_bed_jobs", "'replica_bed_jobs' needs the server, which sets replica_dirs from it; a local run names the folders in "
+                                           "replica_dirs");
   if (!p.contains("replica_dirs")) return out;
   const json& r = p["replica_dirs"];
   if (!r.is_array() || r.size() > 5) throw ProgramError("replica_bed_jobs", "'replica_bed_jobs' must list at most five bed jobs");
@@ -64,11 +67,12 @@ std::vector<std::string> replica_dirs_of(const json& p, const std::string& base_
     if (d.is_relative()) d = fs::path(base_dir) / d;
     if (!fs::exists(d / "bed.json")) throw ProgramError(field, "no built bed in '" + d.string() + "' (bed.json missing)");
     out.push_back(d.string());
-  }
-  try {
-    paper::check_replicas(bed.string(), out);
-  } catch (const std::invalid_argument& e) {
-    throw ProgramError("replica_bed_jobs", e.what());
+    // Each against the bed and the ones before it, so that the refusal names its place.
+    try {
+      paper::check_replicas(bed.string(), out);
+    } catch (const std::exception& e) {
+      throw ProgramError(field, e.what());
+    }
   }
   return out;
 }
@@ -169,16 +173,19 @@ int run_paper_job(const json& p, const WorkerOptions& o, const ProgramInfo& info
   summary["name"] = info.name;
   summary["code_version"] = kVersion;
   if (p.contains("bed_job")) summary["bed"]["job"] = p["bed_job"];
+  if (p.contains("replica_bed_jobs")) summary["replica_bed_jobs"] = p["replica_bed_jobs"];
   summary["files"] = {{"results", "results.h5"}, {"report", "report/report.md"}, {"paper", "report/paper.json"},
                       {"settlement_plot", "report/plots/settlement.png"}, {"acceleration_plot", "report/plots/acceleration-depth.png"}};
   // The cases' curves side by side on the first finished case's sample times (the cases share
-  // their program and sampling; a failed case's columns are NaN): settlement, contacts, load.
+  // their program and sampling; a failed case's columns are NaN): settlement, contacts, load. With
+  // several packings the curves are the first bed's (its own error decides), the table's means.
   const auto cols = coupling::coupled_series_columns();
   std::vector<std::vector<db::Series>> per_case;  // each case's columns (none for a failed case)
   std::vector<db::Series> series;
   for (const auto& c : r["cases"]) {
     const fs::path csv = fs::path(po.out_dir) / "cases" / c["name"].get<std::string>() / "output" / "series.csv";
-    per_case.push_back(c["error"].is_null() && fs::exists(csv) ? read_series_csv(csv, cols) : std::vector<db::Series>{});
+    const bool failed = c.contains("per_bed") ? !c["per_bed"][0]["error"].is_null() : !c["error"].is_null();
+    per_case.push_back(!failed && fs::exists(csv) ? read_series_csv(csv, cols) : std::vector<db::Series>{});
     if (series.empty() && !per_case.back().empty()) series.push_back({"time", "s", per_case.back()[0].values, {}});
   }
   if (series.empty()) series.push_back({"time", "s", {}, {}});

@@ -148,14 +148,17 @@ class BedServiceTest(unittest.TestCase):
                 c.submit({**paper, "replica_bed_jobs": [oj["job_id"], rj["job_id"]]})  # a bed_run job is no bed
             self.assertEqual(e.exception.data.get("field"), "program.replica_bed_jobs[1]")
             with self.assertRaises(RpcError) as e:
-                c.submit({**paper, "replica_bed_jobs": [job["job_id"]]})  # the bed itself: the same packing
-            self.assertEqual(e.exception.data.get("field"), "program.replica_bed_jobs")
+                c.submit({**paper, "replica_bed_jobs": [oj["job_id"], job["job_id"]]})  # the bed itself: the same packing
+            self.assertEqual(e.exception.data.get("field"), "program.replica_bed_jobs[1]")
             self.assertIn("the same packing", e.exception.message)
             two = c.submit({**paper, "name": "the study's cases on two packings", "replica_bed_jobs": [oj["job_id"]]})
             done = c.wait(two["job_id"], timeout=300)
             self.assertEqual(done["state"], "succeeded", done)
             ts = c.results(two["job_id"])["summary"]
             self.assertEqual(ts["beds"], 2)
+            self.assertEqual(ts["replica_bed_jobs"], [oj["job_id"]])
+            self.assertEqual(len(ts["cases"]), 2)
+            self.assertEqual(len(ps["cases"]), 2)
             for case, first in zip(ts["cases"], ps["cases"]):
                 per = case["per_bed"]
                 self.assertEqual(len(per), 2)
