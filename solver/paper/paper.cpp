@@ -396,14 +396,18 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   };
   // Per cent change from a to b; NaN (null in JSON, "–" in the report) where a is zero.
   auto change = [](double a, double b) { return std::abs(a) > 1e-12 ? 100.0 * (b - a) / std::abs(a) : NAN; };
+  // Bed k's own row of a case (nullptr: not run there).
+  auto bed_row = [&](int k, double p, bool usp) -> const Row* {
+    for (const auto& r : bed_rows)
+      if (r.replica == k && std::abs(r.p - p) < 1e-9 && r.usp == usp) return &r;
+    return nullptr;
+  };
   // With several packings: each bed's per cent change from the case without the pad to the one
   // with it, at pressure p.
   auto bed_changes = [&](double p, double Row::*field) {
     json per = json::array();
     for (int k = 0; k < beds; ++k) {
-      const Row *a = nullptr, *b = nullptr;
-      for (const auto& r : bed_rows)
-        if (r.replica == k && std::abs(r.p - p) < 1e-9) (r.usp ? b : a) = &r;
+      const Row *a = bed_row(k, p, false), *b = bed_row(k, p, true);
       per.push_back(a && b ? figure(change(a->*field, b->*field)) : json());
     }
     return per;
@@ -715,9 +719,7 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
     for (const auto& m : rows) {
       md << "| " << case_name(m.p, m.usp) << " |";
       for (int k = 0; k < beds; ++k) {
-        const Row* r = nullptr;
-        for (const auto& b : bed_rows)
-          if (b.replica == k && std::abs(b.p - m.p) < 1e-9 && b.usp == m.usp) r = &b;
+        const Row* r = bed_row(k, m.p, m.usp);
         if (!r || !r->error.empty()) md << " failed |";
         else md << " " << f(r->settlement_mm) << " mm, " << f(r->cmean, 3) << " contacts (max " << f(r->cmax) << ") |";
       }
@@ -768,11 +770,11 @@ json write_paper_report(const PaperOptions& o, const json& cases) {
   if (beds > 1)
     for (auto& c : result["cases"]) {
       json per = json::array();
-      for (const auto& b : bed_rows)
-        if (std::abs(b.p - c["pressure_MPa"].get<double>()) < 1e-9 && b.usp == c["usp"].get<bool>())
-          per.push_back({{"replica", b.replica}, {"settlement_mm", figure(b.settlement_mm)}, {"contacts_mean", figure(b.cmean)},
-                         {"contacts_max", figure(b.cmax)}, {"interface_work_mismatch", figure(b.mismatch)},
-                         {"error", b.error.empty() ? json() : json(b.error)}});
+      for (int k = 0; k < beds; ++k)
+        if (const Row* b = bed_row(k, c["pressure_MPa"].get<double>(), c["usp"].get<bool>()))
+          per.push_back({{"replica", b->replica}, {"settlement_mm", figure(b->settlement_mm)}, {"contacts_mean", figure(b->cmean)},
+                         {"contacts_max", figure(b->cmax)}, {"interface_work_mismatch", figure(b->mismatch)},
+                         {"error", b->error.empty() ? json() : json(b->error)}});
       c["per_bed"] = per;
     }
   write_file_atomic((out / "paper.json").string(), result.dump(2) + "\n");
