@@ -179,9 +179,18 @@ void check_replicas(const std::string& bed_dir, const std::vector<std::string>& 
   };
   // What was done to a bed after it was built (further compaction, a stiffer modulus) and its
   // step must match too.
+  // A stiffening's settings, not what it measured on that packing (its rise, energy, void
+  // ratios, wall time differ from bed to bed).
   auto history = [](const json& meta) {
     const json& r = meta.at("report");
-    return json{{"preload_cycles", r.value("preload_cycles", json())}, {"stiffening", r.value("stiffening", json::array())},
+    json stiffening = json::array();
+    for (const json& st : r.value("stiffening", json::array())) {
+      json settings;
+      for (const char* k : {"from_Pa", "to_Pa", "ramp_s", "settle_s", "stages", "time_step_s"})
+        settings[k] = st.value(k, json());
+      stiffening.push_back(settings);
+    }
+    return json{{"preload_cycles", r.value("preload_cycles", json())}, {"stiffening", stiffening},
                 {"time_step_s", r.value("time_step_s", json())}};
   };
   for (std::size_t k = 1; k < metas.size(); ++k) {

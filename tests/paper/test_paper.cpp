@@ -321,3 +321,32 @@ TEST(Paper, AReplicaMustBeAnotherPackingOfTheSameBed) {
   EXPECT_NE(error({a, b}).find("replica '" + b + "' is the same packing as '" + a + "'"), std::string::npos);
   EXPECT_NE(error({(fc.root / "nothing").string()}).find("is not a saved bed"), std::string::npos);
 }
+
+TEST(Paper, PackingsStiffenedAlikeAreReplicasWhateverTheStiffeningMeasuredOnEach) {
+  // `bed stiffen` records its settings and what it measured on that packing (the sleeper's
+  // rise, the energy left, void ratios, wall time); only the settings must match.
+  FakeCases fc("replica-stiffened");
+  auto stiffened = [&](const std::string& name, int seed, double to_pa, double rise_mm, double wall_s) {
+    const fs::path d = fc.root / name;
+    fs::create_directories(d);
+    json b = json::parse(read_text(fs::path(fc.o.bed_dir) / "bed.json"));
+    b["options"]["seed"] = seed;
+    b["report"]["stiffening"] = json::array({{{"from_Pa", 1e8}, {"to_Pa", to_pa}, {"ramp_s", 0.05}, {"settle_s", 0.1}, {"stages", 20},
+                                              {"time_step_s", {1.6e-5, 1.6e-5 * std::sqrt(1e8 / to_pa)}}, {"sleeper_rise_mm", rise_mm},
+                                              {"kinetic_J_per_stone", 1e-3 * rise_mm}, {"void_ratio_spheres", {0.6, 0.6 + rise_mm}},
+                                              {"wall_s", wall_s}}});
+    std::ofstream(d / "bed.json") << b.dump();
+    return d.string();
+  };
+  const std::string first = stiffened("first", 7, 5e9, 0.44, 29.7);
+  const std::string b8 = stiffened("seed8", 8, 5e9, 0.43, 30.5), b9 = stiffened("seed9", 9, 5e9, 0.43, 32.4);
+  EXPECT_NO_THROW(paper::check_replicas(first, {b8, b9}));
+  const std::string softer = stiffened("softer", 10, 2e9, 0.44, 29.7);
+  try {
+    paper::check_replicas(first, {b8, softer});
+    ADD_FAILURE() << "a packing stiffened to another modulus was taken as a replica";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("replica '" + softer + "' was not built with the options"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(paper::check_replicas(fc.o.bed_dir, {b8}), std::invalid_argument);  // stiffened against not
+}
