@@ -99,7 +99,8 @@ std::vector<std::string> exchange_warnings(double work_dem, double work_fe, doub
 double CoupledSummary::interface_exchange_error() const { return exchange_error(work_dem, work_fe, work_exchanged); }
 
 std::vector<std::string> CoupledSummary::warnings() const {
-  std::vector<std::string> w = exchange_warnings(work_dem, work_fe, work_exchanged);
+  std::vector<std::string> w = setup_warnings;
+  for (std::string& x : exchange_warnings(work_dem, work_fe, work_exchanged)) w.push_back(std::move(x));
   // The other flexible sleepers' exchanges, each named.
   for (const auto& sl : sleepers.is_array() ? sleepers : json::array()) {
     if (!sl.value("main", false))
@@ -712,6 +713,21 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   const int sleeper_nodes = static_cast<int>(mesh.nodes.size());  // the sleeper's and a bonded pad's
   std::optional<mfbd::SprungPad> sprung;
   if (pad_model == "springs") sprung = mfbd::split_pad(mesh, g, pad);
+  if (sprung && from_saved) {
+    // The sprung pad's light layer nodes chatter against single stones once its elements are
+    // much smaller than the stones (measured: kSprungPadLeastElementD50).
+    const double d50 = bed::size_passing(saved_options.curve, 0.5);
+    const double along = g.length / g.nx, across = g.bottom_width_centre / g.ny, size = std::sqrt(along * across);
+    if (size < kSprungPadLeastElementD50 * d50) {
+      std::ostringstream os;
+      os.precision(3);
+      os << "the sprung pad's elements (" << 1e3 * along << " × " << 1e3 * across << " mm, sleeper.mesh) are smaller than "
+         << kSprungPadLeastElementD50 << " of the bed's median stone size (" << 1e3 * d50
+         << " mm): pads this fine were measured to chatter against single stones (works 9–25 % apart; docs/paper.md "
+            "\"The pad's mesh\"); use fewer elements across the base";
+      sum.setup_warnings.push_back(os.str());
+    }
+  }
   std::vector<int> bottom_nodes, top_centre;  // bottom: the sleeper's (over a sprung pad, not the pad's copies)
   for (int i = 0; i < sleeper_nodes; ++i)
     if (std::abs(mesh.nodes[i].z()) < 1e-12) bottom_nodes.push_back(i);

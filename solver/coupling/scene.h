@@ -102,11 +102,19 @@ struct CoupledSummary {
   double interface_mismatch() const;
   // |W_dem − W_fe| over the largest of the net works and the work exchanged.
   double interface_exchange_error() const;
-  // Empty when the exchange error is within kChatterExchangeError; else what it means and what to
-  // change. Also in to_json() as "warnings".
+  // What the scene's set-up found doubtful before the run (a sprung pad meshed finer than half
+  // the bed's median stone); part of warnings().
+  std::vector<std::string> setup_warnings;
+  // Empty when the exchange error is within kChatterExchangeError and the set-up found nothing;
+  // else what it means and what to change. Also in to_json() as "warnings".
   std::vector<std::string> warnings() const;
   nlohmann::json to_json() const;
 };
+
+// A sprung pad whose base elements are smaller than this share of the bed's median stone size
+// (the geometric mean of an element's length and width) chattered on the mini bed: 0.52 × 0.50
+// of a d50 ran sound, 0.42 × 0.50 and 0.28 × 0.34 did not (docs/paper.md "The pad's mesh").
+inline constexpr double kSprungPadLeastElementD50 = 0.5;
 
 // The net interface works of a sound staggered exchange agree to a few per cent (docs/mfbd.md).
 inline constexpr double kSoundInterfaceMismatch = 0.05;

@@ -167,6 +167,15 @@ std::pair<json, std::string> read_bed_meta(const std::string& dir) {
 
 }  // namespace
 
+std::string element_d50_refusal(const PaperOptions& o) {
+  if (o.pad_model != "springs" || !(o.element_d50 > 0 && o.element_d50 < coupling::kSprungPadLeastElementD50)) return {};
+  std::ostringstream os;
+  os << "element_d50 " << o.element_d50 << " would mesh the sprung pad finer than " << coupling::kSprungPadLeastElementD50
+     << " of the median stone, where it was measured to chatter against single stones (docs/paper.md \"The pad's mesh\"): "
+     << coupling::kSprungPadLeastElementD50 << " or more (0: the sleeper's own mesh rule)";
+  return os.str();
+}
+
 void check_replicas(const std::string& bed_dir, const std::vector<std::string>& replicas) {
   // Each the same build as the first bed but for the seed.
   std::vector<std::string> dirs{bed_dir};
@@ -213,6 +222,7 @@ json run_paper(const PaperOptions& o) {
   if (!(o.cycles > 0 && o.cycles <= 1000)) throw std::invalid_argument("paper: cycles must be in (0, 1000]");
   if (!(o.sample_hz > 0)) throw std::invalid_argument("paper: sample_hz must be positive");
   if (o.pad_model != "springs" && o.pad_model != "hex8") throw std::invalid_argument("paper: pad model '" + o.pad_model + "' (accepted: springs, hex8)");
+  if (const std::string why = element_d50_refusal(o); !why.empty()) throw std::invalid_argument("paper: " + why);
   for (std::size_t i = 0; i < o.pressures_MPa.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (o.pressures_MPa[i] == o.pressures_MPa[j]) throw std::invalid_argument("paper: the pressure " + f(o.pressures_MPa[i]) + " MPa is listed twice");

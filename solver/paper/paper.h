@@ -50,6 +50,11 @@ double load_scale(const nlohmann::json& bed_options);
 // The coupled scene of one case (docs/coupled-scene.md).
 nlohmann::json case_scene(const PaperOptions& o, const nlohmann::json& bed_options, double pressure_MPa, bool usp);
 
+// Why element_d50 cannot be run with the sprung pad (empty when it can): finer than
+// coupling::kSprungPadLeastElementD50 of a median stone the pad chatters. run_paper refuses it; a
+// job at submission.
+std::string element_d50_refusal(const PaperOptions& o);
+
 // Refuses (std::invalid_argument, naming the folder) a replica that is not another packing of
 // the bed in `bed_dir`: other build options, compaction, stiffening or step, a seed another of the
 // beds has, or no saved bed at all. run_paper checks this first; a job checks it at submission.

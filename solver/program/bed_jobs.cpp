@@ -139,6 +139,7 @@ paper::PaperOptions paper_options(const json& p) {
       throw ProgramError("pad_model", "'pad_model' must be \"springs\" (the study's joint) or \"hex8\" (bonded)");
     po.pad_model = p["pad_model"].get<std::string>();
   }
+  if (const std::string why = paper::element_d50_refusal(po); !why.empty()) throw ProgramError("element_d50", why);
   return po;
 }
 

@@ -151,6 +151,10 @@ class BedServiceTest(unittest.TestCase):
                 c.submit({**paper, "replica_bed_jobs": [oj["job_id"], job["job_id"]]})  # the bed itself: the same packing
             self.assertEqual(e.exception.data.get("field"), "program.replica_bed_jobs[1]")
             self.assertIn("the same packing", e.exception.message)
+            with self.assertRaises(RpcError) as e:
+                c.submit({**paper, "element_d50": 0.4})  # a sprung pad this fine chatters
+            self.assertEqual(e.exception.data.get("field"), "program.element_d50")
+            self.assertIn("chatter", e.exception.message)
             two = c.submit({**paper, "name": "the study's cases on two packings", "replica_bed_jobs": [oj["job_id"]]})
             done = c.wait(two["job_id"], timeout=300)
             self.assertEqual(done["state"], "succeeded", done)

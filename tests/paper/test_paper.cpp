@@ -290,6 +290,27 @@ TEST(Paper, TheSleepersBaseElementsAreNoLargerThanTheMedianStone) {
   }
 }
 
+TEST(Paper, ASprungPadFinerThanHalfAMedianStoneIsRefused) {
+  // Measured on the mini bed: 0.52 × 0.50 of a d50 ran sound, 0.42 × 0.50 chattered.
+  FakeCases fc("pad-too-fine");
+  fc.o.element_d50 = 0.4;
+  EXPECT_NE(paper::element_d50_refusal(fc.o).find("element_d50 0.4 would mesh the sprung pad finer than 0.5 of the median stone"),
+            std::string::npos);
+  try {
+    paper::run_paper(fc.o);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("paper: element_d50 0.4"), std::string::npos) << e.what();
+  }
+  for (double ok : {0.0, 0.5, 1.0}) {
+    fc.o.element_d50 = ok;
+    EXPECT_EQ(paper::element_d50_refusal(fc.o), "") << ok;
+  }
+  fc.o.element_d50 = 0.4;
+  fc.o.pad_model = "hex8";  // the bonded pad has no light layer on springs
+  EXPECT_EQ(paper::element_d50_refusal(fc.o), "");
+}
+
 TEST(Paper, AReplicaMustBeAnotherPackingOfTheSameBed) {
   FakeCases fc("replica-refused");
   const json bed = json::parse(read_text(fs::path(fc.o.bed_dir) / "bed.json"));
