@@ -717,7 +717,7 @@ std::function<int()> add_bed_commands(CLI::App& app) {
   pap->add_option("--frequency", o->paper.frequency_Hz, "Loading frequency, Hz")->check(CLI::Range(0.01, 30.0))->capture_default_str();
   pap->add_option("--pad-model", o->paper.pad_model, "The USP: springs (the study's joint) or hex8 (bonded)")->check(CLI::IsMember({"springs", "hex8"}))->capture_default_str();
   pap->add_option("--substeps", o->paper.substeps, "DEM steps per MFBD step")->check(CLI::Range(1, 100))->capture_default_str();
-  pap->add_option("--element-d50", o->paper.element_d50, "No element of the sleeper's base (and its pad) longer or wider than this × the bed's median stone size; 0: the sleeper's own mesh rule; under 0.5 refused with the sprung pad (it chatters)")->check(CLI::Range(0.0, 10.0))->capture_default_str();
+  pap->add_option("--element-d50", o->paper.element_d50, "No element of the sleeper's base (and its pad) longer or wider than this × the bed's median stone size; 0: the sleeper's own mesh rule; a sprung pad meshed finer than half a median stone is refused (it chatters)")->check(CLI::Range(0.0, 10.0))->capture_default_str();
   pap->add_option("--sample-hz", o->paper.sample_hz, "Series sampling rate")->check(CLI::Range(1.0, 1e6))->capture_default_str();
   pap->add_option("--accel-lowpass", o->paper.accel_lowpass_Hz, "Low-pass (Hz) on the monitoring points' accelerations before their peaks; 0: unfiltered")->check(CLI::Range(0.0, 1e5))->capture_default_str();
   pap->add_option("--threads", o->threads, "DEM threads (0: all cores; results do not depend on it)")->check(CLI::Range(0, 1024));

@@ -724,7 +724,8 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       os << "the sprung pad's elements (" << 1e3 * along << " × " << 1e3 * across << " mm, sleeper.mesh) are smaller than "
          << kSprungPadLeastElementD50 << " of the bed's median stone size (" << 1e3 * d50
          << " mm): pads this fine were measured to chatter against single stones (works 9–25 % apart; docs/paper.md "
-            "\"The pad's mesh\"); use fewer elements across the base";
+            "\"The pad's mesh\"; measured on near-square elements); use fewer elements along or across the base "
+            "(sleeper.mesh[0], [1])";
       sum.setup_warnings.push_back(os.str());
     }
   }

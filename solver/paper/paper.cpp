@@ -118,10 +118,7 @@ double load_scale(const json& bed_options) {
   return area * std::min(1.0, o.ballast.youngs_modulus / 5e8);
 }
 
-json case_scene(const PaperOptions& o, const json& bed_options, double pressure_MPa, bool usp) {
-  const double s = load_scale(bed_options);
-  const loading::Calibration cal;
-  const double A0 = s * cal.force_for_pressure(pressure_MPa, "pressures");
+std::array<int, 2> case_mesh(const PaperOptions& o, const json& bed_options) {
   const bed::BedBuildOptions bo = bed::bed_build_options_from_json(bed_options, "bed options");
   // The sleeper's mesh: along its whole length at least mesh_along elements and no longer than
   // 0.1625 m (16 on the study's 2.6 m sleeper: a node within 0.1 m of each rail seat), an even
@@ -138,7 +135,16 @@ json case_scene(const PaperOptions& o, const json& bed_options, double pressure_
   if (along + along % 2 > 400 || across > 400)
     throw std::invalid_argument("paper: element_d50 " + f(o.element_d50) + " asks for " + std::to_string(along + along % 2) + " × " +
                                 std::to_string(across) + " elements under the sleeper (at most 400 each way): a larger element_d50");
-  json sleeper{{"mesh", {along + along % 2, across, 2}}, {"damping", {{"rayleigh_alpha", 20.0}, {"rayleigh_beta", 1e-5}}}, {"guided", true},
+  return {along + along % 2, across};
+}
+
+json case_scene(const PaperOptions& o, const json& bed_options, double pressure_MPa, bool usp) {
+  const double s = load_scale(bed_options);
+  const loading::Calibration cal;
+  const double A0 = s * cal.force_for_pressure(pressure_MPa, "pressures");
+  const bed::BedBuildOptions bo = bed::bed_build_options_from_json(bed_options, "bed options");
+  const auto [along, across] = case_mesh(o, bed_options);
+  json sleeper{{"mesh", {along, across, 2}}, {"damping", {{"rayleigh_alpha", 20.0}, {"rayleigh_beta", 1e-5}}}, {"guided", true},
                {"pad", {{"model", usp ? o.pad_model : std::string("none")}, {"stiffness", s * o.pad_stiffness}, {"thickness", o.pad_thickness}}}};
   return json{{"name", "paper case " + case_name(pressure_MPa, usp)},
               {"description", "The study's case at " + f(pressure_MPa) + " MPa " + (usp ? "with" : "without") +
@@ -167,12 +173,26 @@ std::pair<json, std::string> read_bed_meta(const std::string& dir) {
 
 }  // namespace
 
-std::string element_d50_refusal(const PaperOptions& o) {
-  if (o.pad_model != "springs" || !(o.element_d50 > 0 && o.element_d50 < coupling::kSprungPadLeastElementD50)) return {};
+std::string element_d50_refusal(const PaperOptions& o, const json& bed_options) {
+  const bed::BedBuildOptions bo = bed::bed_build_options_from_json(bed_options, "bed options");
+  std::array<int, 2> mesh{};
+  try {
+    mesh = case_mesh(o, bed_options);
+  } catch (const std::invalid_argument& e) {  // too many elements: that is the reason then
+    const std::string w = e.what();
+    return w.rfind("paper: ", 0) == 0 ? w.substr(7) : w;
+  }
+  if (o.pad_model != "springs") return {};
+  const auto [along, across] = mesh;
+  const double d50 = bed::size_passing(bo.curve, 0.5);
+  const double a = bo.section.sleeper_length / along, b = bo.section.sleeper_width / across;
+  if (!(std::sqrt(a * b) < coupling::kSprungPadLeastElementD50 * d50)) return {};
   std::ostringstream os;
-  os << "element_d50 " << o.element_d50 << " would mesh the sprung pad finer than " << coupling::kSprungPadLeastElementD50
-     << " of the median stone, where it was measured to chatter against single stones (docs/paper.md \"The pad's mesh\"): "
-     << coupling::kSprungPadLeastElementD50 << " or more (0: the sleeper's own mesh rule)";
+  os.precision(3);
+  os << "element_d50 " << o.element_d50 << " meshes the sleeper's base in " << along << " × " << across << " elements of " << 1e3 * a
+     << " × " << 1e3 * b << " mm, smaller than " << coupling::kSprungPadLeastElementD50 << " of the bed's median stone size ("
+     << 1e3 * d50 << " mm; by the geometric mean of length and width), where the sprung pad was measured to chatter against single "
+        "stones (docs/paper.md \"The pad's mesh\"): a larger element_d50 (0: the sleeper's own mesh rule)";
   return os.str();
 }
 
@@ -222,7 +242,6 @@ json run_paper(const PaperOptions& o) {
   if (!(o.cycles > 0 && o.cycles <= 1000)) throw std::invalid_argument("paper: cycles must be in (0, 1000]");
   if (!(o.sample_hz > 0)) throw std::invalid_argument("paper: sample_hz must be positive");
   if (o.pad_model != "springs" && o.pad_model != "hex8") throw std::invalid_argument("paper: pad model '" + o.pad_model + "' (accepted: springs, hex8)");
-  if (const std::string why = element_d50_refusal(o); !why.empty()) throw std::invalid_argument("paper: " + why);
   for (std::size_t i = 0; i < o.pressures_MPa.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (o.pressures_MPa[i] == o.pressures_MPa[j]) throw std::invalid_argument("paper: the pressure " + f(o.pressures_MPa[i]) + " MPa is listed twice");
@@ -232,6 +251,9 @@ json run_paper(const PaperOptions& o) {
   dirs.insert(dirs.end(), o.replicas.begin(), o.replicas.end());
   std::vector<std::pair<json, std::string>> metas;
   for (const auto& d : dirs) metas.push_back(read_bed_meta(d));
+  // The replicas have the first bed's options: one mesh for all.
+  if (const std::string why = element_d50_refusal(o, metas[0].first.at("options")); !why.empty())
+    throw std::invalid_argument("paper: " + why);
   json cases = json::array();
   const int count = static_cast<int>(2 * o.pressures_MPa.size() * dirs.size());
   int index = 0;

@@ -4,6 +4,7 @@
 // each without and with the under-sleeper pad, as coupled runs of the flexible sleeper on the
 // bed; Tables 3–4, settlement curves, ballast acceleration against depth, and the study's four
 // qualitative findings, each with our figures beside the study's.
+#include <array>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -50,10 +51,15 @@ double load_scale(const nlohmann::json& bed_options);
 // The coupled scene of one case (docs/coupled-scene.md).
 nlohmann::json case_scene(const PaperOptions& o, const nlohmann::json& bed_options, double pressure_MPa, bool usp);
 
-// Why element_d50 cannot be run with the sprung pad (empty when it can): finer than
-// coupling::kSprungPadLeastElementD50 of a median stone the pad chatters. run_paper refuses it; a
-// job at submission.
-std::string element_d50_refusal(const PaperOptions& o);
+// The sleeper's base mesh of a case on this bed: {elements along the whole sleeper, across}.
+// Throws std::invalid_argument naming element_d50 beyond 400 either way.
+std::array<int, 2> case_mesh(const PaperOptions& o, const nlohmann::json& bed_options);
+
+// Why the cases cannot run on this bed with these options (empty when they can): a mesh of more
+// than 400 elements either way, or the sprung pad on a base whose elements (the geometric mean of length and width) are smaller than
+// coupling::kSprungPadLeastElementD50 of the bed's median stone chatters. run_paper refuses it,
+// and a job at submission, both naming element_d50.
+std::string element_d50_refusal(const PaperOptions& o, const nlohmann::json& bed_options);
 
 // Refuses (std::invalid_argument, naming the folder) a replica that is not another packing of
 // the bed in `bed_dir`: other build options, compaction, stiffening or step, a seed another of the

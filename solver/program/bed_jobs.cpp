@@ -139,7 +139,6 @@ paper::PaperOptions paper_options(const json& p) {
       throw ProgramError("pad_model", "'pad_model' must be \"springs\" (the study's joint) or \"hex8\" (bonded)");
     po.pad_model = p["pad_model"].get<std::string>();
   }
-  if (const std::string why = paper::element_d50_refusal(po); !why.empty()) throw ProgramError("element_d50", why);
   return po;
 }
 
@@ -339,6 +338,13 @@ ProgramInfo validate_bed_program(const json& p, const std::string& base_dir) {
   }
   if (info.type == "paper") {
     const paper::PaperOptions po = paper_options(p);
+    std::string why;
+    try {
+      why = paper::element_d50_refusal(po, doc.at("options"));
+    } catch (const std::exception& e) {
+      throw ProgramError("bed_job", std::string("the bed's bed.json has no usable options: ") + e.what());
+    }
+    if (!why.empty()) throw ProgramError("element_d50", why);
     if (doc.at("preset").at("name") != "slice" && doc.at("preset").at("name") != "bench3" && doc.at("preset").at("name") != "full7")
       throw ProgramError("bed_job", "the bed has no preset the study's cases know");
     info.name = name_of(p, "the study's cases on bed " + doc.at("preset").at("name").get<std::string>());

@@ -7,8 +7,8 @@
 # sample to the next under 0.5 % of the load; the bed still creeps and a stone may slip, which
 # the largest change shows) and the interface works agree within 5 %; a pad lets the sleeper
 # settle more; the stones in a padded sleeper's way are set aside (none without a pad). A sprung
-# pad meshed 32 × 8 (6.25 × 7.5 mm elements under stones of 14.9 mm median size) is warned of
-# before it runs long: pads this fine chattered (docs/paper.md "The pad's mesh"); 8 × 2 is not.
+# pad meshed 32 × 8 (6.25 × 7.5 mm elements under stones of 14.9 mm median size; two steps) has a
+# warning in its summary: pads this fine chattered (docs/paper.md "The pad's mesh"); 8 × 2 has not.
 set -euo pipefail
 BIN="$1" SCENE="$2" BEDS="$3" OUT="$4"
 rm -rf "$OUT"; mkdir -p "$OUT"

@@ -291,24 +291,39 @@ TEST(Paper, TheSleepersBaseElementsAreNoLargerThanTheMedianStone) {
 }
 
 TEST(Paper, ASprungPadFinerThanHalfAMedianStoneIsRefused) {
-  // Measured on the mini bed: 0.52 × 0.50 of a d50 ran sound, 0.42 × 0.50 chattered.
+  // Measured on the mini bed (d50 14.86 mm, a 0.2 × 0.06 m base): 26 × 8 elements (0.51 of a d50
+  // by the geometric mean) ran sound, 32 × 8 (0.46) chattered. The refusal is on the mesh the
+  // cases would get: element_d50 0.5 rounds up to 28 × 9 elements (0.46), 0.52 to 26 × 8.
+  const json mini = bed::to_json(bed::bed_build_options_from_json(
+      json::parse(read_text(fs::path(BEDTWIN_SOURCE_DIR) / "tests/data/bed/mini-bed.json")), "mini-bed.json"));
+  paper::PaperOptions o;
+  o.element_d50 = 0.5;
+  EXPECT_EQ(paper::case_mesh(o, mini), (std::array<int, 2>{28, 9}));
+  EXPECT_NE(paper::element_d50_refusal(o, mini).find("element_d50 0.5 meshes the sleeper's base in 28 × 9 elements of 7.14 × 6.67 mm, "
+                                                     "smaller than 0.5 of the bed's median stone size (14.9 mm"),
+            std::string::npos)
+      << paper::element_d50_refusal(o, mini);
+  for (double ok : {0.0, 0.52, 1.0}) {
+    o.element_d50 = ok;
+    EXPECT_EQ(paper::element_d50_refusal(o, mini), "") << ok;
+  }
+  o.element_d50 = 0.52;
+  EXPECT_EQ(paper::case_mesh(o, mini), (std::array<int, 2>{26, 8}));
+  o.element_d50 = 0.4;
+  o.pad_model = "hex8";  // the bonded pad has no light layer on springs
+  EXPECT_EQ(paper::element_d50_refusal(o, mini), "");
+  o.element_d50 = 0.001;  // and too many elements is the reason whatever the pad
+  EXPECT_NE(paper::element_d50_refusal(o, mini).find("element_d50 0.001 asks for"), std::string::npos) << paper::element_d50_refusal(o, mini);
+  // run_paper refuses before any case runs (the fake bed has the study's options: d50 40.6 mm).
   FakeCases fc("pad-too-fine");
   fc.o.element_d50 = 0.4;
-  EXPECT_NE(paper::element_d50_refusal(fc.o).find("element_d50 0.4 would mesh the sprung pad finer than 0.5 of the median stone"),
-            std::string::npos);
   try {
     paper::run_paper(fc.o);
     ADD_FAILURE() << "accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("paper: element_d50 0.4"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("paper: element_d50 0.4 meshes the sleeper's base in 162 × 19 elements"), std::string::npos) << e.what();
   }
-  for (double ok : {0.0, 0.5, 1.0}) {
-    fc.o.element_d50 = ok;
-    EXPECT_EQ(paper::element_d50_refusal(fc.o), "") << ok;
-  }
-  fc.o.element_d50 = 0.4;
-  fc.o.pad_model = "hex8";  // the bonded pad has no light layer on springs
-  EXPECT_EQ(paper::element_d50_refusal(fc.o), "");
+  EXPECT_FALSE(fs::exists(fs::path(fc.o.out_dir) / "cases"));
 }
 
 TEST(Paper, AReplicaMustBeAnotherPackingOfTheSameBed) {
@@ -370,4 +385,12 @@ TEST(Paper, PackingsStiffenedAlikeAreReplicasWhateverTheStiffeningMeasuredOnEach
     EXPECT_NE(std::string(e.what()).find("replica '" + softer + "' was not built with the options"), std::string::npos) << e.what();
   }
   EXPECT_THROW(paper::check_replicas(fc.o.bed_dir, {b8}), std::invalid_argument);  // stiffened against not
+  for (const char* key : {"ramp_s", "settle_s", "stages"}) {  // each setting decides
+    json b = json::parse(read_text(fs::path(b9) / "bed.json"));
+    b["report"]["stiffening"][0][key] = b["report"]["stiffening"][0][key].get<double>() * 2;
+    const fs::path d = fc.root / (std::string("other-") + key);
+    fs::create_directories(d);
+    std::ofstream(d / "bed.json") << b.dump();
+    EXPECT_THROW(paper::check_replicas(first, {d.string()}), std::invalid_argument) << key;
+  }
 }
