@@ -2,6 +2,7 @@
 // diagnose. Client of bedtwin-server:
 // submit, jobs, status, cancel, results, import, measurements.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <csignal>
 #include <chrono>
 #include <cstdio>
@@ -141,6 +142,11 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
                  tty ? "\033[K" : "\n");
       if (tty && k == total) fmt::print(stderr, "\n");
     };
+  std::vector<std::string> told;  // the set-up's warnings, printed before the run
+  o.on_warning = [&](const std::string& w) {
+    fmt::print(stderr, "bedtwin: warning: {}\n", w);
+    told.push_back(w);
+  };
   bedtwin::coupling::CoupledSummary s;
   try {
     s = bedtwin::coupling::run_coupled_scene(doc, ".", o);
@@ -149,7 +155,8 @@ int cmd_couple(const std::string& file, const std::string& out, int threads, boo
     fmt::print(stderr, "\n{}; {}\n", e.what(), rp.stage.empty() ? "nothing saved" : "saved (" + rp.detail + "): run the same command again to continue");
     return rp.stage.empty() ? 4 : bedtwin::dem::kExitCheckpointed;
   }
-  for (const auto& w : s.warnings()) fmt::print(stderr, "bedtwin: warning: {}\n", w);
+  for (const auto& w : s.warnings())
+    if (std::find(told.begin(), told.end(), w) == told.end()) fmt::print(stderr, "bedtwin: warning: {}\n", w);
   if (as_json) {
     std::cout << s.to_json().dump(2) << "\n";
     return 0;

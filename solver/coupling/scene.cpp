@@ -727,6 +727,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
             "\"The pad's mesh\"; measured on near-square elements); use fewer elements along or across the base "
             "(sleeper.mesh[0], [1])";
       sum.setup_warnings.push_back(os.str());
+      if (o.on_warning) o.on_warning(os.str());
     }
   }
   std::vector<int> bottom_nodes, top_centre;  // bottom: the sleeper's (over a sprung pad, not the pad's copies)

@@ -28,6 +28,8 @@ struct CoupledRunOptions {
   std::function<void(std::int64_t step, std::int64_t total, double t, const char* phase)> on_progress;
   std::function<void(const dem::DemSystem&)> on_sample;  // at every output sample
   std::function<bool()> should_stop;                     // polled every step; true stops the run
+  // Each of the set-up's warnings as it is found, before the run (they are also in the summary).
+  std::function<void(const std::string&)> on_warning;
   // Resume points: with a folder, a stopped run writes its state there (the DEM checkpoint and
   // resume.json: the coupled body's state, the sampling so far) before it stops, and every
   // `checkpoint_every` coupling steps (0: only when stopped); a run of the same scene started

@@ -8,7 +8,8 @@
 # the largest change shows) and the interface works agree within 5 %; a pad lets the sleeper
 # settle more; the stones in a padded sleeper's way are set aside (none without a pad). A sprung
 # pad meshed 32 × 8 (6.25 × 7.5 mm elements under stones of 14.9 mm median size; two steps) has a
-# warning in its summary: pads this fine chattered (docs/paper.md "The pad's mesh"); 8 × 2 has not.
+# warning in its summary, printed once as the run sets up: pads this fine chattered (docs/paper.md
+# "The pad's mesh"); 8 × 2 has none.
 set -euo pipefail
 BIN="$1" SCENE="$2" BEDS="$3" OUT="$4"
 rm -rf "$OUT"; mkdir -p "$OUT"
@@ -23,7 +24,7 @@ done
 import json
 d = json.load(open('$OUT/springs.json')); d['sleeper']['mesh'] = [32, 8, 2]; d['coupling']['steps'] = 2
 json.dump(d, open('$OUT/fine.json', 'w'))"
-(OMP_NUM_THREADS=1 "$BIN" couple "$OUT/fine.json" --out "$OUT/fine" --threads 1 --quiet --json > "$OUT/fine.out")
+(OMP_NUM_THREADS=1 "$BIN" couple "$OUT/fine.json" --out "$OUT/fine" --threads 1 --quiet --json > "$OUT/fine.out" 2> "$OUT/fine.err")
 /usr/bin/python3 - "$OUT" <<'PY'
 import csv, json, statistics, sys
 out = sys.argv[1]
@@ -60,7 +61,8 @@ for model in ['hex8', 'springs']:
     print(f"{'ok  ' if good else 'FAIL'} the {model} pad settles more than no pad")
 fine = [w for w in json.load(open(f'{out}/fine.out'))['warnings'] if "sprung pad's elements" in w]
 coarse = [w for w in json.load(open(f'{out}/springs.out'))['warnings'] if "sprung pad's elements" in w]
-good = len(fine) == 1 and '6.25 × 7.5 mm' in fine[0] and '14.9 mm' in fine[0] and not coarse
+told = [l for l in open(f'{out}/fine.err') if "sprung pad's elements" in l]  # printed once, before the run
+good = len(fine) == 1 and '6.25 × 7.5 mm' in fine[0] and '14.9 mm' in fine[0] and not coarse and len(told) == 1
 ok = ok and good
 print(f"{'ok  ' if good else 'FAIL'} the 32 x 8 sprung pad is warned of: {fine}; the 8 x 2 one is not: {coarse}")
 print("flexible sleeper on the saved bed carries its load" if ok else "flexible sleeper on the saved bed: checks failed")
