@@ -6,6 +6,7 @@ add_executable(bedtwin_tests
   dem/test_verification.cpp
   dem/test_impact_reference.cpp
   dem/test_mesh.cpp
+  dem/test_surface_angle.cpp
   protocol/test_jsonrpc.cpp
   db/test_store.cpp
   analysis/test_benchlog.cpp

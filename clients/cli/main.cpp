@@ -63,6 +63,13 @@ int cmd_dem(const std::string& scene, const bedtwin::dem::SceneRunOptions& o, bo
              s.energy.kinetic_translational + s.energy.kinetic_rotational, s.energy.dissipated);
   fmt::print("contacts         {:.2f} per sphere, max overlap {:.2f} % of radius\n",
              s.contacts.mean_contacts_per_sphere, 100.0 * s.contacts.max_overlap_fraction);
+  if (s.surface_angle) {
+    if (s.surface_angle_samples > 0)
+      fmt::print("surface angle    {:.1f}° ± {:.1f}° (mean and spread of {} samples over the run's second half; surface_angle.csv)\n",
+                 s.surface_angle_mean_deg, s.surface_angle_sd_deg, s.surface_angle_samples);
+    else
+      fmt::print("surface angle    none: no sample of the second half had three bins of surface to fit\n");
+  }
   fmt::print("output           {} ({} files; open particles.pvd / contacts.pvd in ParaView)\n",
              s.out_dir, s.files.size());
   return 0;

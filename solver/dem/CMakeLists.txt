@@ -13,6 +13,7 @@ add_library(bedtwin_dem
   mesh_contact.cpp
   reorder.cpp
   resume_journal.cpp
+  surface_angle.cpp
 )
 target_include_directories(bedtwin_dem PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(bedtwin_dem PUBLIC bedtwin_common Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json PRIVATE bedtwin_version)

@@ -16,6 +16,7 @@
 #include "solver/common/folder_lock.h"
 #include "solver/common/progress.h"
 #include "solver/dem/generate.h"
+#include "solver/dem/surface_angle.h"
 #include "solver/dem/vtk_writer.h"
 
 namespace bedtwin::dem {
@@ -97,6 +98,8 @@ struct Scene {
   std::string out_dir = "out";
   std::int64_t every = 0;
   bool vtu = true, contacts = true, csv = false, energy = true;
+  bool surface = false;  // output.surface_angle: the free surface's slope across `surface_axis`
+  Vec3 surface_axis = Vec3::UnitY();
   json doc;
   fs::path base;
 };
@@ -219,7 +222,17 @@ Scene parse_doc(json doc, const fs::path& base, const std::string& default_name)
   }
   if (d.contains("output")) {
     const json& o = d["output"];
-    allow_keys(o, "output", {"dir", "every", "vtu", "contacts", "csv", "energy"});
+    allow_keys(o, "output", {"dir", "every", "vtu", "contacts", "csv", "energy", "surface_angle"});
+    if (o.contains("surface_angle")) {
+      const json& a = o["surface_angle"];
+      if (!a.is_object()) fail("output.surface_angle", "expected {\"axis\": [x, y, z]}");
+      allow_keys(a, "output.surface_angle", {"axis"});
+      s.surface_axis = vec3(a, "output.surface_angle", "axis", Vec3::Zero(), true);
+      const Vec3 up = -s.settings.gravity.normalized();
+      if (!(s.settings.gravity.norm() > 0) || !(s.surface_axis.cross(up).norm() > 1e-9 * s.surface_axis.norm()))
+        fail("output.surface_angle.axis", "a horizontal axis (not along gravity, not zero) in a scene with gravity");
+      s.surface = true;
+    }
     s.out_dir = text(o, "output", "dir", "out");
     s.every = static_cast<std::int64_t>(number(o, "output", "every", 0, 0, 1e12));
     for (auto [key, dst] : {std::pair{"vtu", &s.vtu}, {"contacts", &s.contacts}, {"csv", &s.csv}, {"energy", &s.energy}}) {
@@ -530,7 +543,7 @@ SceneInfo validate_scene(const json& doc, const std::string& base_dir) {
 }
 
 json summary_figures(const SceneSummary& s) {
-  return json{{"bodies", s.bodies},
+  json j{{"bodies", s.bodies},
               {"spheres", s.spheres},
               {"steps", s.steps},
               {"dt_s", s.dt},
@@ -540,6 +553,13 @@ json summary_figures(const SceneSummary& s) {
               {"dissipated_J", s.energy.dissipated},
               {"contacts_per_sphere", s.contacts.mean_contacts_per_sphere},
               {"max_overlap_fraction", s.contacts.max_overlap_fraction}};
+  if (s.surface_angle)
+    j["surface_angle"] = s.surface_angle_samples > 0 ? json{{"mean_deg", s.surface_angle_mean_deg},
+                                                            {"sd_deg", s.surface_angle_sd_deg},
+                                                            {"samples", s.surface_angle_samples},
+                                                            {"over", "the samples of the run's second half"}}
+                                                     : json();  // no sample had bins enough to fit
+  return j;
 }
 
 BuiltScene build_scene(const json& doc, const std::string& base_dir) {
@@ -606,6 +626,16 @@ SceneSummary run(Scene s, const SceneRunOptions& opts) {
       energy.open(out / "energy.csv", std::ios::app);
     }
   }
+  std::ofstream surface;
+  if (s.surface) {
+    if (opts.restart.empty()) {
+      surface.open(out / "surface_angle.csv");
+      surface << "time_s,angle_deg,slope,bins,rms_m\n";
+    } else {
+      truncate_csv_after(out / "surface_angle.csv", sys.time());
+      surface.open(out / "surface_angle.csv", std::ios::app);
+    }
+  }
   int frame = 0;
   if (!opts.restart.empty()) {
     // Frames written before the checkpoint: at step 1 and every `every` steps after.
@@ -644,6 +674,13 @@ SceneSummary run(Scene s, const SceneRunOptions& opts) {
       sum.files.push_back((out / name).string());
     }
     if (s.energy) energy << energy_row(sys) << std::flush;
+    if (s.surface) {
+      const SurfaceAngle a = free_surface_angle(sys, s.surface_axis);
+      char row[160];
+      std::snprintf(row, sizeof row, "%.17g,%.17g,%.17g,%d,%.17g\n", sys.time(), a.ok ? a.angle_deg : std::nan(""),
+                    a.ok ? a.slope : std::nan(""), a.bins, a.ok ? a.rms_m : std::nan(""));
+      surface << row << std::flush;
+    }
     if (opts.on_sample) opts.on_sample(sys);
     ++frame;
   };
@@ -673,6 +710,30 @@ SceneSummary run(Scene s, const SceneRunOptions& opts) {
   if (s.vtu) sum.files.push_back((out / "particles.pvd").string());
   if (s.contacts) sum.files.push_back((out / "contacts.pvd").string());
   if (s.energy) sum.files.push_back((out / "energy.csv").string());
+  if (s.surface) {
+    surface.close();
+    sum.surface_angle = true;
+    sum.files.push_back((out / "surface_angle.csv").string());
+    // The dynamic angle: the mean of the samples over the run's second half (a drum reaches its
+    // steady avalanching after a start-up), read back from the file so that a restarted run
+    // counts the samples written before its restart too.
+    std::ifstream in(out / "surface_angle.csv");
+    std::string line;
+    std::getline(in, line);
+    std::vector<std::pair<double, double>> rows;
+    while (std::getline(in, line)) {
+      double t = 0, a = 0;
+      if (std::sscanf(line.c_str(), "%lf,%lf", &t, &a) == 2 && std::isfinite(a)) rows.emplace_back(t, a);
+    }
+    double sumA = 0, sumA2 = 0;
+    for (const auto& [t, a] : rows)
+      if (t >= 0.5 * sys.time()) ++sum.surface_angle_samples, sumA += a, sumA2 += a * a;
+    if (sum.surface_angle_samples > 0) {
+      const double k = sum.surface_angle_samples;
+      sum.surface_angle_mean_deg = sumA / k;
+      sum.surface_angle_sd_deg = k > 1 ? std::sqrt(std::max(0.0, (sumA2 - sumA * sumA / k) / (k - 1))) : 0.0;
+    }
+  }
   sum.steps = sys.step_count();
   sum.sim_time = sys.time();
   sum.energy = sys.energy();

@@ -49,6 +49,10 @@ struct SceneSummary {
   ContactStats contacts;
   std::string out_dir;
   std::vector<std::string> files;
+  // output.surface_angle: the free surface's angle over the samples of the run's second half.
+  bool surface_angle = false;  // asked for
+  int surface_angle_samples = 0;
+  double surface_angle_mean_deg = 0.0, surface_angle_sd_deg = 0.0;
   bool checkpointed = false;  // stopped early; `checkpoint` continues it
   std::string checkpoint;
 };
