@@ -3,6 +3,8 @@
 #include <omp.h>
 
 #include <atomic>
+#include <cmath>
+#include <cstdio>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -483,10 +485,22 @@ void clear_stop_request() { g_stop.store(false); }
 
 namespace {
 
+// The surface is seen across the axis: it must not run along a periodic direction, where the
+// positions wrap round and the surface has no edges.
+void check_surface_axis(const Scene& s, const DemSystem& sys) {
+  if (!s.surface) return;
+  const Vec3 h = s.surface_axis.cross(-s.settings.gravity.normalized()).normalized();
+  for (int a = 0; a < 3; ++a)
+    if (sys.periodic(a) && std::abs(h[a]) > 1e-9)
+      fail("output.surface_angle.axis", std::string("the surface is seen across ") + "xyz"[a] +
+                                            ", which is periodic: choose the axis along the periodic direction");
+}
+
 SceneInfo validate(const Scene& s) {
   DemSystem sys(s.materials, s.settings);
   Rng rng(s.seed);
   populate(s, sys, rng);
+  check_surface_axis(s, sys);
   first_step(sys);
   return {s.name, s.steps, sys.body_count(), sys.sphere_count(), s.settings.dt, sys.rayleigh_time_step()};
 }
@@ -557,6 +571,7 @@ json summary_figures(const SceneSummary& s) {
     j["surface_angle"] = s.surface_angle_samples > 0 ? json{{"mean_deg", s.surface_angle_mean_deg},
                                                             {"sd_deg", s.surface_angle_sd_deg},
                                                             {"samples", s.surface_angle_samples},
+                                                            {"samples_without_angle", s.surface_angle_second_half - s.surface_angle_samples},
                                                             {"over", "the samples of the run's second half"}}
                                                      : json();  // no sample had bins enough to fit
   return j;
@@ -588,6 +603,7 @@ SceneSummary run(Scene s, const SceneRunOptions& opts) {
   DemSystem sys(s.materials, s.settings);
   Rng rng(s.seed);
   populate(s, sys, rng);
+  check_surface_axis(s, sys);
   SceneSummary sum;
   sum.name = s.name;
   sum.bodies = sys.body_count();
@@ -632,8 +648,10 @@ SceneSummary run(Scene s, const SceneRunOptions& opts) {
       surface.open(out / "surface_angle.csv");
       surface << "time_s,angle_deg,slope,bins,rms_m\n";
     } else {
+      const bool had = fs::exists(out / "surface_angle.csv");  // a restart into a fresh folder starts the file
       truncate_csv_after(out / "surface_angle.csv", sys.time());
       surface.open(out / "surface_angle.csv", std::ios::app);
+      if (!had) surface << "time_s,angle_deg,slope,bins,rms_m\n";
     }
   }
   int frame = 0;
@@ -723,11 +741,14 @@ SceneSummary run(Scene s, const SceneRunOptions& opts) {
     std::vector<std::pair<double, double>> rows;
     while (std::getline(in, line)) {
       double t = 0, a = 0;
-      if (std::sscanf(line.c_str(), "%lf,%lf", &t, &a) == 2 && std::isfinite(a)) rows.emplace_back(t, a);
+      if (std::sscanf(line.c_str(), "%lf,%lf", &t, &a) == 2) rows.emplace_back(t, a);
     }
     double sumA = 0, sumA2 = 0;
     for (const auto& [t, a] : rows)
-      if (t >= 0.5 * sys.time()) ++sum.surface_angle_samples, sumA += a, sumA2 += a * a;
+      if (t >= 0.5 * sys.time()) {
+        ++sum.surface_angle_second_half;
+        if (std::isfinite(a)) ++sum.surface_angle_samples, sumA += a, sumA2 += a * a;
+      }
     if (sum.surface_angle_samples > 0) {
       const double k = sum.surface_angle_samples;
       sum.surface_angle_mean_deg = sumA / k;

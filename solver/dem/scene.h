@@ -51,7 +51,8 @@ struct SceneSummary {
   std::vector<std::string> files;
   // output.surface_angle: the free surface's angle over the samples of the run's second half.
   bool surface_angle = false;  // asked for
-  int surface_angle_samples = 0;
+  int surface_angle_samples = 0;      // the second half's samples with an angle
+  int surface_angle_second_half = 0;  // all of the second half's samples
   double surface_angle_mean_deg = 0.0, surface_angle_sd_deg = 0.0;
   bool checkpointed = false;  // stopped early; `checkpoint` continues it
   std::string checkpoint;

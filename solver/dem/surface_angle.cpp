@@ -26,17 +26,19 @@ SurfaceAngle free_surface_angle(const DemSystem& sys, const Vec3& axis) {
   }
   const double w = dsum / n;
   const int nb = std::max(1, static_cast<int>(std::ceil((hi - lo) / w)));
-  std::vector<double> top(static_cast<std::size_t>(nb), -1e300);
+  // Each bin's top and where across the axis the sphere that makes it lies.
+  std::vector<double> top(static_cast<std::size_t>(nb), -1e300), at(static_cast<std::size_t>(nb), 0.0);
   for (int s = 0; s < n; ++s) {
     const Vec3& x = sys.sphere_position(s);
-    const int b = std::min(nb - 1, static_cast<int>((x.dot(hu) - lo) / w));
-    top[static_cast<std::size_t>(b)] = std::max(top[static_cast<std::size_t>(b)], x.dot(up) + sys.sphere_radius(s));
+    const double across = x.dot(hu), z = x.dot(up) + sys.sphere_radius(s);
+    const auto b = static_cast<std::size_t>(std::min(nb - 1, static_cast<int>((across - lo) / w)));
+    if (z > top[b]) top[b] = z, at[b] = across;
   }
   const int skip = nb / 5;
   std::vector<double> bs, bz;
   for (int b = skip; b < nb - skip; ++b)
     if (top[static_cast<std::size_t>(b)] > -1e299) {
-      bs.push_back(lo + (b + 0.5) * w);
+      bs.push_back(at[static_cast<std::size_t>(b)]);
       bz.push_back(top[static_cast<std::size_t>(b)]);
     }
   out.bins = static_cast<int>(bs.size());

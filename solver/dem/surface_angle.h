@@ -4,7 +4,9 @@
 //
 // Method (ours): the spheres are seen along the axis; the horizontal direction across it,
 // h = axis × up (up against gravity), is cut into bins one mean sphere diameter wide over the
-// spheres' extent; in each bin the surface is the highest sphere top (centre + radius). The
+// spheres' extent; in each bin the surface is the highest sphere top (centre + radius), at that
+// sphere's own place across the axis (a stone in flight counts as surface too: measure a drum
+// where its bed rolls, not where it is thrown). The
 // outer fifth of the bins on either side is left out (there the surface curls against the drum's
 // wall or the heap's toe), and a straight line z = a + b s is fitted to the rest by least
 // squares: the angle is atan |b|. It needs three bins at least.

@@ -284,6 +284,7 @@ int run_worker(const json& program, const WorkerOptions& o) {
     db::write_xdmf_sidecar(h5.string(), (dir / "results.xmf").string(), rc.snapshot.radius.size());
     summary["files"] = {{"results", "results.h5"}, {"xdmf", "results.xmf"}, {"particles", "output/particles.pvd"},
                         {"contacts", "output/contacts.pvd"}, {"energy", "output/energy.csv"}};
+    if (s.surface_angle) summary["files"]["surface_angle"] = "output/surface_angle.csv";
     write_file_atomic(summary_file.string(), summary.dump(2) + "\n");
     if (o.emit) o.emit(json{{"event", "done"}, {"summary", summary}});
     return kExitOk;

@@ -24,7 +24,7 @@ done
 import json
 d = json.load(open('$OUT/springs.json')); d['sleeper']['mesh'] = [32, 8, 2]; d['coupling']['steps'] = 2
 json.dump(d, open('$OUT/fine.json', 'w'))"
-(OMP_NUM_THREADS=1 "$BIN" couple "$OUT/fine.json" --out "$OUT/fine" --threads 1 --quiet --json > "$OUT/fine.out" 2> "$OUT/fine.err")
+(OMP_NUM_THREADS=1 "$BIN" couple "$OUT/fine.json" --out "$OUT/fine" --threads 1 --json > "$OUT/fine.out" 2> "$OUT/fine.err")
 /usr/bin/python3 - "$OUT" <<'PY'
 import csv, json, statistics, sys
 out = sys.argv[1]
@@ -61,8 +61,10 @@ for model in ['hex8', 'springs']:
     print(f"{'ok  ' if good else 'FAIL'} the {model} pad settles more than no pad")
 fine = [w for w in json.load(open(f'{out}/fine.out'))['warnings'] if "sprung pad's elements" in w]
 coarse = [w for w in json.load(open(f'{out}/springs.out'))['warnings'] if "sprung pad's elements" in w]
-told = [l for l in open(f'{out}/fine.err') if "sprung pad's elements" in l]  # printed once, before the run
-good = len(fine) == 1 and '6.25 × 7.5 mm' in fine[0] and '14.9 mm' in fine[0] and not coarse and len(told) == 1
+err = open(f'{out}/fine.err').read().splitlines()
+told = [k for k, l in enumerate(err) if "sprung pad's elements" in l]  # printed once, before the run's progress
+steps = [k for k, l in enumerate(err) if l.startswith('coupled ')]
+good = len(fine) == 1 and '6.25 × 7.5 mm' in fine[0] and '14.9 mm' in fine[0] and not coarse and len(told) == 1 and steps and told[0] < steps[0]
 ok = ok and good
 print(f"{'ok  ' if good else 'FAIL'} the 32 x 8 sprung pad is warned of: {fine}; the 8 x 2 one is not: {coarse}")
 print("flexible sleeper on the saved bed carries its load" if ok else "flexible sleeper on the saved bed: checks failed")

@@ -128,6 +128,7 @@ TEST(Scene, StopThenRestartGivesTheUninterruptedResult) {
   json j = base_scene();
   j["steps"] = 600;
   j["output"]["every"] = 200;
+  j["output"]["surface_angle"] = {{"axis", {0, 1, 0}}};
   const std::string scene = write(j, "restart.json");
   const fs::path a = test_dir() / "full", b = test_dir() / "split";
   fs::remove_all(a);
@@ -135,7 +136,7 @@ TEST(Scene, StopThenRestartGivesTheUninterruptedResult) {
   SceneRunOptions o;
   o.quiet = true;
   o.out_dir = a.string();
-  run_scene_file(scene, o);
+  const SceneSummary full = run_scene_file(scene, o);
   // Stopped by a signal (as SIGTERM does) right away: checkpoint written, run reports it.
   o.out_dir = b.string();
   request_stop();
@@ -154,6 +155,9 @@ TEST(Scene, StopThenRestartGivesTheUninterruptedResult) {
   EXPECT_EQ(slurp(a / "particles.csv"), slurp(b / "particles.csv"));
   EXPECT_EQ(slurp(a / "particles_00003.vtu"), slurp(b / "particles_00003.vtu"));
   EXPECT_NE(slurp(b / "particles.pvd").find("particles_00001.vtu"), std::string::npos);
+  EXPECT_EQ(slurp(a / "surface_angle.csv"), slurp(b / "surface_angle.csv"));
+  EXPECT_EQ(resumed.surface_angle_samples, 2);  // t = 4 and 6 ms of the 6 ms run
+  EXPECT_EQ(summary_figures(resumed).dump(), summary_figures(full).dump());
 }
 
 TEST(Scene, RestartFromAnotherSceneIsRefused) {
