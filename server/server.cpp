@@ -880,7 +880,7 @@ void Server::register_methods() {
   };
   auto info_json = [](const program::ProgramInfo& i) {
     return json{{"type", i.type}, {"name", i.name}, {"total_steps", i.total_steps}, {"spheres", i.spheres},
-                {"bodies", i.bodies}, {"dt_s", i.dt}, {"rayleigh_dt_s", i.rayleigh_dt}};
+                {"bodies", i.bodies}, {"dt_s", i.dt}, {"rayleigh_dt_s", i.rayleigh_dt}, {"warnings", i.warnings}};
   };
 
   disp_.add("program.validate", Method{Scope::kRead, [=](const json& p, protocol::CallContext&) {
@@ -908,6 +908,7 @@ void Server::register_methods() {
       if (!r.existing) jobs_.kick();
       json out = jobs_.job_json(r.job);
       out["existing"] = r.existing;
+      out["warnings"] = info.warnings;  // the check's, as program.validate gives them
       return out;
     } catch (const db::ConflictError& e) {
       throw RpcError(code::kConflict, "idempotency_conflict", e.what(), "idempotency_key");

@@ -229,6 +229,9 @@ std::function<int()> add_remote_commands(CLI::App& app) {
         auto c = connect(st->common);
         const json j = c->call("job.submit", params);
         const std::int64_t id = j["job_id"].get<std::int64_t>();
+        if (!st->common.as_json && j.contains("warnings") && j["warnings"].is_array())
+          for (const auto& w : j["warnings"])
+            if (w.is_string()) fmt::print(stderr, "bedtwin: warning: {}\n", w.get<std::string>());
         if (!st->watch) {
           if (st->common.as_json)
             std::cout << j.dump(2) << "\n";

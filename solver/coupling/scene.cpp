@@ -539,6 +539,24 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     g.height_rail_seat = g.height_centre = xs.sleeper_height;
     g.bottom_width_rail_seat = g.bottom_width_centre = g.top_width_rail_seat = g.top_width_centre = xs.sleeper_width;
     if (half && g.nx % 2) fail("sleeper.mesh[0]", "must be even on a half-width bed (the sleeper is cut at its centre)");
+    if (pad_model == "springs") {
+      // The sprung pad's light layer nodes chattered against single stones on a packing where
+      // its elements were much smaller than the stones (kSprungPadLeastElementD50). Said as the
+      // scene is checked, so a check or a submission sees it too.
+      const double d50 = bed::size_passing(saved_options.curve, 0.5);
+      const double along = g.length / g.nx, across = g.bottom_width_centre / g.ny, size = std::sqrt(along * across);
+      if (size < kSprungPadLeastElementD50 * d50) {
+        std::ostringstream os;
+        os.precision(3);
+        os << "the sprung pad's elements (" << 1e3 * along << " × " << 1e3 * across << " mm, sleeper.mesh) are smaller than "
+           << kSprungPadLeastElementD50 << " of the bed's median stone size (" << 1e3 * d50
+           << " mm): pads this fine were measured to chatter against single stones (works 9–25 % apart; docs/paper.md "
+              "\"The pad's mesh\"; measured on near-square elements); use fewer elements along or across the base "
+              "(sleeper.mesh[0], [1])";
+        sum.setup_warnings.push_back(os.str());
+        if (o.on_warning) o.on_warning(os.str());
+      }
+    }
     // Its mass: the bed's sleeper's (the box's density set so), unless the density is given.
     if (!density_given)
       concrete.density = masses[static_cast<std::size_t>(saved_sleeper)] /
@@ -713,23 +731,6 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   const int sleeper_nodes = static_cast<int>(mesh.nodes.size());  // the sleeper's and a bonded pad's
   std::optional<mfbd::SprungPad> sprung;
   if (pad_model == "springs") sprung = mfbd::split_pad(mesh, g, pad);
-  if (sprung && from_saved) {
-    // The sprung pad's light layer nodes chatter against single stones once its elements are
-    // much smaller than the stones (measured: kSprungPadLeastElementD50).
-    const double d50 = bed::size_passing(saved_options.curve, 0.5);
-    const double along = g.length / g.nx, across = g.bottom_width_centre / g.ny, size = std::sqrt(along * across);
-    if (size < kSprungPadLeastElementD50 * d50) {
-      std::ostringstream os;
-      os.precision(3);
-      os << "the sprung pad's elements (" << 1e3 * along << " × " << 1e3 * across << " mm, sleeper.mesh) are smaller than "
-         << kSprungPadLeastElementD50 << " of the bed's median stone size (" << 1e3 * d50
-         << " mm): pads this fine were measured to chatter against single stones (works 9–25 % apart; docs/paper.md "
-            "\"The pad's mesh\"; measured on near-square elements); use fewer elements along or across the base "
-            "(sleeper.mesh[0], [1])";
-      sum.setup_warnings.push_back(os.str());
-      if (o.on_warning) o.on_warning(os.str());
-    }
-  }
   std::vector<int> bottom_nodes, top_centre;  // bottom: the sleeper's (over a sprung pad, not the pad's copies)
   for (int i = 0; i < sleeper_nodes; ++i)
     if (std::abs(mesh.nodes[i].z()) < 1e-12) bottom_nodes.push_back(i);

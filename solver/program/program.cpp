@@ -70,11 +70,13 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
     }
   };
   dem::SceneInfo si;
+  std::vector<std::string> warnings;
   if (type == "coupled") {
     coupling::CoupledRunOptions o;
     o.dry_run = true;
     const coupling::CoupledSummary cs = checked([&] { return coupling::run_coupled_scene(p["scene"], base_dir, o); });
     si = {cs.name, cs.settle_steps + cs.coupling_steps, cs.bodies, cs.spheres, 0.0, 0.0};
+    warnings = cs.setup_warnings;
   } else {
     si = checked([&] { return dem::validate_scene(p["scene"], base_dir); });
   }
@@ -86,6 +88,7 @@ ProgramInfo validate_program(const json& p, const std::string& base_dir) {
   info.bodies = si.bodies;
   info.dt = si.dt;
   info.rayleigh_dt = si.rayleigh_dt;
+  info.warnings = std::move(warnings);
   return info;
 }
 

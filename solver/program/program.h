@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace bedtwin::program {
 
@@ -43,6 +44,7 @@ struct ProgramInfo {
   std::int64_t total_steps = 0;
   int spheres = 0, bodies = 0;
   double dt = 0.0, rayleigh_dt = 0.0;
+  std::vector<std::string> warnings;  // what the check found doubtful but not wrong (it runs)
 };
 
 // Checks a program completely (it builds the model and takes its first step) without writing

@@ -88,6 +88,12 @@ class BedServiceTest(unittest.TestCase):
                 c.submit({**coupled, "scene": {**scene, "bed": {"bed_job": rj["job_id"]}}})
             self.assertEqual(e.exception.data.get("field"), "program.scene.bed.bed_job")
             cj = c.submit(coupled)
+            self.assertEqual(cj["warnings"], [])  # 8 × 2: elements larger than half a median stone
+            # A sprung pad finer than half a median stone (32 × 8 on the mini bed): the check
+            # says so before anything runs, as the submission would.
+            fine = c.validate({**coupled, "scene": {**scene, "sleeper": {**scene["sleeper"], "mesh": [32, 8, 2]}}})
+            self.assertEqual(len(fine["warnings"]), 1, fine)
+            self.assertIn("chatter", fine["warnings"][0])
             done = c.wait(cj["job_id"], timeout=300)
             self.assertEqual(done["state"], "succeeded", done)
             cs = c.results(cj["job_id"])["summary"]
