@@ -42,6 +42,12 @@ add_test(NAME cli_verify_plots COMMAND bash -c "rm -rf \"$1\" && \"$0\" verify -
   test $(grep -c ',dem,' \"$1/chung-ooi.csv\") -eq 92 && test $(grep -c ',reference,' \"$1/chung-ooi.csv\") -eq 600 && echo plots-ok"
          $<TARGET_FILE:bedtwin> ${CMAKE_BINARY_DIR}/test-out/verify-plots)
 set_tests_properties(cli_verify_plots PROPERTIES PASS_REGULAR_EXPRESSION "plots-ok")
+# The dense-bed speed case is ../shared/bench/dense-bed.md's (26,528 spheres, two threads here),
+# shortened to 200 settling and 20 timed steps: it prints the figures a side-by-side comparison
+# needs, the timed phase's neighbour-list rebuilds among them.
+add_test(NAME cli_bench_dense_bed_short COMMAND bedtwin bench dem --case dense-bed --settle-steps 200 --steps 20 --threads 2 --quiet --json)
+set_tests_properties(cli_bench_dense_bed_short PROPERTIES PROCESSORS 2
+                     PASS_REGULAR_EXPRESSION "\"rebuilds\":[0-9]+,\"settle_steps\":200,.*\"spheres\":26528,\"steps\":20,\"threads\":2,")
 add_test(NAME cli_dem_rejects_bad_scene COMMAND bedtwin dem ${PROJECT_SOURCE_DIR}/tests/data/bad-scene.json --quiet)
 set_tests_properties(cli_dem_rejects_bad_scene PROPERTIES PASS_REGULAR_EXPRESSION "walls\\[0\\]\\.normal")
 

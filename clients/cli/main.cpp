@@ -279,6 +279,7 @@ int cmd_bench(const bedtwin::dem::BenchOptions& o, bool as_json) {
          {"threads", r.threads},
          {"contacts_per_sphere", r.contacts_per_sphere},
          {"neighbour_pairs_per_sphere", r.neighbour_pairs_per_sphere},
+         {"rebuilds", r.rebuilds},
          {"settle_steps", r.settle_steps},
          {"settle_wall_s", r.settle_wall_s},
          {"kinetic_energy_after_settle_J", r.kinetic_energy_J},
@@ -292,9 +293,9 @@ int cmd_bench(const bedtwin::dem::BenchOptions& o, bool as_json) {
     std::cout << j.dump() << "\n";
   } else {
     fmt::print("{}: {} spheres x {} steps in {:.2f} s on {} thread(s) = {:.3g} sphere-steps/s, "
-               "{:.2f} contacts per sphere\n",
+               "{:.2f} contacts per sphere, {} neighbour-list rebuilds\n",
                r.case_name, r.spheres, r.steps, r.wall_s, r.threads, r.sphere_steps_per_s,
-               r.contacts_per_sphere);
+               r.contacts_per_sphere, r.rebuilds);
   }
   return 0;
 }

@@ -122,9 +122,11 @@ BenchResult run_bench(const BenchOptions& o) {
   sys.set_threads(o.threads);
   r.threads = o.threads;
   sys.step();  // warm the caches with the new thread count
+  const std::int64_t rebuilds_before = sys.neighbour_rebuilds();
   const auto t1 = std::chrono::steady_clock::now();
   for (std::int64_t k = 0; k < r.steps; ++k) sys.step();
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  r.rebuilds = sys.neighbour_rebuilds() - rebuilds_before;
   r.spheres = sys.sphere_count();
   r.clumps = o.case_name == "clump-bed" ? sys.body_count() : 0;
   r.sphere_steps_per_s = r.spheres * static_cast<double>(r.steps) / r.wall_s;

@@ -24,6 +24,7 @@ struct BenchResult {
   double sphere_steps_per_s = 0.0, clump_steps_per_s = 0.0;
   double contacts_per_sphere = 0.0;
   double neighbour_pairs_per_sphere = 0.0;
+  std::int64_t rebuilds = 0;      // neighbour-list rebuilds in the timed phase
   double kinetic_energy_J = 0.0;  // at the end of settling
   double bed_height_m = 0.0;      // highest sphere top after settling
   bool bed_from_cache = false;
