@@ -22,7 +22,10 @@ inline void DemSystem::contact_kernel(const Vec3& n, double overlap, const PairC
   const Vec3 vt = vrel - vn * n;
   const double st = sn * law.st_over_sn;
   const double gt = gn * law.sqrt_st_over_sn;
-  const TangentialResult tr = mindlin_tangential(h.xi, n, vt, dt, st, h.st, gt, law.mu_s * fn_pos);
+  // A sphere pair's ξ was turned by its caller from the centres' difference (before n existed).
+  const TangentialResult tr =
+      kSphereSphere ? mindlin_tangential_in_plane(h.xi, vt, dt, st, h.st, gt, law.mu_s * fn_pos)
+                    : mindlin_tangential(h.xi, n, vt, dt, st, h.st, gt, law.mu_s * fn_pos);
   h.st = st;
   diss += tr.dissipated;
   model_work += tr.model_work;

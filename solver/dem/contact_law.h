@@ -21,6 +21,7 @@
 //    k_r = 2.25 S_n μ_r² R*², incremental spring torque capped at μ_r R* F_n, optional dashpot
 //    C_r = 2 η_r √(I_r k_r) active only below the cap.
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross
 #include <cmath>
 
 #include "solver/dem/material.h"
@@ -63,6 +64,19 @@ inline void project_onto_tangent_plane(Vec3& h, const Vec3& n) {
   if (new2 > 0.0) h *= std::sqrt(mag2 / new2);
 }
 
+// The same for a normal given by an unnormalised direction d with |d|² = d2: h − (h·d/d2) d,
+// scaled by |h| |d| / |h × d| (Lagrange's identity: |h × d|² = |h|²|d|² − (h·d)², so no
+// cancellation). It needs neither |d| nor n, so it does not wait on the square root and the
+// division that make n: a sphere pair's history turns while its distance is being taken.
+inline void project_onto_tangent_plane_dir(Vec3& h, const Vec3& d, double d2) {
+  const double mag2 = h.squaredNorm();
+  if (mag2 == 0.0) return;
+  const double hd = h.dot(d);
+  const double cross2 = h.cross(d).squaredNorm();
+  h -= (hd / d2) * d;
+  if (cross2 > 0.0) h *= std::sqrt(mag2 * d2 / cross2);
+}
+
 struct TangentialResult {
   Vec3 force;          // on body i
   double dissipated;   // energy dissipated this step (dashpot + slip), J
@@ -75,10 +89,10 @@ struct TangentialResult {
 // Mindlin's stiffness grows with the overlap, so a loaded spring gains ½ ΔS_t |ξ|² without work
 // from the bodies: the no-slip model is not conservative. That term is reported on its own
 // (`model_work`) so the energy balance closes. `st_old` is the stiffness of the previous step.
-inline TangentialResult mindlin_tangential(Vec3& xi, const Vec3& n, const Vec3& vt, double dt,
-                                           double st, double st_old, double gt,
-                                           double coulomb_limit) {
-  project_onto_tangent_plane(xi, n);
+// `mindlin_tangential_in_plane` takes ξ already turned onto the tangent plane.
+inline TangentialResult mindlin_tangential_in_plane(Vec3& xi, const Vec3& vt, double dt, double st,
+                                                    double st_old, double gt,
+                                                    double coulomb_limit) {
   const double xi2_old = xi.squaredNorm();
   const double u_old = 0.5 * st * xi2_old;
   xi += vt * dt;
@@ -91,6 +105,12 @@ inline TangentialResult mindlin_tangential(Vec3& xi, const Vec3& n, const Vec3& 
   }
   const double u_new = 0.5 * st * xi.squaredNorm();
   return {ft, -ft.dot(vt) * dt - (u_new - u_old), 0.5 * (st - st_old) * xi2_old};
+}
+inline TangentialResult mindlin_tangential(Vec3& xi, const Vec3& n, const Vec3& vt, double dt,
+                                           double st, double st_old, double gt,
+                                           double coulomb_limit) {
+  project_onto_tangent_plane(xi, n);
+  return mindlin_tangential_in_plane(xi, vt, dt, st, st_old, gt, coulomb_limit);
 }
 
 // --- rolling -------------------------------------------------------------------------------

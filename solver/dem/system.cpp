@@ -719,6 +719,7 @@ void DemSystem::compute_forces(double kick_h) {
           continue;
         }
         pair_active_[p] = 1;
+        project_onto_tangent_plane_dir(pairs_[p].xi, d, d2);
         const double dist = std::sqrt(d2);
         const Vec3 nrm = d * (1.0 / dist);
         const double overlap = rs - dist;
@@ -1052,7 +1053,7 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
         // the dashpots give nothing.
         const double sn = pair_const_[p].kn * std::sqrt(ov);
         Vec3 xi = pairs_[p].xi;
-        project_onto_tangent_plane(xi, n);
+        project_onto_tangent_plane_dir(xi, d, d.squaredNorm());  // as the force loop turns it
         f = 2.0 / 3.0 * sn * ov * n - sn * materials_.law(s_mat_[i], s_mat_[j]).st_over_sn * xi;
       }
       out.push_back({i, j, s_x_[i] - (s_r_[i] - 0.5 * ov) * n, f, Vec3(s_x_[i] - d)});

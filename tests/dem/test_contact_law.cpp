@@ -83,6 +83,30 @@ TEST(ContactLaw, HistoryRotatesOntoTangentPlaneKeepingMagnitude) {
   EXPECT_NEAR(h.norm(), 1.0, 1e-15);
 }
 
+// The turn from an unnormalised centre difference (the sphere pairs' form) is the same turn:
+// in the plane, magnitude kept, and equal to the unit-normal form to rounding, for histories
+// from nearly in the plane to nearly along the normal and for centre distances of 1 mm to 1 m.
+TEST(ContactLaw, HistoryTurnFromCentreDifferenceMatchesUnitNormalForm) {
+  const double tilts[] = {1e-6, 1e-3, 0.1, 0.7, 1.4};  // angle of h out of the plane, rad
+  const double scales[] = {1e-3, 0.05, 1.0};
+  for (double tilt : tilts)
+    for (double s : scales) {
+      const Vec3 d = s * Vec3(0.3, -0.2, 0.9);
+      const Vec3 n = d.normalized();
+      const Vec3 t = n.cross(Vec3(1.0, 0.0, 0.0)).normalized();
+      const Vec3 h0 = 2e-5 * (std::cos(tilt) * t + std::sin(tilt) * n);
+      Vec3 a = h0, b = h0;
+      project_onto_tangent_plane(a, n);
+      project_onto_tangent_plane_dir(b, d, d.squaredNorm());
+      EXPECT_NEAR(b.dot(n) / h0.norm(), 0.0, 1e-15) << "tilt " << tilt << ", |d| " << s;
+      EXPECT_NEAR(b.norm() / h0.norm(), 1.0, 1e-14) << "tilt " << tilt << ", |d| " << s;
+      EXPECT_NEAR((b - a).norm() / h0.norm(), 0.0, 1e-14) << "tilt " << tilt << ", |d| " << s;
+    }
+  Vec3 zero = Vec3::Zero();
+  project_onto_tangent_plane_dir(zero, Vec3(0.0, 0.0, 0.01), 1e-4);
+  EXPECT_EQ(zero, Vec3::Zero());
+}
+
 TEST(ContactLaw, ConstantTorqueRollingOpposesSpin) {
   const Vec3 w_unit(0, 1, 0);
   const Vec3 t = rolling_cdt(0.03, 10.0, 0.01, w_unit);
