@@ -1,10 +1,12 @@
 // The composed contact kernel of DemSystem, shared by the sphere, plane and mesh contact code.
 #pragma once
-// Included inside namespace bedtwin::dem.
+// Included inside namespace bedtwin::dem. w and wu: the spheres' ω and ω/|ω| (j's unused
+// against a wall).
 
 template <bool kSphereSphere>
 inline void DemSystem::contact_kernel(const Vec3& n, double overlap, const PairConst& c,
-                               double arm_i, double arm_j, const Vec3& vrel, int si, int sj,
+                               double arm_i, double arm_j, const Vec3& vrel, const Vec3& w_i,
+                               const Vec3& wu_i, const Vec3& w_j, const Vec3& wu_j,
                                double inertia_i, double inertia_j, const PairLaw& law,
                                PairHistory& h, double& diss, double& model_work, Vec3& f,
                                Vec3& ti, Vec3& tj) const {
@@ -34,16 +36,16 @@ inline void DemSystem::contact_kernel(const Vec3& n, double overlap, const PairC
   ti = -arm_i * nxf;
   tj = -arm_j * nxf;
   if (law.rolling == RollingModel::kConstantTorque) {
-    const Vec3 ri = rolling_cdt(law.mu_r, fn_pos, arm_i, s_wu_[si]);
+    const Vec3 ri = rolling_cdt(law.mu_r, fn_pos, arm_i, wu_i);
     ti += ri;
-    diss -= ri.dot(s_w_[si]) * dt;
+    diss -= ri.dot(w_i) * dt;
     if constexpr (kSphereSphere) {
-      const Vec3 rj = rolling_cdt(law.mu_r, fn_pos, arm_j, s_wu_[sj]);
+      const Vec3 rj = rolling_cdt(law.mu_r, fn_pos, arm_j, wu_j);
       tj += rj;
-      diss -= rj.dot(s_w_[sj]) * dt;
+      diss -= rj.dot(w_j) * dt;
     }
   } else if (law.rolling == RollingModel::kEpsd) {
-    Vec3 wr = kSphereSphere ? Vec3(s_w_[si] - s_w_[sj]) : s_w_[si];
+    Vec3 wr = kSphereSphere ? Vec3(w_i - w_j) : w_i;
     wr -= wr.dot(n) * n;
     const double kr = 2.25 * sn * law.mu_r * law.mu_r * r_star * r_star;
     double cr = 0.0;

@@ -285,7 +285,7 @@ void DemSystem::mesh_contacts_of(int i, double& diss, double& mwork, Vec3& fsum,
     const PairLaw& law = materials_.law(s_mat_[i], mesh.material);
     const PairConst c = make_const(r, s_mass_[i], law);
     Vec3 ti, tunused;
-    contact_kernel<false>(n, overlap, c, arm, 0.0, vrel, i, i, s_inertia_[i], 0.0, law, mc.h, diss, mwork, mc.force, ti,
+    contact_kernel<false>(n, overlap, c, arm, 0.0, vrel, s_w_[i], s_wu_[i], s_w_[i], s_wu_[i], s_inertia_[i], 0.0, law, mc.h, diss, mwork, mc.force, ti,
                           tunused);
     mc.normal = n;
     // The force's tangent against the mesh's motion, for an implicit coupling: S_n = 2E*√(R*δ)

@@ -695,44 +695,64 @@ void DemSystem::compute_forces(double kick_h) {
   std::atomic<int> too_deep{0};
   if (bounds_stale_) balance_threads();
   parallel_bounds(n, sphere_bounds_, nt, [&, lim](int lo_, int hi_) {
+    // The pair loop reads its arrays through local pointers: its stores (the one-byte touching
+    // flags may alias anything) would otherwise make every array's address be loaded again.
+    const Vec3* const sx = s_x_.data();
+    const Vec3* const sv = s_v_.data();
+    const Vec3* const sw = s_w_.data();
+    const Vec3* const swu = s_wu_.data();
+    const double* const sr = s_r_.data();
+    const double* const sinertia = s_inertia_.data();
+    const int* const smat = s_mat_.data();
+    const std::uint8_t* const sfrozen = s_frozen_.data();
+    const int* const pfirst = pair_first_.data();
+    const int* const pj = pair_j_.data();
+    const int* const pslot = pair_slot_.data();
+    std::uint8_t* const pactive = pair_active_.data();
+    PairHistory* const ph = pairs_.data();
+    const PairConst* const pconst = pair_const_.data();
+    PairOut* const jshare = j_share_.data();
+    const bool periodic = any_periodic_;
     int deep_here = 0;
     for (int i = lo_; i < hi_; ++i) {
-      const Vec3 xi = s_x_[i];
-      const double ri = s_r_[i];
+      const Vec3 xi = sx[i];
+      const double ri = sr[i];
       const int mi = s_mat_[i];
-      const bool frozen_i = s_frozen_[i] != 0;
+      const PairLaw* const law_row = &materials_.law(mi, 0);  // law_row[m]: against material m
+      const bool frozen_i = sfrozen[i] != 0;
       double diss = 0.0, mwork = 0.0;
       Vec3 fi = Vec3::Zero(), ti_sum = Vec3::Zero();
-      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-        const int j = pair_j_[p];
-        if (frozen_i && s_frozen_[j]) continue;  // held as it stands, history and all
-        const Vec3 d = any_periodic_ ? min_image(xi - s_x_[j]) : Vec3(xi - s_x_[j]);
-        const double rj = s_r_[j];
+      const int p_end = pfirst[i + 1];
+      for (int p = pfirst[i]; p < p_end; ++p) {
+        const int j = pj[p];
+        if (frozen_i && sfrozen[j]) continue;  // held as it stands, history and all
+        const Vec3 d = periodic ? min_image(xi - sx[j]) : Vec3(xi - sx[j]);
+        const double rj = sr[j];
         const double rs = ri + rj;
         const double d2 = d.squaredNorm();
         if (d2 >= rs * rs) {
-          if (pair_active_[p]) {
-            pair_active_[p] = 0;
-            release_history(pairs_[p], diss);
-            j_share_[pair_slot_[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
+          if (pactive[p]) {
+            pactive[p] = 0;
+            release_history(ph[p], diss);
+            jshare[pslot[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
           }
           continue;
         }
-        pair_active_[p] = 1;
-        project_onto_tangent_plane_dir(pairs_[p].xi, d, d2);
+        pactive[p] = 1;
+        project_onto_tangent_plane_dir(ph[p].xi, d, d2);
         const double dist = std::sqrt(d2);
         const Vec3 nrm = d * (1.0 / dist);
         const double overlap = rs - dist;
         if (overlap > lim * std::min(ri, rj)) deep_here = 1;
         const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
-        const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
+        const Vec3 vrel = sv[i] - sv[j] - (arm_i * sw[i] + arm_j * sw[j]).cross(nrm);
         Vec3 f, ti, tj;
-        contact_kernel<true>(nrm, overlap, pair_const_[p], arm_i, arm_j, vrel, i, j,
-                             s_inertia_[i], s_inertia_[j], materials_.law(mi, s_mat_[j]),
-                             pairs_[p], diss, mwork, f, ti, tj);
+        contact_kernel<true>(nrm, overlap, pconst[p], arm_i, arm_j, vrel, sw[i], swu[i], sw[j],
+                             swu[j], sinertia[i], sinertia[j], law_row[smat[j]], ph[p], diss,
+                             mwork, f, ti, tj);
         fi += f;
         ti_sum += ti;
-        j_share_[pair_slot_[p]] = PairOut{-f, tj};
+        jshare[pslot[p]] = PairOut{-f, tj};
       }
       for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
         PairHistory& h = walls_[p];
@@ -752,7 +772,8 @@ void DemSystem::compute_forces(double kick_h) {
         const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
         PairOut& out = wall_out_[p];
         Vec3 ti, tunused;
-        contact_kernel<false>(pl.normal, overlap, wall_const_[p], arm_i, 0.0, vrel, i, i,
+        contact_kernel<false>(pl.normal, overlap, wall_const_[p], arm_i, 0.0, vrel, sw[i], swu[i],
+                              sw[i], swu[i],
                               s_inertia_[i], 0.0, materials_.law(mi, pl.material), h, diss, mwork,
                               out.f, ti, tunused);
         fi += out.f;

@@ -317,7 +317,8 @@ class DemSystem {
   void check_state();
   template <bool kSphereSphere>
   [[gnu::always_inline]] inline void contact_kernel(const Vec3& n, double overlap, const PairConst& c,
-                      double arm_i, double arm_j, const Vec3& vrel, int si, int sj,
+                      double arm_i, double arm_j, const Vec3& vrel, const Vec3& w_i,
+                      const Vec3& wu_i, const Vec3& w_j, const Vec3& wu_j,
                       double inertia_i, double inertia_j, const PairLaw& law,
                       PairHistory& h, double& diss, double& model_work, Vec3& f, Vec3& ti,
                       Vec3& tj) const;
