@@ -813,27 +813,43 @@ void DemSystem::compute_forces(double kick_h) {
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   std::atomic<int> bad{0};
   parallel_bounds(nb, body_bounds_, nt, [&, g, kick_h, vmax2](int lo_, int hi_) {
+    // Local pointers, as in the pair loop: nothing the pass stores makes them be loaded again.
+    const int* const bfirst = b_first_.data();
+    const int* const bnsph = b_nsph_.data();
+    const std::uint8_t* const bfrozen = b_frozen_.data();
+    const std::uint8_t* const bclump = b_clump_.data();
+    const double* const bmass = b_mass_.data();
+    const Vec3* const bfext = b_fext_.data();
+    const Vec3* const btext = b_text_.data();
+    const int* const sfirst = second_first_.data();
+    const PairOut* const jshare = j_share_.data();
+    Vec3* const sf = s_f_.data();
+    Vec3* const st = s_t_.data();
+    Vec3* const bf = b_f_.data();
+    Vec3* const bt = b_t_.data();
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
-      const int first = b_first_[b], last = first + b_nsph_[b];
+      const int first = bfirst[b], last = first + bnsph[b];
       // Its pairs with other frozen bodies were not evaluated: it keeps the forces of its last
       // free step, which its first half-kick uses when it is thawed.
-      if (b_frozen_[b]) continue;
-      Vec3 fb = b_mass_[b] * g + b_fext_[b];
-      Vec3 tb = b_text_[b];
+      if (bfrozen[b]) continue;
+      Vec3 fb = bmass[b] * g + bfext[b];
+      Vec3 tb = btext[b];
+      const bool clump = bclump[b] != 0;
       for (int s = first; s < last; ++s) {
-        Vec3 f = s_f_[s], t = s_t_[s];
-        for (int k = second_first_[s]; k < second_first_[s + 1]; ++k) {
-          f += j_share_[k].f;
-          t += j_share_[k].t;
+        Vec3 f = sf[s], t = st[s];
+        const int k_end = sfirst[s + 1];
+        for (int k = sfirst[s]; k < k_end; ++k) {
+          f += jshare[k].f;
+          t += jshare[k].t;
         }
-        s_f_[s] = f;
-        s_t_[s] = t;
+        sf[s] = f;
+        st[s] = t;
         fb += f;
-        tb += b_clump_[b] ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
+        tb += clump ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
       }
-      b_f_[b] = fb;
-      b_t_[b] = tb;
+      bf[b] = fb;
+      bt[b] = tb;
       if (kick_h > 0.0) kick_body(b, kick_h, vmax2, bad_here);
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
