@@ -919,11 +919,46 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   std::atomic<int> bad{0};
   parallel_bounds(nb, body_bounds_, settings_.threads, [&, h_kick, h_drift, vmax2](int lo_, int hi_) {
+    // A lone sphere's kick and drift written out over local pointers (kick_body and drift_body
+    // with the same operations in the same order; clumps take them as they are).
+    const std::uint8_t* const bfrozen = b_frozen_.data();
+    const std::uint8_t* const bclump = b_clump_.data();
+    const int* const bfirst = b_first_.data();
+    const double* const binv_mass = b_inv_mass_.data();
+    const Vec3* const binv_inertia = b_inv_inertia_.data();
+    const Vec3* const bf = b_f_.data();
+    const Vec3* const bt = b_t_.data();
+    Vec3* const bv = b_v_.data();
+    Vec3* const bl = b_l_.data();
+    Vec3* const bw = b_w_.data();
+    Vec3* const bx = b_x_.data();
+    Vec3* const sx = s_x_.data();
+    Vec3* const sv = s_v_.data();
+    Vec3* const sw = s_w_.data();
+    Vec3* const swu = s_wu_.data();
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
-      if (b_frozen_[b]) continue;
-      kick_body(b, h_kick, vmax2, bad_here);
-      drift_body(b, h_drift);
+      if (bfrozen[b]) continue;
+      if (bclump[b]) {
+        kick_body(b, h_kick, vmax2, bad_here);
+        drift_body(b, h_drift);
+        continue;
+      }
+      const Vec3 v = bv[b] + (h_kick * binv_mass[b]) * bf[b];
+      const Vec3 l = bl[b] + h_kick * bt[b];
+      const Vec3 w = binv_inertia[b].x() * l;
+      const Vec3 x = bx[b] + h_drift * v;
+      bv[b] = v;
+      bl[b] = l;
+      bw[b] = w;
+      bx[b] = x;
+      const int s = bfirst[b];
+      sv[s] = v;
+      sw[s] = w;
+      sx[s] = x;
+      const double w2 = w.squaredNorm();
+      swu[s] = w2 > 0.0 ? Vec3(w / std::sqrt(w2)) : Vec3::Zero();
+      if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
