@@ -827,6 +827,13 @@ void DemSystem::compute_forces(double kick_h) {
     Vec3* const st = s_t_.data();
     Vec3* const bf = b_f_.data();
     Vec3* const bt = b_t_.data();
+    const double* const binv_mass = b_inv_mass_.data();
+    const Vec3* const binv_inertia = b_inv_inertia_.data();
+    Vec3* const bv = b_v_.data();
+    Vec3* const bl = b_l_.data();
+    Vec3* const bw = b_w_.data();
+    Vec3* const sv = s_v_.data();
+    Vec3* const sw = s_w_.data();
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
       const int first = bfirst[b], last = first + bnsph[b];
@@ -850,7 +857,21 @@ void DemSystem::compute_forces(double kick_h) {
       }
       bf[b] = fb;
       bt[b] = tb;
-      if (kick_h > 0.0) kick_body(b, kick_h, vmax2, bad_here);
+      if (!(kick_h > 0.0)) continue;
+      if (clump) {
+        kick_body(b, kick_h, vmax2, bad_here);
+        continue;
+      }
+      // kick_body of a lone sphere, written out (the same operations in the same order).
+      const Vec3 v = bv[b] + (kick_h * binv_mass[b]) * fb;
+      const Vec3 l = bl[b] + kick_h * tb;
+      const Vec3 w = binv_inertia[b].x() * l;
+      bv[b] = v;
+      bl[b] = l;
+      bw[b] = w;
+      sv[first] = v;
+      sw[first] = w;
+      if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
