@@ -6,10 +6,10 @@
 # the load plus the sleeper's weight within 1 %, without chatter (the median change from one
 # sample to the next under 0.5 % of the load; the bed still creeps and a stone may slip, which
 # the largest change shows) and the interface works agree within 5 %; a pad lets the sleeper
-# settle more; the stones in a padded sleeper's way are set aside (none without a pad). A sprung
-# pad meshed 32 × 8 (6.25 × 7.5 mm elements under stones of 14.9 mm median size; two steps) has a
-# warning in its summary, printed once as the run sets up: pads this fine chattered (docs/paper.md
-# "The pad's mesh"); 8 × 2 has none.
+# settle more; the stones in a padded sleeper's way are set aside (none without a pad, at most
+# 1 % of the bed with one). A sprung pad meshed 32 × 8 (6.25 × 7.5 mm elements under stones of
+# 14.9 mm median size; two steps) has a warning in its summary, printed once as the run sets up:
+# pads this fine chattered (docs/paper.md "The pad's mesh"); 8 × 2 has none.
 set -euo pipefail
 BIN="$1" SCENE="$2" BEDS="$3" OUT="$4"
 rm -rf "$OUT"; mkdir -p "$OUT"
@@ -49,10 +49,12 @@ for model in ['none', 'hex8', 'springs']:
           f"settlement {1e3 * settle[model]:.4f} mm")
 aside = {m: json.load(open(f'{out}/{m}.out'))['stones_set_aside'] for m in ['none', 'hex8', 'springs']}
 # The sleeper without a pad stands where the rigid one stood: no stone is in its way. A pad
-# raises it by 11 mm into the stones beside the rigid sleeper's top: some are set aside (on
-# this bed at least one, never more than 1 % of the bed).
+# raises it by 11 mm into what rests at the rigid sleeper's top edge: never more than 1 % of the
+# bed is set aside. How many depends on the packing: one on an earlier deposit of the mini bed,
+# none on the present one, where no stone rests there (tried up to a 50 mm pad); the
+# three-sleeper runs on the bench3 bed set one aside (couple_sleepers_on_saved_bed.sh).
 bodies = json.load(open(f'{out}/none.out'))['bodies']
-good = aside['none'] == 0 and all(1 <= aside[m] <= 0.01 * bodies for m in ['hex8', 'springs'])
+good = aside['none'] == 0 and all(aside[m] <= 0.01 * bodies for m in ['hex8', 'springs'])
 ok = ok and good
 print(f"{'ok  ' if good else 'FAIL'} stones set aside: {aside} of {bodies}")
 for model in ['hex8', 'springs']:
