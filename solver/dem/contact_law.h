@@ -65,16 +65,25 @@ inline void project_onto_tangent_plane(Vec3& h, const Vec3& n) {
 }
 
 // The same for a normal given by an unnormalised direction d with |d|² = d2: h − (h·d/d2) d,
-// scaled by |h| |d| / |h × d| (Lagrange's identity: |h × d|² = |h|²|d|² − (h·d)², so no
-// cancellation). It needs neither |d| nor n, so it does not wait on the square root and the
-// division that make n: a sphere pair's history turns while its distance is being taken.
+// scaled by |h| |d| / |h × d| (Lagrange's identity: |h × d|² = |h|²|d|² − (h·d)², the factor
+// taken without cancellation). It needs neither |d| nor n, so it does not wait on the square
+// root and the division that make n: a sphere pair's history turns while its distance is being
+// taken. The subtraction itself cancels when h lies nearly along d: the kept magnitude is then
+// off by about 1e-16 over the angle between them, so below 1e-10 rad (never in a contact that
+// turns smoothly) the factor is taken from the computed vector instead, as the unit-normal form
+// does.
 inline void project_onto_tangent_plane_dir(Vec3& h, const Vec3& d, double d2) {
   const double mag2 = h.squaredNorm();
   if (mag2 == 0.0) return;
   const double hd = h.dot(d);
   const double cross2 = h.cross(d).squaredNorm();
   h -= (hd / d2) * d;
-  if (cross2 > 0.0) h *= std::sqrt(mag2 * d2 / cross2);
+  if (cross2 > 1e-20 * mag2 * d2) {
+    h *= std::sqrt(mag2 * d2 / cross2);
+  } else {
+    const double new2 = h.squaredNorm();
+    if (new2 > 0.0) h *= std::sqrt(mag2 / new2);
+  }
 }
 
 struct TangentialResult {

@@ -52,7 +52,7 @@ aside = {m: json.load(open(f'{out}/{m}.out'))['stones_set_aside'] for m in ['non
 # raises it by 11 mm into what rests at the rigid sleeper's top edge: never more than 1 % of the
 # bed is set aside. How many depends on the packing: one on an earlier deposit of the mini bed,
 # none on the present one, where no stone rests there (tried up to a 50 mm pad); the
-# three-sleeper runs on the bench3 bed set one aside (couple_sleepers_on_saved_bed.sh).
+# three-sleeper runs on the bench3 bed set one aside (couple_sleepers_on_saved_bed.sh, not checked).
 bodies = json.load(open(f'{out}/none.out'))['bodies']
 good = aside['none'] == 0 and all(aside[m] <= 0.01 * bodies for m in ['hex8', 'springs'])
 ok = ok and good

@@ -102,6 +102,21 @@ TEST(ContactLaw, HistoryTurnFromCentreDifferenceMatchesUnitNormalForm) {
       EXPECT_NEAR(b.norm() / h0.norm(), 1.0, 1e-14) << "tilt " << tilt << ", |d| " << s;
       EXPECT_NEAR((b - a).norm() / h0.norm(), 0.0, 1e-14) << "tilt " << tilt << ", |d| " << s;
     }
+  // Nearly along d (1e-3 and 1e-12 rad off it): the subtraction cancels, the magnitude is still
+  // kept (to about 1e-16 over the angle, and from the computed vector below 1e-10 rad). At
+  // 1e-12 rad what is left in the plane is rounding, as with the unit-normal form: only its
+  // magnitude is checked.
+  const double offs[] = {1e-3, 1e-12};
+  for (double off : offs) {
+    const Vec3 d(0.3, -0.2, 0.9), n = d.normalized();
+    const Vec3 t = n.cross(Vec3(1.0, 0.0, 0.0)).normalized();
+    Vec3 h = 2e-5 * (std::sin(off) * t + std::cos(off) * n);
+    project_onto_tangent_plane_dir(h, d, d.squaredNorm());
+    EXPECT_NEAR(h.norm() / 2e-5, 1.0, 1e-12) << "off " << off;
+    if (off > 1e-10) {
+      EXPECT_NEAR(h.dot(n) / 2e-5, 0.0, 1e-12) << "off " << off;
+    }
+  }
   Vec3 zero = Vec3::Zero();
   project_onto_tangent_plane_dir(zero, Vec3(0.0, 0.0, 0.01), 1e-4);
   EXPECT_EQ(zero, Vec3::Zero());
