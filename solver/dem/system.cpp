@@ -652,43 +652,8 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
   h = PairHistory{h.j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
 }
 
-// One body's half kick and drift, inlined into the passes over the bodies.
-[[gnu::always_inline]] inline void DemSystem::kick_body(int b, double h, double vmax2, int& bad) {
-  b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
-  b_l_[b] += h * b_t_[b];
-  if (!b_clump_[b]) {
-    b_w_[b] = b_inv_inertia_[b].x() * b_l_[b];
-    const int s = b_first_[b];
-    s_v_[s] = b_v_[b];
-    s_w_[s] = b_w_[b];
-  } else {
-    b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-    update_spheres_of(b);
-  }
-  const double v2 = b_v_[b].squaredNorm();
-  if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad = 1;
-}
-
-[[gnu::always_inline]] inline void DemSystem::drift_body(int b, double h) {
-  b_x_[b] += h * b_v_[b];
-  if (!b_clump_[b]) {
-    s_x_[b_first_[b]] = b_x_[b];
-    update_unit_omega(b_first_[b]);
-    return;
-  }
-  // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
-  const Vec3 w0 = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-  const Quat q_half = (rotation_quat(w0, 0.5 * h) * b_q_[b]).normalized();
-  const Vec3 w_half = omega_from_momentum(q_half, b_inv_inertia_[b], b_l_[b]);
-  b_q_[b] = (rotation_quat(w_half, h) * b_q_[b]).normalized();
-  b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-  update_spheres_of(b);
-}
-
-#include "solver/dem/contact_kernel.inl"
-
-// kick_body of a lone sphere (not a clump), written out over local pointers: the same operations
-// in the same order, without the arrays' addresses being loaded again after every store.
+// A lone sphere's (not a clump's) half kick over local pointers, so that the passes over the
+// bodies do not load the arrays' addresses again after every store.
 struct DemSystem::LoneSphereKick {
   const double* inv_mass;
   const Vec3* inv_inertia;
@@ -711,6 +676,40 @@ struct DemSystem::LoneSphereKick {
     return v;
   }
 };
+
+// One body's half kick and drift, inlined into the passes over the bodies.
+[[gnu::always_inline]] inline void DemSystem::kick_body(int b, double h, double vmax2, int& bad) {
+  if (!b_clump_[b]) {
+    const LoneSphereKick lone_kick(*this);
+    Vec3 w;
+    lone_kick(b, b_first_[b], h, b_f_[b], b_t_[b], vmax2, w, bad);
+    return;
+  }
+  b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
+  b_l_[b] += h * b_t_[b];
+  b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+  update_spheres_of(b);
+  const double v2 = b_v_[b].squaredNorm();
+  if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad = 1;
+}
+
+[[gnu::always_inline]] inline void DemSystem::drift_body(int b, double h) {
+  b_x_[b] += h * b_v_[b];
+  if (!b_clump_[b]) {
+    s_x_[b_first_[b]] = b_x_[b];
+    update_unit_omega(b_first_[b]);
+    return;
+  }
+  // Midpoint rotation with the (exactly conserved, when torque-free) angular momentum.
+  const Vec3 w0 = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+  const Quat q_half = (rotation_quat(w0, 0.5 * h) * b_q_[b]).normalized();
+  const Vec3 w_half = omega_from_momentum(q_half, b_inv_inertia_[b], b_l_[b]);
+  b_q_[b] = (rotation_quat(w_half, h) * b_q_[b]).normalized();
+  b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+  update_spheres_of(b);
+}
+
+#include "solver/dem/contact_kernel.inl"
 
 void DemSystem::compute_forces(double kick_h) {
   mesh_touching_valid_ = false;  // listed again at the end (a blow-up thrown before leaves it so)
