@@ -652,43 +652,19 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
   h = PairHistory{h.j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
 }
 
-// A lone sphere's (not a clump's) half kick over local pointers, so that the passes over the
-// bodies do not load the arrays' addresses again after every store.
-struct DemSystem::LoneSphereKick {
-  const double* inv_mass;
-  const Vec3* inv_inertia;
-  Vec3 *bv, *bl, *bw, *sv, *sw;
-  explicit LoneSphereKick(DemSystem& d)
-      : inv_mass(d.b_inv_mass_.data()), inv_inertia(d.b_inv_inertia_.data()), bv(d.b_v_.data()),
-        bl(d.b_l_.data()), bw(d.b_w_.data()), sv(d.s_v_.data()), sw(d.s_w_.data()) {}
-  // Body b, its sphere s, force f and torque t; returns the new velocity, w the angular one.
-  [[gnu::always_inline]] Vec3 operator()(int b, int s, double h, const Vec3& f, const Vec3& t,
-                                         double vmax2, Vec3& w, int& bad) const {
-    const Vec3 v = bv[b] + (h * inv_mass[b]) * f;
-    const Vec3 l = bl[b] + h * t;
-    w = inv_inertia[b].x() * l;
-    bv[b] = v;
-    bl[b] = l;
-    bw[b] = w;
-    sv[s] = v;
-    sw[s] = w;
-    if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad = 1;
-    return v;
-  }
-};
-
 // One body's half kick and drift, inlined into the passes over the bodies.
 [[gnu::always_inline]] inline void DemSystem::kick_body(int b, double h, double vmax2, int& bad) {
-  if (!b_clump_[b]) {
-    const LoneSphereKick lone_kick(*this);
-    Vec3 w;
-    lone_kick(b, b_first_[b], h, b_f_[b], b_t_[b], vmax2, w, bad);
-    return;
-  }
   b_v_[b] += (h * b_inv_mass_[b]) * b_f_[b];
   b_l_[b] += h * b_t_[b];
-  b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
-  update_spheres_of(b);
+  if (!b_clump_[b]) {
+    b_w_[b] = b_inv_inertia_[b].x() * b_l_[b];
+    const int s = b_first_[b];
+    s_v_[s] = b_v_[b];
+    s_w_[s] = b_w_[b];
+  } else {
+    b_w_[b] = omega_from_momentum(b_q_[b], b_inv_inertia_[b], b_l_[b]);
+    update_spheres_of(b);
+  }
   const double v2 = b_v_[b].squaredNorm();
   if (!(v2 <= vmax2) || !b_w_[b].allFinite()) bad = 1;
 }
@@ -851,7 +827,13 @@ void DemSystem::compute_forces(double kick_h) {
     Vec3* const st = s_t_.data();
     Vec3* const bf = b_f_.data();
     Vec3* const bt = b_t_.data();
-    const LoneSphereKick lone_kick(*this);
+    const double* const binv_mass = b_inv_mass_.data();
+    const Vec3* const binv_inertia = b_inv_inertia_.data();
+    Vec3* const bv = b_v_.data();
+    Vec3* const bl = b_l_.data();
+    Vec3* const bw = b_w_.data();
+    Vec3* const sv = s_v_.data();
+    Vec3* const sw = s_w_.data();
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
       const int first = bfirst[b], last = first + bnsph[b];
@@ -880,8 +862,18 @@ void DemSystem::compute_forces(double kick_h) {
         kick_body(b, kick_h, vmax2, bad_here);
         continue;
       }
-      Vec3 w;
-      lone_kick(b, first, kick_h, fb, tb, vmax2, w, bad_here);
+      // kick_body of a lone sphere, written out (the same operations in the same order; the
+      // opening kick in kick_and_drift is its twin). One helper for both, measured 2026-12-24,
+      // made the dense bed's step about 3 % slower: the copies are kept.
+      const Vec3 v = bv[b] + (kick_h * binv_mass[b]) * fb;
+      const Vec3 l = bl[b] + kick_h * tb;
+      const Vec3 w = binv_inertia[b].x() * l;
+      bv[b] = v;
+      bl[b] = l;
+      bw[b] = w;
+      sv[first] = v;
+      sw[first] = w;
+      if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
@@ -951,16 +943,22 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
   std::atomic<int> bad{0};
   parallel_bounds(nb, body_bounds_, settings_.threads, [&, h_kick, h_drift, vmax2](int lo_, int hi_) {
     // A lone sphere's kick and drift written out over local pointers (kick_body and drift_body
-    // with the same operations; clumps take them as they are).
+    // with the same operations in the same order; clumps take them as they are).
     const std::uint8_t* const bfrozen = b_frozen_.data();
     const std::uint8_t* const bclump = b_clump_.data();
     const int* const bfirst = b_first_.data();
+    const double* const binv_mass = b_inv_mass_.data();
+    const Vec3* const binv_inertia = b_inv_inertia_.data();
     const Vec3* const bf = b_f_.data();
     const Vec3* const bt = b_t_.data();
+    Vec3* const bv = b_v_.data();
+    Vec3* const bl = b_l_.data();
+    Vec3* const bw = b_w_.data();
     Vec3* const bx = b_x_.data();
     Vec3* const sx = s_x_.data();
+    Vec3* const sv = s_v_.data();
+    Vec3* const sw = s_w_.data();
     Vec3* const swu = s_wu_.data();
-    const LoneSphereKick lone_kick(*this);
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
       if (bfrozen[b]) continue;
@@ -969,14 +967,21 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
         drift_body(b, h_drift);
         continue;
       }
-      const int s = bfirst[b];
-      Vec3 w;
-      const Vec3 v = lone_kick(b, s, h_kick, bf[b], bt[b], vmax2, w, bad_here);
+      const Vec3 v = bv[b] + (h_kick * binv_mass[b]) * bf[b];
+      const Vec3 l = bl[b] + h_kick * bt[b];
+      const Vec3 w = binv_inertia[b].x() * l;
       const Vec3 x = bx[b] + h_drift * v;
+      bv[b] = v;
+      bl[b] = l;
+      bw[b] = w;
       bx[b] = x;
+      const int s = bfirst[b];
+      sv[s] = v;
+      sw[s] = w;
       sx[s] = x;
       const double w2 = w.squaredNorm();
       swu[s] = w2 > 0.0 ? Vec3(w / std::sqrt(w2)) : Vec3::Zero();
+      if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });

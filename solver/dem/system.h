@@ -315,7 +315,6 @@ class DemSystem {
   // The opening half kick and the drift in one pass over the bodies.
   void kick_and_drift(double h_kick, double h_drift);
   void check_state();
-  struct LoneSphereKick;  // a lone sphere's half kick over local pointers (system.cpp)
   template <bool kSphereSphere>
   [[gnu::always_inline]] inline void contact_kernel(const Vec3& n, double overlap, const PairConst& c,
                       double arm_i, double arm_j, const Vec3& vrel, const Vec3& w_i,
