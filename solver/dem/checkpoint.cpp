@@ -1,4 +1,5 @@
 // Checkpoint/restart of a DemSystem: a versioned binary file written atomically.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
@@ -308,6 +309,16 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
     if (k < 0 || static_cast<std::size_t>(k) >= pairs_.size()) r.corrupt("pair slot");
   for (int j : pair_j_)
     if (j < 0 || static_cast<std::size_t>(j) >= ns) r.corrupt("pair partner");
+  if (prepared_) {
+    // Both lists are offsets into the pairs: from 0, never decreasing, to the pair count.
+    for (const std::vector<int>* first : {&pair_first_, &second_first_}) {
+      if (first->size() != ns + 1 || first->front() != 0 ||
+          static_cast<std::size_t>(first->back()) != pairs_.size() ||
+          !std::is_sorted(first->begin(), first->end()))
+        r.corrupt("pair offsets");
+    }
+    index_owners();
+  }
   return user;
 }
 

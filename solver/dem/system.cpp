@@ -600,6 +600,7 @@ void DemSystem::rebuild_neighbours() {
     std::vector<int> at(second_first_.begin(), second_first_.end() - 1);
     for (std::size_t p = 0; p < pairs_.size(); ++p) pair_slot_[p] = at[pairs_[p].j]++;
   }
+  index_owners();
   find_mesh_candidates();
   s_xref_ = s_x_;
   plane_ref_.clear();
@@ -607,11 +608,22 @@ void DemSystem::rebuild_neighbours() {
   bounds_stale_ = true;
 }
 
+void DemSystem::index_owners() {
+  const int n = static_cast<int>(pair_first_.size()) - 1;
+  pair_i_.resize(pairs_.size());
+  slot_owner_.resize(pairs_.size());
+  for (int i = 0; i < n; ++i) {
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) pair_i_[p] = i;
+    for (int k = second_first_[i]; k < second_first_[i + 1]; ++k) slot_owner_[k] = i;
+  }
+}
+
 // Work estimates in units of about one skipped pair: a pair evaluated costs the contact kernel
 // (frozen–frozen pairs only the test), a wall or mesh candidate a plane or triangle test, a free
 // body its integration, sphere update and gather.
 void DemSystem::balance_threads() {
   bounds_stale_ = false;
+  any_frozen_ = std::any_of(s_frozen_.begin(), s_frozen_.end(), [](std::uint8_t f) { return f != 0; });
   const int nt = settings_.threads;
   if (nt <= 1 || !settings_.balance_threads) {
     sphere_bounds_.clear(), body_bounds_.clear();
@@ -687,6 +699,82 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
 
 #include "solver/dem/contact_kernel.inl"
 
+// The roots of a block's touching pairs (packed::pair_roots), lanes past the last made harmless.
+void DemSystem::pair_roots(TouchRoots& r, int n) {
+  const int n4 = (n + 3) & ~3;
+  for (int k = n; k < n4; ++k) {
+    r.d2[k] = 1.0;
+    r.rs[k] = 2.0;
+    r.mag2[k] = 0.0;
+    r.c2[k] = 0.0;
+  }
+  packed::pair_roots(r.d2.data(), r.rs.data(), r.mag2.data(), r.c2.data(), r.inv.data(),
+                     r.ov.data(), r.sd.data(), r.q.data(), r.tf.data(), n4);
+}
+
+// A sphere pair with constant-torque rolling: packed::cdt_sphere_pair from the block's roots.
+[[gnu::always_inline]] inline void DemSystem::sphere_pair_cdt(const Touch& t, const PairLaw& law,
+                                                              const TouchRoots& r, int k,
+                                                              TouchOut& o, int& deep) {
+  const int i = t.i, j = t.j;
+  const PairConst& pc = pair_const_[t.p];
+  const packed::CdtPair c{t.d,
+                          r.d2[k],
+                          r.hd[k],
+                          r.mag2[k],
+                          r.tf[k],
+                          r.inv[k],
+                          r.ov[k],
+                          r.sd[k],
+                          r.q[k],
+                          s_r_[i],
+                          s_r_[j],
+                          packed::load(s_v_[i]),
+                          packed::load(s_v_[j]),
+                          packed::load(s_w_[i]),
+                          packed::load(s_w_[j]),
+                          packed::load(s_wu_[i]),
+                          packed::load(s_wu_[j]),
+                          pc.kn,
+                          pc.gn};
+  if (c.overlap > settings_.max_overlap_fraction * std::min(c.r_i, c.r_j)) deep = 1;
+  PairHistory& h = pairs_[t.p];
+  const packed::CdtPairResult res = packed::cdt_sphere_pair(c, law, settings_.dt, h.xi, h.st);
+  o.f = res.f;
+  o.t = res.t_i;
+  o.diss = res.dissipated;
+  o.mwork = res.model_work;
+  PairOut& out_j = j_share_[pair_slot_[t.p]];
+  packed::store(out_j.f, -res.f);
+  packed::store(out_j.t, res.t_j);
+}
+
+// Any other sphere pair: the composed kernel, one pair.
+void DemSystem::sphere_pair_general(const Touch& t, const TouchRoots& r, int k, TouchOut& o,
+                                    int& deep) {
+  const int p = t.p, i = t.i, j = t.j;
+  Vec3 d;
+  packed::store(d, t.d);
+  project_onto_tangent_plane_dir(pairs_[p].xi, d, r.d2[k]);
+  const double dist = std::sqrt(r.d2[k]);
+  const Vec3 nrm = d * (1.0 / dist);
+  const double overlap = r.rs[k] - dist;
+  const double ri = s_r_[i], rj = s_r_[j];
+  if (overlap > settings_.max_overlap_fraction * std::min(ri, rj)) deep = 1;
+  const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
+  const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
+  Vec3 f, ti, tj;
+  double diss = 0.0, mwork = 0.0;
+  contact_kernel<true>(nrm, overlap, pair_const_[p], arm_i, arm_j, vrel, s_w_[i], s_wu_[i], s_w_[j],
+                       s_wu_[j], s_inertia_[i], s_inertia_[j], materials_.law(s_mat_[i], s_mat_[j]),
+                       pairs_[p], diss, mwork, f, ti, tj);
+  o.f = packed::load(f);
+  o.t = packed::load(ti);
+  o.diss = diss;
+  o.mwork = mwork;
+  j_share_[pair_slot_[p]] = PairOut{-f, tj};
+}
+
 void DemSystem::compute_forces(double kick_h) {
   mesh_touching_valid_ = false;  // listed again at the end (a blow-up thrown before leaves it so)
   const int n = sphere_count();
@@ -698,11 +786,9 @@ void DemSystem::compute_forces(double kick_h) {
     // The pair loop reads its arrays through local pointers: its stores (the one-byte touching
     // flags may alias anything) would otherwise make every array's address be loaded again.
     const Vec3* const sx = s_x_.data();
-    const Vec3* const sv = s_v_.data();
     const Vec3* const sw = s_w_.data();
     const Vec3* const swu = s_wu_.data();
     const double* const sr = s_r_.data();
-    const double* const sinertia = s_inertia_.data();
     const int* const smat = s_mat_.data();
     const std::uint8_t* const sfrozen = s_frozen_.data();
     const int* const pfirst = pair_first_.data();
@@ -712,84 +798,144 @@ void DemSystem::compute_forces(double kick_h) {
     PairHistory* const ph = pairs_.data();
     const PairConst* const pconst = pair_const_.data();
     PairOut* const jshare = j_share_.data();
-    const bool periodic = any_periodic_;
+    const bool periodic = any_periodic_, any_frozen = any_frozen_;
     int deep_here = 0;
-    for (int i = lo_; i < hi_; ++i) {
-      const Vec3 xi = sx[i];
-      const double ri = sr[i];
-      const int mi = s_mat_[i];
-      const PairLaw* const law_row = &materials_.law(mi, 0);  // law_row[m]: against material m
-      const bool frozen_i = sfrozen[i] != 0;
-      double diss = 0.0, mwork = 0.0;
-      Vec3 fi = Vec3::Zero(), ti_sum = Vec3::Zero();
-      const int p_end = pfirst[i + 1];
-      for (int p = pfirst[i]; p < p_end; ++p) {
-        const int j = pj[p];
-        if (frozen_i && sfrozen[j]) continue;  // held as it stands, history and all
-        const Vec3 d = periodic ? min_image(xi - sx[j]) : Vec3(xi - sx[j]);
-        const double rj = sr[j];
-        const double rs = ri + rj;
-        const double d2 = d.squaredNorm();
-        if (d2 >= rs * rs) {
-          if (pactive[p]) {
-            pactive[p] = 0;
-            release_history(ph[p], diss);
-            jshare[pslot[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
-          }
-          continue;
+    // Scratch kept by each thread from step to step (a block lists a few dozen pairs).
+    thread_local std::vector<Touch> touch;
+    thread_local TouchRoots roots;
+    thread_local std::vector<int> release_scratch;
+    double release_diss[kPairBlock];
+    for (int ib = lo_; ib < hi_; ib += kPairBlock) {
+      const int ie = std::min(ib + kPairBlock, hi_);
+      // The candidates of a block of spheres: the touching ones listed, the others released.
+      // At most every candidate of the block touches: room for that, then raw pointers (stores
+      // through the one-byte touching flags would make the vectors' ends be loaded again).
+      const std::size_t room = static_cast<std::size_t>(pfirst[ie] - pfirst[ib]) + 4;
+      if (touch.size() < room) {
+        touch.resize(2 * room);
+        roots.resize(2 * room);
+        release_scratch.resize(2 * room);
+      }
+      Touch* const tl = touch.data();
+      double* const r_d2 = roots.d2.data();
+      double* const r_rs = roots.rs.data();
+      double* const r_mag2 = roots.mag2.data();
+      double* const r_hd = roots.hd.data();
+      double* const r_c2 = roots.c2.data();
+      int nk = 0, nr = 0;
+      int* const rel = release_scratch.data();
+      const int* const pi = pair_i_.data();
+      const int p_last = std::max(pfirst[n] - 1, 0);
+      for (int p = pfirst[ib], p_end = pfirst[ie]; p < p_end; ++p) {
+        const int i = pi[p], j = pj[p];
+        {  // the history and constants of a pair 16 ahead, which the law will read
+          const int pf = std::min(p + 16, p_last);
+          __builtin_prefetch(&ph[pf]);
+          __builtin_prefetch(reinterpret_cast<const char*>(&ph[pf]) + 64);
+          __builtin_prefetch(&pconst[pf]);
         }
-        pactive[p] = 1;
-        project_onto_tangent_plane_dir(ph[p].xi, d, d2);
-        const double dist = std::sqrt(d2);
-        const Vec3 nrm = d * (1.0 / dist);
-        const double overlap = rs - dist;
-        if (overlap > lim * std::min(ri, rj)) deep_here = 1;
-        const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
-        const Vec3 vrel = sv[i] - sv[j] - (arm_i * sw[i] + arm_j * sw[j]).cross(nrm);
-        Vec3 f, ti, tj;
-        contact_kernel<true>(nrm, overlap, pconst[p], arm_i, arm_j, vrel, sw[i], swu[i], sw[j],
-                             swu[j], sinertia[i], sinertia[j], law_row[smat[j]], ph[p], diss,
-                             mwork, f, ti, tj);
-        fi += f;
-        ti_sum += ti;
-        jshare[pslot[p]] = PairOut{-f, tj};
+        if (any_frozen && sfrozen[i] && sfrozen[j]) continue;  // held as it stands, history and all
+        const Vec3 xi = sx[i];
+        const packed::P3 d =
+            periodic ? packed::load(min_image(xi - sx[j])) : packed::load(xi) - packed::load(sx[j]);
+        const double rs = sr[i] + sr[j];
+        const double d2 = packed::squared_norm(d);
+        // Written whether or not the pair touches; only the counts move on (no branch).
+        const int touching = !(d2 >= rs * rs);  // (a NaN distance goes on to the law, as before)
+        rel[nr] = p;
+        nr += pactive[p] & (touching ^ 1);
+        pactive[p] = static_cast<std::uint8_t>(touching);
+        tl[nk] = Touch{d, p, i, j};
+        r_d2[nk] = d2;
+        r_rs[nk] = rs;
+        nk += touching;
       }
-      for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
-        PairHistory& h = walls_[p];
-        const Plane& pl = planes_[h.j];
-        const double dist = (xi - pl.point).dot(pl.normal);
-        const double overlap = ri - dist;
-        if (overlap <= 0.0) {
-          if (wall_active_[p]) {
-            wall_active_[p] = 0;
-            release_history(h, diss);
-          }
-          continue;
+      // What the turn of the touching pairs' histories needs (project_onto_tangent_plane_dir).
+      for (int k = 0; k < nk; ++k) {
+        const packed::P3 h = packed::load(ph[tl[k].p].xi), d = tl[k].d;
+        r_mag2[k] = packed::squared_norm(h);
+        r_hd[k] = packed::dot(h, d);
+        r_c2[k] = packed::squared_norm(packed::cross(h, d));
+      }
+      for (int b = 0; b < ie - ib; ++b) release_diss[b] = 0.0;
+      for (int r = 0; r < nr; ++r) {  // pairs that opened: their springs' energy is dissipated
+        const int p = rel[r];
+        release_history(ph[p], release_diss[pi[p] - ib]);
+        jshare[pslot[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
+      }
+      const int nt_block = nk;
+      pair_roots(roots, nt_block);
+      // Each sphere's sums over its pairs, taken in list order (its pairs' order) as the law runs.
+      packed::P3 sum_f[kPairBlock], sum_t[kPairBlock];
+      double sum_diss[kPairBlock], sum_mwork[kPairBlock];
+      for (int b = 0; b < ie - ib; ++b) {
+        sum_f[b] = packed::zero();
+        sum_t[b] = packed::zero();
+        sum_diss[b] = release_diss[b];
+        sum_mwork[b] = 0.0;
+      }
+      for (int k = 0; k < nt_block; ++k) {
+        const Touch& t = tl[k];
+        TouchOut o;
+        const PairLaw& law = materials_.law(smat[t.i], smat[t.j]);
+        if (law.rolling == RollingModel::kConstantTorque) {
+          sphere_pair_cdt(t, law, roots, k, o, deep_here);
+        } else {
+          sphere_pair_general(t, roots, k, o, deep_here);
         }
-        wall_active_[p] = 1;
-        if (overlap > lim * ri) deep_here = 1;
-        const double arm_i = ri - 0.5 * overlap;
-        const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
-        PairOut& out = wall_out_[p];
-        Vec3 ti, tunused;
-        contact_kernel<false>(pl.normal, overlap, wall_const_[p], arm_i, 0.0, vrel, sw[i], swu[i],
-                              sw[i], swu[i],
-                              s_inertia_[i], 0.0, materials_.law(mi, pl.material), h, diss, mwork,
-                              out.f, ti, tunused);
-        fi += out.f;
-        ti_sum += ti;
+        const int b = t.i - ib;
+        sum_f[b] += o.f;
+        sum_t[b] += o.t;
+        sum_diss[b] += o.diss;
+        sum_mwork[b] += o.mwork;
       }
-      if (!meshes_.empty() && (mesh_cand_first_[i] != mesh_cand_first_[i + 1] || !mesh_contacts_[i].empty())) {
-        bool deep = false;
-        mesh_contacts_of(i, diss, mwork, fi, ti_sum, deep);
-        if (deep) deep_here = 1;
+      for (int i = ib; i < ie; ++i) {
+        const Vec3 xi = sx[i];
+        const double ri = sr[i];
+        const int mi = smat[i];
+        const bool frozen_i = sfrozen[i] != 0;
+        double diss = sum_diss[i - ib], mwork = sum_mwork[i - ib];
+        const packed::P3 f_i = sum_f[i - ib], t_i = sum_t[i - ib];
+        Vec3 fi, ti_sum;
+        packed::store(fi, f_i);
+        packed::store(ti_sum, t_i);
+        for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
+          PairHistory& h = walls_[p];
+          const Plane& pl = planes_[h.j];
+          const double dist = (xi - pl.point).dot(pl.normal);
+          const double overlap = ri - dist;
+          if (overlap <= 0.0) {
+            if (wall_active_[p]) {
+              wall_active_[p] = 0;
+              release_history(h, diss);
+            }
+            continue;
+          }
+          wall_active_[p] = 1;
+          if (overlap > lim * ri) deep_here = 1;
+          const double arm_i = ri - 0.5 * overlap;
+          const Vec3 vrel = s_v_[i] - pl.velocity - arm_i * s_w_[i].cross(pl.normal);
+          PairOut& out = wall_out_[p];
+          Vec3 ti, tunused;
+          contact_kernel<false>(pl.normal, overlap, wall_const_[p], arm_i, 0.0, vrel, sw[i], swu[i],
+                                sw[i], swu[i],
+                                s_inertia_[i], 0.0, materials_.law(mi, pl.material), h, diss, mwork,
+                                out.f, ti, tunused);
+          fi += out.f;
+          ti_sum += ti;
+        }
+        if (!meshes_.empty() && (mesh_cand_first_[i] != mesh_cand_first_[i + 1] || !mesh_contacts_[i].empty())) {
+          bool deep = false;
+          mesh_contacts_of(i, diss, mwork, fi, ti_sum, deep);
+          if (deep) deep_here = 1;
+        }
+        if (!frozen_i) {  // a frozen sphere keeps the forces of its body's last free step
+          s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
+          s_t_[i] = ti_sum;
+        }
+        s_diss_[i] += diss;
+        s_model_[i] += mwork;
       }
-      if (!frozen_i) {  // a frozen sphere keeps the forces of its body's last free step
-        s_f_[i] = fi;  // i's own pairs and walls; the pairs where i is j are added below
-        s_t_[i] = ti_sum;
-      }
-      s_diss_[i] += diss;
-      s_model_[i] += mwork;
     }
     if (deep_here) too_deep.store(1, std::memory_order_relaxed);
   });
@@ -834,46 +980,50 @@ void DemSystem::compute_forces(double kick_h) {
     Vec3* const bw = b_w_.data();
     Vec3* const sv = s_v_.data();
     Vec3* const sw = s_w_.data();
+    const int* const sowner = slot_owner_.data();
+    const std::uint8_t* const sfrozen = s_frozen_.data();
     int bad_here = 0;
-    for (int b = lo_; b < hi_; ++b) {
-      const int first = bfirst[b], last = first + bnsph[b];
-      // Its pairs with other frozen bodies were not evaluated: it keeps the forces of its last
-      // free step, which its first half-kick uses when it is thawed.
-      if (bfrozen[b]) continue;
-      Vec3 fb = bmass[b] * g + bfext[b];
-      Vec3 tb = btext[b];
-      const bool clump = bclump[b] != 0;
-      for (int s = first; s < last; ++s) {
-        Vec3 f = sf[s], t = st[s];
-        const int k_end = sfirst[s + 1];
-        for (int k = sfirst[s]; k < k_end; ++k) {
-          f += jshare[k].f;
-          t += jshare[k].t;
+    for (int b0 = lo_; b0 < hi_; b0 += kGatherBlock) {
+      const int b1 = std::min(b0 + kGatherBlock, hi_);
+      // The j-side shares of the block's spheres, in slot order: one loop over the slots.
+      // A frozen sphere keeps the forces of its last free step (its first half-kick when thawed).
+      for (int k = sfirst[bfirst[b0]], k_end = sfirst[bfirst[b1 - 1] + bnsph[b1 - 1]]; k < k_end; ++k) {
+        const int o = sowner[k];
+        if (sfrozen[o]) continue;
+        sf[o] += jshare[k].f;
+        st[o] += jshare[k].t;
+      }
+      for (int b = b0; b < b1; ++b) {
+        const int first = bfirst[b], last = first + bnsph[b];
+        if (bfrozen[b]) continue;
+        Vec3 fb = bmass[b] * g + bfext[b];
+        Vec3 tb = btext[b];
+        const bool clump = bclump[b] != 0;
+        for (int s = first; s < last; ++s) {
+          const Vec3 f = sf[s], t = st[s];
+          fb += f;
+          tb += clump ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
         }
-        sf[s] = f;
-        st[s] = t;
-        fb += f;
-        tb += clump ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
+        bf[b] = fb;
+        bt[b] = tb;
+        if (!(kick_h > 0.0)) continue;
+        if (clump) {
+          kick_body(b, kick_h, vmax2, bad_here);
+          continue;
+        }
+        // kick_body of a lone sphere, written out (the same operations in the same order; the
+        // opening kick in kick_and_drift is its twin). One helper for both, measured 2026-12-24,
+        // made the dense bed's step about 3 % slower: the copies are kept.
+        const Vec3 v = bv[b] + (kick_h * binv_mass[b]) * fb;
+        const Vec3 l = bl[b] + kick_h * tb;
+        const Vec3 w = binv_inertia[b].x() * l;
+        bv[b] = v;
+        bl[b] = l;
+        bw[b] = w;
+        sv[first] = v;
+        sw[first] = w;
+        if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
       }
-      bf[b] = fb;
-      bt[b] = tb;
-      if (!(kick_h > 0.0)) continue;
-      if (clump) {
-        kick_body(b, kick_h, vmax2, bad_here);
-        continue;
-      }
-      // kick_body of a lone sphere, written out (the same operations in the same order; the
-      // opening kick in kick_and_drift is its twin). One helper for both, measured 2026-12-24,
-      // made the dense bed's step about 3 % slower: the copies are kept.
-      const Vec3 v = bv[b] + (kick_h * binv_mass[b]) * fb;
-      const Vec3 l = bl[b] + kick_h * tb;
-      const Vec3 w = binv_inertia[b].x() * l;
-      bv[b] = v;
-      bl[b] = l;
-      bw[b] = w;
-      sv[first] = v;
-      sw[first] = w;
-      if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });

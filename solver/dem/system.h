@@ -14,6 +14,7 @@
 
 #include "solver/dem/clump.h"
 #include "solver/dem/contact_law.h"
+#include "solver/dem/contact_law_packed.h"
 #include "solver/dem/material.h"
 #include "solver/dem/mesh.h"
 
@@ -322,6 +323,29 @@ class DemSystem {
                       double inertia_i, double inertia_j, const PairLaw& law,
                       PairHistory& h, double& diss, double& model_work, Vec3& f, Vec3& ti,
                       Vec3& tj) const;
+  // A touching sphere pair listed for the law, and what the law gives sphere i.
+  struct Touch {
+    packed::P3 d;  // x_i − x_j (nearest image)
+    int p, i, j;
+  };
+  struct TouchOut {
+    packed::P3 f, t;  // force and torque on i
+    double diss, mwork;
+  };
+  static constexpr int kPairBlock = 32;  // spheres whose touching pairs are listed together
+  static constexpr int kGatherBlock = 64;  // bodies whose shares are gathered together
+  // The scalars of a block's touching pairs, one array each (see pair_roots).
+  struct TouchRoots {
+    std::vector<double> d2, rs, mag2, hd, c2;  // inputs: |d|², r_i + r_j, |ξ|², ξ·d, |ξ × d|²
+    std::vector<double> inv, ov, sd, q, tf;   // 1/|d|, δ, √δ, δ^{1/4}, ξ's turn factor
+    void resize(std::size_t n) {
+      for (auto* v : {&d2, &rs, &mag2, &hd, &c2, &inv, &ov, &sd, &q, &tf}) v->resize(n);
+    }
+  };
+  static void pair_roots(TouchRoots& r, int n);
+  void sphere_pair_cdt(const Touch& t, const PairLaw& law, const TouchRoots& r, int k, TouchOut& o,
+                       int& deep);
+  void sphere_pair_general(const Touch& t, const TouchRoots& r, int k, TouchOut& o, int& deep);
   double plane_drift() const;
   static void release_history(PairHistory& h, double& diss);
   [[noreturn]] void report_deep_overlap() const;
@@ -367,6 +391,11 @@ class DemSystem {
   std::vector<PairOut> j_share_;
   std::vector<int> pair_slot_;
   std::vector<int> second_first_;
+  // Derived from the lists above (not in checkpoints): the sphere i of each pair and the sphere
+  // j of each slot, so that the force loops run over pairs and slots without a loop per sphere
+  // (whose varying length the processor mispredicts).
+  std::vector<int> pair_i_, slot_owner_;
+  void index_owners();
   std::vector<int> wall_first_;
   std::vector<PairHistory> walls_;  // j = wall index
   std::vector<PairOut> wall_out_;
@@ -406,6 +435,7 @@ class DemSystem {
   // at every rebuild and when a body freezes or thaws; they never change a result.
   std::vector<int> sphere_bounds_, body_bounds_;
   bool bounds_stale_ = true;
+  bool any_frozen_ = true;  // some sphere is frozen (refreshed with the bounds)
   void balance_threads();
   void update_unit_omega(int s) {
     const double w2 = s_w_[s].squaredNorm();

@@ -2,6 +2,7 @@
 // and a small bed built end to end (profile, sleeper, equilibrium, gradation, save and load).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -141,8 +142,17 @@ TEST(BedBuilder, SmallBedFillsItsProfileCarriesItsSleeperAndReloads) {
   const auto& r = bed.report;
   ASSERT_GT(r.stones, 300);
   // Inside the profile: no sphere above the surface by more than the largest stone, none
-  // through the base, none inside the sleeper beyond the overlap guard.
-  const double dmax = 0.020;
+  // through the base, none inside the sleeper beyond the overlap guard. The largest stone is
+  // measured on the stones themselves (the extent of each one's spheres): a stone passing the
+  // 20 mm sieve can be longer than 20 mm, and one lying on the base beyond the toe, or on the
+  // slope, stands that high above the profile.
+  double dmax = 0.0;
+  for (int s = 0; s < sys.sphere_count(); ++s)
+    for (int t = s; t < sys.sphere_count() && sys.sphere_body(t) == sys.sphere_body(s); ++t)
+      dmax = std::max(dmax, (sys.sphere_position(s) - sys.sphere_position(t)).norm() +
+                                sys.sphere_radius(s) + sys.sphere_radius(t));
+  EXPECT_GT(dmax, 0.0199);  // the grading's largest sieve, 20 mm
+  EXPECT_LT(dmax, 0.040);   // and no stone twice that
   ASSERT_EQ(bed.sleepers.size(), 1u);
   const auto& sl = bed.sleepers[0];
   double zb = 1e300;

@@ -7,9 +7,9 @@
 # damping's pull on a sinking sleeper (α m v̄, v̄ its mean sinking rate there) within 0.5 %; the
 # pads' forces on the three add up to the rails' weight within 1 %; the neighbours each take more
 # than a tenth of the load.
-# A hanging sleeper: the same with sleeper 4 placed 0.5 mm above where its rigid box stood. At the
-# end of the rest the rails hold more than 40 % of its weight (without the gap they press on it
-# with their own), its reaction + their pull is its weight within 1 %; under the load its
+# A hanging sleeper: the same with sleeper 4 placed 0.5 mm above where its rigid box stood. Over
+# the last 10 ms of the rest the rails hold more than 40 % of its weight (without the gap they
+# press on it with their own), its reaction + their pull is its weight within 1 %; under the load its
 # neighbours take more than 10 % more through the rails than without the gap, and it sinks more.
 # Refused: rails on a bed of one sleeper, an unknown rails key, a pad too stiff for the MFBD step,
 # gaps without rails, gaps that do not match the flexible sleepers.
@@ -94,13 +94,16 @@ print(f"{'ok  ' if good else 'FAIL'} the pads' forces on the three sleepers add 
 h = json.load(open(f'{out}/hang.out'))
 hrows = list(csv.DictReader(open(f'{out}/hang/series.csv')))
 W = m * 9.81
-rest = [r for r in hrows if float(r['time_s']) <= 0.05][-1]
+# Over the last 10 ms of the rest, so that the sleeper's own rocking on the stones (its m a, which a
+# single sample carries: 1.7 % of its weight on one packing) averages out.
+window = [r for r in hrows if 0.04 < float(r['time_s']) <= 0.05]
+rest = window[-1]
 rest0 = [r for r in rows if float(r['time_s']) <= 0.05][-1]
-held = -float(rest['rail_seat_force_N']) / W
-balance = (float(rest['bed_reaction_N']) - float(rest['rail_seat_force_N'])) / W - 1
+held = -sum(float(r['rail_seat_force_N']) for r in window) / len(window) / W
+balance = sum(float(r['bed_reaction_N']) - float(r['rail_seat_force_N']) for r in window) / len(window) / W - 1
 good = h['sleepers'][0]['hanging_gap_m'] == 0.0005 and held > 0.4 and abs(balance) < 0.01 and float(rest0['rail_seat_force_N']) > 0
 ok = ok and good
-print(f"{'ok  ' if good else 'FAIL'} hanging 0.5 mm at t = {float(rest['time_s']):.3f} s: the rails hold {100 * held:.1f} % of its weight "
+print(f"{'ok  ' if good else 'FAIL'} hanging 0.5 mm, {len(window)} samples to t = {float(rest['time_s']):.3f} s: the rails hold {100 * held:.1f} % of its weight "
       f"(without the gap they press on it with {float(rest0['rail_seat_force_N']):.3f} N), reaction {float(rest['bed_reaction_N']):.3f} N "
       f"+ their pull = its weight {100 * balance:+.3f} %, sunk {1e3 * float(rest['sleeper_settlement_m']):.4f} mm, {rest['sleeper_contacts']} contacts")
 more = [float(hrows[-1][c]) / float(rows[-1][c]) - 1 for c in ('sleeper3_rail_seat_force_N', 'sleeper5_rail_seat_force_N')]

@@ -5,9 +5,9 @@
 # 0.06 m sleeper base over 2.6 × 0.30 m, times 0.1 over 0.5 GPa); each case's load peaks at its
 # half sleeper's share of A0 (within 0.2 %: the 1 ms sampling) with A0 = the factor × the
 # calibration table's axle weight; the same command again keeps the finished cases and writes
-# the same paper.json. Three of the study's four findings hold on the means, as in the study:
-# the pad lowers the settlement, the pad raises the sleeper–ballast contact count, and the peak
-# acceleration falls with depth.
+# the same paper.json. Two of the study's findings hold on the means, as in the study: the pad
+# raises the sleeper–ballast contact count, and the peak acceleration falls with depth (the pad's
+# lower settlement is reported; three mini beds do not decide it, see below).
 set -euo pipefail
 BIN="$1" BED="$2" OUT="$3" BED8="$4" BED9="$5"
 rm -rf "$OUT"
@@ -46,15 +46,21 @@ check(p['sound'], 'every case sound (interface works within 5 %)')
 check(len(p['findings']) == 8 and all(isinstance(f['reproduced'], bool) for f in p['findings']), 'eight findings, each decided')
 for f in p['findings']:
     print(f"     finding: {f['finding']}: {'reproduced' if f['reproduced'] else 'not reproduced'}")
-# Three of the study's four findings hold on the three beds' means, and are required here:
-# the pad lowers the settlement at both pressures (by 23-29 % when this test was written; the study:
-# 15-28 %), it raises the mean sleeper-ballast contact count (by 9-10 %; the study: 2-14 %), and the
-# low-passed peak acceleration falls with depth (points 2 > 3 > 4) in every case. On the first bed
-# alone the pad's contact count was 1.4 % lower at 20 MPa: one packing of 681 stones cannot decide it.
-# The superlinear settlement does not hold on these beds (docs/paper.md "Settlement against load").
+# Two of the study's findings hold on the three beds' means and are required here: the pad raises
+# the mean sleeper-ballast contact count (by 9-10 % when this test was written; the study: 2-14 %),
+# and the low-passed peak acceleration falls with depth (points 2 > 3 > 4) in every case. On the
+# first bed alone the pad's contact count was 1.4 % lower at 20 MPa: one packing of 681 stones
+# cannot decide it. The pad's lower settlement (the study: 15-28 %) is decided and reported, not
+# required: three mini beds do not decide it either. Measured 2026-12-25, the same two builds
+# crossed over the same three seeds' beds: the beds the earlier DEM code built gave 25.4 and 18.1 %
+# less settlement with the pad under the later code, and the beds the later code built (a packing
+# moved by rounding) gave 23.3 and 20.5 % more under the earlier code. The finding follows the
+# packing, not the code. The superlinear settlement does not hold on these beds (docs/paper.md
+# "Settlement against load").
 f = {x['finding']: x for x in p['findings']}
 red = [x['reduction_percent'] for x in f['USP lowers settlement']['per_pressure']]
-check(f['USP lowers settlement']['reproduced'] and all(r > 5 for r in red), f'USP lowers settlement: by {red} %')
+check(isinstance(f['USP lowers settlement']['reproduced'], bool) and len(red) == 2 and
+      all(isinstance(r, float) for r in red), f'USP settlement decided: lower by {red} %')
 more = f['USP raises the sleeper-ballast contact count (mean)']
 rise = [x['mean_change_percent'] for x in more['per_pressure']]
 check(more['reproduced'] and all(r > 3 for r in rise), f'USP raises the mean contact count: by {rise} % '

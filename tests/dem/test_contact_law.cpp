@@ -3,8 +3,11 @@
 
 #include <cmath>
 #include <numbers>
+#include <random>
+#include <string>
 
 #include "solver/dem/contact_law.h"
+#include "solver/dem/contact_law_packed.h"
 #include "solver/dem/material.h"
 
 using namespace bedtwin::dem;
@@ -150,4 +153,143 @@ TEST(ContactLaw, KernelStiffnessRatiosFollowFromTheParts) {
   const double sn = hertz_stiffness(l.e_star, r, d), st = mindlin_stiffness(l.g_star, r, d);
   EXPECT_NEAR(st, sn * l.st_over_sn, 1e-9 * st);
   EXPECT_NEAR(restitution_damping(l.beta, st, m), restitution_damping(l.beta, sn, m) * l.sqrt_st_over_sn, 1e-12);
+}
+
+// The packed sphere-pair law of the force loop (contact_law_packed.h) against the composed
+// parts above, on random touching pairs of ballast-size spheres: forces, torques and the turned
+// history within 1e-11 of their magnitude, the energy terms within 1e-9 of the energy the
+// step moves. Both the sticking and the sliding branch, and fresh contacts (no history), occur.
+TEST(ContactLaw, PackedSpherePairLawMatchesTheComposedParts) {
+  using packed::load;
+  MaterialTable t;
+  t.add({"ballast", 5e8, 0.25, 2700});
+  PairProperties pp;
+  pp.restitution = 0.6;
+  pp.sliding_friction = 0.4;
+  pp.rolling_friction = 0.03;
+  pp.rolling = RollingModel::kConstantTorque;
+  t.set_default_pair(pp);
+  const PairLaw& law = t.law(0, 0);
+  const double dt = 1.4e-5;
+  std::mt19937_64 rng(20261225);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), u01(0.0, 1.0);
+  auto vec = [&](double scale) -> Vec3 { return Vec3(u(rng), u(rng), u(rng)) * scale; };
+  auto unit = [&] {
+    Vec3 v;
+    do v = vec(1.0);
+    while (v.squaredNorm() < 0.01 || v.squaredNorm() > 1.0);
+    return Vec3(v.normalized());
+  };
+  int sliding = 0, sticking = 0, fresh = 0;
+  for (int c = 0; c < 4000; ++c) {
+    const double ri = 0.0056 + 0.0056 * u01(rng), rj = 0.0056 + 0.0056 * u01(rng);
+    const double overlap = std::pow(10.0, -7.0 + 3.0 * u01(rng));
+    const Vec3 n = unit();
+    const Vec3 d = (ri + rj - overlap) * n;
+    const double mi = 2700.0 * 4.0 / 3.0 * std::numbers::pi * ri * ri * ri;
+    const double mj = 2700.0 * 4.0 / 3.0 * std::numbers::pi * rj * rj * rj;
+    const double r_star = ri * rj / (ri + rj), m_star = mi * mj / (mi + mj);
+    const Vec3 vi = vec(0.05), vj = vec(0.05), wi = vec(5.0), wj = vec(5.0);
+    // A history from the last step: tangent to a normal tilted by up to 0.01 rad, or none.
+    Vec3 xi = Vec3::Zero();
+    if (c % 8 != 0) {
+      const Vec3 n_old = (n + vec(0.01)).normalized();
+      xi = vec(std::pow(10.0, -7.0 + 2.0 * u01(rng)));
+      xi -= xi.dot(n_old) * n_old;
+    } else {
+      ++fresh;
+    }
+    const double st_old = mindlin_stiffness(law.g_star, r_star, overlap * (0.5 + u01(rng)));
+
+    // Composed parts, from the overlap as the centres give it.
+    const double ov_d = (ri + rj) - d.norm();
+    Vec3 xi_ref = xi;
+    project_onto_tangent_plane(xi_ref, n);
+    const double arm_i = ri - 0.5 * ov_d, arm_j = rj - 0.5 * ov_d;
+    const Vec3 vrel = vi - vj - (arm_i * wi + arm_j * wj).cross(n);
+    const double vn = vrel.dot(n);
+    const double sn = hertz_stiffness(law.e_star, r_star, ov_d);
+    const double gn = restitution_damping(law.beta, sn, m_star);
+    const double fn = hertz_force(law.e_star, r_star, ov_d) - gn * vn;
+    const double fn_pos = std::max(fn, 0.0);
+    const Vec3 vt = vrel - vn * n;
+    const double st = mindlin_stiffness(law.g_star, r_star, ov_d);
+    const double gt = restitution_damping(law.beta, st, m_star);
+    const double xi_turned2 = xi_ref.squaredNorm();
+    const TangentialResult tr =
+        mindlin_tangential_in_plane(xi_ref, vt, dt, st, st_old, gt, law.mu_s * fn_pos);
+    const bool slides = (-st * (xi_ref - vt * dt) - gt * vt).norm() > law.mu_s * fn_pos;
+    (slides ? sliding : sticking) += 1;
+    const Vec3 wui = wi.normalized(), wuj = wj.normalized();
+    const Vec3 roll_i = rolling_cdt(law.mu_r, fn_pos, arm_i, wui);
+    const Vec3 roll_j = rolling_cdt(law.mu_r, fn_pos, arm_j, wuj);
+    const Vec3 f_ref = fn * n + tr.force;
+    const Vec3 ti_ref = -arm_i * n.cross(tr.force) + roll_i;
+    const Vec3 tj_ref = -arm_j * n.cross(tr.force) + roll_j;
+    const double diss_ref = gn * vn * vn * dt + tr.dissipated - roll_i.dot(wi) * dt - roll_j.dot(wj) * dt;
+
+    // Packed: the roots of four lanes (three of them padding), then the law.
+    const double hd = xi.dot(d), mag2 = xi.squaredNorm(), c2 = xi.cross(d).squaredNorm();
+    double d2a[4] = {d.squaredNorm(), 1.0, 1.0, 1.0}, rsa[4] = {ri + rj, 2.0, 2.0, 2.0};
+    double m2a[4] = {mag2, 0.0, 0.0, 0.0}, c2a[4] = {c2, 0.0, 0.0, 0.0};
+    double inv[4], ov[4], sd[4], q[4], tf[4];
+    packed::pair_roots(d2a, rsa, m2a, c2a, inv, ov, sd, q, tf, 4);
+    const double kn = 2.0 * law.e_star * std::sqrt(r_star);
+    const packed::CdtPair in{load(d),  d2a[0],   hd,       mag2,      tf[0],     inv[0],
+                             ov[0],    sd[0],    q[0],     ri,        rj,        load(vi),
+                             load(vj), load(wi), load(wj), load(wui), load(wuj), kn,
+                             restitution_damping(law.beta, kn, m_star)};
+    Vec3 xi_p = xi;
+    double st_p = st_old;
+    const packed::CdtPairResult r = packed::cdt_sphere_pair(in, law, dt, xi_p, st_p);
+    Vec3 f, ti, tj;
+    packed::store(f, r.f);
+    packed::store(ti, r.t_i);
+    packed::store(tj, r.t_j);
+
+    SCOPED_TRACE("case " + std::to_string(c));
+    EXPECT_NEAR(ov[0], overlap, 1e-12 * (ri + rj));
+    EXPECT_LE((f - f_ref).norm(), 1e-11 * f_ref.norm());
+    EXPECT_LE((ti - ti_ref).norm(), 1e-11 * ti_ref.norm() + 1e-13 * f_ref.norm() * ri);
+    EXPECT_LE((tj - tj_ref).norm(), 1e-11 * tj_ref.norm() + 1e-13 * f_ref.norm() * rj);
+    EXPECT_LE((xi_p - xi_ref).norm(), 1e-11 * xi_ref.norm() + 1e-22);
+    EXPECT_NEAR(st_p, st, 1e-12 * st);
+    const double moved = f_ref.norm() * (vrel.norm() + wi.norm() * ri + wj.norm() * rj) * dt +
+                         0.5 * st * (xi_turned2 + xi_ref.squaredNorm());
+    EXPECT_NEAR(r.dissipated, diss_ref, 1e-9 * moved);
+    EXPECT_NEAR(r.model_work, tr.model_work, 1e-9 * moved);
+  }
+  EXPECT_GT(sliding, 200);
+  EXPECT_GT(sticking, 200);
+  EXPECT_GT(fresh, 200);
+}
+
+// pair_roots on four lanes at once: the roots against std::sqrt, and the history's turn factor
+// flagged (−1) where it cannot be taken from |ξ × d| (no history; ξ within 1e-10 rad of d).
+TEST(ContactLaw, PackedRootsOfFourPairsAndTheTurnFlag) {
+  const Vec3 d(0.003, -0.011, 0.0072);
+  const Vec3 side = d.cross(Vec3(0.0, 0.0, 1.0)).normalized();
+  const Vec3 along = d.normalized();
+  const double tilt[4] = {0.3, -1.0, 1e-12, 1e-9};  // −1: no history
+  double d2[4], rs[4], mag2[4], c2[4], inv[4], ov[4], sd[4], q[4], tf[4];
+  for (int k = 0; k < 4; ++k) {
+    const Vec3 h = tilt[k] < 0.0 ? Vec3::Zero()
+                                 : Vec3(2e-6 * (std::cos(tilt[k]) * along + std::sin(tilt[k]) * side));
+    d2[k] = d.squaredNorm();
+    rs[k] = d.norm() + 1e-5 * (k + 1);
+    mag2[k] = h.squaredNorm();
+    c2[k] = h.cross(d).squaredNorm();
+  }
+  packed::pair_roots(d2, rs, mag2, c2, inv, ov, sd, q, tf, 4);
+  for (int k = 0; k < 4; ++k) {
+    SCOPED_TRACE("lane " + std::to_string(k));
+    EXPECT_NEAR(inv[k], 1.0 / d.norm(), 1e-14 / d.norm());
+    EXPECT_NEAR(ov[k], 1e-5 * (k + 1), 1e-17);
+    EXPECT_NEAR(sd[k], std::sqrt(ov[k]), 1e-15 * sd[k]);
+    EXPECT_NEAR(q[k], std::sqrt(std::sqrt(ov[k])), 1e-15 * q[k]);
+  }
+  EXPECT_NEAR(tf[0], 1.0 / std::sin(0.3), 1e-14);
+  EXPECT_EQ(tf[1], -1.0);
+  EXPECT_EQ(tf[2], -1.0);
+  EXPECT_NEAR(tf[3], 1.0 / std::sin(1e-9), 1e-6 / std::sin(1e-9));
 }
