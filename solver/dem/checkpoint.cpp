@@ -144,7 +144,7 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
   w.vec(pair_j_);
   w.vec(pair_active_);
   w.vec(wall_active_);
-  w.vec(pairs_);
+  w.vec(pairs());  // one record a pair, the layout files have always had
   w.vec(pair_const_);
   w.vec(wall_const_);
   w.vec(j_share_);
@@ -225,7 +225,8 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   r.vec(pair_j_);
   r.vec(pair_active_);
   r.vec(wall_active_);
-  r.vec(pairs_);
+  std::vector<PairHistory> pair_records;
+  r.vec(pair_records);
   r.vec(pair_const_);
   r.vec(wall_const_);
   r.vec(j_share_);
@@ -294,8 +295,9 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   const std::size_t nb = b_x_.size(), ns = s_x_.size();
   if (b_q_.size() != nb || b_first_.size() != nb || b_frozen_.size() != nb || b_id_.size() != nb || b_image_.size() != nb || s_body_.size() != ns || s_r_.size() != ns ||
       (prepared_ && (pair_first_.size() != ns + 1 || wall_first_.size() != ns + 1 ||
-                     pair_j_.size() != pairs_.size() || pair_slot_.size() != pairs_.size() || j_share_.size() != pairs_.size() ||
-                     pair_const_.size() != pairs_.size() || wall_const_.size() != walls_.size())))
+                     pair_slot_.size() != pair_j_.size() || j_share_.size() != pair_j_.size() ||
+                     pair_const_.size() != pair_j_.size() || wall_const_.size() != walls_.size())) ||
+      pair_records.size() != pair_j_.size())
     r.corrupt("inconsistent array sizes");
   for (int m : s_mat_)
     if (m < 0 || m >= nmat_) r.corrupt("material index");
@@ -306,14 +308,17 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
     s_frozen_[s] = b_frozen_[static_cast<std::size_t>(b)];
   }
   for (int k : pair_slot_)
-    if (k < 0 || static_cast<std::size_t>(k) >= pairs_.size()) r.corrupt("pair slot");
+    if (k < 0 || static_cast<std::size_t>(k) >= pair_j_.size()) r.corrupt("pair slot");
   for (int j : pair_j_)
     if (j < 0 || static_cast<std::size_t>(j) >= ns) r.corrupt("pair partner");
+  for (std::size_t p = 0; p < pair_records.size(); ++p)
+    if (pair_records[p].j != pair_j_[p]) r.corrupt("pair record");
+  set_pairs(pair_records);
   if (prepared_) {
     // Both lists are offsets into the pairs: from 0, never decreasing, to the pair count.
     for (const std::vector<int>* first : {&pair_first_, &second_first_}) {
       if (first->size() != ns + 1 || first->front() != 0 ||
-          static_cast<std::size_t>(first->back()) != pairs_.size() ||
+          static_cast<std::size_t>(first->back()) != pair_j_.size() ||
           !std::is_sorted(first->begin(), first->end()))
         r.corrupt("pair offsets");
     }

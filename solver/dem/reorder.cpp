@@ -55,11 +55,11 @@ void DemSystem::sort_spatially() {
     PairHistory h;
   };
   std::vector<Entry> pe, we;
-  pe.reserve(pairs_.size());
+  pe.reserve(pair_j_.size());
   for (int i = 0; i < ns; ++i) {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
       if (!pair_active_[p]) continue;  // only open contacts carry history
-      PairHistory h = pairs_[p];
+      PairHistory h = pair_history(p);
       int a = new_sphere[i], b = new_sphere[pair_j_[p]];
       if (a > b) {
         std::swap(a, b);
@@ -84,7 +84,9 @@ void DemSystem::sort_spatially() {
     }
     for (int i = 0; i < ns; ++i) first[i + 1] += first[i];
   };
-  to_csr(pe, pair_first_, pairs_);
+  std::vector<PairHistory> moved;
+  to_csr(pe, pair_first_, moved);
+  set_pairs(moved);
   to_csr(we, wall_first_, walls_);
 
   // Bodies.

@@ -539,8 +539,8 @@ void DemSystem::rebuild_neighbours() {
           int o = pair_first_[i];
           const int oe = pair_first_[i + 1];
           for (int p = new_first[i]; p < new_first[i + 1] && o < oe; ++p) {
-            while (o < oe && pairs_[o].j < new_pairs[p].j) ++o;
-            if (o < oe && pairs_[o].j == new_pairs[p].j) new_pairs[p] = pairs_[o];
+            while (o < oe && pair_j_[o] < new_pairs[p].j) ++o;
+            if (o < oe && pair_j_[o] == new_pairs[p].j) new_pairs[p] = pair_history(o);
           }
         }
       }
@@ -566,21 +566,18 @@ void DemSystem::rebuild_neighbours() {
     }
   }
   pair_first_ = std::move(new_first);
-  pairs_ = std::move(new_pairs);
-  pair_j_.resize(pairs_.size());
-  pair_active_.resize(pairs_.size());
-  pair_const_.resize(pairs_.size());
+  set_pairs(new_pairs);
+  pair_active_.resize(pair_j_.size());
+  pair_const_.resize(pair_j_.size());
   for (int i = 0; i < n; ++i)
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-      const int j = pairs_[p].j;
+      const int j = pair_j_[p];
       pair_const_[p] = make_const(s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]),
                                   s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]),
                                   materials_.law(s_mat_[i], s_mat_[j]));
     }
-  for (std::size_t p = 0; p < pairs_.size(); ++p) {
-    pair_j_[p] = pairs_[p].j;
-    pair_active_[p] = pairs_[p].st != 0.0 ? 1 : 0;  // carried-over contacts are still open
-  }
+  for (std::size_t p = 0; p < pair_j_.size(); ++p)
+    pair_active_[p] = pair_tan_[p].st != 0.0 ? 1 : 0;  // carried-over contacts are still open
   wall_first_ = std::move(new_wfirst);
   walls_ = std::move(new_walls);
   wall_out_.assign(walls_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
@@ -592,13 +589,13 @@ void DemSystem::rebuild_neighbours() {
   for (std::size_t p = 0; p < walls_.size(); ++p) wall_active_[p] = walls_[p].st != 0.0 ? 1 : 0;
   // Incidence of each sphere as the second member of a pair, in increasing pair order.
   second_first_.assign(n + 1, 0);
-  for (const PairHistory& p : pairs_) ++second_first_[p.j + 1];
+  for (const int j : pair_j_) ++second_first_[j + 1];
   for (int i = 0; i < n; ++i) second_first_[i + 1] += second_first_[i];
-  pair_slot_.resize(pairs_.size());
-  j_share_.assign(pairs_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
+  pair_slot_.resize(pair_j_.size());
+  j_share_.assign(pair_j_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
   {
     std::vector<int> at(second_first_.begin(), second_first_.end() - 1);
-    for (std::size_t p = 0; p < pairs_.size(); ++p) pair_slot_[p] = at[pairs_[p].j]++;
+    for (std::size_t p = 0; p < pair_j_.size(); ++p) pair_slot_[p] = at[pair_j_[p]]++;
   }
   index_owners();
   find_mesh_candidates();
@@ -610,8 +607,8 @@ void DemSystem::rebuild_neighbours() {
 
 void DemSystem::index_owners() {
   const int n = static_cast<int>(pair_first_.size()) - 1;
-  pair_i_.resize(pairs_.size());
-  slot_owner_.resize(pairs_.size());
+  pair_i_.resize(pair_j_.size());
+  slot_owner_.resize(pair_j_.size());
   for (int i = 0; i < n; ++i) {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) pair_i_[p] = i;
     for (int k = second_first_[i]; k < second_first_[i + 1]; ++k) slot_owner_[k] = i;
@@ -662,6 +659,34 @@ void DemSystem::release_history(PairHistory& h, double& diss) {
   diss += 0.5 * h.st * h.xi.squaredNorm();
   if (h.kr > 0.0) diss += 0.5 * h.mr.squaredNorm() / h.kr;
   h = PairHistory{h.j, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
+}
+
+void DemSystem::release_pair(std::size_t p, double& diss) {
+  PairHistory h = pair_history(p);
+  release_history(h, diss);
+  set_pair_history(p, h);
+}
+
+void DemSystem::set_pairs(const std::vector<PairHistory>& h) {
+  pair_j_.resize(h.size());
+  pair_tan_.resize(h.size());
+  pair_roll_.resize(h.size());
+  for (std::size_t p = 0; p < h.size(); ++p) {
+    pair_j_[p] = h[p].j;
+    set_pair_history(p, h[p]);
+  }
+}
+
+std::vector<DemSystem::PairHistory> DemSystem::pairs() const {
+  std::vector<PairHistory> h(pair_j_.size());  // zeroed, padding too: checkpoints byte for byte
+  for (std::size_t p = 0; p < h.size(); ++p) {
+    h[p].j = pair_j_[p];
+    h[p].xi = pair_tan_[p].xi;
+    h[p].mr = pair_roll_[p].mr;
+    h[p].st = pair_tan_[p].st;
+    h[p].kr = pair_roll_[p].kr;
+  }
+  return h;
 }
 
 // One body's half kick and drift, inlined into the passes over the bodies.
@@ -738,7 +763,7 @@ void DemSystem::pair_roots(TouchRoots& r, int n) {
                           pc.kn,
                           pc.gn};
   if (c.overlap > settings_.max_overlap_fraction * std::min(c.r_i, c.r_j)) deep = 1;
-  PairHistory& h = pairs_[t.p];
+  PairTangential& h = pair_tan_[t.p];
   const packed::CdtPairResult res = packed::cdt_sphere_pair(c, law, settings_.dt, h.xi, h.st);
   o.f = res.f;
   o.t = res.t_i;
@@ -755,7 +780,8 @@ void DemSystem::sphere_pair_general(const Touch& t, const TouchRoots& r, int k, 
   const int p = t.p, i = t.i, j = t.j;
   Vec3 d;
   packed::store(d, t.d);
-  project_onto_tangent_plane_dir(pairs_[p].xi, d, r.d2[k]);
+  PairHistory h = pair_history(p);
+  project_onto_tangent_plane_dir(h.xi, d, r.d2[k]);
   const double dist = std::sqrt(r.d2[k]);
   const Vec3 nrm = d * (1.0 / dist);
   const double overlap = r.rs[k] - dist;
@@ -767,7 +793,8 @@ void DemSystem::sphere_pair_general(const Touch& t, const TouchRoots& r, int k, 
   double diss = 0.0, mwork = 0.0;
   contact_kernel<true>(nrm, overlap, pair_const_[p], arm_i, arm_j, vrel, s_w_[i], s_wu_[i], s_w_[j],
                        s_wu_[j], s_inertia_[i], s_inertia_[j], materials_.law(s_mat_[i], s_mat_[j]),
-                       pairs_[p], diss, mwork, f, ti, tj);
+                       h, diss, mwork, f, ti, tj);
+  set_pair_history(p, h);
   o.f = packed::load(f);
   o.t = packed::load(ti);
   o.diss = diss;
@@ -795,7 +822,7 @@ void DemSystem::compute_forces(double kick_h) {
     const int* const pj = pair_j_.data();
     const int* const pslot = pair_slot_.data();
     std::uint8_t* const pactive = pair_active_.data();
-    PairHistory* const ph = pairs_.data();
+    const PairTangential* const ph = pair_tan_.data();
     const PairConst* const pconst = pair_const_.data();
     PairOut* const jshare = j_share_.data();
     const bool periodic = any_periodic_, any_frozen = any_frozen_;
@@ -831,7 +858,6 @@ void DemSystem::compute_forces(double kick_h) {
         {  // the history and constants of a pair 16 ahead, which the law will read
           const int pf = std::min(p + 16, p_last);
           __builtin_prefetch(&ph[pf]);
-          __builtin_prefetch(reinterpret_cast<const char*>(&ph[pf]) + 64);
           __builtin_prefetch(&pconst[pf]);
         }
         if (any_frozen && sfrozen[i] && sfrozen[j]) continue;  // held as it stands, history and all
@@ -860,7 +886,7 @@ void DemSystem::compute_forces(double kick_h) {
       for (int b = 0; b < ie - ib; ++b) release_diss[b] = 0.0;
       for (int r = 0; r < nr; ++r) {  // pairs that opened: their springs' energy is dissipated
         const int p = rel[r];
-        release_history(ph[p], release_diss[pi[p] - ib]);
+        release_pair(p, release_diss[pi[p] - ib]);
         jshare[pslot[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
       }
       const int nt_block = nk;
@@ -1221,14 +1247,14 @@ EnergyReport DemSystem::energy() const {
   const int n = sphere_count();
   for (int i = 0; i < n && !pair_first_.empty(); ++i) {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-      const int j = pairs_[p].j;
+      const int j = pair_j_[p];
       const double ov = s_r_[i] + s_r_[j] - min_image(s_x_[i] - s_x_[j]).norm();
       if (ov <= 0.0) continue;
       const double r_star = s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]);
       const PairLaw& law = materials_.law(s_mat_[i], s_mat_[j]);
       e.elastic_normal += hertz_energy(law.e_star, r_star, ov);
-      e.elastic_tangential += 0.5 * pairs_[p].st * pairs_[p].xi.squaredNorm();
-      if (pairs_[p].kr > 0.0) e.elastic_rolling += 0.5 * pairs_[p].mr.squaredNorm() / pairs_[p].kr;
+      e.elastic_tangential += 0.5 * pair_tan_[p].st * pair_tan_[p].xi.squaredNorm();
+      if (pair_roll_[p].kr > 0.0) e.elastic_rolling += 0.5 * pair_roll_[p].mr.squaredNorm() / pair_roll_[p].kr;
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
       const Plane& pl = planes_[walls_[p].j];
@@ -1274,7 +1300,7 @@ ContactStats DemSystem::contact_stats() const {
     }
   }
   for (const auto& v : mesh_contacts_) c.sphere_wall += v.size();
-  c.neighbour_pairs = pairs_.size();
+  c.neighbour_pairs = pair_j_.size();
   if (sphere_count() > 0)
     c.mean_contacts_per_sphere = (2.0 * c.sphere_sphere + c.sphere_wall) / sphere_count();
   return c;
@@ -1285,7 +1311,7 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
   for (int i = 0; i < sphere_count() && !pair_first_.empty(); ++i) {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
       if (!pair_active_[p]) continue;
-      const int j = pairs_[p].j;
+      const int j = pair_j_[p];
       const Vec3 d = min_image(s_x_[i] - s_x_[j]);
       const double dist = d.norm();
       const double ov = s_r_[i] + s_r_[j] - dist;
@@ -1297,7 +1323,7 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
         // the force it holds at rest, Hertz plus the Mindlin spring on its history; at rest
         // the dashpots give nothing.
         const double sn = pair_const_[p].kn * std::sqrt(ov);
-        Vec3 xi = pairs_[p].xi;
+        Vec3 xi = pair_tan_[p].xi;
         project_onto_tangent_plane_dir(xi, d, d.squaredNorm());  // as the force loop turns it
         f = 2.0 / 3.0 * sn * ov * n - sn * materials_.law(s_mat_[i], s_mat_[j]).st_over_sn * xi;
       }

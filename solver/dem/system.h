@@ -383,7 +383,28 @@ class DemSystem {
   std::vector<int> pair_j_;                   // partner of each pair (contiguous for the scan)
   std::vector<std::uint8_t> pair_active_;     // touching at the last force evaluation
   std::vector<std::uint8_t> wall_active_;
-  std::vector<PairHistory> pairs_;
+  // A sphere pair's history, split so that the constant-torque path streams 32 bytes a pair:
+  // the tangential spring (ξ, S_t) apart from the EPSD rolling spring (M_r, k_r); j is pair_j_.
+  struct PairTangential {
+    Vec3 xi = Vec3::Zero();
+    double st = 0.0;
+  };
+  struct PairRolling {
+    Vec3 mr = Vec3::Zero();
+    double kr = 0.0;
+  };
+  std::vector<PairTangential> pair_tan_;
+  std::vector<PairRolling> pair_roll_;
+  PairHistory pair_history(std::size_t p) const {
+    return PairHistory{pair_j_[p], pair_tan_[p].xi, pair_roll_[p].mr, pair_tan_[p].st, pair_roll_[p].kr};
+  }
+  void set_pair_history(std::size_t p, const PairHistory& h) {
+    pair_tan_[p] = {h.xi, h.st};
+    pair_roll_[p] = {h.mr, h.kr};
+  }
+  void set_pairs(const std::vector<PairHistory>& h);  // pair_j_, pair_tan_, pair_roll_ from h
+  std::vector<PairHistory> pairs() const;             // the other way (checkpoints)
+  void release_pair(std::size_t p, double& diss);     // release_history of a sphere pair
   std::vector<PairConst> pair_const_, wall_const_;
   // What each pair gives its second sphere j (−f and j's torque), stored grouped by j so the
   // gather reads it in sequence: pair p writes slot pair_slot_[p]; sphere j owns the slots
