@@ -2,126 +2,118 @@
 // The sphere–sphere contact law with constant-torque rolling (the composed parts of
 // contact_law.h: Hertz, restitution damping, Mindlin with its history turned onto the tangent
 // plane and the Coulomb cap, EDEM's constant directional torque, and the energy terms) written
-// on packed vectors for the hot loop of DemSystem, in two pieces:
-//  - pair_roots: the square roots and divisions of many pairs at once, four to a vector
-//    instruction (a vector root costs the processor what a scalar one does);
-//  - cdt_sphere_pair: the rest of one pair's law, from those roots.
-// tests/dem/test_contact_law.cpp holds them to the composed parts.
+// for the hot loop of DemSystem on four pairs at once, one to a lane of the vector registers
+// (packed_lanes.h): cdt_sphere_pairs4. The square roots and divisions of four pairs then cost
+// what one pair's do (a vector root costs the processor what a scalar one does), and the dot
+// products need no horizontal sums.
+// tests/dem/test_contact_law.cpp holds it to the composed parts.
 #include <algorithm>
 #include <cmath>
 
 #include "solver/dem/material.h"
-#include "solver/dem/packed_vec3.h"
+#include "solver/dem/packed_lanes.h"
 
 namespace bedtwin::dem::packed {
 
-// For each pair k < n4 (a multiple of four; lanes past the last pair must hold harmless values,
-// such as d2 = 1, rs = 2, mag2 = c2 = 0), from |d|², r_i + r_j, the history's |ξ|² and
-// |ξ × d|²: 1/|d|, the overlap δ, √δ, δ^{1/4}, and ξ's turn factor |ξ| |d| / |ξ × d|
-// (project_onto_tangent_plane_dir), or −1 where ξ lies too near d for it (within 1e-10 rad, or
-// ξ = 0): the law then takes the factor from the turned vector.
-inline void pair_roots(const double* __restrict__ d2, const double* __restrict__ rs,
-                       const double* __restrict__ mag2, const double* __restrict__ c2,
-                       double* __restrict__ inv, double* __restrict__ ov, double* __restrict__ sd,
-                       double* __restrict__ q, double* __restrict__ tf, int n4) {
-#ifdef BEDTWIN_PACKED_VEC3_AVX2
-  const __m256d tiny = _mm256_set1_pd(1e-300), eps = _mm256_set1_pd(1e-20),
-                one = _mm256_set1_pd(1.0), none = _mm256_set1_pd(-1.0);
-  for (int k = 0; k < n4; k += 4) {
-    const __m256d vd2 = _mm256_loadu_pd(d2 + k), vc2 = _mm256_loadu_pd(c2 + k);
-    const __m256d dist = _mm256_sqrt_pd(vd2);
-    _mm256_storeu_pd(inv + k, _mm256_div_pd(one, dist));
-    const __m256d o = _mm256_sub_pd(_mm256_loadu_pd(rs + k), dist);
-    _mm256_storeu_pd(ov + k, o);
-    const __m256d s = _mm256_sqrt_pd(o);
-    _mm256_storeu_pd(sd + k, s);
-    _mm256_storeu_pd(q + k, _mm256_sqrt_pd(s));
-    const __m256d md = _mm256_mul_pd(_mm256_loadu_pd(mag2 + k), vd2);
-    const __m256d f = _mm256_sqrt_pd(_mm256_div_pd(md, _mm256_max_pd(vc2, tiny)));
-    const __m256d ok = _mm256_cmp_pd(vc2, _mm256_mul_pd(eps, md), _CMP_GT_OQ);
-    _mm256_storeu_pd(tf + k, _mm256_blendv_pd(none, f, ok));
-  }
-#else
-  for (int k = 0; k < n4; ++k) {
-    const double dist = std::sqrt(d2[k]);
-    inv[k] = 1.0 / dist;
-    const double o = rs[k] - dist;
-    ov[k] = o;
-    const double s = std::sqrt(o);
-    sd[k] = s;
-    q[k] = std::sqrt(s);
-    const double md = mag2[k] * d2[k];
-    tf[k] = c2[k] > 1e-20 * md ? std::sqrt(md / c2[k]) : -1.0;
-  }
-#endif
+// Four touching sphere pairs, one to a lane: d = x_i − x_j and |d|² (as the touch test took
+// it), the tangential history ξ and stiffness S_t of the last step, the spheres' radii and
+// motion, and the pairs' constants kn = 2E*√R* and gn = −2√(5/6)β√(kn m*) (S_n = kn √δ, normal
+// dashpot gn δ^{1/4}).
+struct CdtPairs4 {
+  V4x3 d;
+  D4 d2;
+  V4x3 xi;
+  D4 st_old;
+  D4 r_i, r_j;
+  V4x3 dv;                      // v_i − v_j
+  V4x3 w_i, w_j, wu_i, wu_j;    // ω and ω̂ = ω/|ω| (zero at rest)
+  D4 kn, gn;
+};
+// The laws of the four pairs, lane by lane (PairLaw's fields of the same names).
+struct CdtLaw4 {
+  D4 mu_s, mu_r, st_over_sn, sqrt_st_over_sn;
+};
+inline CdtLaw4 cdt_law4(const PairLaw& a, const PairLaw& b, const PairLaw& c, const PairLaw& d) {
+  if (&a == &b && &a == &c && &a == &d)
+    return {set1(a.mu_s), set1(a.mu_r), set1(a.st_over_sn), set1(a.sqrt_st_over_sn)};
+  return {lanes(a.mu_s, b.mu_s, c.mu_s, d.mu_s), lanes(a.mu_r, b.mu_r, c.mu_r, d.mu_r),
+          lanes(a.st_over_sn, b.st_over_sn, c.st_over_sn, d.st_over_sn),
+          lanes(a.sqrt_st_over_sn, b.sqrt_st_over_sn, c.sqrt_st_over_sn, d.sqrt_st_over_sn)};
 }
-
-// One touching sphere pair: d = x_i − x_j, the roots above, the spheres' radii and motion, and
-// the pair's constants kn = 2E*√R* and gn = −2√(5/6)β√(kn m*) (S_n = kn √δ, normal dashpot
-// gn δ^{1/4}).
-struct CdtPair {
-  P3 d;
-  double d2, hd;  // |d|², ξ·d
-  double mag2, turn, inv, overlap, sqrt_d, quart_d;
-  double r_i, r_j;
-  P3 v_i, v_j, w_i, w_j, wu_i, wu_j;  // ω̂ = ω/|ω| (zero at rest)
-  double kn, gn;
-};
-struct CdtPairResult {
-  P3 f;         // force on i (−f on j)
-  P3 t_i, t_j;  // torques on i and on j
-  double dissipated, model_work;
+struct CdtPairs4Result {
+  V4x3 f;         // force on i (−f on j)
+  V4x3 t_i, t_j;  // torques on i and on j
+  V4x3 xi;        // the history after the step, and its stiffness
+  D4 st;
+  D4 overlap;
+  D4 dissipated, model_work;
 };
 
-// xi and st_old: the pair's tangential history and stiffness of the last step (updated).
-[[gnu::always_inline]] inline CdtPairResult cdt_sphere_pair(const CdtPair& c, const PairLaw& law,
-                                                            double dt, Vec3& xi_hist,
-                                                            double& st_old) {
-  // The history turned onto the new tangent plane, its magnitude kept.
-  P3 xi = fnmadd(c.hd / c.d2, c.d, load(xi_hist));
-  if (c.turn >= 0.0) {
-    xi = c.turn * xi;
-  } else if (c.mag2 != 0.0) {
-    const double new2 = squared_norm(xi);
-    if (new2 > 0.0) xi = std::sqrt(c.mag2 / new2) * xi;
+// The law of four pairs at once.
+inline CdtPairs4Result cdt_sphere_pairs4(const CdtPairs4& c, const CdtLaw4& law, double dt_s) {
+  const D4 dt = set1(dt_s), half = set1(0.5), zero4 = set1(0.0);
+  CdtPairs4Result r;
+  // The distance, the overlap and its roots.
+  const D4 dist = sqrt(c.d2);
+  const D4 inv = set1(1.0) / dist;
+  const D4 overlap = (c.r_i + c.r_j) - dist;
+  const D4 sqrt_d = sqrt(overlap), quart_d = sqrt(sqrt_d);
+  r.overlap = overlap;
+  // The history turned onto the new tangent plane, its magnitude kept
+  // (project_onto_tangent_plane_dir: the factor |ξ| |d| / |ξ × d|, or from the turned vector
+  // where ξ lies within 1e-10 rad of d).
+  const D4 mag2 = squared_norm(c.xi), hd = dot(c.xi, c.d);
+  const D4 c2 = squared_norm(cross(c.xi, c.d));
+  V4x3 xi = fnmadd(hd / c.d2, c.d, c.xi);
+  const D4 md = mag2 * c.d2;
+  const M4 by_cross = c2 > set1(1e-20) * md;
+  D4 factor = select(by_cross, sqrt(md / max(c2, set1(1e-300))), set1(1.0));
+  const M4 from_vector = and_not(mag2 != zero4, by_cross);
+  if (any(from_vector)) {
+    const D4 new2 = squared_norm(xi);
+    const M4 ok = from_vector & (new2 > zero4);
+    factor = select(ok, sqrt(mag2 / select(ok, new2, set1(1.0))), factor);
   }
-  const P3 n = c.inv * c.d;
-  const double arm_i = c.r_i - 0.5 * c.overlap, arm_j = c.r_j - 0.5 * c.overlap;
-  const P3 vrel = (c.v_i - c.v_j) - cross(fmadd(arm_j, c.w_j, arm_i * c.w_i), n);
-  const double vn = dot(vrel, n);
+  xi = factor * xi;
+  const V4x3 n = inv * c.d;
+  const D4 arm_i = fnmadd(half, overlap, c.r_i), arm_j = fnmadd(half, overlap, c.r_j);
+  const V4x3 vrel = c.dv - cross(fmadd(arm_j, c.w_j, arm_i * c.w_i), n);
+  const D4 vn = dot(vrel, n);
   // Hertz with the restitution dashpot.
-  const double sn = c.kn * c.sqrt_d;
-  const double gn = c.gn * c.quart_d;
-  const double fn = 2.0 / 3.0 * sn * c.overlap - gn * vn;
-  double diss = gn * vn * vn * dt;
-  const double fn_pos = std::max(fn, 0.0);
+  const D4 sn = c.kn * sqrt_d;
+  const D4 gn = c.gn * quart_d;
+  const D4 fn = fnmadd(gn, vn, set1(2.0 / 3.0) * sn * overlap);
+  D4 diss = gn * vn * vn * dt;
+  const D4 fn_pos = max(fn, zero4);
   // Mindlin's spring and dashpot, capped by Coulomb (mindlin_tangential_in_plane).
-  const P3 vt = fnmadd(vn, n, vrel);
-  const double st = sn * law.st_over_sn;
-  const double gt = gn * law.sqrt_st_over_sn;
-  const double xi2_old = squared_norm(xi);
-  const double u_old = 0.5 * st * xi2_old;
+  const V4x3 vt = fnmadd(vn, n, vrel);
+  const D4 st = sn * law.st_over_sn;
+  const D4 gt = gn * law.sqrt_st_over_sn;
+  const D4 xi2_old = squared_norm(xi);
+  const D4 u_old = half * st * xi2_old;
   xi = fmadd(dt, vt, xi);
-  P3 ft = fnmadd(gt, vt, (-st) * xi);
-  const double f2 = squared_norm(ft);
-  const double cap = law.mu_s * fn_pos;
-  if (f2 > cap * cap) {  // sliding: the spring alone carries the capped force
-    ft = (cap / std::sqrt(f2)) * ft;
-    xi = st > 0.0 ? (-1.0 / st) * ft : zero();
+  V4x3 ft = fnmadd(gt, vt, (-st) * xi);
+  const D4 f2 = squared_norm(ft);
+  const D4 cap = law.mu_s * fn_pos;
+  const M4 sliding = f2 > cap * cap;
+  if (any(sliding)) {  // the spring alone carries the capped force
+    ft = select(sliding, (cap / sqrt(f2)) * ft, ft);
+    const V4x3 xi_slide = select(st > zero4, (set1(-1.0) / st) * ft, V4x3{zero4, zero4, zero4});
+    xi = select(sliding, xi_slide, xi);
   }
-  const double u_new = 0.5 * st * squared_norm(xi);
-  diss += -dot(ft, vt) * dt - (u_new - u_old);
-  CdtPairResult r;
-  r.model_work = 0.5 * (st - st_old) * xi2_old;
-  st_old = st;
-  store(xi_hist, xi);
+  const D4 u_new = half * st * squared_norm(xi);
+  diss = diss - dot(ft, vt) * dt - (u_new - u_old);
+  r.model_work = half * (st - c.st_old) * xi2_old;
+  r.st = st;
+  r.xi = xi;
   // Torques of the tangential force and the constant directional rolling torque −μ_r F_n R ω̂.
-  const P3 nxf = cross(n, ft);
-  const double ci = -law.mu_r * fn_pos * arm_i, cj = -law.mu_r * fn_pos * arm_j;
+  const V4x3 nxf = cross(n, ft);
+  const D4 roll = law.mu_r * fn_pos;
+  const D4 ci = -(roll * arm_i), cj = -(roll * arm_j);
   r.f = fmadd(fn, n, ft);
-  r.t_i = fmadd(ci, c.wu_i, (-arm_i) * nxf);
-  r.t_j = fmadd(cj, c.wu_j, (-arm_j) * nxf);
-  r.dissipated = diss - (ci * dot(c.wu_i, c.w_i) + cj * dot(c.wu_j, c.w_j)) * dt;
+  r.t_i = fnmadd(arm_i, nxf, ci * c.wu_i);
+  r.t_j = fnmadd(arm_j, nxf, cj * c.wu_j);
+  r.dissipated = diss - fmadd(ci, dot(c.wu_i, c.w_i), cj * dot(c.wu_j, c.w_j)) * dt;
   return r;
 }
 

@@ -37,6 +37,10 @@ inline void store(Vec3& a, P3 p) {
   _mm_storeu_pd(a.data(), _mm256_castpd256_pd128(p.v));
   _mm_store_sd(a.data() + 2, _mm256_extractf128_pd(p.v, 1));
 }
+// (a.x, a.y, a.z, w) to four doubles aligned on 32 bytes.
+inline void store_row(double* row, P3 a, double w) {
+  _mm256_store_pd(row, _mm256_blend_pd(a.v, _mm256_set1_pd(w), 0x8));
+}
 inline P3 zero() { return {_mm256_setzero_pd()}; }
 inline P3 operator+(P3 a, P3 b) { return {_mm256_add_pd(a.v, b.v)}; }
 inline P3 operator-(P3 a, P3 b) { return {_mm256_sub_pd(a.v, b.v)}; }
@@ -71,6 +75,12 @@ struct P3 {
 };
 inline P3 load(const Vec3& a) { return {a.x(), a.y(), a.z()}; }
 inline void store(Vec3& a, P3 p) { a = Vec3(p.x, p.y, p.z); }
+inline void store_row(double* row, P3 a, double w) {
+  row[0] = a.x;
+  row[1] = a.y;
+  row[2] = a.z;
+  row[3] = w;
+}
 inline P3 zero() { return {0.0, 0.0, 0.0}; }
 inline P3 operator+(P3 a, P3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 inline P3 operator-(P3 a, P3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }

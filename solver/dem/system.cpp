@@ -724,76 +724,79 @@ std::vector<DemSystem::PairHistory> DemSystem::pairs() const {
 
 #include "solver/dem/contact_kernel.inl"
 
-// The roots of a block's touching pairs (packed::pair_roots), lanes past the last made harmless.
-void DemSystem::pair_roots(TouchRoots& r, int n) {
-  const int n4 = (n + 3) & ~3;
-  for (int k = n; k < n4; ++k) {
-    r.d2[k] = 1.0;
-    r.rs[k] = 2.0;
-    r.mag2[k] = 0.0;
-    r.c2[k] = 0.0;
+// Four sphere pairs with constant-torque rolling: their rows gathered into lanes, the law, and
+// its results scattered back (the history to its pair, −f and j's torque to j's slot).
+[[gnu::always_inline]] inline void DemSystem::sphere_pairs_cdt4(const Touch* tl, const int* k,
+                                                                int n, const PairLaw* const* law,
+                                                                TouchOut* out, int& deep) {
+  using packed::load;
+  const Touch& t0 = tl[k[0]];
+  const Touch& t1 = tl[k[1]];
+  const Touch& t2 = tl[k[2]];
+  const Touch& t3 = tl[k[3]];
+  packed::CdtPairs4 c;
+  packed::D4 unused;
+  packed::load_rows(t0.d, t1.d, t2.d, t3.d, c.d.x, c.d.y, c.d.z, c.d2);
+  packed::load_rows(&t0.r_i, &t1.r_i, &t2.r_i, &t3.r_i, c.r_i, c.r_j, unused, unused);
+  PairTangential* const h[4] = {&pair_tan_[t0.p], &pair_tan_[t1.p], &pair_tan_[t2.p], &pair_tan_[t3.p]};
+  packed::load_rows(h[0]->xi.data(), h[1]->xi.data(), h[2]->xi.data(), h[3]->xi.data(), c.xi.x, c.xi.y,
+                    c.xi.z, c.st_old);
+  const PairConst* const pc[4] = {&pair_const_[t0.p], &pair_const_[t1.p], &pair_const_[t2.p], &pair_const_[t3.p]};
+  packed::load_rows(&pc[0]->r_star, &pc[1]->r_star, &pc[2]->r_star, &pc[3]->r_star, unused, unused, c.kn,
+                    c.gn);
+  const auto rows = [&](const std::vector<Vec3>& a, bool of_i) {
+    return packed::from_rows(load(a[of_i ? t0.i : t0.j]), load(a[of_i ? t1.i : t1.j]),
+                             load(a[of_i ? t2.i : t2.j]), load(a[of_i ? t3.i : t3.j]));
+  };
+  c.dv = packed::from_rows(load(s_v_[t0.i]) - load(s_v_[t0.j]), load(s_v_[t1.i]) - load(s_v_[t1.j]),
+                           load(s_v_[t2.i]) - load(s_v_[t2.j]), load(s_v_[t3.i]) - load(s_v_[t3.j]));
+  c.w_i = rows(s_w_, true);
+  c.w_j = rows(s_w_, false);
+  c.wu_i = rows(s_wu_, true);
+  c.wu_j = rows(s_wu_, false);
+  const packed::CdtPairs4Result r =
+      packed::cdt_sphere_pairs4(c, packed::cdt_law4(*law[0], *law[1], *law[2], *law[3]), settings_.dt);
+  const packed::D4 lim = packed::set1(settings_.max_overlap_fraction) * packed::min(c.r_i, c.r_j);
+  if (packed::bits(r.overlap > lim) & ((1 << n) - 1)) deep = 1;
+  double* hr[4] = {h[0]->xi.data(), h[1]->xi.data(), h[2]->xi.data(), h[3]->xi.data()};
+  packed::store_rows(r.xi.x, r.xi.y, r.xi.z, r.st, hr, n);
+  packed::P3 f[4], ti[4], tj[4];
+  packed::to_rows(r.f, f);
+  packed::to_rows(r.t_i, ti);
+  packed::to_rows(r.t_j, tj);
+  alignas(32) double diss[4], mwork[4];
+  packed::store4(diss, r.dissipated);
+  packed::store4(mwork, r.model_work);
+  const Touch* const t[4] = {&t0, &t1, &t2, &t3};
+  for (int l = 0; l < n; ++l) {
+    TouchOut& o = out[k[l]];
+    o.f = f[l];
+    o.t = ti[l];
+    o.diss = diss[l];
+    o.mwork = mwork[l];
+    PairOut& out_j = j_share_[pair_slot_[t[l]->p]];
+    packed::store(out_j.f, -f[l]);
+    packed::store(out_j.t, tj[l]);
   }
-  packed::pair_roots(r.d2.data(), r.rs.data(), r.mag2.data(), r.c2.data(), r.inv.data(),
-                     r.ov.data(), r.sd.data(), r.q.data(), r.tf.data(), n4);
-}
-
-// A sphere pair with constant-torque rolling: packed::cdt_sphere_pair from the block's roots.
-[[gnu::always_inline]] inline void DemSystem::sphere_pair_cdt(const Touch& t, const PairLaw& law,
-                                                              const TouchRoots& r, int k,
-                                                              TouchOut& o, int& deep) {
-  const int i = t.i, j = t.j;
-  const PairConst& pc = pair_const_[t.p];
-  const packed::CdtPair c{t.d,
-                          r.d2[k],
-                          r.hd[k],
-                          r.mag2[k],
-                          r.tf[k],
-                          r.inv[k],
-                          r.ov[k],
-                          r.sd[k],
-                          r.q[k],
-                          s_r_[i],
-                          s_r_[j],
-                          packed::load(s_v_[i]),
-                          packed::load(s_v_[j]),
-                          packed::load(s_w_[i]),
-                          packed::load(s_w_[j]),
-                          packed::load(s_wu_[i]),
-                          packed::load(s_wu_[j]),
-                          pc.kn,
-                          pc.gn};
-  if (c.overlap > settings_.max_overlap_fraction * std::min(c.r_i, c.r_j)) deep = 1;
-  PairTangential& h = pair_tan_[t.p];
-  const packed::CdtPairResult res = packed::cdt_sphere_pair(c, law, settings_.dt, h.xi, h.st);
-  o.f = res.f;
-  o.t = res.t_i;
-  o.diss = res.dissipated;
-  o.mwork = res.model_work;
-  PairOut& out_j = j_share_[pair_slot_[t.p]];
-  packed::store(out_j.f, -res.f);
-  packed::store(out_j.t, res.t_j);
 }
 
 // Any other sphere pair: the composed kernel, one pair.
-void DemSystem::sphere_pair_general(const Touch& t, const TouchRoots& r, int k, TouchOut& o,
-                                    int& deep) {
+void DemSystem::sphere_pair_general(const Touch& t, const PairLaw& law, TouchOut& o, int& deep) {
   const int p = t.p, i = t.i, j = t.j;
-  Vec3 d;
-  packed::store(d, t.d);
+  const Vec3 d(t.d[0], t.d[1], t.d[2]);
   PairHistory h = pair_history(p);
-  project_onto_tangent_plane_dir(h.xi, d, r.d2[k]);
-  const double dist = std::sqrt(r.d2[k]);
+  project_onto_tangent_plane_dir(h.xi, d, t.d[3]);
+  const double dist = std::sqrt(t.d[3]);
   const Vec3 nrm = d * (1.0 / dist);
-  const double overlap = r.rs[k] - dist;
-  const double ri = s_r_[i], rj = s_r_[j];
+  const double ri = t.r_i, rj = t.r_j;
+  const double overlap = (ri + rj) - dist;
   if (overlap > settings_.max_overlap_fraction * std::min(ri, rj)) deep = 1;
   const double arm_i = ri - 0.5 * overlap, arm_j = rj - 0.5 * overlap;
   const Vec3 vrel = s_v_[i] - s_v_[j] - (arm_i * s_w_[i] + arm_j * s_w_[j]).cross(nrm);
   Vec3 f, ti, tj;
   double diss = 0.0, mwork = 0.0;
   contact_kernel<true>(nrm, overlap, pair_const_[p], arm_i, arm_j, vrel, s_w_[i], s_wu_[i], s_w_[j],
-                       s_wu_[j], s_inertia_[i], s_inertia_[j], materials_.law(s_mat_[i], s_mat_[j]),
-                       h, diss, mwork, f, ti, tj);
+                       s_wu_[j], s_inertia_[i], s_inertia_[j], law, h, diss, mwork, f, ti, tj);
   set_pair_history(p, h);
   o.f = packed::load(f);
   o.t = packed::load(ti);
@@ -829,8 +832,9 @@ void DemSystem::compute_forces(double kick_h) {
     int deep_here = 0;
     // Scratch kept by each thread from step to step (a block lists a few dozen pairs).
     thread_local std::vector<Touch> touch;
-    thread_local TouchRoots roots;
-    thread_local std::vector<int> release_scratch;
+    thread_local std::vector<TouchOut> touch_out;
+    thread_local std::vector<int> release_scratch, cdt_scratch;
+    thread_local std::vector<const PairLaw*> law_scratch;
     double release_diss[kPairBlock];
     for (int ib = lo_; ib < hi_; ib += kPairBlock) {
       const int ie = std::min(ib + kPairBlock, hi_);
@@ -839,16 +843,12 @@ void DemSystem::compute_forces(double kick_h) {
       // through the one-byte touching flags would make the vectors' ends be loaded again).
       const std::size_t room = static_cast<std::size_t>(pfirst[ie] - pfirst[ib]) + 4;
       if (touch.size() < room) {
+        for (auto* v : {&release_scratch, &cdt_scratch}) v->resize(2 * room);
         touch.resize(2 * room);
-        roots.resize(2 * room);
-        release_scratch.resize(2 * room);
+        touch_out.resize(2 * room);
+        law_scratch.resize(2 * room);
       }
       Touch* const tl = touch.data();
-      double* const r_d2 = roots.d2.data();
-      double* const r_rs = roots.rs.data();
-      double* const r_mag2 = roots.mag2.data();
-      double* const r_hd = roots.hd.data();
-      double* const r_c2 = roots.c2.data();
       int nk = 0, nr = 0;
       int* const rel = release_scratch.data();
       const int* const pi = pair_i_.data();
@@ -864,24 +864,22 @@ void DemSystem::compute_forces(double kick_h) {
         const Vec3 xi = sx[i];
         const packed::P3 d =
             periodic ? packed::load(min_image(xi - sx[j])) : packed::load(xi) - packed::load(sx[j]);
-        const double rs = sr[i] + sr[j];
+        const double ri = sr[i], rj = sr[j];
+        const double rs = ri + rj;
         const double d2 = packed::squared_norm(d);
         // Written whether or not the pair touches; only the counts move on (no branch).
         const int touching = !(d2 >= rs * rs);  // (a NaN distance goes on to the law, as before)
         rel[nr] = p;
         nr += pactive[p] & (touching ^ 1);
         pactive[p] = static_cast<std::uint8_t>(touching);
-        tl[nk] = Touch{d, p, i, j};
-        r_d2[nk] = d2;
-        r_rs[nk] = rs;
+        Touch& t = tl[nk];
+        packed::store_row(t.d, d, d2);
+        t.r_i = ri;
+        t.r_j = rj;
+        t.p = p;
+        t.i = i;
+        t.j = j;
         nk += touching;
-      }
-      // What the turn of the touching pairs' histories needs (project_onto_tangent_plane_dir).
-      for (int k = 0; k < nk; ++k) {
-        const packed::P3 h = packed::load(ph[tl[k].p].xi), d = tl[k].d;
-        r_mag2[k] = packed::squared_norm(h);
-        r_hd[k] = packed::dot(h, d);
-        r_c2[k] = packed::squared_norm(packed::cross(h, d));
       }
       for (int b = 0; b < ie - ib; ++b) release_diss[b] = 0.0;
       for (int r = 0; r < nr; ++r) {  // pairs that opened: their springs' energy is dissipated
@@ -889,9 +887,29 @@ void DemSystem::compute_forces(double kick_h) {
         release_pair(p, release_diss[pi[p] - ib]);
         jshare[pslot[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
       }
-      const int nt_block = nk;
-      pair_roots(roots, nt_block);
-      // Each sphere's sums over its pairs, taken in list order (its pairs' order) as the law runs.
+      // The laws: constant-torque pairs four at a time, any other one by one.
+      TouchOut* const out = touch_out.data();
+      int* const cdt = cdt_scratch.data();
+      const PairLaw** const cdt_law = law_scratch.data();
+      int nc = 0;
+      for (int k = 0; k < nk; ++k) {
+        const PairLaw& law = materials_.law(smat[tl[k].i], smat[tl[k].j]);
+        if (law.rolling == RollingModel::kConstantTorque) {
+          cdt[nc] = k;
+          cdt_law[nc++] = &law;
+        } else {
+          sphere_pair_general(tl[k], law, out[k], deep_here);
+        }
+      }
+      for (int c = 0; c < nc; c += 4) {
+        const int lanes = std::min(4, nc - c);
+        for (int l = lanes; l < 4; ++l) {  // lanes past the last repeat it (their results unused)
+          cdt[c + l] = cdt[c + lanes - 1];
+          cdt_law[c + l] = cdt_law[c + lanes - 1];
+        }
+        sphere_pairs_cdt4(tl, cdt + c, lanes, cdt_law + c, out, deep_here);
+      }
+      // Each sphere's sums over its pairs, taken in list order (its pairs' order).
       packed::P3 sum_f[kPairBlock], sum_t[kPairBlock];
       double sum_diss[kPairBlock], sum_mwork[kPairBlock];
       for (int b = 0; b < ie - ib; ++b) {
@@ -900,20 +918,12 @@ void DemSystem::compute_forces(double kick_h) {
         sum_diss[b] = release_diss[b];
         sum_mwork[b] = 0.0;
       }
-      for (int k = 0; k < nt_block; ++k) {
-        const Touch& t = tl[k];
-        TouchOut o;
-        const PairLaw& law = materials_.law(smat[t.i], smat[t.j]);
-        if (law.rolling == RollingModel::kConstantTorque) {
-          sphere_pair_cdt(t, law, roots, k, o, deep_here);
-        } else {
-          sphere_pair_general(t, roots, k, o, deep_here);
-        }
-        const int b = t.i - ib;
-        sum_f[b] += o.f;
-        sum_t[b] += o.t;
-        sum_diss[b] += o.diss;
-        sum_mwork[b] += o.mwork;
+      for (int k = 0; k < nk; ++k) {
+        const int b = tl[k].i - ib;
+        sum_f[b] += out[k].f;
+        sum_t[b] += out[k].t;
+        sum_diss[b] += out[k].diss;
+        sum_mwork[b] += out[k].mwork;
       }
       for (int i = ib; i < ie; ++i) {
         const Vec3 xi = sx[i];

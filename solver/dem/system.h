@@ -325,7 +325,8 @@ class DemSystem {
                       Vec3& tj) const;
   // A touching sphere pair listed for the law, and what the law gives sphere i.
   struct Touch {
-    packed::P3 d;  // x_i − x_j (nearest image)
+    alignas(32) double d[4];  // x_i − x_j (nearest image) and |d|²: a row of the law's lanes
+    double r_i, r_j;
     int p, i, j;
   };
   struct TouchOut {
@@ -334,18 +335,11 @@ class DemSystem {
   };
   static constexpr int kPairBlock = 32;  // spheres whose touching pairs are listed together
   static constexpr int kGatherBlock = 64;  // bodies whose shares are gathered together
-  // The scalars of a block's touching pairs, one array each (see pair_roots).
-  struct TouchRoots {
-    std::vector<double> d2, rs, mag2, hd, c2;  // inputs: |d|², r_i + r_j, |ξ|², ξ·d, |ξ × d|²
-    std::vector<double> inv, ov, sd, q, tf;   // 1/|d|, δ, √δ, δ^{1/4}, ξ's turn factor
-    void resize(std::size_t n) {
-      for (auto* v : {&d2, &rs, &mag2, &hd, &c2, &inv, &ov, &sd, &q, &tf}) v->resize(n);
-    }
-  };
-  static void pair_roots(TouchRoots& r, int n);
-  void sphere_pair_cdt(const Touch& t, const PairLaw& law, const TouchRoots& r, int k, TouchOut& o,
-                       int& deep);
-  void sphere_pair_general(const Touch& t, const TouchRoots& r, int k, TouchOut& o, int& deep);
+  // Up to four touching pairs with constant-torque rolling (tl[k[0..3]], n of them real, the
+  // rest repeating the last): packed::cdt_sphere_pairs4, results to out[k].
+  void sphere_pairs_cdt4(const Touch* tl, const int* k, int n, const PairLaw* const* law,
+                         TouchOut* out, int& deep);
+  void sphere_pair_general(const Touch& t, const PairLaw& law, TouchOut& o, int& deep);
   double plane_drift() const;
   static void release_history(PairHistory& h, double& diss);
   [[noreturn]] void report_deep_overlap() const;

@@ -155,11 +155,12 @@ TEST(ContactLaw, KernelStiffnessRatiosFollowFromTheParts) {
   EXPECT_NEAR(restitution_damping(l.beta, st, m), restitution_damping(l.beta, sn, m) * l.sqrt_st_over_sn, 1e-12);
 }
 
-// The packed sphere-pair law of the force loop (contact_law_packed.h) against the composed
-// parts above, on random touching pairs of ballast-size spheres: forces, torques and the turned
-// history within 1e-11 of their magnitude, the energy terms within 1e-9 of the energy the
-// step moves. Both the sticking and the sliding branch, and fresh contacts (no history), occur.
-TEST(ContactLaw, PackedSpherePairLawMatchesTheComposedParts) {
+// The sphere-pair law of the force loop on four pairs at once (contact_law_packed.h) against
+// the composed parts above, on random touching pairs of ballast-size spheres, four different
+// ones to a call: forces, torques and the turned history within 1e-11 of their magnitude, the
+// energy terms within 1e-9 of the energy the step moves. Both the sticking and the sliding
+// branch, and fresh contacts (no history), occur, mixed within the calls.
+TEST(ContactLaw, FourLaneSpherePairLawMatchesTheComposedParts) {
   using packed::load;
   MaterialTable t;
   t.add({"ballast", 5e8, 0.25, 2700});
@@ -180,116 +181,167 @@ TEST(ContactLaw, PackedSpherePairLawMatchesTheComposedParts) {
     while (v.squaredNorm() < 0.01 || v.squaredNorm() > 1.0);
     return Vec3(v.normalized());
   };
+  struct Case {
+    double ri, rj, overlap, r_star, m_star, st_old;
+    Vec3 n, d, vi, vj, wi, wj, xi;
+  };
   int sliding = 0, sticking = 0, fresh = 0;
-  for (int c = 0; c < 4000; ++c) {
-    const double ri = 0.0056 + 0.0056 * u01(rng), rj = 0.0056 + 0.0056 * u01(rng);
-    const double overlap = std::pow(10.0, -7.0 + 3.0 * u01(rng));
-    const Vec3 n = unit();
-    const Vec3 d = (ri + rj - overlap) * n;
-    const double mi = 2700.0 * 4.0 / 3.0 * std::numbers::pi * ri * ri * ri;
-    const double mj = 2700.0 * 4.0 / 3.0 * std::numbers::pi * rj * rj * rj;
-    const double r_star = ri * rj / (ri + rj), m_star = mi * mj / (mi + mj);
-    const Vec3 vi = vec(0.05), vj = vec(0.05), wi = vec(5.0), wj = vec(5.0);
-    // A history from the last step: tangent to a normal tilted by up to 0.01 rad, or none.
-    Vec3 xi = Vec3::Zero();
-    if (c % 8 != 0) {
-      const Vec3 n_old = (n + vec(0.01)).normalized();
-      xi = vec(std::pow(10.0, -7.0 + 2.0 * u01(rng)));
-      xi -= xi.dot(n_old) * n_old;
-    } else {
-      ++fresh;
+  for (int call = 0; call < 1000; ++call) {
+    Case cs[4];
+    for (int l = 0; l < 4; ++l) {
+      Case& c = cs[l];
+      c.ri = 0.0056 + 0.0056 * u01(rng);
+      c.rj = 0.0056 + 0.0056 * u01(rng);
+      c.overlap = std::pow(10.0, -7.0 + 3.0 * u01(rng));
+      c.n = unit();
+      c.d = (c.ri + c.rj - c.overlap) * c.n;
+      const double mi = 2700.0 * 4.0 / 3.0 * std::numbers::pi * c.ri * c.ri * c.ri;
+      const double mj = 2700.0 * 4.0 / 3.0 * std::numbers::pi * c.rj * c.rj * c.rj;
+      c.r_star = c.ri * c.rj / (c.ri + c.rj);
+      c.m_star = mi * mj / (mi + mj);
+      c.vi = vec(0.05);
+      c.vj = vec(0.05);
+      c.wi = vec(5.0);
+      c.wj = vec(5.0);
+      // A history from the last step: tangent to a normal tilted by up to 0.01 rad, or none.
+      c.xi = Vec3::Zero();
+      if ((4 * call + l) % 8 != 0) {
+        const Vec3 n_old = (c.n + vec(0.01)).normalized();
+        c.xi = vec(std::pow(10.0, -7.0 + 2.0 * u01(rng)));
+        c.xi -= c.xi.dot(n_old) * n_old;
+      } else {
+        ++fresh;
+      }
+      c.st_old = mindlin_stiffness(law.g_star, c.r_star, c.overlap * (0.5 + u01(rng)));
     }
-    const double st_old = mindlin_stiffness(law.g_star, r_star, overlap * (0.5 + u01(rng)));
+    // Four lanes, one case each.
+    packed::CdtPairs4 in;
+    const auto lanes3 = [&](auto get) {
+      return packed::from_rows(load(get(cs[0])), load(get(cs[1])), load(get(cs[2])), load(get(cs[3])));
+    };
+    const auto lanes1 = [&](auto get) { return packed::lanes(get(cs[0]), get(cs[1]), get(cs[2]), get(cs[3])); };
+    in.d = lanes3([](const Case& c) { return c.d; });
+    in.d2 = lanes1([](const Case& c) { return c.d.squaredNorm(); });
+    in.xi = lanes3([](const Case& c) { return c.xi; });
+    in.st_old = lanes1([](const Case& c) { return c.st_old; });
+    in.r_i = lanes1([](const Case& c) { return c.ri; });
+    in.r_j = lanes1([](const Case& c) { return c.rj; });
+    in.dv = lanes3([](const Case& c) { return Vec3(c.vi - c.vj); });
+    in.w_i = lanes3([](const Case& c) { return c.wi; });
+    in.w_j = lanes3([](const Case& c) { return c.wj; });
+    in.wu_i = lanes3([](const Case& c) { return Vec3(c.wi.normalized()); });
+    in.wu_j = lanes3([](const Case& c) { return Vec3(c.wj.normalized()); });
+    in.kn = lanes1([&](const Case& c) { return 2.0 * law.e_star * std::sqrt(c.r_star); });
+    in.gn = lanes1([&](const Case& c) {
+      return restitution_damping(law.beta, 2.0 * law.e_star * std::sqrt(c.r_star), c.m_star);
+    });
+    const packed::CdtPairs4Result r = packed::cdt_sphere_pairs4(in, packed::cdt_law4(law, law, law, law), dt);
+    packed::P3 f4[4], ti4[4], tj4[4], xi4[4];
+    packed::to_rows(r.f, f4);
+    packed::to_rows(r.t_i, ti4);
+    packed::to_rows(r.t_j, tj4);
+    packed::to_rows(r.xi, xi4);
 
-    // Composed parts, from the overlap as the centres give it.
-    const double ov_d = (ri + rj) - d.norm();
-    Vec3 xi_ref = xi;
-    project_onto_tangent_plane(xi_ref, n);
-    const double arm_i = ri - 0.5 * ov_d, arm_j = rj - 0.5 * ov_d;
-    const Vec3 vrel = vi - vj - (arm_i * wi + arm_j * wj).cross(n);
-    const double vn = vrel.dot(n);
-    const double sn = hertz_stiffness(law.e_star, r_star, ov_d);
-    const double gn = restitution_damping(law.beta, sn, m_star);
-    const double fn = hertz_force(law.e_star, r_star, ov_d) - gn * vn;
-    const double fn_pos = std::max(fn, 0.0);
-    const Vec3 vt = vrel - vn * n;
-    const double st = mindlin_stiffness(law.g_star, r_star, ov_d);
-    const double gt = restitution_damping(law.beta, st, m_star);
-    const double xi_turned2 = xi_ref.squaredNorm();
-    const TangentialResult tr =
-        mindlin_tangential_in_plane(xi_ref, vt, dt, st, st_old, gt, law.mu_s * fn_pos);
-    const bool slides = (-st * (xi_ref - vt * dt) - gt * vt).norm() > law.mu_s * fn_pos;
-    (slides ? sliding : sticking) += 1;
-    const Vec3 wui = wi.normalized(), wuj = wj.normalized();
-    const Vec3 roll_i = rolling_cdt(law.mu_r, fn_pos, arm_i, wui);
-    const Vec3 roll_j = rolling_cdt(law.mu_r, fn_pos, arm_j, wuj);
-    const Vec3 f_ref = fn * n + tr.force;
-    const Vec3 ti_ref = -arm_i * n.cross(tr.force) + roll_i;
-    const Vec3 tj_ref = -arm_j * n.cross(tr.force) + roll_j;
-    const double diss_ref = gn * vn * vn * dt + tr.dissipated - roll_i.dot(wi) * dt - roll_j.dot(wj) * dt;
+    for (int l = 0; l < 4; ++l) {
+      const Case& c = cs[l];
+      // Composed parts, from the overlap as the centres give it.
+      const double ri = c.ri, rj = c.rj;
+      const Vec3& n = c.n;
+      const double ov_d = (ri + rj) - c.d.norm();
+      Vec3 xi_ref = c.xi;
+      project_onto_tangent_plane(xi_ref, n);
+      const double arm_i = ri - 0.5 * ov_d, arm_j = rj - 0.5 * ov_d;
+      const Vec3 vrel = c.vi - c.vj - (arm_i * c.wi + arm_j * c.wj).cross(n);
+      const double vn = vrel.dot(n);
+      const double sn = hertz_stiffness(law.e_star, c.r_star, ov_d);
+      const double gn = restitution_damping(law.beta, sn, c.m_star);
+      const double fn = hertz_force(law.e_star, c.r_star, ov_d) - gn * vn;
+      const double fn_pos = std::max(fn, 0.0);
+      const Vec3 vt = vrel - vn * n;
+      const double st = mindlin_stiffness(law.g_star, c.r_star, ov_d);
+      const double gt = restitution_damping(law.beta, st, c.m_star);
+      const double xi_turned2 = xi_ref.squaredNorm();
+      const TangentialResult tr =
+          mindlin_tangential_in_plane(xi_ref, vt, dt, st, c.st_old, gt, law.mu_s * fn_pos);
+      const bool slides = (-st * (xi_ref - vt * dt) - gt * vt).norm() > law.mu_s * fn_pos;
+      (slides ? sliding : sticking) += 1;
+      const Vec3 roll_i = rolling_cdt(law.mu_r, fn_pos, arm_i, c.wi.normalized());
+      const Vec3 roll_j = rolling_cdt(law.mu_r, fn_pos, arm_j, c.wj.normalized());
+      const Vec3 f_ref = fn * n + tr.force;
+      const Vec3 ti_ref = -arm_i * n.cross(tr.force) + roll_i;
+      const Vec3 tj_ref = -arm_j * n.cross(tr.force) + roll_j;
+      const double diss_ref =
+          gn * vn * vn * dt + tr.dissipated - roll_i.dot(c.wi) * dt - roll_j.dot(c.wj) * dt;
 
-    // Packed: the roots of four lanes (three of them padding), then the law.
-    const double hd = xi.dot(d), mag2 = xi.squaredNorm(), c2 = xi.cross(d).squaredNorm();
-    double d2a[4] = {d.squaredNorm(), 1.0, 1.0, 1.0}, rsa[4] = {ri + rj, 2.0, 2.0, 2.0};
-    double m2a[4] = {mag2, 0.0, 0.0, 0.0}, c2a[4] = {c2, 0.0, 0.0, 0.0};
-    double inv[4], ov[4], sd[4], q[4], tf[4];
-    packed::pair_roots(d2a, rsa, m2a, c2a, inv, ov, sd, q, tf, 4);
-    const double kn = 2.0 * law.e_star * std::sqrt(r_star);
-    const packed::CdtPair in{load(d),  d2a[0],   hd,       mag2,      tf[0],     inv[0],
-                             ov[0],    sd[0],    q[0],     ri,        rj,        load(vi),
-                             load(vj), load(wi), load(wj), load(wui), load(wuj), kn,
-                             restitution_damping(law.beta, kn, m_star)};
-    Vec3 xi_p = xi;
-    double st_p = st_old;
-    const packed::CdtPairResult r = packed::cdt_sphere_pair(in, law, dt, xi_p, st_p);
-    Vec3 f, ti, tj;
-    packed::store(f, r.f);
-    packed::store(ti, r.t_i);
-    packed::store(tj, r.t_j);
-
-    SCOPED_TRACE("case " + std::to_string(c));
-    EXPECT_NEAR(ov[0], overlap, 1e-12 * (ri + rj));
-    EXPECT_LE((f - f_ref).norm(), 1e-11 * f_ref.norm());
-    EXPECT_LE((ti - ti_ref).norm(), 1e-11 * ti_ref.norm() + 1e-13 * f_ref.norm() * ri);
-    EXPECT_LE((tj - tj_ref).norm(), 1e-11 * tj_ref.norm() + 1e-13 * f_ref.norm() * rj);
-    EXPECT_LE((xi_p - xi_ref).norm(), 1e-11 * xi_ref.norm() + 1e-22);
-    EXPECT_NEAR(st_p, st, 1e-12 * st);
-    const double moved = f_ref.norm() * (vrel.norm() + wi.norm() * ri + wj.norm() * rj) * dt +
-                         0.5 * st * (xi_turned2 + xi_ref.squaredNorm());
-    EXPECT_NEAR(r.dissipated, diss_ref, 1e-9 * moved);
-    EXPECT_NEAR(r.model_work, tr.model_work, 1e-9 * moved);
+      Vec3 f, ti, tj, xi_p;
+      packed::store(f, f4[l]);
+      packed::store(ti, ti4[l]);
+      packed::store(tj, tj4[l]);
+      packed::store(xi_p, xi4[l]);
+      SCOPED_TRACE("call " + std::to_string(call) + " lane " + std::to_string(l));
+      EXPECT_NEAR(packed::lane(r.overlap, l), c.overlap, 1e-12 * (ri + rj));
+      EXPECT_LE((f - f_ref).norm(), 1e-11 * f_ref.norm());
+      EXPECT_LE((ti - ti_ref).norm(), 1e-11 * ti_ref.norm() + 1e-13 * f_ref.norm() * ri);
+      EXPECT_LE((tj - tj_ref).norm(), 1e-11 * tj_ref.norm() + 1e-13 * f_ref.norm() * rj);
+      EXPECT_LE((xi_p - xi_ref).norm(), 1e-11 * xi_ref.norm() + 1e-22);
+      EXPECT_NEAR(packed::lane(r.st, l), st, 1e-12 * st);
+      const double moved = f_ref.norm() * (vrel.norm() + c.wi.norm() * ri + c.wj.norm() * rj) * dt +
+                           0.5 * st * (xi_turned2 + xi_ref.squaredNorm());
+      EXPECT_NEAR(packed::lane(r.dissipated, l), diss_ref, 1e-9 * moved);
+      EXPECT_NEAR(packed::lane(r.model_work, l), tr.model_work, 1e-9 * moved);
+    }
   }
   EXPECT_GT(sliding, 200);
   EXPECT_GT(sticking, 200);
   EXPECT_GT(fresh, 200);
 }
 
-// pair_roots on four lanes at once: the roots against std::sqrt, and the history's turn factor
-// flagged (−1) where it cannot be taken from |ξ × d| (no history; ξ within 1e-10 rad of d).
-TEST(ContactLaw, PackedRootsOfFourPairsAndTheTurnFlag) {
+// The history's turn in the four-lane law, at rest (no slip, so the history out is the turned
+// one): its magnitude kept and its direction in the tangent plane, for histories 0.3 rad, 1e-9
+// rad and 1e-12 rad off the normal (the last below 1e-10 rad, where the factor is taken from the
+// turned vector, as project_onto_tangent_plane_dir does) and for none, within what the
+// subtraction's cancellation leaves.
+TEST(ContactLaw, FourLaneLawTurnsTheHistoryKeepingItsMagnitude) {
+  using packed::load;
+  MaterialTable t;
+  t.add({"ballast", 5e8, 0.25, 2700});
+  PairProperties pp;
+  pp.rolling = RollingModel::kConstantTorque;
+  t.set_default_pair(pp);
+  const PairLaw& law = t.law(0, 0);
   const Vec3 d(0.003, -0.011, 0.0072);
   const Vec3 side = d.cross(Vec3(0.0, 0.0, 1.0)).normalized();
   const Vec3 along = d.normalized();
   const double tilt[4] = {0.3, -1.0, 1e-12, 1e-9};  // −1: no history
-  double d2[4], rs[4], mag2[4], c2[4], inv[4], ov[4], sd[4], q[4], tf[4];
-  for (int k = 0; k < 4; ++k) {
-    const Vec3 h = tilt[k] < 0.0 ? Vec3::Zero()
-                                 : Vec3(2e-6 * (std::cos(tilt[k]) * along + std::sin(tilt[k]) * side));
-    d2[k] = d.squaredNorm();
-    rs[k] = d.norm() + 1e-5 * (k + 1);
-    mag2[k] = h.squaredNorm();
-    c2[k] = h.cross(d).squaredNorm();
-  }
-  packed::pair_roots(d2, rs, mag2, c2, inv, ov, sd, q, tf, 4);
+  Vec3 h[4];
+  for (int k = 0; k < 4; ++k)
+    h[k] = tilt[k] < 0.0 ? Vec3::Zero()
+                         : Vec3(2e-9 * (std::cos(tilt[k]) * along + std::sin(tilt[k]) * side));
+  packed::CdtPairs4 in;
+  const packed::D4 zero = packed::set1(0.0);
+  const packed::V4x3 still{zero, zero, zero};
+  in.d = packed::from_rows(load(d), load(d), load(d), load(d));
+  in.d2 = packed::set1(d.squaredNorm());
+  in.xi = packed::from_rows(load(h[0]), load(h[1]), load(h[2]), load(h[3]));
+  in.st_old = packed::set1(1e6);
+  in.r_i = in.r_j = packed::set1(0.5 * d.norm() + 5e-6);  // an overlap of 10 µm
+  in.dv = in.w_i = in.w_j = in.wu_i = in.wu_j = still;
+  in.kn = packed::set1(2.0 * law.e_star * std::sqrt(0.25 * d.norm()));
+  in.gn = packed::set1(-1.0);
+  const packed::CdtPairs4Result r = packed::cdt_sphere_pairs4(in, packed::cdt_law4(law, law, law, law), 1e-5);
+  packed::P3 xi4[4];
+  packed::to_rows(r.xi, xi4);
   for (int k = 0; k < 4; ++k) {
     SCOPED_TRACE("lane " + std::to_string(k));
-    EXPECT_NEAR(inv[k], 1.0 / d.norm(), 1e-14 / d.norm());
-    EXPECT_NEAR(ov[k], 1e-5 * (k + 1), 1e-17);
-    EXPECT_NEAR(sd[k], std::sqrt(ov[k]), 1e-15 * sd[k]);
-    EXPECT_NEAR(q[k], std::sqrt(std::sqrt(ov[k])), 1e-15 * q[k]);
+    Vec3 xi;
+    packed::store(xi, xi4[k]);
+    // h − (h·d/d²) d cancels to about 1e-16 |h| in each component, which the turn then scales
+    // by 1/sin(tilt); the vector form (lane 2) sets the magnitude from the computed vector.
+    const double s = k == 1 ? 1.0 : std::sin(tilt[k]);
+    const double mag_tol = k == 2 ? 1e-14 : std::max(1e-14, 1e-15 / s);
+    EXPECT_NEAR(xi.norm(), h[k].norm(), mag_tol * h[k].norm());
+    EXPECT_LE(std::abs(xi.dot(along)), 4e-16 / s * h[k].norm());
+    EXPECT_NEAR(packed::lane(r.overlap, k), 1e-5, 1e-17);
   }
-  EXPECT_NEAR(tf[0], 1.0 / std::sin(0.3), 1e-14);
-  EXPECT_EQ(tf[1], -1.0);
-  EXPECT_EQ(tf[2], -1.0);
-  EXPECT_NEAR(tf[3], 1.0 / std::sin(1e-9), 1e-6 / std::sin(1e-9));
+  EXPECT_EQ(packed::lane(r.dissipated, 1), 0.0);
 }
