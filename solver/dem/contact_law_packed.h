@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "solver/dem/contact_law.h"
 #include "solver/dem/material.h"
 #include "solver/dem/packed_lanes.h"
 
@@ -29,16 +30,32 @@ struct CdtPairs4 {
   V4x3 w_i, w_j, wu_i, wu_j;    // ω and ω̂ = ω/|ω| (zero at rest)
   D4 kn, gn;
 };
-// The laws of the four pairs, lane by lane (PairLaw's fields of the same names).
+// The laws of the four pairs, lane by lane (PairLaw's fields of the same names), and the factors
+// of their constants: kn = (2E*) √R*, gn = (−2√(5/6)β) √(kn m*).
 struct CdtLaw4 {
   D4 mu_s, mu_r, st_over_sn, sqrt_st_over_sn;
+  D4 two_e_star, damping;
 };
 inline CdtLaw4 cdt_law4(const PairLaw& a, const PairLaw& b, const PairLaw& c, const PairLaw& d) {
+  const auto two_e = [](const PairLaw& l) { return 2.0 * l.e_star; };
+  const auto damping = [](const PairLaw& l) { return -kTwoSqrtFiveSixths * l.beta; };
   if (&a == &b && &a == &c && &a == &d)
-    return {set1(a.mu_s), set1(a.mu_r), set1(a.st_over_sn), set1(a.sqrt_st_over_sn)};
-  return {lanes(a.mu_s, b.mu_s, c.mu_s, d.mu_s), lanes(a.mu_r, b.mu_r, c.mu_r, d.mu_r),
+    return {set1(a.mu_s), set1(a.mu_r), set1(a.st_over_sn), set1(a.sqrt_st_over_sn), set1(two_e(a)),
+            set1(damping(a))};
+  return {lanes(a.mu_s, b.mu_s, c.mu_s, d.mu_s),
+          lanes(a.mu_r, b.mu_r, c.mu_r, d.mu_r),
           lanes(a.st_over_sn, b.st_over_sn, c.st_over_sn, d.st_over_sn),
-          lanes(a.sqrt_st_over_sn, b.sqrt_st_over_sn, c.sqrt_st_over_sn, d.sqrt_st_over_sn)};
+          lanes(a.sqrt_st_over_sn, b.sqrt_st_over_sn, c.sqrt_st_over_sn, d.sqrt_st_over_sn),
+          lanes(two_e(a), two_e(b), two_e(c), two_e(d)),
+          lanes(damping(a), damping(b), damping(c), damping(d))};
+}
+// The pairs' constants from the spheres' radii and masses, as DemSystem::make_const takes them
+// (the same operations in the same order: the same values to the last bit), so that the law's
+// loop need not stream them from memory.
+inline void pair_constants4(D4 r_i, D4 r_j, D4 m_i, D4 m_j, const CdtLaw4& law, D4& kn, D4& gn) {
+  const D4 r_star = r_i * r_j / (r_i + r_j), m_star = m_i * m_j / (m_i + m_j);
+  kn = law.two_e_star * sqrt(r_star);
+  gn = law.damping * sqrt(kn * m_star);
 }
 struct CdtPairs4Result {
   V4x3 f;         // force on i (−f on j)

@@ -724,6 +724,46 @@ std::vector<DemSystem::PairHistory> DemSystem::pairs() const {
 
 #include "solver/dem/contact_kernel.inl"
 
+// The candidate pairs of spheres ib..ie: the touching ones listed in tl (their count returned),
+// the ones that opened since the last step in rel (nr of them). One flat loop over the pairs
+// without a branch on the test: every entry is written, only the counts move on.
+template <bool kPeriodic, bool kFrozen>
+int DemSystem::list_touching(int ib, int ie, Touch* __restrict__ tl, int* __restrict__ rel, int& nr_out) {
+  const int* const __restrict__ pi = pair_i_.data();
+  const int* const __restrict__ pj = pair_j_.data();
+  const Vec3* const __restrict__ sx = s_x_.data();
+  const double* const __restrict__ sr = s_r_.data();
+  const std::uint8_t* const __restrict__ sfrozen = s_frozen_.data();
+  std::uint8_t* const __restrict__ pactive = pair_active_.data();
+  const PairTangential* const ph = pair_tan_.data();
+  const int p_last = std::max(pair_first_.back() - 1, 0);
+  int nk = 0, nr = 0;
+  for (int p = pair_first_[ib], p_end = pair_first_[ie]; p < p_end; ++p) {
+    const int i = pi[p], j = pj[p];
+    __builtin_prefetch(&ph[std::min(p + 16, p_last)]);  // the history of a pair 16 ahead
+    if (kFrozen && sfrozen[i] && sfrozen[j]) continue;  // held as it stands, history and all
+    const packed::P3 d = kPeriodic ? packed::load(min_image(sx[i] - sx[j]))
+                                   : packed::load(sx[i]) - packed::load(sx[j]);
+    const double ri = sr[i], rj = sr[j];
+    const double rs = ri + rj;
+    const double d2 = packed::squared_norm(d);
+    const int touching = !(d2 >= rs * rs);  // (a NaN distance goes on to the law, as before)
+    rel[nr] = p;
+    nr += pactive[p] & (touching ^ 1);
+    pactive[p] = static_cast<std::uint8_t>(touching);
+    Touch& t = tl[nk];
+    packed::store_row(t.d, d, d2);
+    t.r_i = ri;
+    t.r_j = rj;
+    t.p = p;
+    t.i = i;
+    t.j = j;
+    nk += touching;
+  }
+  nr_out = nr;
+  return nk;
+}
+
 // Four sphere pairs with constant-torque rolling: their rows gathered into lanes, the law, and
 // its results scattered back (the history to its pair, −f and j's torque to j's slot).
 [[gnu::always_inline]] inline void DemSystem::sphere_pairs_cdt4(const Touch* tl, const int* k,
@@ -741,9 +781,10 @@ std::vector<DemSystem::PairHistory> DemSystem::pairs() const {
   PairTangential* const h[4] = {&pair_tan_[t0.p], &pair_tan_[t1.p], &pair_tan_[t2.p], &pair_tan_[t3.p]};
   packed::load_rows(h[0]->xi.data(), h[1]->xi.data(), h[2]->xi.data(), h[3]->xi.data(), c.xi.x, c.xi.y,
                     c.xi.z, c.st_old);
-  const PairConst* const pc[4] = {&pair_const_[t0.p], &pair_const_[t1.p], &pair_const_[t2.p], &pair_const_[t3.p]};
-  packed::load_rows(&pc[0]->r_star, &pc[1]->r_star, &pc[2]->r_star, &pc[3]->r_star, unused, unused, c.kn,
-                    c.gn);
+  const packed::CdtLaw4 law4 = packed::cdt_law4(*law[0], *law[1], *law[2], *law[3]);
+  const double* const sm = s_mass_.data();
+  packed::pair_constants4(c.r_i, c.r_j, packed::lanes(sm[t0.i], sm[t1.i], sm[t2.i], sm[t3.i]),
+                          packed::lanes(sm[t0.j], sm[t1.j], sm[t2.j], sm[t3.j]), law4, c.kn, c.gn);
   const auto rows = [&](const std::vector<Vec3>& a, bool of_i) {
     return packed::from_rows(load(a[of_i ? t0.i : t0.j]), load(a[of_i ? t1.i : t1.j]),
                              load(a[of_i ? t2.i : t2.j]), load(a[of_i ? t3.i : t3.j]));
@@ -755,7 +796,7 @@ std::vector<DemSystem::PairHistory> DemSystem::pairs() const {
   c.wu_i = rows(s_wu_, true);
   c.wu_j = rows(s_wu_, false);
   const packed::CdtPairs4Result r =
-      packed::cdt_sphere_pairs4(c, packed::cdt_law4(*law[0], *law[1], *law[2], *law[3]), settings_.dt);
+      packed::cdt_sphere_pairs4(c, law4, settings_.dt);
   const packed::D4 lim = packed::set1(settings_.max_overlap_fraction) * packed::min(c.r_i, c.r_j);
   if (packed::bits(r.overlap > lim) & ((1 << n) - 1)) deep = 1;
   double* hr[4] = {h[0]->xi.data(), h[1]->xi.data(), h[2]->xi.data(), h[3]->xi.data()};
@@ -822,11 +863,7 @@ void DemSystem::compute_forces(double kick_h) {
     const int* const smat = s_mat_.data();
     const std::uint8_t* const sfrozen = s_frozen_.data();
     const int* const pfirst = pair_first_.data();
-    const int* const pj = pair_j_.data();
     const int* const pslot = pair_slot_.data();
-    std::uint8_t* const pactive = pair_active_.data();
-    const PairTangential* const ph = pair_tan_.data();
-    const PairConst* const pconst = pair_const_.data();
     PairOut* const jshare = j_share_.data();
     const bool periodic = any_periodic_, any_frozen = any_frozen_;
     int deep_here = 0;
@@ -849,38 +886,13 @@ void DemSystem::compute_forces(double kick_h) {
         law_scratch.resize(2 * room);
       }
       Touch* const tl = touch.data();
-      int nk = 0, nr = 0;
       int* const rel = release_scratch.data();
       const int* const pi = pair_i_.data();
-      const int p_last = std::max(pfirst[n] - 1, 0);
-      for (int p = pfirst[ib], p_end = pfirst[ie]; p < p_end; ++p) {
-        const int i = pi[p], j = pj[p];
-        {  // the history and constants of a pair 16 ahead, which the law will read
-          const int pf = std::min(p + 16, p_last);
-          __builtin_prefetch(&ph[pf]);
-          __builtin_prefetch(&pconst[pf]);
-        }
-        if (any_frozen && sfrozen[i] && sfrozen[j]) continue;  // held as it stands, history and all
-        const Vec3 xi = sx[i];
-        const packed::P3 d =
-            periodic ? packed::load(min_image(xi - sx[j])) : packed::load(xi) - packed::load(sx[j]);
-        const double ri = sr[i], rj = sr[j];
-        const double rs = ri + rj;
-        const double d2 = packed::squared_norm(d);
-        // Written whether or not the pair touches; only the counts move on (no branch).
-        const int touching = !(d2 >= rs * rs);  // (a NaN distance goes on to the law, as before)
-        rel[nr] = p;
-        nr += pactive[p] & (touching ^ 1);
-        pactive[p] = static_cast<std::uint8_t>(touching);
-        Touch& t = tl[nk];
-        packed::store_row(t.d, d, d2);
-        t.r_i = ri;
-        t.r_j = rj;
-        t.p = p;
-        t.i = i;
-        t.j = j;
-        nk += touching;
-      }
+      int nr = 0;
+      const int nk = periodic ? (any_frozen ? list_touching<true, true>(ib, ie, tl, rel, nr)
+                                            : list_touching<true, false>(ib, ie, tl, rel, nr))
+                              : (any_frozen ? list_touching<false, true>(ib, ie, tl, rel, nr)
+                                            : list_touching<false, false>(ib, ie, tl, rel, nr));
       for (int b = 0; b < ie - ib; ++b) release_diss[b] = 0.0;
       for (int r = 0; r < nr; ++r) {  // pairs that opened: their springs' energy is dissipated
         const int p = rel[r];

@@ -335,6 +335,8 @@ class DemSystem {
   };
   static constexpr int kPairBlock = 32;  // spheres whose touching pairs are listed together
   static constexpr int kGatherBlock = 64;  // bodies whose shares are gathered together
+  template <bool kPeriodic, bool kFrozen>
+  int list_touching(int ib, int ie, Touch* tl, int* rel, int& nr);
   // Up to four touching pairs with constant-torque rolling (tl[k[0..3]], n of them real, the
   // rest repeating the last): packed::cdt_sphere_pairs4, results to out[k].
   void sphere_pairs_cdt4(const Touch* tl, const int* k, int n, const PairLaw* const* law,
