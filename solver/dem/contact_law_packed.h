@@ -17,9 +17,8 @@
 namespace bedtwin::dem::packed {
 
 // Four touching sphere pairs, one to a lane: d = x_i − x_j and |d|² (as the touch test took
-// it), the tangential history ξ and stiffness S_t of the last step, the spheres' radii and
-// motion, and the pairs' constants kn = 2E*√R* and gn = −2√(5/6)β√(kn m*) (S_n = kn √δ, normal
-// dashpot gn δ^{1/4}).
+// it), the tangential history ξ and stiffness S_t of the last step, the spheres' radii, masses
+// and motion.
 struct CdtPairs4 {
   V4x3 d;
   D4 d2;
@@ -28,10 +27,10 @@ struct CdtPairs4 {
   D4 r_i, r_j;
   V4x3 dv;                      // v_i − v_j
   V4x3 w_i, w_j, wu_i, wu_j;    // ω and ω̂ = ω/|ω| (zero at rest)
-  D4 kn, gn;
+  D4 m_i, m_j;
 };
 // The laws of the four pairs, lane by lane (PairLaw's fields of the same names), and the factors
-// of their constants: kn = (2E*) √R*, gn = (−2√(5/6)β) √(kn m*).
+// of the normal stiffness and dashpot: S_n = (2E*) √(R* δ), g_n = (−2√(5/6)β) √(S_n m*).
 struct CdtLaw4 {
   D4 mu_s, mu_r, st_over_sn, sqrt_st_over_sn;
   D4 two_e_star, damping;
@@ -49,14 +48,6 @@ inline CdtLaw4 cdt_law4(const PairLaw& a, const PairLaw& b, const PairLaw& c, co
           lanes(two_e(a), two_e(b), two_e(c), two_e(d)),
           lanes(damping(a), damping(b), damping(c), damping(d))};
 }
-// The pairs' constants from the spheres' radii and masses, as DemSystem::make_const takes them
-// (the same operations in the same order: the same values to the last bit), so that the law's
-// loop need not stream them from memory.
-inline void pair_constants4(D4 r_i, D4 r_j, D4 m_i, D4 m_j, const CdtLaw4& law, D4& kn, D4& gn) {
-  const D4 r_star = r_i * r_j / (r_i + r_j), m_star = m_i * m_j / (m_i + m_j);
-  kn = law.two_e_star * sqrt(r_star);
-  gn = law.damping * sqrt(kn * m_star);
-}
 struct CdtPairs4Result {
   V4x3 f;         // force on i (−f on j)
   V4x3 t_i, t_j;  // torques on i and on j
@@ -70,11 +61,10 @@ struct CdtPairs4Result {
 inline CdtPairs4Result cdt_sphere_pairs4(const CdtPairs4& c, const CdtLaw4& law, double dt_s) {
   const D4 dt = set1(dt_s), half = set1(0.5), zero4 = set1(0.0);
   CdtPairs4Result r;
-  // The distance, the overlap and its roots.
+  // The distance and the overlap.
   const D4 dist = sqrt(c.d2);
   const D4 inv = set1(1.0) / dist;
   const D4 overlap = (c.r_i + c.r_j) - dist;
-  const D4 sqrt_d = sqrt(overlap), quart_d = sqrt(sqrt_d);
   r.overlap = overlap;
   // The history turned onto the new tangent plane, its magnitude kept
   // (project_onto_tangent_plane_dir: the factor |ξ| |d| / |ξ × d|, or from the turned vector
@@ -96,9 +86,10 @@ inline CdtPairs4Result cdt_sphere_pairs4(const CdtPairs4& c, const CdtLaw4& law,
   const D4 arm_i = fnmadd(half, overlap, c.r_i), arm_j = fnmadd(half, overlap, c.r_j);
   const V4x3 vrel = c.dv - cross(fmadd(arm_j, c.w_j, arm_i * c.w_i), n);
   const D4 vn = dot(vrel, n);
-  // Hertz with the restitution dashpot.
-  const D4 sn = c.kn * sqrt_d;
-  const D4 gn = c.gn * quart_d;
+  // Hertz with the restitution dashpot (hertz_stiffness, restitution_damping).
+  const D4 r_star = c.r_i * c.r_j / (c.r_i + c.r_j), m_star = c.m_i * c.m_j / (c.m_i + c.m_j);
+  const D4 sn = law.two_e_star * sqrt(r_star * overlap);
+  const D4 gn = law.damping * sqrt(sn * m_star);
   const D4 fn = fnmadd(gn, vn, set1(2.0 / 3.0) * sn * overlap);
   D4 diss = gn * vn * vn * dt;
   const D4 fn_pos = max(fn, zero4);

@@ -42,6 +42,14 @@ inline void store_row(double* row, P3 a, double w) {
   _mm256_store_pd(row, _mm256_blend_pd(a.v, _mm256_set1_pd(w), 0x8));
 }
 inline P3 zero() { return {_mm256_setzero_pd()}; }
+// (a, b, 0): two scalars carried as one vector.
+inline P3 two(double a, double b) { return {_mm256_setr_pd(a, b, 0.0, 0.0)}; }
+// a where keep, else zero, without a branch.
+inline P3 keep_if(P3 a, bool keep) {
+  return {_mm256_and_pd(a.v, _mm256_castsi256_pd(_mm256_set1_epi64x(-static_cast<long long>(keep))))};
+}
+inline double first(P3 a) { return _mm256_cvtsd_f64(a.v); }
+inline double second(P3 a) { return _mm_cvtsd_f64(_mm_unpackhi_pd(_mm256_castpd256_pd128(a.v), _mm256_castpd256_pd128(a.v))); }
 inline P3 operator+(P3 a, P3 b) { return {_mm256_add_pd(a.v, b.v)}; }
 inline P3 operator-(P3 a, P3 b) { return {_mm256_sub_pd(a.v, b.v)}; }
 inline P3 operator-(P3 a) { return {_mm256_sub_pd(_mm256_setzero_pd(), a.v)}; }
@@ -82,6 +90,10 @@ inline void store_row(double* row, P3 a, double w) {
   row[3] = w;
 }
 inline P3 zero() { return {0.0, 0.0, 0.0}; }
+inline P3 two(double a, double b) { return {a, b, 0.0}; }
+inline P3 keep_if(P3 a, bool keep) { return keep ? a : zero(); }
+inline double first(P3 a) { return a.x; }
+inline double second(P3 a) { return a.y; }
 inline P3 operator+(P3 a, P3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 inline P3 operator-(P3 a, P3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 inline P3 operator-(P3 a) { return {-a.x, -a.y, -a.z}; }

@@ -613,6 +613,9 @@ void DemSystem::index_owners() {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) pair_i_[p] = i;
     for (int k = second_first_[i]; k < second_first_[i + 1]; ++k) slot_owner_[k] = i;
   }
+  sphere_material_ = s_mat_.empty() ? -1 : s_mat_[0];
+  for (const int m : s_mat_)
+    if (m != sphere_material_) sphere_material_ = -1;
 }
 
 // Work estimates in units of about one skipped pair: a pair evaluated costs the contact kernel
@@ -783,8 +786,8 @@ int DemSystem::list_touching(int ib, int ie, Touch* __restrict__ tl, int* __rest
                     c.xi.z, c.st_old);
   const packed::CdtLaw4 law4 = packed::cdt_law4(*law[0], *law[1], *law[2], *law[3]);
   const double* const sm = s_mass_.data();
-  packed::pair_constants4(c.r_i, c.r_j, packed::lanes(sm[t0.i], sm[t1.i], sm[t2.i], sm[t3.i]),
-                          packed::lanes(sm[t0.j], sm[t1.j], sm[t2.j], sm[t3.j]), law4, c.kn, c.gn);
+  c.m_i = packed::lanes(sm[t0.i], sm[t1.i], sm[t2.i], sm[t3.i]);
+  c.m_j = packed::lanes(sm[t0.j], sm[t1.j], sm[t2.j], sm[t3.j]);
   const auto rows = [&](const std::vector<Vec3>& a, bool of_i) {
     return packed::from_rows(load(a[of_i ? t0.i : t0.j]), load(a[of_i ? t1.i : t1.j]),
                              load(a[of_i ? t2.i : t2.j]), load(a[of_i ? t3.i : t3.j]));
@@ -813,8 +816,7 @@ int DemSystem::list_touching(int ib, int ie, Touch* __restrict__ tl, int* __rest
     TouchOut& o = out[k[l]];
     o.f = f[l];
     o.t = ti[l];
-    o.diss = diss[l];
-    o.mwork = mwork[l];
+    o.e = packed::two(diss[l], mwork[l]);
     PairOut& out_j = j_share_[pair_slot_[t[l]->p]];
     packed::store(out_j.f, -f[l]);
     packed::store(out_j.t, tj[l]);
@@ -841,8 +843,7 @@ void DemSystem::sphere_pair_general(const Touch& t, const PairLaw& law, TouchOut
   set_pair_history(p, h);
   o.f = packed::load(f);
   o.t = packed::load(ti);
-  o.diss = diss;
-  o.mwork = mwork;
+  o.e = packed::two(diss, mwork);
   j_share_[pair_slot_[p]] = PairOut{-f, tj};
 }
 
@@ -866,6 +867,9 @@ void DemSystem::compute_forces(double kick_h) {
     const int* const pslot = pair_slot_.data();
     PairOut* const jshare = j_share_.data();
     const bool periodic = any_periodic_, any_frozen = any_frozen_;
+    const PairLaw* const one_law = sphere_material_ >= 0 ? &materials_.law(sphere_material_, sphere_material_) : nullptr;
+    const PairLaw* const one_cdt_law =
+        one_law && one_law->rolling == RollingModel::kConstantTorque ? one_law : nullptr;
     int deep_here = 0;
     // Scratch kept by each thread from step to step (a block lists a few dozen pairs).
     thread_local std::vector<Touch> touch;
@@ -904,45 +908,60 @@ void DemSystem::compute_forces(double kick_h) {
       int* const cdt = cdt_scratch.data();
       const PairLaw** const cdt_law = law_scratch.data();
       int nc = 0;
-      for (int k = 0; k < nk; ++k) {
-        const PairLaw& law = materials_.law(smat[tl[k].i], smat[tl[k].j]);
-        if (law.rolling == RollingModel::kConstantTorque) {
-          cdt[nc] = k;
-          cdt_law[nc++] = &law;
-        } else {
-          sphere_pair_general(tl[k], law, out[k], deep_here);
+      if (one_cdt_law) {  // every sphere pair has it: all the block's pairs in order
+        for (int k = 0; k < nk + 3; ++k) {
+          cdt[k] = std::min(k, nk - 1);
+          cdt_law[k] = one_cdt_law;
+        }
+        nc = nk;
+      } else {
+        for (int k = 0; k < nk; ++k) {
+          const PairLaw& law = materials_.law(smat[tl[k].i], smat[tl[k].j]);
+          if (law.rolling == RollingModel::kConstantTorque) {
+            cdt[nc] = k;
+            cdt_law[nc++] = &law;
+          } else {
+            sphere_pair_general(tl[k], law, out[k], deep_here);
+          }
+        }
+        for (int l = 0; l < 3 && nc > 0; ++l) {  // lanes past the last repeat it (results unused)
+          cdt[nc + l] = cdt[nc - 1];
+          cdt_law[nc + l] = cdt_law[nc - 1];
         }
       }
-      for (int c = 0; c < nc; c += 4) {
-        const int lanes = std::min(4, nc - c);
-        for (int l = lanes; l < 4; ++l) {  // lanes past the last repeat it (their results unused)
-          cdt[c + l] = cdt[c + lanes - 1];
-          cdt_law[c + l] = cdt_law[c + lanes - 1];
-        }
-        sphere_pairs_cdt4(tl, cdt + c, lanes, cdt_law + c, out, deep_here);
-      }
-      // Each sphere's sums over its pairs, taken in list order (its pairs' order).
-      packed::P3 sum_f[kPairBlock], sum_t[kPairBlock];
-      double sum_diss[kPairBlock], sum_mwork[kPairBlock];
+      for (int c = 0; c < nc; c += 4)
+        sphere_pairs_cdt4(tl, cdt + c, std::min(4, nc - c), cdt_law + c, out, deep_here);
+      // Each sphere's sums over its pairs, taken in list order (its pairs' order). The list is
+      // in sphere order: a running sum, restarted without a branch where the sphere changes,
+      // left in the sphere's place after each pair (the last one stays).
+      packed::P3 sum_f[kPairBlock], sum_t[kPairBlock], sum_e[kPairBlock];
       for (int b = 0; b < ie - ib; ++b) {
         sum_f[b] = packed::zero();
         sum_t[b] = packed::zero();
-        sum_diss[b] = release_diss[b];
-        sum_mwork[b] = 0.0;
+        sum_e[b] = packed::two(release_diss[b], 0.0);
       }
-      for (int k = 0; k < nk; ++k) {
-        const int b = tl[k].i - ib;
-        sum_f[b] += out[k].f;
-        sum_t[b] += out[k].t;
-        sum_diss[b] += out[k].diss;
-        sum_mwork[b] += out[k].mwork;
+      {
+        packed::P3 acc_f = packed::zero(), acc_t = packed::zero(), acc_e = packed::zero();
+        int prev = -1;
+        for (int k = 0; k < nk; ++k) {
+          const int b = tl[k].i - ib;
+          const bool same = b == prev;
+          prev = b;
+          acc_f = packed::keep_if(acc_f, same) + out[k].f;
+          acc_t = packed::keep_if(acc_t, same) + out[k].t;
+          acc_e = (packed::keep_if(acc_e, same) + packed::keep_if(packed::two(release_diss[b], 0.0), !same)) +
+                  out[k].e;
+          sum_f[b] = acc_f;
+          sum_t[b] = acc_t;
+          sum_e[b] = acc_e;
+        }
       }
       for (int i = ib; i < ie; ++i) {
         const Vec3 xi = sx[i];
         const double ri = sr[i];
         const int mi = smat[i];
         const bool frozen_i = sfrozen[i] != 0;
-        double diss = sum_diss[i - ib], mwork = sum_mwork[i - ib];
+        double diss = packed::first(sum_e[i - ib]), mwork = packed::second(sum_e[i - ib]);
         const packed::P3 f_i = sum_f[i - ib], t_i = sum_t[i - ib];
         Vec3 fi, ti_sum;
         packed::store(fi, f_i);
@@ -1029,26 +1048,47 @@ void DemSystem::compute_forces(double kick_h) {
     Vec3* const sv = s_v_.data();
     Vec3* const sw = s_w_.data();
     const int* const sowner = slot_owner_.data();
-    const std::uint8_t* const sfrozen = s_frozen_.data();
+    thread_local std::vector<packed::P3> share_f, share_t;  // a block's sums of j-side shares
     int bad_here = 0;
     for (int b0 = lo_; b0 < hi_; b0 += kGatherBlock) {
       const int b1 = std::min(b0 + kGatherBlock, hi_);
-      // The j-side shares of the block's spheres, in slot order: one loop over the slots.
-      // A frozen sphere keeps the forces of its last free step (its first half-kick when thawed).
-      for (int k = sfirst[bfirst[b0]], k_end = sfirst[bfirst[b1 - 1] + bnsph[b1 - 1]]; k < k_end; ++k) {
-        const int o = sowner[k];
-        if (sfrozen[o]) continue;
-        sf[o] += jshare[k].f;
-        st[o] += jshare[k].t;
+      // The j-side shares of the block's spheres, in slot order: one loop over the slots, a
+      // running sum restarted without a branch where the sphere changes (slots are in sphere
+      // order), left in the sphere's place after each slot (the last one stays).
+      const int s0 = bfirst[b0], s1 = bfirst[b1 - 1] + bnsph[b1 - 1];
+      if (share_f.size() < static_cast<std::size_t>(s1 - s0)) {
+        share_f.resize(2 * (s1 - s0));
+        share_t.resize(2 * (s1 - s0));
+      }
+      packed::P3* const jf = share_f.data() - s0;
+      packed::P3* const jt = share_t.data() - s0;
+      for (int s = s0; s < s1; ++s) jf[s] = jt[s] = packed::zero();
+      {
+        packed::P3 acc_f = packed::zero(), acc_t = packed::zero();
+        int prev = -1;
+        for (int k = sfirst[s0], k_end = sfirst[s1]; k < k_end; ++k) {
+          const int o = sowner[k];
+          const bool same = o == prev;
+          prev = o;
+          acc_f = packed::keep_if(acc_f, same) + packed::load(jshare[k].f);
+          acc_t = packed::keep_if(acc_t, same) + packed::load(jshare[k].t);
+          jf[o] = acc_f;
+          jt[o] = acc_t;
+        }
       }
       for (int b = b0; b < b1; ++b) {
         const int first = bfirst[b], last = first + bnsph[b];
+        // A frozen sphere keeps the forces of its last free step (its first half-kick when thawed).
         if (bfrozen[b]) continue;
         Vec3 fb = bmass[b] * g + bfext[b];
         Vec3 tb = btext[b];
         const bool clump = bclump[b] != 0;
-        for (int s = first; s < last; ++s) {
-          const Vec3 f = sf[s], t = st[s];
+        for (int s = first; s < last; ++s) {  // its own pairs, walls and meshes, then the shares
+          Vec3 f, t;
+          packed::store(f, packed::load(sf[s]) + jf[s]);
+          packed::store(t, packed::load(st[s]) + jt[s]);
+          sf[s] = f;
+          st[s] = t;
           fb += f;
           tb += clump ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
         }

@@ -331,7 +331,7 @@ class DemSystem {
   };
   struct TouchOut {
     packed::P3 f, t;  // force and torque on i
-    double diss, mwork;
+    packed::P3 e;     // the energy dissipated and the stiffness-change work (packed::two)
   };
   static constexpr int kPairBlock = 32;  // spheres whose touching pairs are listed together
   static constexpr int kGatherBlock = 64;  // bodies whose shares are gathered together
@@ -413,6 +413,7 @@ class DemSystem {
   // (whose varying length the processor mispredicts).
   std::vector<int> pair_i_, slot_owner_;
   void index_owners();
+  int sphere_material_ = -1;  // the material of every sphere, if they share one (index_owners)
   std::vector<int> wall_first_;
   std::vector<PairHistory> walls_;  // j = wall index
   std::vector<PairOut> wall_out_;

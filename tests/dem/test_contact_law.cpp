@@ -182,7 +182,7 @@ TEST(ContactLaw, FourLaneSpherePairLawMatchesTheComposedParts) {
     return Vec3(v.normalized());
   };
   struct Case {
-    double ri, rj, overlap, r_star, m_star, st_old;
+    double ri, rj, overlap, m_i, m_j, r_star, m_star, st_old;
     Vec3 n, d, vi, vj, wi, wj, xi;
   };
   int sliding = 0, sticking = 0, fresh = 0;
@@ -195,10 +195,10 @@ TEST(ContactLaw, FourLaneSpherePairLawMatchesTheComposedParts) {
       c.overlap = std::pow(10.0, -7.0 + 3.0 * u01(rng));
       c.n = unit();
       c.d = (c.ri + c.rj - c.overlap) * c.n;
-      const double mi = 2700.0 * 4.0 / 3.0 * std::numbers::pi * c.ri * c.ri * c.ri;
-      const double mj = 2700.0 * 4.0 / 3.0 * std::numbers::pi * c.rj * c.rj * c.rj;
+      c.m_i = 2700.0 * 4.0 / 3.0 * std::numbers::pi * c.ri * c.ri * c.ri;
+      c.m_j = 2700.0 * 4.0 / 3.0 * std::numbers::pi * c.rj * c.rj * c.rj;
       c.r_star = c.ri * c.rj / (c.ri + c.rj);
-      c.m_star = mi * mj / (mi + mj);
+      c.m_star = c.m_i * c.m_j / (c.m_i + c.m_j);
       c.vi = vec(0.05);
       c.vj = vec(0.05);
       c.wi = vec(5.0);
@@ -231,10 +231,8 @@ TEST(ContactLaw, FourLaneSpherePairLawMatchesTheComposedParts) {
     in.w_j = lanes3([](const Case& c) { return c.wj; });
     in.wu_i = lanes3([](const Case& c) { return Vec3(c.wi.normalized()); });
     in.wu_j = lanes3([](const Case& c) { return Vec3(c.wj.normalized()); });
-    in.kn = lanes1([&](const Case& c) { return 2.0 * law.e_star * std::sqrt(c.r_star); });
-    in.gn = lanes1([&](const Case& c) {
-      return restitution_damping(law.beta, 2.0 * law.e_star * std::sqrt(c.r_star), c.m_star);
-    });
+    in.m_i = lanes1([](const Case& c) { return c.m_i; });
+    in.m_j = lanes1([](const Case& c) { return c.m_j; });
     const packed::CdtPairs4Result r = packed::cdt_sphere_pairs4(in, packed::cdt_law4(law, law, law, law), dt);
     packed::P3 f4[4], ti4[4], tj4[4], xi4[4];
     packed::to_rows(r.f, f4);
@@ -326,8 +324,7 @@ TEST(ContactLaw, FourLaneLawTurnsTheHistoryKeepingItsMagnitude) {
   in.st_old = packed::set1(1e6);
   in.r_i = in.r_j = packed::set1(0.5 * d.norm() + 5e-6);  // an overlap of 10 µm
   in.dv = in.w_i = in.w_j = in.wu_i = in.wu_j = still;
-  in.kn = packed::set1(2.0 * law.e_star * std::sqrt(0.25 * d.norm()));
-  in.gn = packed::set1(-1.0);
+  in.m_i = in.m_j = packed::set1(0.01);
   const packed::CdtPairs4Result r = packed::cdt_sphere_pairs4(in, packed::cdt_law4(law, law, law, law), 1e-5);
   packed::P3 xi4[4];
   packed::to_rows(r.xi, xi4);
