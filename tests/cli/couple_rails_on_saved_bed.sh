@@ -9,7 +9,8 @@
 # than a tenth of the load.
 # A hanging sleeper: the same with sleeper 4 placed 0.5 mm above where its rigid box stood. Over
 # the last 10 ms of the rest the rails hold more than 40 % of its weight (without the gap they
-# press on it with their own), its reaction + their pull is its weight within 1 %; under the load its
+# press on it with their own), its reaction + their pull − the damping's pull on it as it sinks
+# (α m v̄, as above) is its weight within 1 %; under the load its
 # neighbours take more than 10 % more through the rails than without the gap, and it sinks more.
 # Refused: rails on a bed of one sleeper, an unknown rails key, a pad too stiff for the MFBD step,
 # gaps without rails, gaps that do not match the flexible sleepers.
@@ -100,12 +101,17 @@ window = [r for r in hrows if 0.04 < float(r['time_s']) <= 0.05]
 rest = window[-1]
 rest0 = [r for r in rows if float(r['time_s']) <= 0.05][-1]
 held = -sum(float(r['rail_seat_force_N']) for r in window) / len(window) / W
-balance = sum(float(r['bed_reaction_N']) - float(r['rail_seat_force_N']) for r in window) / len(window) / W - 1
+# The sleeper still sinks there (about 0.5 mm/s on the suite's bed, 2026-12-25): the mass-proportional
+# damping's pull, 1.5 % of its weight at that rate, is part of the balance.
+v_sink = (float(window[-1]['sleeper_settlement_m']) - float(window[0]['sleeper_settlement_m'])) / \
+         (float(window[-1]['time_s']) - float(window[0]['time_s']))
+damp = alpha * m * v_sink
+balance = (sum(float(r['bed_reaction_N']) - float(r['rail_seat_force_N']) for r in window) / len(window) + damp) / W - 1
 good = h['sleepers'][0]['hanging_gap_m'] == 0.0005 and held > 0.4 and abs(balance) < 0.01 and float(rest0['rail_seat_force_N']) > 0
 ok = ok and good
 print(f"{'ok  ' if good else 'FAIL'} hanging 0.5 mm, {len(window)} samples to t = {float(rest['time_s']):.3f} s: the rails hold {100 * held:.1f} % of its weight "
       f"(without the gap they press on it with {float(rest0['rail_seat_force_N']):.3f} N), reaction {float(rest['bed_reaction_N']):.3f} N "
-      f"+ their pull = its weight {100 * balance:+.3f} %, sunk {1e3 * float(rest['sleeper_settlement_m']):.4f} mm, {rest['sleeper_contacts']} contacts")
+      f"+ their pull - damping {damp:.3f} N = its weight {100 * balance:+.3f} %, sunk {1e3 * float(rest['sleeper_settlement_m']):.4f} mm, {rest['sleeper_contacts']} contacts")
 more = [float(hrows[-1][c]) / float(rows[-1][c]) - 1 for c in ('sleeper3_rail_seat_force_N', 'sleeper5_rail_seat_force_N')]
 sink = (float(hrows[-1]['sleeper_settlement_m']) - float(rows[-1]['sleeper_settlement_m']))
 good = min(more) > 0.1 and sink > 0
