@@ -58,7 +58,7 @@ struct CdtPairs4Result {
 };
 
 // The law of four pairs at once.
-inline CdtPairs4Result cdt_sphere_pairs4(const CdtPairs4& c, const CdtLaw4& law, double dt_s) {
+[[gnu::always_inline]] inline CdtPairs4Result cdt_sphere_pairs4(const CdtPairs4& c, const CdtLaw4& law, double dt_s) {
   const D4 dt = set1(dt_s), half = set1(0.5), zero4 = set1(0.0);
   CdtPairs4Result r;
   // The distance and the overlap.
