@@ -771,7 +771,8 @@ int DemSystem::list_touching(int ib, int ie, Touch* __restrict__ tl, int* __rest
 // its results scattered back (the history to its pair, −f and j's torque to j's slot).
 [[gnu::always_inline]] inline void DemSystem::sphere_pairs_cdt4(const Touch* tl, const int* k,
                                                                 int n, const PairLaw* const* law,
-                                                                TouchOut* out, int& deep) {
+                                                                TouchOut* out, BlockSums* sums,
+                                                                int& deep) {
   using packed::load;
   const Touch& t0 = tl[k[0]];
   const Touch& t1 = tl[k[1]];
@@ -813,10 +814,15 @@ int DemSystem::list_touching(int ib, int ie, Touch* __restrict__ tl, int* __rest
   packed::store4(mwork, r.model_work);
   const Touch* const t[4] = {&t0, &t1, &t2, &t3};
   for (int l = 0; l < n; ++l) {
-    TouchOut& o = out[k[l]];
-    o.f = f[l];
-    o.t = ti[l];
-    o.e = packed::two(diss[l], mwork[l]);
+    const packed::P3 e = packed::two(diss[l], mwork[l]);
+    if (sums) {
+      sums->add(t[l]->i, f[l], ti[l], e);
+    } else {
+      TouchOut& o = out[k[l]];
+      o.f = f[l];
+      o.t = ti[l];
+      o.e = e;
+    }
     PairOut& out_j = j_share_[pair_slot_[t[l]->p]];
     packed::store(out_j.f, -f[l]);
     packed::store(out_j.t, tj[l]);
@@ -903,18 +909,28 @@ void DemSystem::compute_forces(double kick_h) {
         release_pair(p, release_diss[pi[p] - ib]);
         jshare[pslot[p]] = PairOut{Vec3::Zero(), Vec3::Zero()};
       }
-      // The laws: constant-torque pairs four at a time, any other one by one.
+      // The laws: constant-torque pairs four at a time, any other one by one. Each sphere's
+      // sums over its pairs are taken in list order (its pairs' order): as the law runs where
+      // one law serves all, else from the results in list order.
+      packed::P3 sum_f[kPairBlock], sum_t[kPairBlock], sum_e[kPairBlock];
+      for (int b = 0; b < ie - ib; ++b) {
+        sum_f[b] = packed::zero();
+        sum_t[b] = packed::zero();
+        sum_e[b] = packed::two(release_diss[b], 0.0);
+      }
+      BlockSums sums{sum_f - ib, sum_t - ib, sum_e - ib, release_diss - ib};
       TouchOut* const out = touch_out.data();
       int* const cdt = cdt_scratch.data();
       const PairLaw** const cdt_law = law_scratch.data();
-      int nc = 0;
       if (one_cdt_law) {  // every sphere pair has it: all the block's pairs in order
-        for (int k = 0; k < nk + 3; ++k) {
-          cdt[k] = std::min(k, nk - 1);
-          cdt_law[k] = one_cdt_law;
+        for (int c = 0; c < nk; c += 4) {
+          const int lanes = std::min(4, nk - c);
+          const int k4[4] = {c, c + std::min(1, lanes - 1), c + std::min(2, lanes - 1), c + std::min(3, lanes - 1)};
+          const PairLaw* const l4[4] = {one_cdt_law, one_cdt_law, one_cdt_law, one_cdt_law};
+          sphere_pairs_cdt4(tl, k4, lanes, l4, out, &sums, deep_here);
         }
-        nc = nk;
       } else {
+        int nc = 0;
         for (int k = 0; k < nk; ++k) {
           const PairLaw& law = materials_.law(smat[tl[k].i], smat[tl[k].j]);
           if (law.rolling == RollingModel::kConstantTorque) {
@@ -928,33 +944,9 @@ void DemSystem::compute_forces(double kick_h) {
           cdt[nc + l] = cdt[nc - 1];
           cdt_law[nc + l] = cdt_law[nc - 1];
         }
-      }
-      for (int c = 0; c < nc; c += 4)
-        sphere_pairs_cdt4(tl, cdt + c, std::min(4, nc - c), cdt_law + c, out, deep_here);
-      // Each sphere's sums over its pairs, taken in list order (its pairs' order). The list is
-      // in sphere order: a running sum, restarted without a branch where the sphere changes,
-      // left in the sphere's place after each pair (the last one stays).
-      packed::P3 sum_f[kPairBlock], sum_t[kPairBlock], sum_e[kPairBlock];
-      for (int b = 0; b < ie - ib; ++b) {
-        sum_f[b] = packed::zero();
-        sum_t[b] = packed::zero();
-        sum_e[b] = packed::two(release_diss[b], 0.0);
-      }
-      {
-        packed::P3 acc_f = packed::zero(), acc_t = packed::zero(), acc_e = packed::zero();
-        int prev = -1;
-        for (int k = 0; k < nk; ++k) {
-          const int b = tl[k].i - ib;
-          const bool same = b == prev;
-          prev = b;
-          acc_f = packed::keep_if(acc_f, same) + out[k].f;
-          acc_t = packed::keep_if(acc_t, same) + out[k].t;
-          acc_e = (packed::keep_if(acc_e, same) + packed::keep_if(packed::two(release_diss[b], 0.0), !same)) +
-                  out[k].e;
-          sum_f[b] = acc_f;
-          sum_t[b] = acc_t;
-          sum_e[b] = acc_e;
-        }
+        for (int c = 0; c < nc; c += 4)
+          sphere_pairs_cdt4(tl, cdt + c, std::min(4, nc - c), cdt_law + c, out, nullptr, deep_here);
+        for (int k = 0; k < nk; ++k) sums.add(tl[k].i, out[k].f, out[k].t, out[k].e);
       }
       for (int i = ib; i < ie; ++i) {
         const Vec3 xi = sx[i];

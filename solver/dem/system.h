@@ -339,8 +339,28 @@ class DemSystem {
   int list_touching(int ib, int ie, Touch* tl, int* rel, int& nr);
   // Up to four touching pairs with constant-torque rolling (tl[k[0..3]], n of them real, the
   // rest repeating the last): packed::cdt_sphere_pairs4, results to out[k].
+  // A block's sums over its spheres' pairs (indexed by sphere), taken in list order: the list
+  // is in sphere order, so a running sum, restarted without a branch where the sphere changes
+  // and left in the sphere's place after each pair (the last one stays).
+  struct BlockSums {
+    packed::P3 *f, *t, *e;
+    const double* release;  // the energy of the springs of pairs that opened, per sphere
+    packed::P3 acc_f = packed::zero(), acc_t = packed::zero(), acc_e = packed::zero();
+    int prev = -1;
+    [[gnu::always_inline]] void add(int i, packed::P3 fi, packed::P3 ti, packed::P3 ei) {
+      const bool same = i == prev;
+      prev = i;
+      acc_f = packed::keep_if(acc_f, same) + fi;
+      acc_t = packed::keep_if(acc_t, same) + ti;
+      acc_e = (packed::keep_if(acc_e, same) + packed::keep_if(packed::two(release[i], 0.0), !same)) + ei;
+      f[i] = acc_f;
+      t[i] = acc_t;
+      e[i] = acc_e;
+    }
+  };
+  // With sums, results go to them (lanes in list order), else to out[k].
   void sphere_pairs_cdt4(const Touch* tl, const int* k, int n, const PairLaw* const* law,
-                         TouchOut* out, int& deep);
+                         TouchOut* out, BlockSums* sums, int& deep);
   void sphere_pair_general(const Touch& t, const PairLaw& law, TouchOut& o, int& deep);
   double plane_drift() const;
   static void release_history(PairHistory& h, double& diss);
