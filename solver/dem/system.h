@@ -333,7 +333,7 @@ class DemSystem {
     packed::P3 f, t;  // force and torque on i
     packed::P3 e;     // the energy dissipated and the stiffness-change work (packed::two)
   };
-  static constexpr int kPairBlock = 32;  // spheres whose touching pairs are listed together
+  static constexpr int kPairBlock = 128;  // spheres whose touching pairs are listed together
   static constexpr int kGatherBlock = 64;  // bodies whose shares are gathered together
   template <bool kPeriodic, bool kFrozen>
   int list_touching(int ib, int ie, Touch* tl, int* rel, int& nr);
