@@ -877,7 +877,7 @@ void DemSystem::compute_forces(double kick_h) {
     const PairLaw* const one_cdt_law =
         one_law && one_law->rolling == RollingModel::kConstantTorque ? one_law : nullptr;
     int deep_here = 0;
-    // Scratch kept by each thread from step to step (a block lists a few dozen pairs).
+    // Scratch kept by each thread from step to step (a block lists a few hundred pairs).
     thread_local std::vector<Touch> touch;
     thread_local std::vector<TouchOut> touch_out;
     thread_local std::vector<int> release_scratch, cdt_scratch;
@@ -918,7 +918,7 @@ void DemSystem::compute_forces(double kick_h) {
         sum_t[b] = packed::zero();
         sum_e[b] = packed::two(release_diss[b], 0.0);
       }
-      BlockSums sums{sum_f - ib, sum_t - ib, sum_e - ib, release_diss - ib};
+      BlockSums sums{sum_f, sum_t, sum_e, release_diss, ib};
       TouchOut* const out = touch_out.data();
       int* const cdt = cdt_scratch.data();
       const PairLaw** const cdt_law = law_scratch.data();
@@ -1052,9 +1052,9 @@ void DemSystem::compute_forces(double kick_h) {
         share_f.resize(2 * (s1 - s0));
         share_t.resize(2 * (s1 - s0));
       }
-      packed::P3* const jf = share_f.data() - s0;
-      packed::P3* const jt = share_t.data() - s0;
-      for (int s = s0; s < s1; ++s) jf[s] = jt[s] = packed::zero();
+      packed::P3* const jf = share_f.data();  // sphere s0 + k at k
+      packed::P3* const jt = share_t.data();
+      for (int k = 0; k < s1 - s0; ++k) jf[k] = jt[k] = packed::zero();
       {
         packed::P3 acc_f = packed::zero(), acc_t = packed::zero();
         int prev = -1;
@@ -1064,8 +1064,8 @@ void DemSystem::compute_forces(double kick_h) {
           prev = o;
           acc_f = packed::keep_if(acc_f, same) + packed::load(jshare[k].f);
           acc_t = packed::keep_if(acc_t, same) + packed::load(jshare[k].t);
-          jf[o] = acc_f;
-          jt[o] = acc_t;
+          jf[o - s0] = acc_f;
+          jt[o - s0] = acc_t;
         }
       }
       for (int b = b0; b < b1; ++b) {
@@ -1077,8 +1077,8 @@ void DemSystem::compute_forces(double kick_h) {
         const bool clump = bclump[b] != 0;
         for (int s = first; s < last; ++s) {  // its own pairs, walls and meshes, then the shares
           Vec3 f, t;
-          packed::store(f, packed::load(sf[s]) + jf[s]);
-          packed::store(t, packed::load(st[s]) + jt[s]);
+          packed::store(f, packed::load(sf[s]) + jf[s - s0]);
+          packed::store(t, packed::load(st[s]) + jt[s - s0]);
           sf[s] = f;
           st[s] = t;
           fb += f;

@@ -343,19 +343,21 @@ class DemSystem {
   // is in sphere order, so a running sum, restarted without a branch where the sphere changes
   // and left in the sphere's place after each pair (the last one stays).
   struct BlockSums {
-    packed::P3 *f, *t, *e;
+    packed::P3 *f, *t, *e;  // sphere first + b at b
     const double* release;  // the energy of the springs of pairs that opened, per sphere
+    int first;
     packed::P3 acc_f = packed::zero(), acc_t = packed::zero(), acc_e = packed::zero();
     int prev = -1;
     [[gnu::always_inline]] void add(int i, packed::P3 fi, packed::P3 ti, packed::P3 ei) {
-      const bool same = i == prev;
-      prev = i;
+      const int b = i - first;
+      const bool same = b == prev;
+      prev = b;
       acc_f = packed::keep_if(acc_f, same) + fi;
       acc_t = packed::keep_if(acc_t, same) + ti;
-      acc_e = (packed::keep_if(acc_e, same) + packed::keep_if(packed::two(release[i], 0.0), !same)) + ei;
-      f[i] = acc_f;
-      t[i] = acc_t;
-      e[i] = acc_e;
+      acc_e = (packed::keep_if(acc_e, same) + packed::keep_if(packed::two(release[b], 0.0), !same)) + ei;
+      f[b] = acc_f;
+      t[b] = acc_t;
+      e[b] = acc_e;
     }
   };
   // With sums, results go to them (lanes in list order), else to out[k].
