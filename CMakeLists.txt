@@ -12,7 +12,8 @@ endif()
 option(BEDTWIN_TESTS "Build the test suite" ON)
 option(BEDTWIN_BENCHMARKS "Build Google Benchmark micro-benchmarks" ON)
 # Portable by default: x86-64-v2 runs on every x86-64 machine of this class. ./bedtwin.sh picks
-# x86-64-v3 (AVX2/FMA) when the building CPU has it; -DBEDTWIN_ARCH=native is also accepted.
+# x86-64-v4 (AVX-512) or x86-64-v3 (AVX2/FMA) when the building CPU has it; -DBEDTWIN_ARCH=native
+# is also accepted.
 set(BEDTWIN_ARCH "x86-64-v2" CACHE STRING "Value passed to -march")
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -37,9 +37,10 @@ ensure_packages() {
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 }
 
-# x86-64-v3 (AVX2, FMA, BMI2) when this CPU has it, else the portable x86-64-v2. The build runs
-# where it was built; BEDTWIN_ARCH overrides (for example BEDTWIN_ARCH=x86-64-v2 for a binary
-# to copy to older machines).
+# x86-64-v4 (AVX-512 F/BW/CD/DQ/VL) when this CPU has it, else x86-64-v3 (AVX2, FMA, BMI2),
+# else the portable x86-64-v2. The build runs where it was built; BEDTWIN_ARCH overrides (for
+# example BEDTWIN_ARCH=x86-64-v2 for a binary to copy to older machines). On the dense bed the
+# v4 build is about 5 % faster than v3 with the same results bit for bit (docs/benchmarks.md).
 pick_arch() {
   if [ -n "${BEDTWIN_ARCH:-}" ]; then echo "$BEDTWIN_ARCH"; return; fi
   local flags
@@ -47,7 +48,10 @@ pick_arch() {
   for f in avx2 fma bmi2 movbe; do
     case " $flags " in *" $f "*) ;; *) echo x86-64-v2; return ;; esac
   done
-  echo x86-64-v3
+  for f in avx512f avx512bw avx512cd avx512dq avx512vl; do
+    case " $flags " in *" $f "*) ;; *) echo x86-64-v3; return ;; esac
+  done
+  echo x86-64-v4
 }
 
 configure() {
@@ -61,6 +65,16 @@ configure() {
     local launcher=()
     command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
     cmake -S "$ROOT" -B "$BUILD" "${gen[@]}" "${launcher[@]}" -DCMAKE_BUILD_TYPE=Release -DBEDTWIN_ARCH="$arch"
+    return
+  fi
+  # A build configured for another instruction set than this CPU's (or than BEDTWIN_ARCH asks)
+  # is configured again, and rebuilt once.
+  local arch cached
+  arch="$(pick_arch)"
+  cached="$(sed -n 's/^BEDTWIN_ARCH:STRING=//p' "$BUILD/CMakeCache.txt")"
+  if [ "$cached" != "$arch" ]; then
+    log "reconfiguring $BUILD for -march=$arch (it was built for -march=${cached:-default})"
+    cmake "$BUILD" -DBEDTWIN_ARCH="$arch" > /dev/null
   fi
 }
 

@@ -6,16 +6,19 @@
 # Usage: bench/count-instructions.sh [STEPS]   needs valgrind, liggghts, and the settled beds:
 #   build/bin/bedtwin bench dem --case dense-bed --bed /tmp/dense.ckpt   (writes the bed once)
 #   bash ../shared/bench/liggghts/run.sh /tmp/ligwork                    (writes settled.restart)
+# Valgrind runs no AVX-512 code: on a CPU with it, count a build made with BEDTWIN_ARCH=x86-64-v3
+# and pass it as BIN=path/to/bedtwin.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 N="${1:-100}"
 BED="${BED:-/tmp/dense.ckpt}"
 LIG="${LIGWORK:-/tmp/ligwork}"
 SPHERES=26528
+BIN="${BIN:-$ROOT/build/bin/bedtwin}"
 count() { valgrind --tool=cachegrind --cache-sim=no --cachegrind-out-file=/dev/null "$@" 2>&1 |
           sed -n 's/.*I *refs: *\([0-9,]*\).*/\1/p' | tr -d ,; }
-ours_a=$(count "$ROOT/build/bin/bedtwin" bench dem --case dense-bed --threads 1 --quiet --json --bed "$BED" --steps 50)
-ours_b=$(count "$ROOT/build/bin/bedtwin" bench dem --case dense-bed --threads 1 --quiet --json --bed "$BED" --steps $((50 + N)))
+ours_a=$(count "$BIN" bench dem --case dense-bed --threads 1 --quiet --json --bed "$BED" --steps 50)
+ours_b=$(count "$BIN" bench dem --case dense-bed --threads 1 --quiet --json --bed "$BED" --steps $((50 + N)))
 cd "$LIG"
 peer_a=$(count liggghts -var nsteps 50 -in in.dense)
 peer_b=$(count liggghts -var nsteps $((50 + N)) -in in.dense)

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <numeric>
 #include <unordered_map>
 
 namespace bedtwin::dem {
@@ -83,9 +84,14 @@ PackResult random_pack(DemSystem& sys, const std::vector<PackItem>& items, const
   auto order = [&](const Accepted& a) {
     return std::array<int, 3>{cell(a.x.z(), req.lo.z()), cell(a.x.y(), req.lo.y()), cell(a.x.x(), req.lo.x())};
   };
-  std::stable_sort(accepted.begin(), accepted.end(),
-                   [&](const Accepted& a, const Accepted& b) { return order(a) < order(b); });
-  for (const Accepted& a : accepted) {
+  // The order is sorted, not the records: std::stable_sort's scratch buffer (libstdc++ 12) does
+  // not keep the 32-byte alignment of a record that holds a quaternion.
+  std::vector<std::size_t> by_cell(accepted.size());
+  std::iota(by_cell.begin(), by_cell.end(), std::size_t{0});
+  std::stable_sort(by_cell.begin(), by_cell.end(),
+                   [&](std::size_t a, std::size_t b) { return order(accepted[a]) < order(accepted[b]); });
+  for (const std::size_t k : by_cell) {
+    const Accepted& a = accepted[k];
     if (a.item->shape)
       sys.add_clump(*a.item->shape, a.item->material, a.x, a.q, req.velocity);
     else
