@@ -416,7 +416,9 @@ void DemSystem::rebuild_neighbours() {
   const int n = sphere_count();
   const int nt = settings_.threads;
   std::vector<int> new_first(n + 1, 0);
-  std::vector<PairHistory> new_pairs;
+  std::vector<int> new_j;
+  std::vector<PairTangential> new_tan;
+  std::vector<PairRolling> new_roll;
   if (n > 0) {
     Vec3 lo = s_x_[0], hi = s_x_[0];
     double rmax = 0.0;
@@ -471,8 +473,19 @@ void DemSystem::rebuild_neighbours() {
       ++cell_start[cell_of[s] + 1];
     }
     for (std::size_t c = 1; c < cell_start.size(); ++c) cell_start[c] += cell_start[c - 1];
+    // Each cell's spheres in increasing order, with their positions, radii and bodies laid out
+    // alongside: the visit reads them in a row.
     std::vector<int> cell_items(n), fill(cell_start.begin(), cell_start.end() - 1);
     for (int s = 0; s < n; ++s) cell_items[fill[cell_of[s]]++] = s;
+    std::vector<Vec3> cell_x(n);
+    std::vector<double> cell_r(n);
+    std::vector<int> cell_body(n);
+    for (int k = 0; k < n; ++k) {
+      const int s = cell_items[k];
+      cell_x[k] = s_x_[s];
+      cell_r[k] = s_r_[s];
+      cell_body[k] = s_body_[s];
+    }
 
     auto visit = [&](int i, auto&& emit) {
       int cx, cy, cz;
@@ -499,12 +512,15 @@ void DemSystem::rebuild_neighbours() {
         for (int dy = y0; dy <= y1; ++dy)
           for (int dx = x0; dx <= x1; ++dx) {
             const int c = (wrap(cz + dz, 2) * ny + wrap(cy + dy, 1)) * nx + wrap(cx + dx, 0);
-            for (int k = cell_start[c]; k < cell_start[c + 1]; ++k) {
-              const int j = cell_items[k];
-              if (j <= i || s_body_[j] == bi) continue;
-              const double rc = ri + s_r_[j];
-              const Vec3 d = any_periodic_ ? min_image(xi - s_x_[j]) : Vec3(xi - s_x_[j]);
-              if (d.squaredNorm() < rc * rc) emit(j);
+            // Only the cell's spheres after i (pairs are listed once, by their first sphere).
+            const int* const items = cell_items.data();
+            const int k_end = cell_start[c + 1];
+            for (int k = static_cast<int>(std::upper_bound(items + cell_start[c], items + k_end, i) - items);
+                 k < k_end; ++k) {
+              if (cell_body[k] == bi) continue;
+              const double rc = ri + cell_r[k];
+              const Vec3 d = any_periodic_ ? min_image(xi - cell_x[k]) : Vec3(xi - cell_x[k]);
+              if (d.squaredNorm() < rc * rc) emit(items[k]);
             }
           }
     };
@@ -525,22 +541,25 @@ void DemSystem::rebuild_neighbours() {
       }
     });
     for (int i = 0; i < n; ++i) new_first[i + 1] += new_first[i];
-    new_pairs.resize(new_first[n]);
+    new_j.resize(static_cast<std::size_t>(new_first[n]));
     for (const Chunk& ch : chunks)
-      for (std::size_t k = 0; k < ch.j.size(); ++k)
-        new_pairs[static_cast<std::size_t>(new_first[ch.lo]) + k] = PairHistory{ch.j[k], Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
+      std::copy(ch.j.begin(), ch.j.end(), new_j.begin() + new_first[ch.lo]);
+    new_tan.assign(new_j.size(), PairTangential{});
+    new_roll.assign(new_j.size(), PairRolling{});
     parallel_range(n, nt, [&](int lo_, int hi_) {
       for (int i = lo_; i < hi_; ++i) {
-        std::sort(new_pairs.begin() + new_first[i], new_pairs.begin() + new_first[i + 1],
-                  [](const PairHistory& a, const PairHistory& b) { return a.j < b.j; });
+        std::sort(new_j.begin() + new_first[i], new_j.begin() + new_first[i + 1]);
         // Carry contact history over from the previous list (both sorted by j); spheres added
         // since have none.
         if (static_cast<std::size_t>(i) + 1 < pair_first_.size()) {
           int o = pair_first_[i];
           const int oe = pair_first_[i + 1];
           for (int p = new_first[i]; p < new_first[i + 1] && o < oe; ++p) {
-            while (o < oe && pair_j_[o] < new_pairs[p].j) ++o;
-            if (o < oe && pair_j_[o] == new_pairs[p].j) new_pairs[p] = pair_history(o);
+            while (o < oe && pair_j_[o] < new_j[p]) ++o;
+            if (o < oe && pair_j_[o] == new_j[p]) {
+              new_tan[p] = pair_tan_[o];
+              new_roll[p] = pair_roll_[o];
+            }
           }
         }
       }
@@ -566,7 +585,9 @@ void DemSystem::rebuild_neighbours() {
     }
   }
   pair_first_ = std::move(new_first);
-  set_pairs(new_pairs);
+  pair_j_ = std::move(new_j);
+  pair_tan_ = std::move(new_tan);
+  pair_roll_ = std::move(new_roll);
   pair_active_.resize(pair_j_.size());
   pair_const_.resize(pair_j_.size());
   for (int i = 0; i < n; ++i)
