@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <fmt/core.h>
 #include <filesystem>
@@ -10,6 +11,8 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "protocol/client.h"
 #include "solver/common/atomic_file.h"
@@ -105,7 +108,8 @@ void progress_bar(const json& p, bool tty) {
     std::cerr << line << "\n";
 }
 
-int watch(Client& c, std::int64_t id, bool as_json) {
+// shown: warnings already printed (at submission); the results do not repeat them.
+int watch(Client& c, std::int64_t id, bool as_json, const std::vector<std::string>& shown = {}) {
   const bool tty = ::isatty(STDERR_FILENO) != 0;
   json sub = c.call("job.subscribe", {{"job_id", id}, {"interval_s", tty ? 0.2 : 2.0}});
   std::string state = sub["job"]["state"].get<std::string>();
@@ -138,7 +142,11 @@ int watch(Client& c, std::int64_t id, bool as_json) {
       for (const auto& [k, v] : r["summary"].items())
         if (v.is_number() || v.is_string()) fmt::print("    {:<22} {}\n", k, v.dump());
       if (r["summary"].contains("warnings") && r["summary"]["warnings"].is_array())
-        for (const auto& w : r["summary"]["warnings"]) fmt::print("    warning                {}\n", w.is_string() ? w.get<std::string>() : w.dump());
+        for (const auto& w : r["summary"]["warnings"]) {
+          const std::string text = w.is_string() ? w.get<std::string>() : w.dump();
+          if (std::find(shown.begin(), shown.end(), text) == shown.end())
+            fmt::print("    warning                {}\n", text);
+        }
     }
   }
   return state_exit(state);
@@ -229,9 +237,13 @@ std::function<int()> add_remote_commands(CLI::App& app) {
         auto c = connect(st->common);
         const json j = c->call("job.submit", params);
         const std::int64_t id = j["job_id"].get<std::int64_t>();
+        std::vector<std::string> shown;
         if (!st->common.as_json && j.contains("warnings") && j["warnings"].is_array())
           for (const auto& w : j["warnings"])
-            if (w.is_string()) fmt::print(stderr, "bedtwin: warning: {}\n", w.get<std::string>());
+            if (w.is_string()) {
+              fmt::print(stderr, "bedtwin: warning: {}\n", w.get<std::string>());
+              shown.push_back(w.get<std::string>());
+            }
         if (!st->watch) {
           if (st->common.as_json)
             std::cout << j.dump(2) << "\n";
@@ -241,7 +253,7 @@ std::function<int()> add_remote_commands(CLI::App& app) {
           return kOk;
         }
         if (!st->common.as_json) fmt::print(stderr, "job {} submitted; watching (Ctrl-C stops watching, not the job)\n", id);
-        return watch(*c, id, st->common.as_json);
+        return watch(*c, id, st->common.as_json, shown);
       }
       if (*jobs) {
         auto c = connect(st->common);

@@ -102,6 +102,18 @@ class BedServiceTest(unittest.TestCase):
             self.assertEqual(cs["bodies"], s["stones"])
             self.assertEqual(cs["coupling_steps"], 1500)
             self.assertGreater(cs["mean_bed_reaction_N"], 0.0)
+            # The CLI's submit --watch says the setup warning once: at the submission, and not
+            # again among the results.
+            with tempfile.TemporaryDirectory() as tmp:
+                f = Path(tmp) / "fine.json"
+                fine_prog = {**coupled, "name": "fine sprung pad",
+                             "scene": {**scene, "sleeper": {**scene["sleeper"], "mesh": [32, 8, 2]},
+                                       "coupling": {**scene["coupling"], "steps": 300}}}
+                f.write_text(json.dumps(fine_prog))
+                w = self.srv.cli("submit", str(f), "--watch")
+                self.assertEqual(w.returncode, 0, w.stderr)
+                self.assertIn("succeeded", w.stdout)
+                self.assertEqual((w.stdout + w.stderr).count("chatter"), 1, w.stdout + w.stderr)
 
             # The study's cases on the same bed as one job (shortened: 20 MPa, one cycle at
             # 10 Hz): the cases' table in the summary, their curves side by side as series.
