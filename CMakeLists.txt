@@ -24,6 +24,12 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 if(BEDTWIN_ARCH)
   add_compile_options(-march=${BEDTWIN_ARCH})
 endif()
+if(BEDTWIN_ARCH STREQUAL "x86-64-v4" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 warns inside its own avx512fintrin.h (the undefined upper half in
+  # _mm512_extractf64x4_pd) wherever Eigen's AVX-512 code is inlined: over a thousand false
+  # positives a build.
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
 find_package(Threads REQUIRED)

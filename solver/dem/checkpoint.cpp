@@ -5,6 +5,7 @@
 #include <cstring>
 #include <sstream>
 #include <type_traits>
+#include <utility>
 
 #include "solver/common/atomic_file.h"
 #include "solver/dem/system.h"
@@ -114,6 +115,7 @@ std::uint64_t DemSystem::fingerprint() const {
 }
 
 void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_value) const {
+  sync_lone_bodies();  // the bodies' arrays as written hold every body's state
   Writer w;
   w.str().append(kMagic, sizeof kMagic);
   w.pod(kVersion);
@@ -124,7 +126,7 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
   w.pod(rebuilds_);
   w.pod(skin_);
   w.pod(external_work_);
-  for (const auto* v : {&b_x_, &b_v_, &b_l_, &b_w_, &b_f_, &b_t_, &b_fext_, &b_text_, &b_inertia_, &b_inv_inertia_}) w.vec(*v);
+  for (const std::vector<Vec3>* v : {&std::as_const(b_x_), &std::as_const(b_v_), &b_l_, &std::as_const(b_w_), &b_f_, &b_t_, &b_fext_, &b_text_, &b_inertia_, &b_inv_inertia_}) w.vec(*v);
   w.vec(b_q_);
   w.vec(b_mass_);
   w.vec(b_inv_mass_);
@@ -194,6 +196,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
     throw std::runtime_error("checkpoint '" + path + "' was written with other materials or settings (dt, gravity, skin, limits, mesh rotations)");
   const auto user = r.pod<std::uint64_t>();
   prepared_ = r.pod<std::uint8_t>() != 0;
+  lone_stale_ = false;  // the file's body arrays hold every body's state
   bounds_stale_ = true;  // the frozen set may differ from the one the bounds were made for
   step_ = r.pod<std::int64_t>();
   rebuilds_ = r.pod<std::int64_t>();

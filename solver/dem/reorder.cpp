@@ -17,6 +17,7 @@ void permute(std::vector<T>& v, const std::vector<int>& new_to_old) {
 }  // namespace
 
 void DemSystem::sort_spatially() {
+  sync_lone_bodies();
   const int nb = body_count(), ns = sphere_count();
   if (nb < 2 || pair_first_.empty()) {
     rebuild_neighbours();

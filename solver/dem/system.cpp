@@ -76,6 +76,7 @@ void DemSystem::set_materials(MaterialTable materials, double dt) {
 int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3& v,
                           const Vec3& omega) {
   if (!(radius > 0.0)) throw std::invalid_argument("sphere radius must be > 0");
+  sync_lone_bodies();
   if (material < 0 || material >= nmat_) throw std::invalid_argument("sphere material index out of range");
   const double rho = materials_.material(material).density;
   if (!(rho > 0.0)) throw std::invalid_argument("material '" + materials_.material(material).name + "' has no density; particles need one");
@@ -124,6 +125,7 @@ int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3
 int DemSystem::add_clump(const ClumpShape& shape, int material, const Vec3& x, const Quat& q,
                          const Vec3& v, const Vec3& omega) {
   if (shape.centres.empty()) throw std::invalid_argument("clump '" + shape.name + "' has no spheres");
+  sync_lone_bodies();
   if (material < 0 || material >= nmat_) throw std::invalid_argument("clump material index out of range");
   const double rho = materials_.material(material).density;
   if (!(rho > 0.0)) throw std::invalid_argument("material '" + materials_.material(material).name + "' has no density; particles need one");
@@ -248,7 +250,19 @@ void DemSystem::set_periodic(int axis, double lo, double hi) {
   prepared_ = false;
 }
 
+void DemSystem::copy_lone_bodies() const {
+  for (int b = 0; b < body_count(); ++b)
+    if (!b_clump_[b]) {
+      const int s = b_first_[b];
+      b_x_[b] = s_x_[s];
+      b_v_[b] = s_v_[s];
+      b_w_[b] = s_w_[s];
+    }
+  lone_stale_ = false;
+}
+
 Vec3 DemSystem::body_unwrapped_position(int b) const {
+  sync_lone_bodies();
   Vec3 x = b_x_.at(b);
   for (int a = 0; a < 3; ++a)
     if (periodic_[a]) x[a] += b_image_[b][a] * period_len_[a];
@@ -256,6 +270,7 @@ Vec3 DemSystem::body_unwrapped_position(int b) const {
 }
 
 void DemSystem::wrap_bodies() {
+  sync_lone_bodies();
   for (int b = 0; b < body_count(); ++b) {
     bool moved = false;
     for (int a = 0; a < 3; ++a) {
@@ -278,11 +293,13 @@ void DemSystem::set_external_load(int body, const Vec3& force, const Vec3& torqu
 }
 
 void DemSystem::set_body_velocity(int b, const Vec3& v) {
+  sync_lone_bodies();
   b_v_.at(b) = v;
   update_spheres_of(b);
 }
 
 void DemSystem::set_body_position(int b, const Vec3& x) {
+  sync_lone_bodies();
   b_x_.at(b) = x;
   b_v_[b] = Vec3::Zero();
   b_w_[b] = Vec3::Zero();
@@ -292,6 +309,7 @@ void DemSystem::set_body_position(int b, const Vec3& x) {
 }
 
 void DemSystem::set_body_angular_velocity(int b, const Vec3& w) {
+  sync_lone_bodies();
   const Eigen::Matrix3d r = b_q_.at(b).toRotationMatrix();
   b_w_[b] = w;
   b_l_[b] = r * b_inertia_[b].cwiseProduct(r.transpose() * w);
@@ -300,6 +318,7 @@ void DemSystem::set_body_angular_velocity(int b, const Vec3& w) {
 
 void DemSystem::set_body_frozen(int b, bool frozen) {
   if (b < 0 || b >= body_count()) throw std::out_of_range("set_body_frozen: no body " + std::to_string(b));
+  sync_lone_bodies();
   if ((b_frozen_[b] != 0) != frozen) bounds_stale_ = true;
   b_frozen_[b] = frozen ? 1 : 0;
   for (int s = b_first_[b]; s < b_first_[b] + b_nsph_[b]; ++s) s_frozen_[s] = b_frozen_[b];
@@ -347,6 +366,7 @@ void DemSystem::check_time_step() const {
 void DemSystem::update_spheres_of(int b) {
   const int first = b_first_[b];
   if (!b_clump_[b]) {
+    sync_lone_bodies();  // (a clump's update, run in the passes, needs no copy)
     s_x_[first] = b_x_[b];
     s_v_[first] = b_v_[b];
     s_w_[first] = b_w_[b];
@@ -1055,9 +1075,7 @@ void DemSystem::compute_forces(double kick_h) {
     Vec3* const bt = b_t_.data();
     const double* const binv_mass = b_inv_mass_.data();
     const Vec3* const binv_inertia = b_inv_inertia_.data();
-    Vec3* const bv = b_v_.data();
     Vec3* const bl = b_l_.data();
-    Vec3* const bw = b_w_.data();
     Vec3* const sv = s_v_.data();
     Vec3* const sw = s_w_.data();
     const int* const sowner = slot_owner_.data();
@@ -1115,12 +1133,10 @@ void DemSystem::compute_forces(double kick_h) {
         // kick_body of a lone sphere, written out (the same operations in the same order; the
         // opening kick in kick_and_drift is its twin). One helper for both, measured 2026-12-24,
         // made the dense bed's step about 3 % slower: the copies are kept.
-        const Vec3 v = bv[b] + (kick_h * binv_mass[b]) * fb;
+        const Vec3 v = sv[first] + (kick_h * binv_mass[b]) * fb;
         const Vec3 l = bl[b] + kick_h * tb;
         const Vec3 w = binv_inertia[b].x() * l;
-        bv[b] = v;
         bl[b] = l;
-        bw[b] = w;
         sv[first] = v;
         sw[first] = w;
         if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
@@ -1128,6 +1144,7 @@ void DemSystem::compute_forces(double kick_h) {
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
+  if (kick_h > 0.0) lone_stale_ = true;
   if (bad.load()) check_state();
 }
 
@@ -1176,6 +1193,7 @@ void DemSystem::report_deep_overlap() const {
 }
 
 void DemSystem::kick(double h) {
+  sync_lone_bodies();  // kick_body keeps both copies
   const int nb = body_count();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   std::atomic<int> bad{0};
@@ -1202,10 +1220,7 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
     const Vec3* const binv_inertia = b_inv_inertia_.data();
     const Vec3* const bf = b_f_.data();
     const Vec3* const bt = b_t_.data();
-    Vec3* const bv = b_v_.data();
     Vec3* const bl = b_l_.data();
-    Vec3* const bw = b_w_.data();
-    Vec3* const bx = b_x_.data();
     Vec3* const sx = s_x_.data();
     Vec3* const sv = s_v_.data();
     Vec3* const sw = s_w_.data();
@@ -1218,15 +1233,12 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
         drift_body(b, h_drift);
         continue;
       }
-      const Vec3 v = bv[b] + (h_kick * binv_mass[b]) * bf[b];
+      const int s = bfirst[b];
+      const Vec3 v = sv[s] + (h_kick * binv_mass[b]) * bf[b];
       const Vec3 l = bl[b] + h_kick * bt[b];
       const Vec3 w = binv_inertia[b].x() * l;
-      const Vec3 x = bx[b] + h_drift * v;
-      bv[b] = v;
+      const Vec3 x = sx[s] + h_drift * v;
       bl[b] = l;
-      bw[b] = w;
-      bx[b] = x;
-      const int s = bfirst[b];
       sv[s] = v;
       sw[s] = w;
       sx[s] = x;
@@ -1236,10 +1248,12 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
+  lone_stale_ = true;  // lone spheres' motion is in the sphere arrays only
   if (bad.load()) check_state();
 }
 
 void DemSystem::check_state() {
+  sync_lone_bodies();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   for (int b = 0; b < body_count(); ++b) {
     const double v2 = b_v_[b].squaredNorm();
@@ -1256,6 +1270,7 @@ void DemSystem::check_state() {
 }
 
 void DemSystem::drift(double h) {
+  sync_lone_bodies();
   const int nb = body_count();
   parallel_bounds(nb, body_bounds_, settings_.threads, [&, h](int lo_, int hi_) {
     for (int b = lo_; b < hi_; ++b)
@@ -1313,6 +1328,7 @@ void DemSystem::run(std::int64_t steps, const std::function<void(std::int64_t)>&
 }
 
 EnergyReport DemSystem::energy() const {
+  sync_lone_bodies();
   EnergyReport e;
   for (int b = 0; b < body_count(); ++b) {
     e.kinetic_translational += 0.5 * b_mass_[b] * b_v_[b].squaredNorm();

@@ -186,9 +186,9 @@ class DemSystem {
   const Settings& settings() const { return settings_; }
   const MaterialTable& materials() const { return materials_; }
 
-  const Vec3& body_position(int b) const { return b_x_[b]; }
-  const Vec3& body_velocity(int b) const { return b_v_[b]; }
-  const Vec3& body_angular_velocity(int b) const { return b_w_[b]; }
+  const Vec3& body_position(int b) const { sync_lone_bodies(); return b_x_[b]; }
+  const Vec3& body_velocity(int b) const { sync_lone_bodies(); return b_v_[b]; }
+  const Vec3& body_angular_velocity(int b) const { sync_lone_bodies(); return b_w_[b]; }
   const Vec3& body_angular_momentum(int b) const { return b_l_[b]; }
   const Quat& body_orientation(int b) const { return b_q_[b]; }
   double body_mass(int b) const { return b_mass_[b]; }
@@ -376,7 +376,17 @@ class DemSystem {
   double skin_ = 0.0;
 
   // bodies
-  std::vector<Vec3> b_x_, b_v_, b_l_, b_w_, b_f_, b_t_, b_fext_, b_text_;
+  // A lone sphere's position, velocity and angular velocity are its sphere's (s_x_, s_v_, s_w_):
+  // the step's passes over the bodies write only those, and b_x_, b_v_, b_w_ of lone spheres are
+  // copies brought up to date on demand (sync_lone_bodies, before anything reads or sets them;
+  // so the const accessors may write them: one thread at a time, as for the rest of the class).
+  mutable std::vector<Vec3> b_x_, b_v_, b_w_;
+  mutable bool lone_stale_ = false;
+  void sync_lone_bodies() const {
+    if (lone_stale_) copy_lone_bodies();
+  }
+  void copy_lone_bodies() const;
+  std::vector<Vec3> b_l_, b_f_, b_t_, b_fext_, b_text_;
   std::vector<Quat> b_q_;
   std::vector<double> b_mass_, b_inv_mass_;
   std::vector<Vec3> b_inertia_, b_inv_inertia_;  // principal (body frame)
