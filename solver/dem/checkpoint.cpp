@@ -149,7 +149,12 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
   w.vec(pairs());  // one record a pair, the layout files have always had
   w.vec(pair_const_);
   w.vec(wall_const_);
-  w.vec(j_share_);
+  {  // the layout files have always had: what each pair gave j, in slot order (−f; no torque)
+    std::vector<PairOut> given(j_share_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
+    for (std::size_t p = 0; p < pair_f_.size() && p < pair_slot_.size(); ++p)
+      given[static_cast<std::size_t>(pair_slot_[p])].f = -pair_f_[p];
+    w.vec(given);
+  }
   w.vec(pair_slot_);
   w.vec(second_first_);
   w.vec(wall_first_);
@@ -317,6 +322,12 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   for (std::size_t p = 0; p < pair_records.size(); ++p)
     if (pair_records[p].j != pair_j_[p]) r.corrupt("pair record");
   set_pairs(pair_records);
+  // The pairs' last forces from what they gave j; the slots and sums start empty.
+  pair_f_.assign(pair_j_.size(), Vec3::Zero());
+  if (j_share_.size() == pair_j_.size() && pair_slot_.size() == pair_j_.size())
+    for (std::size_t p = 0; p < pair_j_.size(); ++p) pair_f_[p] = -j_share_[static_cast<std::size_t>(pair_slot_[p])].f;
+  j_share_.assign(j_share_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
+  j_sum_.assign(ns, PairOut{Vec3::Zero(), Vec3::Zero()});
   if (prepared_) {
     // Both lists are offsets into the pairs: from 0, never decreasing, to the pair count.
     for (const std::vector<int>* first : {&pair_first_, &second_first_}) {

@@ -634,6 +634,8 @@ void DemSystem::rebuild_neighbours() {
   for (int i = 0; i < n; ++i) second_first_[i + 1] += second_first_[i];
   pair_slot_.resize(pair_j_.size());
   j_share_.assign(pair_j_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
+  j_sum_.assign(static_cast<std::size_t>(n), PairOut{Vec3::Zero(), Vec3::Zero()});
+  pair_f_.assign(pair_j_.size(), Vec3::Zero());
   {
     std::vector<int> at(second_first_.begin(), second_first_.end() - 1);
     for (std::size_t p = 0; p < pair_j_.size(); ++p) pair_slot_[p] = at[pair_j_[p]]++;
@@ -649,11 +651,8 @@ void DemSystem::rebuild_neighbours() {
 void DemSystem::index_owners() {
   const int n = static_cast<int>(pair_first_.size()) - 1;
   pair_i_.resize(pair_j_.size());
-  slot_owner_.resize(pair_j_.size());
-  for (int i = 0; i < n; ++i) {
+  for (int i = 0; i < n; ++i)
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) pair_i_[p] = i;
-    for (int k = second_first_[i]; k < second_first_[i + 1]; ++k) slot_owner_[k] = i;
-  }
   sphere_material_ = s_mat_.empty() ? -1 : s_mat_[0];
   for (const int m : s_mat_)
     if (m != sphere_material_) sphere_material_ = -1;
@@ -666,11 +665,14 @@ void DemSystem::balance_threads() {
   bounds_stale_ = false;
   any_frozen_ = std::any_of(s_frozen_.begin(), s_frozen_.end(), [](std::uint8_t f) { return f != 0; });
   const int nt = settings_.threads;
+  const int n = sphere_count(), nb = body_count();
   if (nt <= 1 || !settings_.balance_threads) {
     sphere_bounds_.clear(), body_bounds_.clear();
+    if (nt > 1)  // the even split, given: the shares' sums follow the chunks
+      for (int t = 0; t <= nt; ++t) sphere_bounds_.push_back(static_cast<int>(static_cast<long long>(n) * t / nt));
+    mark_deferred();
     return;
   }
-  const int n = sphere_count(), nb = body_count();
   std::vector<std::int64_t> ws(static_cast<std::size_t>(n)), wb(static_cast<std::size_t>(nb));
   const bool meshes = !meshes_.empty() && static_cast<int>(mesh_cand_first_.size()) == n + 1;
   for (int i = 0; i < n; ++i) {
@@ -691,6 +693,21 @@ void DemSystem::balance_threads() {
   }
   sphere_bounds_ = balanced_bounds(ws, nt);
   body_bounds_ = balanced_bounds(wb, nt);
+  mark_deferred();
+}
+
+// A sphere whose pairs are not all met in its own chunk of the pass (some pair's first sphere
+// lies in an earlier chunk) takes its shares in slots; the others as running sums.
+void DemSystem::mark_deferred() {
+  const int n = sphere_count();
+  s_defer_.assign(static_cast<std::size_t>(n), 0);
+  if (sphere_bounds_.size() < 3 || static_cast<int>(pair_first_.size()) != n + 1) return;
+  std::size_t c = 0;  // the chunk of sphere i: sphere_bounds_[c] <= i < sphere_bounds_[c + 1]
+  for (int i = 0; i < n; ++i) {
+    while (i >= sphere_bounds_[c + 1]) ++c;
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p)
+      if (pair_j_[p] >= sphere_bounds_[c + 1]) s_defer_[static_cast<std::size_t>(pair_j_[p])] = 1;
+  }
 }
 
 DemSystem::PairConst DemSystem::make_const(double r_star, double m_star, const PairLaw& law) const {
@@ -858,15 +875,14 @@ int DemSystem::list_touching(int ib, int ie, Touch* __restrict__ tl, int* __rest
     const packed::P3 e = packed::two(diss[l], mwork[l]);
     if (sums) {
       sums->add(t[l]->i, f[l], ti[l], e);
-    } else {
+      share_with_j(t[l]->p, t[l]->j, f[l], tj[l]);
+    } else {  // shared in list order by the caller
       TouchOut& o = out[k[l]];
       o.f = f[l];
       o.t = ti[l];
       o.e = e;
+      o.t_j = tj[l];
     }
-    PairOut& out_j = j_share_[pair_slot_[t[l]->p]];
-    packed::store(out_j.f, -f[l]);
-    packed::store(out_j.t, tj[l]);
   }
 }
 
@@ -891,7 +907,7 @@ void DemSystem::sphere_pair_general(const Touch& t, const PairLaw& law, TouchOut
   o.f = packed::load(f);
   o.t = packed::load(ti);
   o.e = packed::two(diss, mwork);
-  j_share_[pair_slot_[p]] = PairOut{-f, tj};
+  o.t_j = packed::load(tj);
 }
 
 void DemSystem::compute_forces(double kick_h) {
@@ -900,7 +916,10 @@ void DemSystem::compute_forces(double kick_h) {
   const int nt = settings_.threads;
   const double lim = settings_.max_overlap_fraction;
   std::atomic<int> too_deep{0};
-  if (bounds_stale_) balance_threads();
+  // The pass's chunks must be the ones the shares' routes were marked for (mark_deferred).
+  if (bounds_stale_ || static_cast<int>(s_defer_.size()) != n ||
+      (nt > 1 && (static_cast<int>(sphere_bounds_.size()) != nt + 1 || sphere_bounds_.back() != n)))
+    balance_threads();
   parallel_bounds(n, sphere_bounds_, nt, [&, lim](int lo_, int hi_) {
     // The pair loop reads its arrays through local pointers: its stores (the one-byte touching
     // flags may alias anything) would otherwise make every array's address be loaded again.
@@ -987,7 +1006,10 @@ void DemSystem::compute_forces(double kick_h) {
         }
         for (int c = 0; c < nc; c += 4)
           sphere_pairs_cdt4(tl, cdt + c, std::min(4, nc - c), cdt_law + c, out, nullptr, deep_here);
-        for (int k = 0; k < nk; ++k) sums.add(tl[k].i, out[k].f, out[k].t, out[k].e);
+        for (int k = 0; k < nk; ++k) {
+          sums.add(tl[k].i, out[k].f, out[k].t, out[k].e);
+          share_with_j(tl[k].p, tl[k].j, out[k].f, out[k].t_j);
+        }
       }
       for (int i = ib; i < ie; ++i) {
         const Vec3 xi = sx[i];
@@ -1078,69 +1100,57 @@ void DemSystem::compute_forces(double kick_h) {
     Vec3* const bl = b_l_.data();
     Vec3* const sv = s_v_.data();
     Vec3* const sw = s_w_.data();
-    const int* const sowner = slot_owner_.data();
-    thread_local std::vector<packed::P3> share_f, share_t;  // a block's sums of j-side shares
+    const std::uint8_t* const sdefer = s_defer_.data();
+    PairOut* const jsum = j_sum_.data();
     int bad_here = 0;
-    for (int b0 = lo_; b0 < hi_; b0 += kGatherBlock) {
-      const int b1 = std::min(b0 + kGatherBlock, hi_);
-      // The j-side shares of the block's spheres, in slot order: one loop over the slots, a
-      // running sum restarted without a branch where the sphere changes (slots are in sphere
-      // order), left in the sphere's place after each slot (the last one stays).
-      const int s0 = bfirst[b0], s1 = bfirst[b1 - 1] + bnsph[b1 - 1];
-      if (share_f.size() < static_cast<std::size_t>(s1 - s0)) {
-        share_f.resize(2 * (s1 - s0));
-        share_t.resize(2 * (s1 - s0));
-      }
-      packed::P3* const jf = share_f.data();  // sphere s0 + k at k
-      packed::P3* const jt = share_t.data();
-      for (int k = 0; k < s1 - s0; ++k) jf[k] = jt[k] = packed::zero();
-      {
+    for (int b = lo_; b < hi_; ++b) {
+      const int first = bfirst[b], last = first + bnsph[b];
+      // j's shares: its running sum (left zero for the next step), or its slots in order.
+      for (int s = first; s < last; ++s) {
+        if (!sdefer[s]) continue;
         packed::P3 acc_f = packed::zero(), acc_t = packed::zero();
-        int prev = -1;
-        for (int k = sfirst[s0], k_end = sfirst[s1]; k < k_end; ++k) {
-          const int o = sowner[k];
-          const bool same = o == prev;
-          prev = o;
-          acc_f = packed::keep_if(acc_f, same) + packed::load(jshare[k].f);
-          acc_t = packed::keep_if(acc_t, same) + packed::load(jshare[k].t);
-          jf[o - s0] = acc_f;
-          jt[o - s0] = acc_t;
+        for (int k = sfirst[s]; k < sfirst[s + 1]; ++k) {
+          acc_f += packed::load(jshare[k].f);
+          acc_t += packed::load(jshare[k].t);
         }
+        packed::store(jsum[s].f, acc_f);
+        packed::store(jsum[s].t, acc_t);
       }
-      for (int b = b0; b < b1; ++b) {
-        const int first = bfirst[b], last = first + bnsph[b];
-        // A frozen sphere keeps the forces of its last free step (its first half-kick when thawed).
-        if (bfrozen[b]) continue;
-        Vec3 fb = bmass[b] * g + bfext[b];
-        Vec3 tb = btext[b];
-        const bool clump = bclump[b] != 0;
-        for (int s = first; s < last; ++s) {  // its own pairs, walls and meshes, then the shares
-          Vec3 f, t;
-          packed::store(f, packed::load(sf[s]) + jf[s - s0]);
-          packed::store(t, packed::load(st[s]) + jt[s - s0]);
-          sf[s] = f;
-          st[s] = t;
-          fb += f;
-          tb += clump ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
-        }
-        bf[b] = fb;
-        bt[b] = tb;
-        if (!(kick_h > 0.0)) continue;
-        if (clump) {
-          kick_body(b, kick_h, vmax2, bad_here);
-          continue;
-        }
-        // kick_body of a lone sphere, written out (the same operations in the same order; the
-        // opening kick in kick_and_drift is its twin). One helper for both, measured 2026-12-24,
-        // made the dense bed's step about 3 % slower: the copies are kept.
-        const Vec3 v = sv[first] + (kick_h * binv_mass[b]) * fb;
-        const Vec3 l = bl[b] + kick_h * tb;
-        const Vec3 w = binv_inertia[b].x() * l;
-        bl[b] = l;
-        sv[first] = v;
-        sw[first] = w;
-        if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
+      // A frozen sphere keeps the forces of its last free step (its first half-kick when thawed).
+      if (bfrozen[b]) {
+        for (int s = first; s < last; ++s) jsum[s] = PairOut{Vec3::Zero(), Vec3::Zero()};
+        continue;
       }
+      Vec3 fb = bmass[b] * g + bfext[b];
+      Vec3 tb = btext[b];
+      const bool clump = bclump[b] != 0;
+      for (int s = first; s < last; ++s) {  // its own pairs, walls and meshes, then the shares
+        Vec3 f, t;
+        packed::store(f, packed::load(sf[s]) + packed::load(jsum[s].f));
+        packed::store(t, packed::load(st[s]) + packed::load(jsum[s].t));
+        jsum[s] = PairOut{Vec3::Zero(), Vec3::Zero()};
+        sf[s] = f;
+        st[s] = t;
+        fb += f;
+        tb += clump ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
+      }
+      bf[b] = fb;
+      bt[b] = tb;
+      if (!(kick_h > 0.0)) continue;
+      if (clump) {
+        kick_body(b, kick_h, vmax2, bad_here);
+        continue;
+      }
+      // kick_body of a lone sphere, written out (the same operations in the same order; the
+      // opening kick in kick_and_drift is its twin). One helper for both, measured 2026-12-24,
+      // made the dense bed's step about 3 % slower: the copies are kept.
+      const Vec3 v = sv[first] + (kick_h * binv_mass[b]) * fb;
+      const Vec3 l = bl[b] + kick_h * tb;
+      const Vec3 w = binv_inertia[b].x() * l;
+      bl[b] = l;
+      sv[first] = v;
+      sw[first] = w;
+      if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
@@ -1407,7 +1417,7 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
       const double dist = d.norm();
       const double ov = s_r_[i] + s_r_[j] - dist;
       const Vec3 n = d / dist;
-      Vec3 f = -j_share_[pair_slot_[p]].f;
+      Vec3 f = pair_f_[p];
       if (s_frozen_[i] && s_frozen_[j]) {
         if (ov <= 0.0) continue;  // moved apart while frozen (set aside): no longer touching
         // Not evaluated while both stand still (and a rebuild clears what was last given out):

@@ -332,9 +332,9 @@ class DemSystem {
   struct TouchOut {
     packed::P3 f, t;  // force and torque on i
     packed::P3 e;     // the energy dissipated and the stiffness-change work (packed::two)
+    packed::P3 t_j;   // torque on j
   };
   static constexpr int kPairBlock = 128;  // spheres whose touching pairs are listed together
-  static constexpr int kGatherBlock = 64;  // bodies whose shares are gathered together
   template <bool kPeriodic, bool kFrozen>
   int list_touching(int ib, int ie, Touch* tl, int* rel, int& nr);
   // Up to four touching pairs with constant-torque rolling (tl[k[0..3]], n of them real, the
@@ -434,16 +434,37 @@ class DemSystem {
   std::vector<PairHistory> pairs() const;             // the other way (checkpoints)
   void release_pair(std::size_t p, double& diss);     // release_history of a sphere pair
   std::vector<PairConst> pair_const_, wall_const_;
-  // What each pair gives its second sphere j (−f and j's torque), stored grouped by j so the
-  // gather reads it in sequence: pair p writes slot pair_slot_[p]; sphere j owns the slots
-  // second_first_[j] .. second_first_[j+1]. Slots of open pairs are zero.
+  // What each pair gives its second sphere j (−f and j's torque). Most spheres take it as a
+  // running sum, j_sum_[j], in pair order (the order the pass meets them): every pair of such a
+  // sphere is met by the thread that owns it (its first sphere is in the same chunk). A sphere
+  // with a pair whose first sphere lies in an earlier chunk (s_defer_) gets its shares in slots
+  // instead, grouped by j: pair p writes slot pair_slot_[p]; sphere j owns the slots
+  // second_first_[j] .. second_first_[j+1], summed in slot order (pair order) after the pass.
+  // Slots of open pairs are zero; a sum is zero between steps. The same sums whatever the split.
   std::vector<PairOut> j_share_;
+  std::vector<PairOut> j_sum_;
+  std::vector<std::uint8_t> s_defer_;
   std::vector<int> pair_slot_;
   std::vector<int> second_first_;
-  // Derived from the lists above (not in checkpoints): the sphere i of each pair and the sphere
-  // j of each slot, so that the force loops run over pairs and slots without a loop per sphere
-  // (whose varying length the processor mispredicts).
-  std::vector<int> pair_i_, slot_owner_;
+  // The force on i of each touching pair, as last evaluated (contacts() gives it out).
+  std::vector<Vec3> pair_f_;
+  [[gnu::always_inline]] void share_with_j(int p, int j, packed::P3 f, packed::P3 t_j) {
+    packed::store(pair_f_[p], f);
+    if (s_defer_[j]) {
+      PairOut& slot = j_share_[pair_slot_[p]];
+      packed::store(slot.f, -f);
+      packed::store(slot.t, t_j);
+    } else {  // 0 − f for the first pair, as the slots' sum gives
+      PairOut& sum = j_sum_[j];
+      packed::store(sum.f, packed::load(sum.f) - f);
+      packed::store(sum.t, packed::load(sum.t) + t_j);
+    }
+  }
+  void mark_deferred();  // s_defer_ for the pass's chunks (sphere_bounds_)
+  // Derived from the lists above (not in checkpoints): the sphere i of each pair, so that the
+  // force loop runs over pairs without a loop per sphere (whose varying length the processor
+  // mispredicts).
+  std::vector<int> pair_i_;
   void index_owners();
   int sphere_material_ = -1;  // the material of every sphere, if they share one (index_owners)
   std::vector<int> wall_first_;
