@@ -692,6 +692,18 @@ void DemSystem::balance_threads() {
     wb[static_cast<std::size_t>(b)] = w;
   }
   sphere_bounds_ = balanced_bounds(ws, nt);
+  // A pair whose j lies in a later chunk writes a slot that chunk's thread also writes (the
+  // line comes from the other core): more work for the earlier chunk. Split again with it.
+  {
+    std::size_t c = 0;
+    constexpr std::int64_t w_cross = 12;  // measured on the dense bed, two threads: 10–16 best
+    for (int i = 0; i < n; ++i) {
+      while (i >= sphere_bounds_[c + 1]) ++c;
+      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p)
+        if (pair_j_[p] >= sphere_bounds_[c + 1]) ws[static_cast<std::size_t>(i)] += w_cross;
+    }
+    sphere_bounds_ = balanced_bounds(ws, nt);
+  }
   body_bounds_ = balanced_bounds(wb, nt);
   mark_deferred();
 }

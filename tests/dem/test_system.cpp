@@ -49,18 +49,42 @@ DemSystem pile(int threads, bool clumps, bool balance = true) {
 }
 }  // namespace
 
+// Two and three threads: the chunks meet inside the pile, so pairs whose spheres lie in two
+// chunks give their shares through slots, the others as running sums; the same bits either way,
+// bodies and every contact's force.
 TEST(DemSystem, BitwiseIdenticalForOneAndTwoThreads) {
   for (bool clumps : {false, true}) {
-    DemSystem a = pile(1, clumps), b = pile(2, clumps);
-    a.run(3000);
-    b.run(3000);
-    ASSERT_EQ(a.body_count(), b.body_count());
-    for (int k = 0; k < a.body_count(); ++k) {
-      ASSERT_EQ(a.body_position(k), b.body_position(k)) << "body " << k;
-      ASSERT_EQ(a.body_velocity(k), b.body_velocity(k)) << "body " << k;
-      ASSERT_EQ(a.body_angular_momentum(k), b.body_angular_momentum(k)) << "body " << k;
+    DemSystem a = pile(1, clumps);
+    a.run(30000);  // into a heap
+    const auto ca = a.contacts();
+    ASSERT_GT(ca.size(), 50u);
+    // The contacts' forces are the ones the spheres felt: each sphere's force is the sum over
+    // its contacts (on i, minus on j), to round-off.
+    std::vector<Vec3> sum(static_cast<std::size_t>(a.sphere_count()), Vec3::Zero());
+    for (const auto& c : ca) {
+      sum[static_cast<std::size_t>(c.i)] += c.force;
+      if (c.j >= 0) sum[static_cast<std::size_t>(c.j)] -= c.force;
     }
-    EXPECT_EQ(a.energy().dissipated, b.energy().dissipated);
+    for (int s = 0; s < a.sphere_count(); ++s)
+      ASSERT_LT((sum[static_cast<std::size_t>(s)] - a.sphere_force(s)).norm(), 1e-9 * (1.0 + a.sphere_force(s).norm())) << "sphere " << s;
+    for (int threads : {2, 3}) {
+      DemSystem b = pile(threads, clumps);
+      b.run(30000);
+      ASSERT_EQ(a.body_count(), b.body_count());
+      for (int k = 0; k < a.body_count(); ++k) {
+        ASSERT_EQ(a.body_position(k), b.body_position(k)) << "body " << k << ", threads " << threads;
+        ASSERT_EQ(a.body_velocity(k), b.body_velocity(k)) << "body " << k << ", threads " << threads;
+        ASSERT_EQ(a.body_angular_momentum(k), b.body_angular_momentum(k)) << "body " << k << ", threads " << threads;
+      }
+      EXPECT_EQ(a.energy().dissipated, b.energy().dissipated);
+      const auto cb = b.contacts();
+      ASSERT_EQ(ca.size(), cb.size());
+      for (std::size_t c = 0; c < ca.size(); ++c) {
+        ASSERT_EQ(ca[c].i, cb[c].i);
+        ASSERT_EQ(ca[c].j, cb[c].j);
+        ASSERT_EQ(ca[c].force, cb[c].force) << "contact " << c << ", threads " << threads;
+      }
+    }
     EXPECT_GT(a.neighbour_rebuilds(), 1);
   }
 }
