@@ -203,6 +203,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   prepared_ = r.pod<std::uint8_t>() != 0;
   lone_stale_ = false;  // the file's body arrays hold every body's state
   bounds_stale_ = true;  // the frozen set may differ from the one the bounds were made for
+  body_consts_stale_ = true;
   step_ = r.pod<std::int64_t>();
   rebuilds_ = r.pod<std::int64_t>();
   skin_ = r.pod<double>();

@@ -95,6 +95,7 @@ void DemSystem::sort_spatially() {
   permute(b_q_, body_order);
   permute(b_mass_, body_order);
   permute(b_inv_mass_, body_order);
+  body_consts_stale_ = true;
   permute(b_nsph_, body_order);
   permute(b_clump_, body_order);
   permute(b_frozen_, body_order);

@@ -96,6 +96,7 @@ int DemSystem::add_sphere(const Vec3& x, double radius, int material, const Vec3
   b_inv_mass_.push_back(1.0 / m);
   b_inertia_.push_back(Vec3::Constant(inertia));
   b_inv_inertia_.push_back(Vec3::Constant(1.0 / inertia));
+  body_consts_stale_ = true;
   b_first_.push_back(sphere_count());
   b_nsph_.push_back(1);
   b_clump_.push_back(0);
@@ -147,6 +148,7 @@ int DemSystem::add_clump(const ClumpShape& shape, int material, const Vec3& x, c
   b_inv_mass_.push_back(1.0 / m);
   b_inertia_.push_back(inertia);
   b_inv_inertia_.push_back(inertia.cwiseInverse());
+  body_consts_stale_ = true;
   b_first_.push_back(sphere_count());
   b_nsph_.push_back(static_cast<int>(shape.centres.size()));
   b_clump_.push_back(1);
@@ -259,6 +261,21 @@ void DemSystem::copy_lone_bodies() const {
       b_w_[b] = s_w_[s];
     }
   lone_stale_ = false;
+}
+
+// A body's weight m g and a lone sphere's inverse inertia, kept apart for the passes over the
+// bodies (fewer bytes a body than the mass and loads, and the inertia's vector).
+void DemSystem::refresh_body_consts() {
+  const std::size_t nb = b_mass_.size();
+  if (!body_consts_stale_ && b_weight_.size() == nb && weight_g_ == settings_.gravity) return;
+  b_weight_.resize(nb);
+  b_inv_i0_.resize(nb);
+  for (std::size_t b = 0; b < nb; ++b) {
+    b_weight_[b] = b_mass_[b] * settings_.gravity;
+    b_inv_i0_[b] = b_inv_inertia_[b].x();
+  }
+  weight_g_ = settings_.gravity;
+  body_consts_stale_ = false;
 }
 
 Vec3 DemSystem::body_unwrapped_position(int b) const {
@@ -713,12 +730,16 @@ void DemSystem::balance_threads() {
 void DemSystem::mark_deferred() {
   const int n = sphere_count();
   s_defer_.assign(static_cast<std::size_t>(n), 0);
+  any_defer_ = false;
   if (sphere_bounds_.size() < 3 || static_cast<int>(pair_first_.size()) != n + 1) return;
   std::size_t c = 0;  // the chunk of sphere i: sphere_bounds_[c] <= i < sphere_bounds_[c + 1]
   for (int i = 0; i < n; ++i) {
     while (i >= sphere_bounds_[c + 1]) ++c;
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p)
-      if (pair_j_[p] >= sphere_bounds_[c + 1]) s_defer_[static_cast<std::size_t>(pair_j_[p])] = 1;
+      if (pair_j_[p] >= sphere_bounds_[c + 1]) {
+        s_defer_[static_cast<std::size_t>(pair_j_[p])] = 1;
+        any_defer_ = true;
+      }
   }
 }
 
@@ -1088,6 +1109,7 @@ void DemSystem::compute_forces(double kick_h) {
     mesh_touching_valid_ = true;
   }
   // Gather per sphere in a fixed order, then per body.
+  refresh_body_consts();
   const int nb = body_count();
   const Vec3 g = settings_.gravity;
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
@@ -1108,17 +1130,20 @@ void DemSystem::compute_forces(double kick_h) {
     Vec3* const bf = b_f_.data();
     Vec3* const bt = b_t_.data();
     const double* const binv_mass = b_inv_mass_.data();
-    const Vec3* const binv_inertia = b_inv_inertia_.data();
+    const double* const binv_i0 = b_inv_i0_.data();
+    const Vec3* const bweight = b_weight_.data();
+    const bool any_ext = any_external_;
     Vec3* const bl = b_l_.data();
     Vec3* const sv = s_v_.data();
     Vec3* const sw = s_w_.data();
     const std::uint8_t* const sdefer = s_defer_.data();
+    const bool any_defer = any_defer_;
     PairOut* const jsum = j_sum_.data();
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b) {
       const int first = bfirst[b], last = first + bnsph[b];
       // j's shares: its running sum (left zero for the next step), or its slots in order.
-      for (int s = first; s < last; ++s) {
+      for (int s = first; s < last && any_defer; ++s) {
         if (!sdefer[s]) continue;
         packed::P3 acc_f = packed::zero(), acc_t = packed::zero();
         for (int k = sfirst[s]; k < sfirst[s + 1]; ++k) {
@@ -1133,8 +1158,9 @@ void DemSystem::compute_forces(double kick_h) {
         for (int s = first; s < last; ++s) jsum[s] = PairOut{Vec3::Zero(), Vec3::Zero()};
         continue;
       }
-      Vec3 fb = bmass[b] * g + bfext[b];
-      Vec3 tb = btext[b];
+      // Where no load was ever set, the weight alone (m g rounded, as m g + 0 gives).
+      Vec3 fb = any_ext ? Vec3(bmass[b] * g + bfext[b]) : bweight[b];
+      Vec3 tb = any_ext ? btext[b] : Vec3::Zero();
       const bool clump = bclump[b] != 0;
       for (int s = first; s < last; ++s) {  // its own pairs, walls and meshes, then the shares
         Vec3 f, t;
@@ -1158,7 +1184,7 @@ void DemSystem::compute_forces(double kick_h) {
       // made the dense bed's step about 3 % slower: the copies are kept.
       const Vec3 v = sv[first] + (kick_h * binv_mass[b]) * fb;
       const Vec3 l = bl[b] + kick_h * tb;
-      const Vec3 w = binv_inertia[b].x() * l;
+      const Vec3 w = binv_i0[b] * l;
       bl[b] = l;
       sv[first] = v;
       sw[first] = w;
@@ -1229,6 +1255,7 @@ void DemSystem::kick(double h) {
 }
 
 void DemSystem::kick_and_drift(double h_kick, double h_drift) {
+  refresh_body_consts();
   const int nb = body_count();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   std::atomic<int> bad{0};
@@ -1239,7 +1266,7 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
     const std::uint8_t* const bclump = b_clump_.data();
     const int* const bfirst = b_first_.data();
     const double* const binv_mass = b_inv_mass_.data();
-    const Vec3* const binv_inertia = b_inv_inertia_.data();
+    const double* const binv_i0 = b_inv_i0_.data();
     const Vec3* const bf = b_f_.data();
     const Vec3* const bt = b_t_.data();
     Vec3* const bl = b_l_.data();
@@ -1258,7 +1285,7 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
       const int s = bfirst[b];
       const Vec3 v = sv[s] + (h_kick * binv_mass[b]) * bf[b];
       const Vec3 l = bl[b] + h_kick * bt[b];
-      const Vec3 w = binv_inertia[b].x() * l;
+      const Vec3 w = binv_i0[b] * l;
       const Vec3 x = sx[s] + h_drift * v;
       bl[b] = l;
       sv[s] = v;

@@ -444,6 +444,7 @@ class DemSystem {
   std::vector<PairOut> j_share_;
   std::vector<PairOut> j_sum_;
   std::vector<std::uint8_t> s_defer_;
+  bool any_defer_ = false;  // some sphere takes its shares through slots
   std::vector<int> pair_slot_;
   std::vector<int> second_first_;
   // The force on i of each touching pair, as last evaluated (contacts() gives it out).
@@ -501,6 +502,13 @@ class DemSystem {
   bool mesh_touching_valid_ = false;
   double external_work_ = 0.0;
   bool any_external_ = false;  // a body has had an external load (its work is then summed)
+  // Derived from b_mass_, the gravity and b_inv_inertia_ (refresh_body_consts): stale after
+  // anything that sets or reorders bodies.
+  std::vector<Vec3> b_weight_;
+  std::vector<double> b_inv_i0_;
+  Vec3 weight_g_ = Vec3::Zero();
+  bool body_consts_stale_ = true;
+  void refresh_body_consts();
   // Thread chunks of equal work (parallel_bounds): frozen stones are cheap, and a heap rained in
   // layers holds them at the low indices, so an even split leaves one thread idle. Recomputed
   // at every rebuild and when a body freezes or thaws; they never change a result.

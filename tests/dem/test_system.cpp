@@ -323,6 +323,37 @@ TEST(DemSystem, PeriodicBoxConservesMomentumAndWrapsBodies) {
   EXPECT_GT((sys.body_unwrapped_position(0) - x0).norm(), 0.0);
 }
 
+// Free fall under a gravity that changes mid-run, then through renumbering: every body, whatever
+// its mass, gains g1 t1 + g2 t2, but for the half kick just after the change. The passes keep
+// each body's weight m g apart: it must follow the gravity and the bodies' new order.
+TEST(DemSystem, FreeFallFollowsGravityChangesAndRenumbering) {
+  Settings s;
+  s.dt = 1e-5;
+  s.gravity = Vec3(0, 0, -9.81);
+  DemSystem sys(granite(), s);
+  static const ClumpShape pair = make_clump_shape("pair", {Vec3(-0.004, 0, 0), Vec3(0.004, 0, 0)}, {0.005, 0.003});
+  Rng rng(7);
+  for (int k = 0; k < 40; ++k) {
+    const Vec3 x(0.05 * (k % 8), 0.05 * (k / 8), rng.uniform(0.0, 0.3));
+    if (k % 3 == 0)
+      sys.add_clump(pair, 0, x);
+    else
+      sys.add_sphere(x, rng.uniform(0.003, 0.012), 0);
+  }
+  sys.run(200);
+  const Vec3 g2(1.5, -0.5, -3.0);
+  sys.set_gravity(g2);
+  sys.run(300);
+  const int first_body = sys.body_id(0);
+  sys.sort_spatially();
+  ASSERT_NE(sys.body_id(0), first_body);  // renumbered
+  sys.run(300);
+  // (The first half kick after the change still takes the last step's force, with g1.)
+  const Vec3 expect = 200.5 * s.dt * s.gravity + 599.5 * s.dt * g2;
+  for (int b = 0; b < sys.body_count(); ++b)
+    ASSERT_LT((sys.body_velocity(b) - expect).norm(), 1e-9 * expect.norm()) << "body " << b;
+}
+
 TEST(DemSystem, PeriodicLengthTooShortIsRefused) {
   Settings s;
   DemSystem sys(granite(), s);
