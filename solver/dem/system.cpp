@@ -627,15 +627,16 @@ void DemSystem::rebuild_neighbours() {
   pair_roll_ = std::move(new_roll);
   pair_active_.resize(pair_j_.size());
   pair_const_.resize(pair_j_.size());
-  for (int i = 0; i < n; ++i)
-    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-      const int j = pair_j_[p];
-      pair_const_[p] = make_const(s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]),
-                                  s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]),
-                                  materials_.law(s_mat_[i], s_mat_[j]));
-    }
-  for (std::size_t p = 0; p < pair_j_.size(); ++p)
-    pair_active_[p] = pair_tan_[p].st != 0.0 ? 1 : 0;  // carried-over contacts are still open
+  parallel_range(n, nt, [&](int lo_, int hi_) {  // each sphere's own pairs
+    for (int i = lo_; i < hi_; ++i)
+      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
+        const int j = pair_j_[p];
+        pair_const_[p] = make_const(s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]),
+                                    s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]),
+                                    materials_.law(s_mat_[i], s_mat_[j]));
+        pair_active_[p] = pair_tan_[p].st != 0.0 ? 1 : 0;  // carried-over contacts are still open
+      }
+  });
   wall_first_ = std::move(new_wfirst);
   walls_ = std::move(new_walls);
   wall_out_.assign(walls_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
