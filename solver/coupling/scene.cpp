@@ -1345,8 +1345,12 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
       rails->step(sleeper_u, sleeper_v);
       wall_rails += std::chrono::duration<double>(Clock::now() - tr).count();
     }
+    // The sphere pairs' forces are read only by the force layers at a sample (from a saved bed).
+    const bool sample_due = k % every == 0 || k == steps;
+    sys.keep_contact_forces(from_saved && sample_due);
     step_bodies(all);
-    if (k % every == 0 || k == steps) sample(body.time());
+    sys.keep_contact_forces(true);
+    if (sample_due) sample(body.time());
     if (o.on_progress) o.on_progress(k, steps, body.time(), "coupled");
     if (k == steps) break;
     const bool stop = o.should_stop && o.should_stop();

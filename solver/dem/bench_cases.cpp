@@ -120,6 +120,7 @@ BenchResult run_bench(const BenchOptions& o) {
     r.bed_height_m = std::max(r.bed_height_m, sys.sphere_position(k).z() + sys.sphere_radius(k));
   sys.sort_spatially();  // start the timed phase from cell order
   sys.set_threads(o.threads);
+  sys.keep_contact_forces(false);  // no contact output: as a run between its snapshots
   r.threads = o.threads;
   sys.step();  // warm the caches with the new thread count
   const std::int64_t rebuilds_before = sys.neighbour_rebuilds();

@@ -3,6 +3,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <sstream>
 #include <type_traits>
 #include <utility>
@@ -149,10 +150,12 @@ void DemSystem::write_checkpoint(const std::string& path, std::uint64_t user_val
   w.vec(pairs());  // one record a pair, the layout files have always had
   w.vec(pair_const_);
   w.vec(wall_const_);
-  {  // the layout files have always had: what each pair gave j, in slot order (−f; no torque)
+  {  // the layout files have always had: what each pair gave j, in slot order (−f; no torque);
+     // NaN where the last evaluation did not keep them (keep_contact_forces)
     std::vector<PairOut> given(j_share_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
+    const Vec3 missing = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
     for (std::size_t p = 0; p < pair_f_.size() && p < pair_slot_.size(); ++p)
-      given[static_cast<std::size_t>(pair_slot_[p])].f = -pair_f_[p];
+      given[static_cast<std::size_t>(pair_slot_[p])].f = pair_f_current_ ? Vec3(-pair_f_[p]) : missing;
     w.vec(given);
   }
   w.vec(pair_slot_);
@@ -327,6 +330,7 @@ std::uint64_t DemSystem::read_checkpoint(const std::string& path) {
   pair_f_.assign(pair_j_.size(), Vec3::Zero());
   if (j_share_.size() == pair_j_.size() && pair_slot_.size() == pair_j_.size())
     for (std::size_t p = 0; p < pair_j_.size(); ++p) pair_f_[p] = -j_share_[static_cast<std::size_t>(pair_slot_[p])].f;
+  pair_f_current_ = std::none_of(pair_f_.begin(), pair_f_.end(), [](const Vec3& f) { return f.hasNaN(); });
   j_share_.assign(j_share_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
   j_sum_.assign(ns, PairOut{Vec3::Zero(), Vec3::Zero()});
   if (prepared_) {

@@ -705,8 +705,13 @@ SceneSummary run(Scene s, const SceneRunOptions& opts) {
   if (opts.restart.empty()) snapshot();
   Progress progress("dem " + s.name, s.steps, opts.quiet);
   while (sys.step_count() < s.steps) {
+    // The sphere pairs' forces are written only with the contact networks of a snapshot.
+    const std::int64_t next = sys.step_count() + 1;
+    const bool snapshot_due = next % every == 0 || next == s.steps;
+    sys.keep_contact_forces(s.contacts && snapshot_due);
     sys.step();
-    if (sys.step_count() % every == 0 || sys.step_count() == s.steps) snapshot();
+    sys.keep_contact_forces(true);
+    if (snapshot_due) snapshot();
     progress.update(sys.step_count(), sys.time());
     if (opts.on_progress) opts.on_progress(sys.step_count(), s.steps, sys.time());
     const bool periodic_ckpt = opts.checkpoint_every > 0 && sys.step_count() % opts.checkpoint_every == 0;

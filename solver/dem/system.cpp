@@ -10,6 +10,7 @@
 #include <cmath>
 #include <numbers>
 #include <sstream>
+#include <stdexcept>
 
 namespace bedtwin::dem {
 
@@ -909,7 +910,7 @@ int DemSystem::list_touching(int ib, int ie, Touch* __restrict__ tl, int* __rest
     const packed::P3 e = packed::two(diss[l], mwork[l]);
     if (sums) {
       sums->add(t[l]->i, f[l], ti[l], e);
-      share_with_j(t[l]->p, t[l]->j, f[l], tj[l]);
+      share_with_j(t[l]->p, t[l]->j, f[l], tj[l], sums->keep_f);
     } else {  // shared in list order by the caller
       TouchOut& o = out[k[l]];
       o.f = f[l];
@@ -950,6 +951,7 @@ void DemSystem::compute_forces(double kick_h) {
   const int nt = settings_.threads;
   const double lim = settings_.max_overlap_fraction;
   std::atomic<int> too_deep{0};
+  pair_f_current_ = keep_pair_f_;
   // The pass's chunks must be the ones the shares' routes were marked for (mark_deferred).
   if (bounds_stale_ || static_cast<int>(s_defer_.size()) != n ||
       (nt > 1 && (static_cast<int>(sphere_bounds_.size()) != nt + 1 || sphere_bounds_.back() != n)))
@@ -966,7 +968,7 @@ void DemSystem::compute_forces(double kick_h) {
     const int* const pfirst = pair_first_.data();
     const int* const pslot = pair_slot_.data();
     PairOut* const jshare = j_share_.data();
-    const bool periodic = any_periodic_, any_frozen = any_frozen_;
+    const bool periodic = any_periodic_, any_frozen = any_frozen_, keep_f = keep_pair_f_;
     const PairLaw* const one_law = sphere_material_ >= 0 ? &materials_.law(sphere_material_, sphere_material_) : nullptr;
     const PairLaw* const one_cdt_law =
         one_law && one_law->rolling == RollingModel::kConstantTorque ? one_law : nullptr;
@@ -1012,7 +1014,7 @@ void DemSystem::compute_forces(double kick_h) {
         sum_t[b] = packed::zero();
         sum_e[b] = packed::two(release_diss[b], 0.0);
       }
-      BlockSums sums{sum_f, sum_t, sum_e, release_diss, ib};
+      BlockSums sums{sum_f, sum_t, sum_e, release_diss, ib, keep_f};
       TouchOut* const out = touch_out.data();
       int* const cdt = cdt_scratch.data();
       const PairLaw** const cdt_law = law_scratch.data();
@@ -1042,7 +1044,7 @@ void DemSystem::compute_forces(double kick_h) {
           sphere_pairs_cdt4(tl, cdt + c, std::min(4, nc - c), cdt_law + c, out, nullptr, deep_here);
         for (int k = 0; k < nk; ++k) {
           sums.add(tl[k].i, out[k].f, out[k].t, out[k].e);
-          share_with_j(tl[k].p, tl[k].j, out[k].f, out[k].t_j);
+          share_with_j(tl[k].p, tl[k].j, out[k].f, out[k].t_j, keep_f);
         }
       }
       for (int i = ib; i < ie; ++i) {
@@ -1458,6 +1460,10 @@ std::vector<DemSystem::ContactView> DemSystem::contacts() const {
       const double ov = s_r_[i] + s_r_[j] - dist;
       const Vec3 n = d / dist;
       Vec3 f = pair_f_[p];
+      if (!(s_frozen_[i] && s_frozen_[j]) && !pair_f_current_)
+        throw std::logic_error(
+            "contacts(): the sphere pairs' forces were not kept at the last force evaluation "
+            "(keep_contact_forces was off)");
       if (s_frozen_[i] && s_frozen_[j]) {
         if (ov <= 0.0) continue;  // moved apart while frozen (set aside): no longer touching
         // Not evaluated while both stand still (and a rebuild clears what was last given out):

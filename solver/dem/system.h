@@ -234,7 +234,15 @@ class DemSystem {
     Vec3 force;       // on sphere i
     Vec3 other;       // centre of j as seen from i (nearest periodic image); walls: the point
   };
+  // Throws std::logic_error when the sphere pairs' forces were not kept (keep_contact_forces).
   std::vector<ContactView> contacts() const;
+  // Whether force evaluations keep each touching sphere pair's force for contacts() (on by
+  // default). It costs a store per touching pair each step (about 2.5 % of the dense bed's
+  // step); a run that outputs contacts now and then turns it off and on again for the step
+  // before each output. Checkpoints written while the last evaluation did not keep them mark
+  // the forces as missing. Results do not depend on it.
+  void keep_contact_forces(bool on) { keep_pair_f_ = on; }
+  bool contact_forces_current() const { return pair_f_current_; }
   std::int64_t neighbour_rebuilds() const { return rebuilds_; }
 
   // --- checkpoint/restart ---------------------------------------------------------------
@@ -346,6 +354,7 @@ class DemSystem {
     packed::P3 *f, *t, *e;  // sphere first + b at b
     const double* release;  // the energy of the springs of pairs that opened, per sphere
     int first;
+    bool keep_f;  // the pairs' forces kept for contacts() (keep_contact_forces)
     packed::P3 acc_f = packed::zero(), acc_t = packed::zero(), acc_e = packed::zero();
     int prev = -1;
     [[gnu::always_inline]] void add(int i, packed::P3 fi, packed::P3 ti, packed::P3 ei) {
@@ -447,10 +456,12 @@ class DemSystem {
   bool any_defer_ = false;  // some sphere takes its shares through slots
   std::vector<int> pair_slot_;
   std::vector<int> second_first_;
-  // The force on i of each touching pair, as last evaluated (contacts() gives it out).
+  // The force on i of each touching pair, as last evaluated (contacts() gives it out), kept
+  // while keep_pair_f_; pair_f_current_: the last evaluation kept them (or a checkpoint held them).
   std::vector<Vec3> pair_f_;
-  [[gnu::always_inline]] void share_with_j(int p, int j, packed::P3 f, packed::P3 t_j) {
-    packed::store(pair_f_[p], f);
+  bool keep_pair_f_ = true, pair_f_current_ = true;
+  [[gnu::always_inline]] void share_with_j(int p, int j, packed::P3 f, packed::P3 t_j, bool keep_f) {
+    if (keep_f) packed::store(pair_f_[p], f);
     if (s_defer_[j]) {
       PairOut& slot = j_share_[pair_slot_[p]];
       packed::store(slot.f, -f);

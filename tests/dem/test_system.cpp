@@ -89,6 +89,51 @@ TEST(DemSystem, BitwiseIdenticalForOneAndTwoThreads) {
   }
 }
 
+// The sphere pairs' forces kept only for the steps whose contacts are read: the state does
+// not depend on it, contacts() refuses to give forces that were not kept, and a checkpoint
+// written then marks them as missing, so a restart does not give them out either.
+TEST(DemSystem, ContactForcesKeptOnlyWhenAsked) {
+  DemSystem a = pile(1, false);
+  a.run(24000);
+  DemSystem b = pile(1, false);
+  b.keep_contact_forces(false);
+  b.run(23999);
+  EXPECT_FALSE(b.contact_forces_current());
+  EXPECT_THROW(b.contacts(), std::logic_error);
+  const std::string path = ::testing::TempDir() + "/bedtwin-no-forces.ckpt";
+  b.write_checkpoint(path);
+  DemSystem c = pile(1, false);
+  c.read_checkpoint(path);
+  EXPECT_FALSE(c.contact_forces_current());
+  EXPECT_THROW(c.contacts(), std::logic_error);
+  b.keep_contact_forces(true);
+  b.step();
+  c.step();
+  EXPECT_TRUE(b.contact_forces_current());
+  const auto ca = a.contacts();
+  ASSERT_GT(ca.size(), 50u);
+  for (const DemSystem* x : {&b, &c}) {
+    for (int k = 0; k < a.body_count(); ++k) {
+      ASSERT_EQ(a.body_position(k), x->body_position(k)) << "body " << k;
+      ASSERT_EQ(a.body_velocity(k), x->body_velocity(k)) << "body " << k;
+    }
+    const auto cx = x->contacts();
+    ASSERT_EQ(ca.size(), cx.size());
+    for (std::size_t k = 0; k < ca.size(); ++k) {
+      ASSERT_EQ(ca[k].j, cx[k].j);
+      ASSERT_EQ(ca[k].force, cx[k].force) << "contact " << k;
+    }
+  }
+  // Kept at the last step: a checkpoint holds them and a restart gives them out.
+  a.write_checkpoint(path);
+  DemSystem d = pile(1, false);
+  d.read_checkpoint(path);
+  EXPECT_TRUE(d.contact_forces_current());
+  const auto cd = d.contacts();
+  ASSERT_EQ(ca.size(), cd.size());
+  for (std::size_t k = 0; k < ca.size(); ++k) ASSERT_EQ(ca[k].force, cd[k].force) << "contact " << k;
+}
+
 // With frozen bodies the two threads get chunks of equal work, not equal length (Settings::
 // balance_threads); the result is the same to the bit as with one thread and with equal-length
 // chunks, through rebuilds and renumbering.
