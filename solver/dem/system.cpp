@@ -511,21 +511,28 @@ void DemSystem::rebuild_neighbours() {
       ++cell_start[cell_of[s] + 1];
     }
     for (std::size_t c = 1; c < cell_start.size(); ++c) cell_start[c] += cell_start[c - 1];
-    // Each cell's spheres in increasing order, with their positions, radii and bodies laid out
-    // alongside: the visit reads them in a row.
-    std::vector<int> cell_items(n), fill(cell_start.begin(), cell_start.end() - 1);
+    // Each cell's spheres in increasing order, with their positions (as columns), radii and bodies
+    // laid out alongside: the visit reads them in a row. Padded by a row of eight lanes.
+    std::vector<int> cell_items(n + 8, 0), fill(cell_start.begin(), cell_start.end() - 1);
     for (int s = 0; s < n; ++s) cell_items[fill[cell_of[s]]++] = s;
-    std::vector<Vec3> cell_x(n);
-    std::vector<double> cell_r(n);
-    std::vector<int> cell_body(n);
+    std::vector<double> cell_px(n + 8, 0.0), cell_py(n + 8, 0.0), cell_pz(n + 8, 0.0), cell_r(n + 8, 0.0);
+    std::vector<int> cell_body(n + 8, -1);
     for (int k = 0; k < n; ++k) {
       const int s = cell_items[k];
-      cell_x[k] = s_x_[s];
+      cell_px[k] = s_x_[s].x();
+      cell_py[k] = s_x_[s].y();
+      cell_pz[k] = s_x_[s].z();
       cell_r[k] = s_r_[s];
       cell_body[k] = s_body_[s];
     }
 
-    auto visit = [&](int i, auto&& emit) {
+    // Each chunk of spheres collects its candidates in sphere order (`used` of `j` filled).
+    struct Chunk {
+      int lo = 0, hi = 0;
+      std::vector<int> j;
+      std::size_t used = 0;
+    };
+    auto visit = [&](int i, Chunk& ch) {
       int cx, cy, cz;
       cell_coord(s_x_[i], cx, cy, cz);
       const Vec3 xi = s_x_[i];
@@ -546,37 +553,67 @@ void DemSystem::rebuild_neighbours() {
       range(cz, 2, z0, z1);
       range(cy, 1, y0, y1);
       range(cx, 0, x0, x1);
+      const int* const items = cell_items.data();
       for (int dz = z0; dz <= z1; ++dz)
         for (int dy = y0; dy <= y1; ++dy)
           for (int dx = x0; dx <= x1; ++dx) {
             const int c = (wrap(cz + dz, 2) * ny + wrap(cy + dy, 1)) * nx + wrap(cx + dx, 0);
-            // Only the cell's spheres after i (pairs are listed once, by their first sphere).
-            const int* const items = cell_items.data();
             const int k_end = cell_start[c + 1];
+            if (ch.j.size() < ch.used + static_cast<std::size_t>(k_end - cell_start[c]) + 8)
+              ch.j.resize(2 * (ch.used + static_cast<std::size_t>(k_end - cell_start[c])) + 64);
+            int* const out = ch.j.data();
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+            if (!any_periodic_) {
+              // Eight of the cell's spheres at a time: those after i (pairs are listed once, by
+              // their first sphere), of another body, within reach; |d|² summed unfused.
+              const __m512d px = _mm512_set1_pd(xi.x()), py = _mm512_set1_pd(xi.y()), pz = _mm512_set1_pd(xi.z());
+              const __m512d pr = _mm512_set1_pd(ri);
+              const __m256i vi = _mm256_set1_epi32(i), vb = _mm256_set1_epi32(bi);
+              constexpr int kCur = _MM_FROUND_CUR_DIRECTION;
+              for (int k = cell_start[c]; k < k_end; k += 8) {
+                const __mmask8 in = k_end - k >= 8 ? __mmask8(0xFF) : __mmask8((1u << (k_end - k)) - 1u);
+                const __m256i it = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(items + k));
+                const __m256i bd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(cell_body.data() + k));
+                __mmask8 m = in & _mm256_cmpgt_epi32_mask(it, vi) & _mm256_cmpneq_epi32_mask(bd, vb);
+                if (!m) continue;
+                const __m512d ddx = _mm512_sub_round_pd(px, _mm512_loadu_pd(cell_px.data() + k), kCur);
+                const __m512d ddy = _mm512_sub_round_pd(py, _mm512_loadu_pd(cell_py.data() + k), kCur);
+                const __m512d ddz = _mm512_sub_round_pd(pz, _mm512_loadu_pd(cell_pz.data() + k), kCur);
+                const __m512d d2 = _mm512_add_round_pd(
+                    _mm512_add_round_pd(_mm512_mul_round_pd(ddx, ddx, kCur), _mm512_mul_round_pd(ddy, ddy, kCur), kCur),
+                    _mm512_mul_round_pd(ddz, ddz, kCur), kCur);
+                const __m512d rc = _mm512_add_round_pd(pr, _mm512_loadu_pd(cell_r.data() + k), kCur);
+                m &= _mm512_cmp_pd_mask(d2, _mm512_mul_round_pd(rc, rc, kCur), _CMP_LT_OQ);
+                _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + ch.used), _mm256_maskz_compress_epi32(m, it));
+                ch.used += static_cast<std::size_t>(__builtin_popcount(m));
+              }
+              continue;
+            }
+#endif
+            // Only the cell's spheres after i (pairs are listed once, by their first sphere).
             for (int k = static_cast<int>(std::upper_bound(items + cell_start[c], items + k_end, i) - items);
                  k < k_end; ++k) {
               if (cell_body[k] == bi) continue;
               const double rc = ri + cell_r[k];
-              const Vec3 d = any_periodic_ ? min_image(xi - cell_x[k]) : Vec3(xi - cell_x[k]);
-              if (d.squaredNorm() < rc * rc) emit(items[k]);
+              const Vec3 xk(cell_px[k], cell_py[k], cell_pz[k]);
+              const Vec3 d = any_periodic_ ? min_image(xi - xk) : Vec3(xi - xk);
+              const double d2 = (d.x() * d.x() + d.y() * d.y()) + d.z() * d.z();
+              if (d2 < rc * rc) out[ch.used++] = items[k];
             }
           }
     };
-    // One visit of the cells: each chunk of spheres collects its candidates in sphere order,
-    // then the chunks are laid out one after the other (the list does not depend on the split).
-    struct Chunk {
-      int lo = 0, hi = 0;
-      std::vector<int> j;
-    };
+    // One visit of the cells; the chunks' lists are then laid out one after the other (the list
+    // does not depend on the split).
     std::vector<Chunk> chunks(static_cast<std::size_t>(std::max(1, nt)));
     parallel_range(n, nt, [&](int lo_, int hi_) {
       Chunk& ch = chunks[static_cast<std::size_t>(omp_get_thread_num())];
       ch.lo = lo_, ch.hi = hi_;
       for (int i = lo_; i < hi_; ++i) {
-        const std::size_t before = ch.j.size();
-        visit(i, [&](int j) { ch.j.push_back(j); });
-        new_first[i + 1] = static_cast<int>(ch.j.size() - before);
+        const std::size_t before = ch.used;
+        visit(i, ch);
+        new_first[i + 1] = static_cast<int>(ch.used - before);
       }
+      ch.j.resize(ch.used);
     });
     for (int i = 0; i < n; ++i) new_first[i + 1] += new_first[i];
     new_j.resize(static_cast<std::size_t>(new_first[n]));

@@ -158,6 +158,40 @@ TEST(DemSystem, ThreadChunksOfEqualWorkChangeNoResult) {
   }
 }
 
+// The Verlet list holds every pair of spheres of two bodies within their radii plus the skin,
+// each once, and nothing else: counted against all pairs, in a box and in a periodic slice
+// (the two ways the cells are visited), with clumps and spheres of several sizes.
+TEST(DemSystem, NeighbourListHoldsExactlyThePairsWithinReach) {
+  for (bool periodic : {false, true}) {
+    Settings s = pile_settings(1);
+    s.skin = 0.0015;
+    DemSystem sys(granite(), s);
+    if (periodic) sys.set_periodic(0, 0.0, 0.1);
+    static const ClumpShape stone = make_clump_shape(
+        "stone", {Vec3(0, 0, 0), Vec3(0.006, 0.002, 0), Vec3(-0.003, 0.005, 0.004)}, {0.005, 0.004, 0.0035});
+    std::vector<PackItem> items;
+    for (int k = 0; k < 600; ++k) items.push_back({k % 3 == 0 ? &stone : nullptr, 0.002 + 0.0005 * (k % 7), 0});
+    Rng rng(7);
+    PackRequest req;
+    req.lo = Vec3(0, 0, 0);
+    req.hi = Vec3(0.1, 0.06, 0.08);
+    random_pack(sys, items, req, rng);
+    sys.run(300);  // into contact under gravity (no walls: they fall freely together)
+    sys.sort_spatially();  // ends with a rebuild at the present positions
+    std::size_t expected = 0;
+    for (int i = 0; i < sys.sphere_count(); ++i)
+      for (int j = i + 1; j < sys.sphere_count(); ++j) {
+        if (sys.sphere_body(i) == sys.sphere_body(j)) continue;
+        Vec3 d = sys.sphere_position(i) - sys.sphere_position(j);
+        if (periodic) d.x() -= 0.1 * std::round(d.x() / 0.1);
+        const double reach = sys.sphere_radius(i) + sys.sphere_radius(j) + 0.0015;
+        if (d.norm() < reach) ++expected;
+      }
+    ASSERT_GT(expected, 300u);
+    EXPECT_EQ(sys.contact_stats().neighbour_pairs, expected) << (periodic ? "periodic" : "box");
+  }
+}
+
 TEST(DemSystem, RefusesTimeStepAboveRayleighFraction) {
   Settings s;
   s.dt = 1e-3;
