@@ -29,6 +29,67 @@ Quat rotation_quat(const Vec3& w, double t) {
   return Quat(Eigen::AngleAxisd(wn * t, w / wn));
 }
 
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+// Eight consecutive 3-vectors (x0 y0 z0 x1 … z7) in three 512-bit registers, for the passes over
+// runs of lone spheres. n < 8: only the first n records are read or written.
+struct Rows8 {
+  __m512d a, b, c;
+};
+constexpr int kCur = _MM_FROUND_CUR_DIRECTION;
+inline __mmask8 part_mask(int n, int part) {
+  const int lanes = std::clamp(3 * n - 8 * part, 0, 8);
+  return static_cast<__mmask8>((1u << lanes) - 1u);
+}
+inline Rows8 load8(const Vec3* v, int n) {
+  const double* d = v->data();
+  if (n == 8) return {_mm512_loadu_pd(d), _mm512_loadu_pd(d + 8), _mm512_loadu_pd(d + 16)};
+  return {_mm512_maskz_loadu_pd(part_mask(n, 0), d), _mm512_maskz_loadu_pd(part_mask(n, 1), d + 8),
+          _mm512_maskz_loadu_pd(part_mask(n, 2), d + 16)};
+}
+inline void store8(Vec3* v, const Rows8& r, int n) {
+  double* d = v->data();
+  if (n == 8) {
+    _mm512_storeu_pd(d, r.a);
+    _mm512_storeu_pd(d + 8, r.b);
+    _mm512_storeu_pd(d + 16, r.c);
+    return;
+  }
+  _mm512_mask_storeu_pd(d, part_mask(n, 0), r.a);
+  _mm512_mask_storeu_pd(d + 8, part_mask(n, 1), r.b);
+  _mm512_mask_storeu_pd(d + 16, part_mask(n, 2), r.c);
+}
+// One value per record (eight lanes) repeated over the record's three components.
+inline Rows8 spread(__m512d s) {
+  return {_mm512_permutexvar_pd(_mm512_setr_epi64(0, 0, 0, 1, 1, 1, 2, 2), s),
+          _mm512_permutexvar_pd(_mm512_setr_epi64(2, 3, 3, 3, 4, 4, 4, 5), s),
+          _mm512_permutexvar_pd(_mm512_setr_epi64(5, 5, 6, 6, 6, 7, 7, 7), s)};
+}
+inline __m512d fma8(__m512d a, __m512d b, __m512d c) { return _mm512_fmadd_pd(a, b, c); }
+inline Rows8 fma8(const Rows8& a, const Rows8& b, const Rows8& c) {
+  return {_mm512_fmadd_pd(a.a, b.a, c.a), _mm512_fmadd_pd(a.b, b.b, c.b), _mm512_fmadd_pd(a.c, b.c, c.c)};
+}
+inline Rows8 fma8(__m512d a, const Rows8& b, const Rows8& c) { return fma8(Rows8{a, a, a}, b, c); }
+inline Rows8 mul8(const Rows8& a, const Rows8& b) {
+  return {_mm512_mul_round_pd(a.a, b.a, kCur), _mm512_mul_round_pd(a.b, b.b, kCur), _mm512_mul_round_pd(a.c, b.c, kCur)};
+}
+// |v|² of each record as the scalar passes round it: fma(z, z, x² + y²).
+inline __m512d norm2_8(const Rows8& r) {
+  const Rows8 q = mul8(r, r);
+  const __m512i ix = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), jx = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
+  const __m512i iy = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), jy = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
+  const __m512i iz = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), jz = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
+  const __m512d x2 = _mm512_permutex2var_pd(_mm512_permutex2var_pd(q.a, ix, q.b), jx, q.c);
+  const __m512d y2 = _mm512_permutex2var_pd(_mm512_permutex2var_pd(q.a, iy, q.b), jy, q.c);
+  const __m512d z = _mm512_permutex2var_pd(_mm512_permutex2var_pd(r.a, iz, r.b), jz, r.c);
+  return fma8(z, z, _mm512_add_round_pd(x2, y2, kCur));
+}
+inline bool any_not_finite(const Rows8& r) {
+  constexpr int kNanInf = 0x01 | 0x80 | 0x08 | 0x10;
+  return (_mm512_fpclass_pd_mask(r.a, kNanInf) | _mm512_fpclass_pd_mask(r.b, kNanInf) |
+          _mm512_fpclass_pd_mask(r.c, kNanInf)) != 0;
+}
+#endif
+
 std::string vec_str(const Vec3& v) {
   std::ostringstream os;
   os.precision(6);
@@ -1322,6 +1383,34 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
         drift_body(b, h_drift);
         continue;
       }
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+      {  // A run of up to eight free lone spheres whose spheres follow one another, eight lanes
+         // at a time: the operations of the scalar code below (and of kick_body and drift_body),
+         // each rounded as it rounds them.
+        const int s = bfirst[b];
+        int m = 1;
+        while (m < 8 && b + m < hi_ && !bfrozen[b + m] && !bclump[b + m] && bfirst[b + m] == s + m) ++m;
+        const __mmask8 in = static_cast<__mmask8>((1u << m) - 1u);
+        const __m512d c8 = _mm512_mul_round_pd(_mm512_set1_pd(h_kick), _mm512_maskz_loadu_pd(in, binv_mass + b), kCur);
+        const Rows8 v = fma8(spread(c8), load8(bf + b, m), load8(sv + s, m));
+        const Rows8 l = fma8(_mm512_set1_pd(h_kick), load8(bt + b, m), load8(bl + b, m));
+        const Rows8 w = mul8(spread(_mm512_maskz_loadu_pd(in, binv_i0 + b)), l);
+        const Rows8 x = fma8(_mm512_set1_pd(h_drift), v, load8(sx + s, m));
+        store8(bl + b, l, m);
+        store8(sv + s, v, m);
+        store8(sw + s, w, m);
+        store8(sx + s, x, m);
+        const Rows8 len = spread(_mm512_sqrt_pd(norm2_8(w)));
+        const __m512d zero = _mm512_setzero_pd();
+        const Rows8 wu{_mm512_maskz_div_pd(_mm512_cmp_pd_mask(len.a, zero, _CMP_GT_OQ), w.a, len.a),
+                       _mm512_maskz_div_pd(_mm512_cmp_pd_mask(len.b, zero, _CMP_GT_OQ), w.b, len.b),
+                       _mm512_maskz_div_pd(_mm512_cmp_pd_mask(len.c, zero, _CMP_GT_OQ), w.c, len.c)};
+        store8(swu + s, wu, m);
+        const __mmask8 slow = ~_mm512_cmp_pd_mask(norm2_8(v), _mm512_set1_pd(vmax2), _CMP_LE_OQ) & in;
+        if (slow || any_not_finite(w)) bad_here = 1;
+        b += m - 1;
+      }
+#else
       const int s = bfirst[b];
       const Vec3 v = sv[s] + (h_kick * binv_mass[b]) * bf[b];
       const Vec3 l = bl[b] + h_kick * bt[b];
@@ -1334,6 +1423,7 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
       const double w2 = w.squaredNorm();
       swu[s] = w2 > 0.0 ? Vec3(w / std::sqrt(w2)) : Vec3::Zero();
       if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
+#endif
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
   });
