@@ -588,7 +588,7 @@ void DemSystem::rebuild_neighbours() {
     }
 
     // Each chunk of spheres collects its candidates in sphere order (`used` of `j` filled).
-    struct Chunk {
+    struct alignas(64) Chunk {  // a cache line each: the threads write their own
       int lo = 0, hi = 0;
       std::vector<int> j;
       std::size_t used = 0;
