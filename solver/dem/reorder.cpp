@@ -54,6 +54,7 @@ void DemSystem::sort_spatially() {
   struct Entry {
     int i;
     PairHistory h;
+    Vec3 f = Vec3::Zero();  // a pair's last force on i (on the new i)
   };
   std::vector<Entry> pe, we;
   pe.reserve(pair_j_.size());
@@ -61,14 +62,16 @@ void DemSystem::sort_spatially() {
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
       if (!pair_active_[p]) continue;  // only open contacts carry history
       PairHistory h = pair_history(p);
+      Vec3 f = static_cast<std::size_t>(p) < pair_f_.size() ? pair_f_[p] : Vec3::Zero();
       int a = new_sphere[i], b = new_sphere[pair_j_[p]];
       if (a > b) {
         std::swap(a, b);
         h.xi = -h.xi;
         h.mr = -h.mr;
+        f = -f;
       }
       h.j = b;
-      pe.push_back({a, h});
+      pe.push_back({a, h, f});
     }
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p)
       if (wall_active_[p]) we.push_back({new_sphere[i], walls_[p]});
@@ -88,6 +91,8 @@ void DemSystem::sort_spatially() {
   std::vector<PairHistory> moved;
   to_csr(pe, pair_first_, moved);
   set_pairs(moved);
+  pair_f_.resize(pe.size());  // the forces in the same order (the rebuild carries them on)
+  for (std::size_t k = 0; k < pe.size(); ++k) pair_f_[k] = pe[k].f;
   to_csr(we, wall_first_, walls_);
 
   // Bodies.

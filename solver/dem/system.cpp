@@ -515,9 +515,11 @@ void DemSystem::rebuild_neighbours() {
   const int n = sphere_count();
   const int nt = settings_.threads;
   std::vector<int> new_first(n + 1, 0);
-  std::vector<int> new_j;
-  std::vector<PairTangential> new_tan;
-  std::vector<PairRolling> new_roll;
+  // The lists are built in the buffers the previous ones left (their pages stay mapped).
+  std::vector<int> new_j = std::move(spare_j_);
+  std::vector<PairTangential> new_tan = std::move(spare_tan_);
+  std::vector<PairRolling> new_roll = std::move(spare_roll_);
+  std::vector<Vec3> new_f = std::move(spare_f_);
   if (n > 0) {
     Vec3 lo = s_x_[0], hi = s_x_[0];
     double rmax = 0.0;
@@ -680,22 +682,28 @@ void DemSystem::rebuild_neighbours() {
     new_j.resize(static_cast<std::size_t>(new_first[n]));
     for (const Chunk& ch : chunks)
       std::copy(ch.j.begin(), ch.j.end(), new_j.begin() + new_first[ch.lo]);
-    new_tan.assign(new_j.size(), PairTangential{});
-    new_roll.assign(new_j.size(), PairRolling{});
+    new_tan.resize(new_j.size());  // (every entry is written below)
+    new_roll.resize(new_j.size());
+    new_f.resize(new_j.size());
+    const bool old_f = pair_f_.size() == pair_j_.size();
     parallel_range(n, nt, [&](int lo_, int hi_) {
       for (int i = lo_; i < hi_; ++i) {
         std::sort(new_j.begin() + new_first[i], new_j.begin() + new_first[i + 1]);
-        // Carry contact history over from the previous list (both sorted by j); spheres added
-        // since have none.
-        if (static_cast<std::size_t>(i) + 1 < pair_first_.size()) {
-          int o = pair_first_[i];
-          const int oe = pair_first_[i + 1];
-          for (int p = new_first[i]; p < new_first[i + 1] && o < oe; ++p) {
-            while (o < oe && pair_j_[o] < new_j[p]) ++o;
-            if (o < oe && pair_j_[o] == new_j[p]) {
-              new_tan[p] = pair_tan_[o];
-              new_roll[p] = pair_roll_[o];
-            }
+        // Carry contact history and the last force over from the previous list (both sorted
+        // by j); new pairs, and spheres added since, have none.
+        const bool had = static_cast<std::size_t>(i) + 1 < pair_first_.size();
+        int o = had ? pair_first_[i] : 0;
+        const int oe = had ? pair_first_[i + 1] : 0;
+        for (int p = new_first[i]; p < new_first[i + 1]; ++p) {
+          while (o < oe && pair_j_[o] < new_j[p]) ++o;
+          if (o < oe && pair_j_[o] == new_j[p]) {
+            new_tan[p] = pair_tan_[o];
+            new_roll[p] = pair_roll_[o];
+            new_f[p] = old_f ? pair_f_[o] : Vec3::Zero();
+          } else {
+            new_tan[p] = PairTangential{};
+            new_roll[p] = PairRolling{};
+            new_f[p] = Vec3::Zero();
           }
         }
       }
@@ -721,9 +729,14 @@ void DemSystem::rebuild_neighbours() {
     }
   }
   pair_first_ = std::move(new_first);
-  pair_j_ = std::move(new_j);
-  pair_tan_ = std::move(new_tan);
-  pair_roll_ = std::move(new_roll);
+  std::swap(pair_j_, new_j);
+  std::swap(pair_tan_, new_tan);
+  std::swap(pair_roll_, new_roll);
+  std::swap(pair_f_, new_f);
+  spare_j_ = std::move(new_j);
+  spare_tan_ = std::move(new_tan);
+  spare_roll_ = std::move(new_roll);
+  spare_f_ = std::move(new_f);
   pair_active_.resize(pair_j_.size());
   pair_const_.resize(pair_j_.size());
   parallel_range(n, nt, [&](int lo_, int hi_) {  // each sphere's own pairs
@@ -750,9 +763,8 @@ void DemSystem::rebuild_neighbours() {
   for (const int j : pair_j_) ++second_first_[j + 1];
   for (int i = 0; i < n; ++i) second_first_[i + 1] += second_first_[i];
   pair_slot_.resize(pair_j_.size());
-  j_share_.assign(pair_j_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
+  j_share_.resize(pair_j_.size());  // the slots read are cleared when their spheres are marked (mark_deferred)
   j_sum_.assign(static_cast<std::size_t>(n), PairOut{Vec3::Zero(), Vec3::Zero()});
-  pair_f_.assign(pair_j_.size(), Vec3::Zero());
   {
     std::vector<int> at(second_first_.begin(), second_first_.end() - 1);
     for (std::size_t p = 0; p < pair_j_.size(); ++p) pair_slot_[p] = at[pair_j_[p]]++;
@@ -795,7 +807,10 @@ void DemSystem::balance_threads() {
   for (int i = 0; i < n; ++i) {
     std::int64_t w = 2;
     const bool fi = s_frozen_[i] != 0;
-    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) w += fi && s_frozen_[pair_j_[p]] ? 1 : 8;
+    if (fi)
+      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) w += s_frozen_[pair_j_[p]] ? 1 : 8;
+    else
+      w += 8 * (pair_first_[i + 1] - pair_first_[i]);
     w += 4 * (wall_first_[i + 1] - wall_first_[i]);
     if (meshes) w += 8 * (mesh_cand_first_[i + 1] - mesh_cand_first_[i]);
     ws[static_cast<std::size_t>(i)] = w;
@@ -816,6 +831,8 @@ void DemSystem::balance_threads() {
     constexpr std::int64_t w_cross = 12;  // measured on the dense bed, two threads: 10–16 best
     for (int i = 0; i < n; ++i) {
       while (i >= sphere_bounds_[c + 1]) ++c;
+      // (a sphere's partners are in increasing order: its last one tells whether any crosses)
+      if (pair_first_[i] == pair_first_[i + 1] || pair_j_[pair_first_[i + 1] - 1] < sphere_bounds_[c + 1]) continue;
       for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p)
         if (pair_j_[p] >= sphere_bounds_[c + 1]) ws[static_cast<std::size_t>(i)] += w_cross;
     }
@@ -835,12 +852,19 @@ void DemSystem::mark_deferred() {
   std::size_t c = 0;  // the chunk of sphere i: sphere_bounds_[c] <= i < sphere_bounds_[c + 1]
   for (int i = 0; i < n; ++i) {
     while (i >= sphere_bounds_[c + 1]) ++c;
+    // (a sphere's partners are in increasing order: its last one tells whether any crosses)
+    if (pair_first_[i] == pair_first_[i + 1] || pair_j_[pair_first_[i + 1] - 1] < sphere_bounds_[c + 1]) continue;
     for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p)
       if (pair_j_[p] >= sphere_bounds_[c + 1]) {
         s_defer_[static_cast<std::size_t>(pair_j_[p])] = 1;
         any_defer_ = true;
       }
   }
+  // Their slots start empty: the pass writes those of touching pairs, the others stay zero.
+  if (any_defer_ && static_cast<int>(second_first_.size()) == n + 1 && j_share_.size() == pair_j_.size())
+    for (int s = 0; s < n; ++s)
+      if (s_defer_[static_cast<std::size_t>(s)])
+        for (int k = second_first_[s]; k < second_first_[s + 1]; ++k) j_share_[static_cast<std::size_t>(k)] = PairOut{Vec3::Zero(), Vec3::Zero()};
 }
 
 DemSystem::PairConst DemSystem::make_const(double r_star, double m_star, const PairLaw& law) const {

@@ -432,6 +432,11 @@ class DemSystem {
   };
   std::vector<PairTangential> pair_tan_;
   std::vector<PairRolling> pair_roll_;
+  // The previous lists' buffers, reused by the next rebuild.
+  std::vector<int> spare_j_;
+  std::vector<PairTangential> spare_tan_;
+  std::vector<PairRolling> spare_roll_;
+  std::vector<Vec3> spare_f_;
   PairHistory pair_history(std::size_t p) const {
     return PairHistory{pair_j_[p], pair_tan_[p].xi, pair_roll_[p].mr, pair_tan_[p].st, pair_roll_[p].kr};
   }

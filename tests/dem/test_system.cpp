@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <map>
 
 #include "solver/dem/generate.h"
 #include "solver/dem/system.h"
@@ -132,6 +133,26 @@ TEST(DemSystem, ContactForcesKeptOnlyWhenAsked) {
   const auto cd = d.contacts();
   ASSERT_EQ(ca.size(), cd.size());
   for (std::size_t k = 0; k < ca.size(); ++k) ASSERT_EQ(ca[k].force, cd[k].force) << "contact " << k;
+  // Renumbered (a rebuild in a new order), the pairs' last forces go with them: each body's
+  // sum over its sphere pairs is the same.
+  const auto pair_forces = [](const DemSystem& x) {
+    std::map<int, Vec3> on;
+    for (const auto& c : x.contacts())
+      if (c.j >= 0) {
+        on.try_emplace(x.body_id(x.sphere_body(c.i)), Vec3::Zero()).first->second += c.force;
+        on.try_emplace(x.body_id(x.sphere_body(c.j)), Vec3::Zero()).first->second -= c.force;
+      }
+    return on;
+  };
+  const auto f_before = pair_forces(a);
+  a.sort_spatially();
+  const auto f_after = pair_forces(a);
+  ASSERT_GT(f_before.size(), 30u);
+  ASSERT_EQ(f_before.size(), f_after.size());
+  for (const auto& [id, f] : f_before) {
+    ASSERT_TRUE(f_after.count(id)) << "body id " << id;
+    EXPECT_LT((f - f_after.at(id)).norm(), 1e-9 * (1.0 + f.norm())) << "body id " << id;
+  }
 }
 
 // With frozen bodies the two threads get chunks of equal work, not equal length (Settings::
