@@ -796,7 +796,7 @@ void DemSystem::balance_threads() {
   const int nt = settings_.threads;
   const int n = sphere_count(), nb = body_count();
   if (nt <= 1 || !settings_.balance_threads) {
-    sphere_bounds_.clear(), body_bounds_.clear();
+    sphere_bounds_.clear(), body_bounds_.clear(), motion_bounds_.clear();
     if (nt > 1)  // the even split, given: the shares' sums follow the chunks
       for (int t = 0; t <= nt; ++t) sphere_bounds_.push_back(static_cast<int>(static_cast<long long>(n) * t / nt));
     mark_deferred();
@@ -839,6 +839,9 @@ void DemSystem::balance_threads() {
     sphere_bounds_ = balanced_bounds(ws, nt);
   }
   body_bounds_ = balanced_bounds(wb, nt);
+  // The opening kick and drift: a clump's rotation costs several lone spheres' moves.
+  for (int b = 0; b < nb; ++b) wb[static_cast<std::size_t>(b)] = b_frozen_[b] ? 1 : b_clump_[b] ? 8 + 2 * b_nsph_[b] : 4;
+  motion_bounds_ = balanced_bounds(wb, nt);
   mark_deferred();
 }
 
@@ -1384,7 +1387,7 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
   const int nb = body_count();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   std::atomic<int> bad{0};
-  parallel_bounds(nb, body_bounds_, settings_.threads, [&, h_kick, h_drift, vmax2](int lo_, int hi_) {
+  parallel_bounds(nb, motion_bounds_, settings_.threads, [&, h_kick, h_drift, vmax2](int lo_, int hi_) {
     // A lone sphere's kick and drift written out over local pointers (kick_body and drift_body
     // with the same operations in the same order; clumps take them as they are).
     const std::uint8_t* const bfrozen = b_frozen_.data();

@@ -528,7 +528,7 @@ class DemSystem {
   // Thread chunks of equal work (parallel_bounds): frozen stones are cheap, and a heap rained in
   // layers holds them at the low indices, so an even split leaves one thread idle. Recomputed
   // at every rebuild and when a body freezes or thaws; they never change a result.
-  std::vector<int> sphere_bounds_, body_bounds_;
+  std::vector<int> sphere_bounds_, body_bounds_, motion_bounds_;
   bool bounds_stale_ = true;
   bool any_frozen_ = true;  // some sphere is frozen (refreshed with the bounds)
   void balance_threads();
