@@ -20,6 +20,7 @@ add_executable(bedtwin_tests
   mfbd/test_modal.cpp
   coupling/test_coupling.cpp
   coupling/test_rails.cpp
+  coupling/test_set_aside.cpp
   bed/test_stones.cpp
   bed/test_calibrate.cpp
   bed/test_builder.cpp

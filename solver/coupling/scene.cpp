@@ -14,6 +14,7 @@
 #include "solver/bed/builder.h"
 #include "solver/coupling/coupled.h"
 #include "solver/coupling/rails.h"
+#include "solver/coupling/set_aside.h"
 #include "solver/dem/mesh.h"
 #include "solver/dem/scene.h"
 #include "solver/dem/vtk_writer.h"
@@ -658,23 +659,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     top = resumed.at("placement").at("top");
     fastest = resumed.at("placement").at("fastest");
   }
-  // Per sphere with its centre above `above`, the deepest overlap with mesh m (0: none).
-  auto overlaps_with = [&sys](int m, double above) {
-    const dem::TriangleMesh& dm = sys.mesh(m);
-    dem::Vec3 lo = dm.vertices.front(), hi = lo;
-    for (const auto& v : dm.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
-    std::vector<double> ov(static_cast<std::size_t>(sys.sphere_count()), 0.0);
-    for (int sp = 0; sp < sys.sphere_count(); ++sp) {
-      const dem::Vec3& x = sys.sphere_position(sp);
-      const double r = sys.sphere_radius(sp);
-      if (x.z() <= above || (x.array() < lo.array() - r).any() || (x.array() > hi.array() + r).any()) continue;
-      for (const auto& tr : dm.triangles) {
-        const auto cp = dem::closest_point_on_triangle(x, dm.vertices[tr[0]], dm.vertices[tr[1]], dm.vertices[tr[2]]);
-        ov[static_cast<std::size_t>(sp)] = std::max(ov[static_cast<std::size_t>(sp)], r - (x - cp.point).norm());
-      }
-    }
-    return ov;
-  };
+  const auto overlaps_with = [&sys](int m, double above) { return mesh_overlaps(sys, m, above); };
   std::vector<double> box_overlap;  // saved bed: each sphere's overlap with the rigid box it stood against
   if (from_saved) {  // where the rigid sleeper's bottom was (a pad's bottom goes there)
     const auto& rs = saved.sleepers[static_cast<std::size_t>(saved_sleeper)];
@@ -912,44 +897,14 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
   // sleeper are never moved.
   if (from_saved && resume_coupled) sum.stones_set_aside = resumed.at("placement").value("set_aside", 0);
   if (from_saved && !resume_coupled) {
-    double zmax = -1e300;
-    for (int sp = 0; sp < sys.sphere_count(); ++sp) zmax = std::max(zmax, sys.sphere_position(sp).z() + sys.sphere_radius(sp));
     std::vector<int> aside;
     const auto take_out = [&](const CoupledBody& b, double top_b, const std::vector<double>& box_ov) {
-      const dem::TriangleMesh& dm = sys.mesh(b.dem_mesh());
-      dem::Vec3 lo = dm.vertices.front(), hi = lo;
-      for (const auto& v : dm.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
-      const std::vector<double> ov = overlaps_with(b.dem_mesh(), top_b);
-      std::vector<int> these;
-      for (int sp = 0; sp < sys.sphere_count(); ++sp) {
-        const dem::Vec3& x = sys.sphere_position(sp);
-        const auto k = static_cast<std::size_t>(sp);
-        // Deeper into the new surface than it stood against the box, or with its centre inside the
-        // new sleeper's volume (the DEM does not see its top faces).
-        const bool deeper = ov[k] - box_ov[k] > 0.02 * sys.sphere_radius(sp);
-        const bool inside = x.z() > top_b && (x.array() > lo.array()).all() && (x.array() < hi.array()).all();
-        if (deeper || inside) these.push_back(sys.sphere_body(sp));
-      }
-      std::sort(these.begin(), these.end());
-      these.erase(std::unique(these.begin(), these.end()), these.end());
-      for (int b2 : these)  // a stone two new sleepers overlap is taken out once
+      for (int b2 : bodies_in_the_way(sys, b.dem_mesh(), top_b, box_ov))  // a stone two new sleepers overlap is taken out once
         if (std::find(aside.begin(), aside.end(), b2) == aside.end()) aside.push_back(b2);
     };
     take_out(body, top, box_overlap);
     for (const auto& os : others) take_out(*os.body, os.top, os.box_overlap);
-    // On a grid about 0.15 m apart inside the bed's footprint (clear of its side and end walls),
-    // in layers 0.15 m apart from 0.3 m above the bed.
-    dem::Vec3 blo = sys.sphere_position(0), bhi = blo;
-    for (int sp = 1; sp < sys.sphere_count(); ++sp) blo = blo.cwiseMin(sys.sphere_position(sp)), bhi = bhi.cwiseMax(sys.sphere_position(sp));
-    const double pitch = 0.15;
-    const int nx = std::max(1, static_cast<int>((bhi.x() - blo.x()) / pitch)), ny = std::max(1, static_cast<int>((bhi.y() - blo.y()) / pitch));
-    for (std::size_t k = 0; k < aside.size(); ++k) {
-      const int i = static_cast<int>(k % static_cast<std::size_t>(nx)), j = static_cast<int>((k / static_cast<std::size_t>(nx)) % static_cast<std::size_t>(ny));
-      const auto layer = static_cast<double>(k / static_cast<std::size_t>(nx * ny));
-      const double x = blo.x() + (bhi.x() - blo.x()) * (i + 0.5) / nx, y = blo.y() + (bhi.y() - blo.y()) * (j + 0.5) / ny;
-      sys.set_body_position(aside[k], dem::Vec3(x, y, zmax + 0.3 + pitch * layer));
-      sys.set_body_frozen(aside[k], true);
-    }
+    set_aside(sys, aside);
     sum.stones_set_aside = static_cast<int>(aside.size());
   }
 

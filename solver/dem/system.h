@@ -237,7 +237,7 @@ class DemSystem {
   // Throws std::logic_error when the sphere pairs' forces were not kept (keep_contact_forces).
   std::vector<ContactView> contacts() const;
   // Whether force evaluations keep each touching sphere pair's force for contacts() (on by
-  // default). It costs a store per touching pair each step (about 2.5 % of the dense bed's
+  // default). It costs a store per touching pair each step (about 3 % of the dense bed's
   // step); a run that outputs contacts now and then turns it off and on again for the step
   // before each output. Checkpoints written while the last evaluation did not keep them mark
   // the forces as missing. Results do not depend on it.
