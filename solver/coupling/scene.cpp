@@ -659,14 +659,13 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     top = resumed.at("placement").at("top");
     fastest = resumed.at("placement").at("fastest");
   }
-  const auto overlaps_with = [&sys](int m, double above) { return mesh_overlaps(sys, m, above); };
   std::vector<double> box_overlap;  // saved bed: each sphere's overlap with the rigid box it stood against
   if (from_saved) {  // where the rigid sleeper's bottom was (a pad's bottom goes there)
     const auto& rs = saved.sleepers[static_cast<std::size_t>(saved_sleeper)];
     top = 1e300;
     for (const auto& v : sys.mesh(rs.mesh).vertices) top = std::min(top, v.z());
     cx = rs.x_centre;
-    if (!resume_coupled) box_overlap = overlaps_with(rs.mesh, top);
+    if (!resume_coupled) box_overlap = mesh_overlaps(sys, rs.mesh, top);
     sys.retire_mesh(rs.mesh);
   }
   // The other flexible sleepers of a saved bed, each where its rigid sleeper stood, driven by
@@ -693,7 +692,7 @@ CoupledSummary run_coupled_scene(const json& doc, const std::string& base_dir, c
     os.top = 1e300;
     for (const auto& v : sys.mesh(rs.mesh).vertices) os.top = std::min(os.top, v.z());
     os.cx = rs.x_centre;
-    if (!resume_coupled) os.box_overlap = overlaps_with(rs.mesh, os.top);
+    if (!resume_coupled) os.box_overlap = mesh_overlaps(sys, rs.mesh, os.top);
     sys.retire_mesh(rs.mesh);
   }
   for (int s = 0; s < sys.sphere_count() && !resume_coupled && !from_saved; ++s) {
