@@ -23,19 +23,24 @@ void DemSystem::sort_spatially() {
     rebuild_neighbours();
     return;
   }
-  // Cell keys, z-major, cells of the largest sphere diameter.
-  Vec3 lo = b_x_[0];
+  // Cell keys, cells of the largest sphere diameter, the longest extent of the bodies major:
+  // the threads' chunks are then slabs across the smallest section (fewer pairs across them).
+  Vec3 lo = b_x_[0], hi = b_x_[0];
   double rmax = 0.0;
-  for (int b = 0; b < nb; ++b) lo = lo.cwiseMin(b_x_[b]);
+  for (int b = 0; b < nb; ++b) {
+    lo = lo.cwiseMin(b_x_[b]);
+    hi = hi.cwiseMax(b_x_[b]);
+  }
   for (int s = 0; s < ns; ++s) rmax = std::max(rmax, s_r_[s]);
   const double inv_h = 1.0 / (2.0 * rmax + skin_);
+  int axis[3] = {2, 1, 0};  // major to minor; equal extents keep z, y, x
+  const Vec3 ext = hi - lo;
+  std::stable_sort(axis, axis + 3, [&](int a, int b) { return ext[a] > ext[b]; });
   std::vector<std::uint64_t> key(nb);
   for (int b = 0; b < nb; ++b) {
     const Vec3 c = (b_x_[b] - lo) * inv_h;
-    const auto cx = static_cast<std::uint64_t>(c.x()), cy = static_cast<std::uint64_t>(c.y()),
-               cz = static_cast<std::uint64_t>(c.z());
-    key[b] = (std::min<std::uint64_t>(cz, 0x1fffff) << 42) | (std::min<std::uint64_t>(cy, 0x1fffff) << 21) |
-             std::min<std::uint64_t>(cx, 0x1fffff);
+    auto cell = [&](int a) { return std::min<std::uint64_t>(static_cast<std::uint64_t>(c[a]), 0x1fffff); };
+    key[b] = (cell(axis[0]) << 42) | (cell(axis[1]) << 21) | cell(axis[2]);
   }
   std::vector<int> body_order(nb);  // new → old
   std::iota(body_order.begin(), body_order.end(), 0);

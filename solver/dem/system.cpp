@@ -797,6 +797,7 @@ void DemSystem::balance_threads() {
   const int n = sphere_count(), nb = body_count();
   if (nt <= 1 || !settings_.balance_threads) {
     sphere_bounds_.clear(), body_bounds_.clear(), motion_bounds_.clear();
+    for (ChunkClock* c : {&pair_clock_, &gather_clock_, &motion_clock_}) *c = ChunkClock{};
     if (nt > 1)  // the even split, given: the shares' sums follow the chunks
       for (int t = 0; t <= nt; ++t) sphere_bounds_.push_back(static_cast<int>(static_cast<long long>(n) * t / nt));
     mark_deferred();
@@ -822,8 +823,10 @@ void DemSystem::balance_threads() {
       for (int s = b_first_[b]; s < b_first_[b] + b_nsph_[b]; ++s) w += 3 + (second_first_[s + 1] - second_first_[s]);
     }
     wb[static_cast<std::size_t>(b)] = w;
+    if (!b_clump_[b]) ws[static_cast<std::size_t>(b_first_[b])] += w;  // closed in the pass, most of them
   }
-  sphere_bounds_ = balanced_bounds(ws, nt);
+  for (ChunkClock* c : {&pair_clock_, &gather_clock_, &motion_clock_}) retune_shares(*c, nt);
+  sphere_bounds_ = balanced_bounds(ws, nt, pair_clock_.share);
   // A pair whose j lies in a later chunk writes a slot that chunk's thread also writes (the
   // line comes from the other core): more work for the earlier chunk. Split again with it.
   {
@@ -836,13 +839,18 @@ void DemSystem::balance_threads() {
       for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p)
         if (pair_j_[p] >= sphere_bounds_[c + 1]) ws[static_cast<std::size_t>(i)] += w_cross;
     }
-    sphere_bounds_ = balanced_bounds(ws, nt);
+    sphere_bounds_ = balanced_bounds(ws, nt, pair_clock_.share);
   }
-  body_bounds_ = balanced_bounds(wb, nt);
+  record_work(pair_clock_, ws, sphere_bounds_);
+  mark_deferred();
+  std::vector<std::int64_t> wl(late_.size());
+  for (std::size_t k = 0; k < late_.size(); ++k) wl[k] = wb[static_cast<std::size_t>(late_[k])];
+  body_bounds_ = balanced_bounds(wl, nt, gather_clock_.share);
+  record_work(gather_clock_, wl, body_bounds_);
   // The opening kick and drift: a clump's rotation costs several lone spheres' moves.
   for (int b = 0; b < nb; ++b) wb[static_cast<std::size_t>(b)] = b_frozen_[b] ? 1 : b_clump_[b] ? 8 + 2 * b_nsph_[b] : 4;
-  motion_bounds_ = balanced_bounds(wb, nt);
-  mark_deferred();
+  motion_bounds_ = balanced_bounds(wb, nt, motion_clock_.share);
+  record_work(motion_clock_, wb, motion_bounds_);
 }
 
 // A sphere whose pairs are not all met in its own chunk of the pass (some pair's first sphere
@@ -851,6 +859,22 @@ void DemSystem::mark_deferred() {
   const int n = sphere_count();
   s_defer_.assign(static_cast<std::size_t>(n), 0);
   any_defer_ = false;
+  mark_deferred_spheres();
+  // The lone spheres not deferred close their step in the pass over the pairs; the other bodies
+  // after it.
+  s_early_.assign(static_cast<std::size_t>(n), 0);
+  late_.clear();
+  for (int b = 0; b < body_count(); ++b) {
+    const int s = b_first_[b];
+    if (!b_clump_[b] && !s_defer_[static_cast<std::size_t>(s)])
+      s_early_[static_cast<std::size_t>(s)] = 1;
+    else
+      late_.push_back(b);
+  }
+}
+
+void DemSystem::mark_deferred_spheres() {
+  const int n = sphere_count();
   if (sphere_bounds_.size() < 3 || static_cast<int>(pair_first_.size()) != n + 1) return;
   std::size_t c = 0;  // the chunk of sphere i: sphere_bounds_[c] <= i < sphere_bounds_[c + 1]
   for (int i = 0; i < n; ++i) {
@@ -1078,10 +1102,14 @@ void DemSystem::compute_forces(double kick_h) {
   std::atomic<int> too_deep{0};
   pair_f_current_ = keep_pair_f_;
   // The pass's chunks must be the ones the shares' routes were marked for (mark_deferred).
-  if (bounds_stale_ || static_cast<int>(s_defer_.size()) != n ||
+  if (bounds_stale_ || static_cast<int>(s_defer_.size()) != n || static_cast<int>(s_early_.size()) != n ||
       (nt > 1 && (static_cast<int>(sphere_bounds_.size()) != nt + 1 || sphere_bounds_.back() != n)))
     balance_threads();
-  parallel_bounds(n, sphere_bounds_, nt, [&, lim](int lo_, int hi_) {
+  refresh_body_consts();
+  const Vec3 g = settings_.gravity;
+  const double vmax2 = settings_.max_velocity * settings_.max_velocity;
+  std::atomic<int> bad{0};
+  parallel_bounds(n, sphere_bounds_, nt, [&, lim, g, kick_h, vmax2](int lo_, int hi_) {
     // The pair loop reads its arrays through local pointers: its stores (the one-byte touching
     // flags may alias anything) would otherwise make every array's address be loaded again.
     const Vec3* const sx = s_x_.data();
@@ -1097,7 +1125,9 @@ void DemSystem::compute_forces(double kick_h) {
     const PairLaw* const one_law = sphere_material_ >= 0 ? &materials_.law(sphere_material_, sphere_material_) : nullptr;
     const PairLaw* const one_cdt_law =
         one_law && one_law->rolling == RollingModel::kConstantTorque ? one_law : nullptr;
-    int deep_here = 0;
+    const std::uint8_t* const searly = s_early_.data();
+    const int* const sbody = s_body_.data();
+    int deep_here = 0, bad_here = 0;
     // Scratch kept by each thread from step to step (a block lists a few hundred pairs).
     thread_local std::vector<Touch> touch;
     thread_local std::vector<TouchOut> touch_out;
@@ -1219,9 +1249,14 @@ void DemSystem::compute_forces(double kick_h) {
         s_diss_[i] += diss;
         s_model_[i] += mwork;
       }
+      // The block's lone spheres whose shares are all in (every pair of theirs met in this
+      // chunk, the last in this block) close their step here, while their lines are at hand: no
+      // pair the pass meets later reads them (a pair's first sphere is the lower one).
+      close_lone_block(ib, ie, searly, sbody, g, kick_h, vmax2, bad_here);
     }
     if (deep_here) too_deep.store(1, std::memory_order_relaxed);
-  });
+    if (bad_here) bad.store(1, std::memory_order_relaxed);
+  }, &pair_clock_);
   if (too_deep.load()) report_deep_overlap();
   if (!meshes_.empty()) {
     // Loads on the meshes, split on vertices by the barycentric weights, in sphere order.
@@ -1236,13 +1271,10 @@ void DemSystem::compute_forces(double kick_h) {
     }
     mesh_touching_valid_ = true;
   }
-  // Gather per sphere in a fixed order, then per body.
-  refresh_body_consts();
-  const int nb = body_count();
-  const Vec3 g = settings_.gravity;
-  const double vmax2 = settings_.max_velocity * settings_.max_velocity;
-  std::atomic<int> bad{0};
-  parallel_bounds(nb, body_bounds_, nt, [&, g, kick_h, vmax2](int lo_, int hi_) {
+  // The other bodies (clumps, lone spheres with shares from an earlier chunk): per sphere in a
+  // fixed order, then per body.
+  const int nl = static_cast<int>(late_.size());
+  if (nl > 0) parallel_bounds(nl, body_bounds_, nt, [&, g, kick_h, vmax2](int lo_, int hi_) {
     // Local pointers, as in the pair loop: nothing the pass stores makes them be loaded again.
     const int* const bfirst = b_first_.data();
     const int* const bnsph = b_nsph_.data();
@@ -1257,18 +1289,14 @@ void DemSystem::compute_forces(double kick_h) {
     Vec3* const st = s_t_.data();
     Vec3* const bf = b_f_.data();
     Vec3* const bt = b_t_.data();
-    const double* const binv_mass = b_inv_mass_.data();
-    const double* const binv_i0 = b_inv_i0_.data();
     const Vec3* const bweight = b_weight_.data();
     const bool any_ext = any_external_;
-    Vec3* const bl = b_l_.data();
-    Vec3* const sv = s_v_.data();
-    Vec3* const sw = s_w_.data();
     const std::uint8_t* const sdefer = s_defer_.data();
     const bool any_defer = any_defer_;
     PairOut* const jsum = j_sum_.data();
     int bad_here = 0;
-    for (int b = lo_; b < hi_; ++b) {
+    for (int k = lo_; k < hi_; ++k) {
+      const int b = late_[static_cast<std::size_t>(k)];
       const int first = bfirst[b], last = first + bnsph[b];
       // j's shares: its running sum (left zero for the next step), or its slots in order.
       for (int s = first; s < last && any_defer; ++s) {
@@ -1281,6 +1309,11 @@ void DemSystem::compute_forces(double kick_h) {
         packed::store(jsum[s].f, acc_f);
         packed::store(jsum[s].t, acc_t);
       }
+      const bool clump = bclump[b] != 0;
+      if (!clump) {
+        close_lone(b, first, g, kick_h, vmax2, bad_here);
+        continue;
+      }
       // A frozen sphere keeps the forces of its last free step (its first half-kick when thawed).
       if (bfrozen[b]) {
         for (int s = first; s < last; ++s) jsum[s] = PairOut{Vec3::Zero(), Vec3::Zero()};
@@ -1289,7 +1322,6 @@ void DemSystem::compute_forces(double kick_h) {
       // Where no load was ever set, the weight alone (m g rounded, as m g + 0 gives).
       Vec3 fb = any_ext ? Vec3(bmass[b] * g + bfext[b]) : bweight[b];
       Vec3 tb = any_ext ? btext[b] : Vec3::Zero();
-      const bool clump = bclump[b] != 0;
       for (int s = first; s < last; ++s) {  // its own pairs, walls and meshes, then the shares
         Vec3 f, t;
         packed::store(f, packed::load(sf[s]) + packed::load(jsum[s].f));
@@ -1298,28 +1330,14 @@ void DemSystem::compute_forces(double kick_h) {
         sf[s] = f;
         st[s] = t;
         fb += f;
-        tb += clump ? Vec3((s_x_[s] - b_x_[b]).cross(f) + t) : t;
+        tb += Vec3((s_x_[s] - b_x_[b]).cross(f) + t);
       }
       bf[b] = fb;
       bt[b] = tb;
-      if (!(kick_h > 0.0)) continue;
-      if (clump) {
-        kick_body(b, kick_h, vmax2, bad_here);
-        continue;
-      }
-      // kick_body of a lone sphere, written out (the same operations in the same order; the
-      // opening kick in kick_and_drift is its twin). One helper for both, measured 2026-12-24,
-      // made the dense bed's step about 3 % slower: the copies are kept.
-      const Vec3 v = sv[first] + (kick_h * binv_mass[b]) * fb;
-      const Vec3 l = bl[b] + kick_h * tb;
-      const Vec3 w = binv_i0[b] * l;
-      bl[b] = l;
-      sv[first] = v;
-      sw[first] = w;
-      if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
+      if (kick_h > 0.0) kick_body(b, kick_h, vmax2, bad_here);
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
-  });
+  }, &gather_clock_);
   if (kick_h > 0.0) lone_stale_ = true;
   if (bad.load()) check_state();
 }
@@ -1373,7 +1391,7 @@ void DemSystem::kick(double h) {
   const int nb = body_count();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
   std::atomic<int> bad{0};
-  parallel_bounds(nb, body_bounds_, settings_.threads, [&, h, vmax2](int lo_, int hi_) {
+  parallel_bounds(nb, motion_bounds_, settings_.threads, [&, h, vmax2](int lo_, int hi_) {
     int bad_here = 0;
     for (int b = lo_; b < hi_; ++b)
       if (!b_frozen_[b]) kick_body(b, h, vmax2, bad_here);
@@ -1453,7 +1471,7 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
 #endif
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
-  });
+  }, &motion_clock_);
   lone_stale_ = true;  // lone spheres' motion is in the sphere arrays only
   if (bad.load()) check_state();
 }
@@ -1478,7 +1496,7 @@ void DemSystem::check_state() {
 void DemSystem::drift(double h) {
   sync_lone_bodies();
   const int nb = body_count();
-  parallel_bounds(nb, body_bounds_, settings_.threads, [&, h](int lo_, int hi_) {
+  parallel_bounds(nb, motion_bounds_, settings_.threads, [&, h](int lo_, int hi_) {
     for (int b = lo_; b < hi_; ++b)
       if (!b_frozen_[b]) drift_body(b, h);
   });

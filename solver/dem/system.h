@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "solver/dem/chunk_clock.h"
 #include "solver/dem/clump.h"
 #include "solver/dem/contact_law.h"
 #include "solver/dem/contact_law_packed.h"
@@ -477,7 +478,93 @@ class DemSystem {
       packed::store(sum.t, packed::load(sum.t) + t_j);
     }
   }
-  void mark_deferred();  // s_defer_ for the pass's chunks (sphere_bounds_)
+  void mark_deferred();  // s_defer_ for the pass's chunks (sphere_bounds_), then s_early_ and late_
+  void mark_deferred_spheres();
+  // Lone spheres that close their step (body force, closing kick) in the pass over the pairs, as
+  // soon as their last share is in; the other bodies (clumps, deferred spheres) in late_, closed
+  // in the pass after it.
+  std::vector<std::uint8_t> s_early_;
+  std::vector<int> late_;
+  // close_lone for the early spheres of ib..ie, over local pointers.
+  void close_lone_block(int ib, int ie, const std::uint8_t* early, const int* sbody, const Vec3& g,
+                        double kick_h, double vmax2, int& bad) {
+    PairOut* const __restrict__ jsum = j_sum_.data();
+    const std::uint8_t* const __restrict__ bfrozen = b_frozen_.data();
+    const double* const __restrict__ bmass = b_mass_.data();
+    const Vec3* const __restrict__ bfext = b_fext_.data();
+    const Vec3* const __restrict__ btext = b_text_.data();
+    const Vec3* const __restrict__ bweight = b_weight_.data();
+    Vec3* const __restrict__ sf = s_f_.data();
+    Vec3* const __restrict__ st = s_t_.data();
+    Vec3* const __restrict__ bf = b_f_.data();
+    Vec3* const __restrict__ bt = b_t_.data();
+    Vec3* const __restrict__ sv = s_v_.data();
+    Vec3* const __restrict__ sw = s_w_.data();
+    Vec3* const __restrict__ bl = b_l_.data();
+    const double* const __restrict__ binv_mass = b_inv_mass_.data();
+    const double* const __restrict__ binv_i0 = b_inv_i0_.data();
+    const bool any_ext = any_external_, kick = kick_h > 0.0;
+    for (int s = ib; s < ie; ++s) {
+      if (!early[s]) continue;
+      const int b = sbody[s];
+      PairOut& js = jsum[s];
+      if (bfrozen[b]) {
+        js = PairOut{Vec3::Zero(), Vec3::Zero()};
+        continue;
+      }
+      Vec3 fb = any_ext ? Vec3(bmass[b] * g + bfext[b]) : bweight[b];
+      Vec3 tb = any_ext ? btext[b] : Vec3::Zero();
+      Vec3 f, t;
+      packed::store(f, packed::load(sf[s]) + packed::load(js.f));
+      packed::store(t, packed::load(st[s]) + packed::load(js.t));
+      js = PairOut{Vec3::Zero(), Vec3::Zero()};
+      sf[s] = f;
+      st[s] = t;
+      fb += f;
+      tb += t;
+      bf[b] = fb;
+      bt[b] = tb;
+      if (!kick) continue;
+      const Vec3 v = sv[s] + (kick_h * binv_mass[b]) * fb;
+      const Vec3 l = bl[b] + kick_h * tb;
+      const Vec3 w = binv_i0[b] * l;
+      bl[b] = l;
+      sv[s] = v;
+      sw[s] = w;
+      if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad = 1;
+    }
+  }
+  // A lone sphere's body force (its weight, or weight and load, plus the sphere's own force and
+  // its shares as j) and the closing half kick.
+  [[gnu::always_inline]] void close_lone(int b, int s, const Vec3& g, double kick_h, double vmax2, int& bad) {
+    PairOut& js = j_sum_[s];
+    if (b_frozen_[b]) {  // it keeps the forces of its last free step (its first half-kick when thawed)
+      js = PairOut{Vec3::Zero(), Vec3::Zero()};
+      return;
+    }
+    // Where no load was ever set, the weight alone (m g rounded, as m g + 0 gives).
+    Vec3 fb = any_external_ ? Vec3(b_mass_[b] * g + b_fext_[b]) : b_weight_[b];
+    Vec3 tb = any_external_ ? b_text_[b] : Vec3::Zero();
+    Vec3 f, t;
+    packed::store(f, packed::load(s_f_[s]) + packed::load(js.f));
+    packed::store(t, packed::load(s_t_[s]) + packed::load(js.t));
+    js = PairOut{Vec3::Zero(), Vec3::Zero()};
+    s_f_[s] = f;
+    s_t_[s] = t;
+    fb += f;
+    tb += t;
+    b_f_[b] = fb;
+    b_t_[b] = tb;
+    if (!(kick_h > 0.0)) return;
+    // kick_body of a lone sphere, written out (the opening kick in kick_and_drift is its twin).
+    const Vec3 v = s_v_[s] + (kick_h * b_inv_mass_[b]) * fb;
+    const Vec3 l = b_l_[b] + kick_h * tb;
+    const Vec3 w = b_inv_i0_[b] * l;
+    b_l_[b] = l;
+    s_v_[s] = v;
+    s_w_[s] = w;
+    if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad = 1;
+  }
   // Derived from the lists above (not in checkpoints): the sphere i of each pair, so that the
   // force loop runs over pairs without a loop per sphere (whose varying length the processor
   // mispredicts).
@@ -529,6 +616,9 @@ class DemSystem {
   // layers holds them at the low indices, so an even split leaves one thread idle. Recomputed
   // at every rebuild and when a body freezes or thaws; they never change a result.
   std::vector<int> sphere_bounds_, body_bounds_, motion_bounds_;
+  // Their passes timed: the next split gives a chunk that ran slower per unit of work less of it
+  // (a core slowed by another load, or work the estimates miss).
+  ChunkClock pair_clock_, gather_clock_, motion_clock_;
   bool bounds_stale_ = true;
   bool any_frozen_ = true;  // some sphere is frozen (refreshed with the bounds)
   void balance_threads();
