@@ -2,6 +2,7 @@ include(GoogleTest)
 add_executable(bedtwin_tests
   dem/test_contact_law.cpp
   dem/test_system.cpp
+  dem/test_parallel.cpp
   dem/test_scene.cpp
   dem/test_verification.cpp
   dem/test_impact_reference.cpp

@@ -75,8 +75,8 @@ inline std::vector<int> balanced_bounds(const std::vector<std::int64_t>& weight,
 }
 
 // The clock's shares after the chunks it timed: each chunk's rate (work per second) measured,
-// the shares moved halfway to those rates, kept within a factor two of equal (a thread held up
-// once does not empty its chunk). Fewer than a millisecond timed changes nothing. The clock is
+// the shares moved halfway to those rates, none below half of equal (a thread held up once
+// does not empty its chunk). Fewer than a millisecond timed changes nothing. The clock is
 // then cleared for the next split.
 inline void retune_shares(ChunkClock& c, int threads) {
   const auto nt = static_cast<std::size_t>(std::max(threads, 1));
@@ -91,13 +91,13 @@ inline void retune_shares(ChunkClock& c, int threads) {
     std::vector<double> rate(nt);
     double sum = 0.0;
     for (std::size_t k = 0; k < nt; ++k) sum += rate[k] = c.work[k] / c.busy[k].s;
-    double norm = 0.0;
+    const double floor = 0.5 / static_cast<double>(nt);
+    double above = 0.0;  // the shares above the floor, scaled below so that all sum to one
     for (std::size_t k = 0; k < nt; ++k) {
-      const double equal = 1.0 / static_cast<double>(nt);
-      c.share[k] = std::clamp(0.5 * c.share[k] + 0.5 * rate[k] / sum, 0.5 * equal, 2.0 * equal);
-      norm += c.share[k];
+      c.share[k] = std::max(0.5 * c.share[k] + 0.5 * rate[k] / sum, floor);
+      above += c.share[k] - floor;
     }
-    for (double& s : c.share) s /= norm;
+    for (double& s : c.share) s = floor + (s - floor) * (1.0 - static_cast<double>(nt) * floor) / above;
   }
   c.busy.assign(nt, {});
   c.work.assign(nt, 0.0);
