@@ -72,6 +72,9 @@ inline Rows8 fma8(__m512d a, const Rows8& b, const Rows8& c) { return fma8(Rows8
 inline Rows8 mul8(const Rows8& a, const Rows8& b) {
   return {_mm512_mul_round_pd(a.a, b.a, kCur), _mm512_mul_round_pd(a.b, b.b, kCur), _mm512_mul_round_pd(a.c, b.c, kCur)};
 }
+inline Rows8 sub8(const Rows8& a, const Rows8& b) {
+  return {_mm512_sub_round_pd(a.a, b.a, kCur), _mm512_sub_round_pd(a.b, b.b, kCur), _mm512_sub_round_pd(a.c, b.c, kCur)};
+}
 // |v|² of each record as the scalar passes round it: fma(z, z, x² + y²).
 inline __m512d norm2_8(const Rows8& r) {
   const Rows8 q = mul8(r, r);
@@ -489,12 +492,13 @@ bool DemSystem::needs_rebuild() const {
   const double lim2 = 0.25 * skin_ * skin_;
   const int n = sphere_count();
   // Flags set by any thread (relaxed stores; no OpenMP reduction outside parallel_range).
-  std::atomic<int> flag{0};
-  parallel_range(n, settings_.threads, [&, lim2](int lo_, int hi_) {
-    int moved = 0;  // a plain local per chunk: the loop vectorises
-    for (int s = lo_; s < hi_; ++s) moved |= (s_x_[s] - s_xref_[s]).squaredNorm() > lim2;
-    if (moved) flag.store(1, std::memory_order_relaxed);
-  });
+  std::atomic<int> flag{drift_moved_ > 0 ? 1 : 0};
+  if (drift_moved_ < 0)  // (the drift tested the spheres it moved: they are the only ones that move)
+    parallel_range(n, settings_.threads, [&, lim2](int lo_, int hi_) {
+      int moved = 0;  // a plain local per chunk: the loop vectorises
+      for (int s = lo_; s < hi_; ++s) moved |= (s_x_[s] - s_xref_[s]).squaredNorm() > lim2;
+      if (moved) flag.store(1, std::memory_order_relaxed);
+    });
   if (flag.load() != 0 || plane_drift() > 0.5 * skin_) return true;
   for (int m = 0; m < mesh_count(); ++m)
     for (std::size_t v = 0; v < meshes_[m].vertices.size(); ++v)
@@ -686,7 +690,8 @@ void DemSystem::rebuild_neighbours() {
     new_roll.resize(new_j.size());
     new_f.resize(new_j.size());
     const bool old_f = pair_f_.size() == pair_j_.size();
-    parallel_range(n, nt, [&](int lo_, int hi_) {
+    // On the pair pass's chunks (the old lists of each lie in its thread's cache).
+    parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {
       for (int i = lo_; i < hi_; ++i) {
         std::sort(new_j.begin() + new_first[i], new_j.begin() + new_first[i + 1]);
         // Carry contact history and the last force over from the previous list (both sorted
@@ -709,25 +714,31 @@ void DemSystem::rebuild_neighbours() {
       }
     });
   }
-  // Wall candidates.
+  // Wall candidates: counted, laid out, then listed with the history carried over.
   std::vector<int> new_wfirst(n + 1, 0);
-  std::vector<PairHistory> new_walls;
   const int nw = static_cast<int>(planes_.size());
-  for (int i = 0; i < n; ++i) {
-    for (int w = 0; w < nw; ++w) {
-      const double d = (s_x_[i] - planes_[w].point).dot(planes_[w].normal);
-      if (d < s_r_[i] + skin_) new_walls.push_back(PairHistory{w, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0});
-    }
-    new_wfirst[i + 1] = static_cast<int>(new_walls.size());
-    if (static_cast<std::size_t>(i) + 1 < wall_first_.size()) {
-      int o = wall_first_[i];
-      const int oe = wall_first_[i + 1];
-      for (int p = new_wfirst[i]; p < new_wfirst[i + 1] && o < oe; ++p) {
-        while (o < oe && walls_[o].j < new_walls[p].j) ++o;
-        if (o < oe && walls_[o].j == new_walls[p].j) new_walls[p] = walls_[o];
+  auto near_wall = [&](int i, int w) { return (s_x_[i] - planes_[w].point).dot(planes_[w].normal) < s_r_[i] + skin_; };
+  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {
+    for (int i = lo_; i < hi_; ++i)
+      for (int w = 0; w < nw; ++w) new_wfirst[i + 1] += near_wall(i, w) ? 1 : 0;
+  });
+  for (int i = 0; i < n; ++i) new_wfirst[i + 1] += new_wfirst[i];
+  std::vector<PairHistory> new_walls(static_cast<std::size_t>(new_wfirst[n]));
+  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {
+    for (int i = lo_; i < hi_; ++i) {
+      int p = new_wfirst[i];
+      for (int w = 0; w < nw; ++w)
+        if (near_wall(i, w)) new_walls[static_cast<std::size_t>(p++)] = PairHistory{w, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
+      if (static_cast<std::size_t>(i) + 1 < wall_first_.size()) {
+        int o = wall_first_[i];
+        const int oe = wall_first_[i + 1];
+        for (p = new_wfirst[i]; p < new_wfirst[i + 1] && o < oe; ++p) {
+          while (o < oe && walls_[o].j < new_walls[p].j) ++o;
+          if (o < oe && walls_[o].j == new_walls[p].j) new_walls[p] = walls_[o];
+        }
       }
     }
-  }
+  });
   pair_first_ = std::move(new_first);
   std::swap(pair_j_, new_j);
   std::swap(pair_tan_, new_tan);
@@ -739,7 +750,7 @@ void DemSystem::rebuild_neighbours() {
   spare_f_ = std::move(new_f);
   pair_active_.resize(pair_j_.size());
   pair_const_.resize(pair_j_.size());
-  parallel_range(n, nt, [&](int lo_, int hi_) {  // each sphere's own pairs
+  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {  // each sphere's own pairs
     for (int i = lo_; i < hi_; ++i)
       for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
         const int j = pair_j_[p];
@@ -754,10 +765,13 @@ void DemSystem::rebuild_neighbours() {
   wall_out_.assign(walls_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
   wall_active_.resize(walls_.size());
   wall_const_.resize(walls_.size());
-  for (int i = 0; i < n; ++i)
-    for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p)
-      wall_const_[p] = make_const(s_r_[i], s_mass_[i], materials_.law(s_mat_[i], planes_[walls_[p].j].material));
-  for (std::size_t p = 0; p < walls_.size(); ++p) wall_active_[p] = walls_[p].st != 0.0 ? 1 : 0;
+  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {
+    for (int i = lo_; i < hi_; ++i)
+      for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
+        wall_const_[p] = make_const(s_r_[i], s_mass_[i], materials_.law(s_mat_[i], planes_[walls_[p].j].material));
+        wall_active_[p] = walls_[p].st != 0.0 ? 1 : 0;
+      }
+  });
   // Incidence of each sphere as the second member of a pair, in increasing pair order.
   second_first_.assign(n + 1, 0);
   for (const int j : pair_j_) ++second_first_[j + 1];
@@ -771,7 +785,8 @@ void DemSystem::rebuild_neighbours() {
   }
   index_owners();
   find_mesh_candidates();
-  s_xref_ = s_x_;
+  s_xref_.resize(s_x_.size());
+  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) { std::copy(s_x_.begin() + lo_, s_x_.begin() + hi_, s_xref_.begin() + lo_); });
   plane_ref_.clear();
   for (const Plane& pl : planes_) plane_ref_.push_back(pl.point);
   bounds_stale_ = true;
@@ -780,8 +795,10 @@ void DemSystem::rebuild_neighbours() {
 void DemSystem::index_owners() {
   const int n = static_cast<int>(pair_first_.size()) - 1;
   pair_i_.resize(pair_j_.size());
-  for (int i = 0; i < n; ++i)
-    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) pair_i_[p] = i;
+  parallel_bounds(n, sphere_bounds_, settings_.threads, [&](int lo_, int hi_) {
+    for (int i = lo_; i < hi_; ++i)
+      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) pair_i_[p] = i;
+  });
   sphere_material_ = s_mat_.empty() ? -1 : s_mat_[0];
   for (const int m : s_mat_)
     if (m != sphere_material_) sphere_material_ = -1;
@@ -1126,7 +1143,6 @@ void DemSystem::compute_forces(double kick_h) {
     const PairLaw* const one_cdt_law =
         one_law && one_law->rolling == RollingModel::kConstantTorque ? one_law : nullptr;
     const std::uint8_t* const searly = s_early_.data();
-    const int* const sbody = s_body_.data();
     int deep_here = 0, bad_here = 0;
     // Scratch kept by each thread from step to step (a block lists a few hundred pairs).
     thread_local std::vector<Touch> touch;
@@ -1252,7 +1268,7 @@ void DemSystem::compute_forces(double kick_h) {
       // The block's lone spheres whose shares are all in (every pair of theirs met in this
       // chunk, the last in this block) close their step here, while their lines are at hand: no
       // pair the pass meets later reads them (a pair's first sphere is the lower one).
-      close_lone_block(ib, ie, searly, sbody, g, kick_h, vmax2, bad_here);
+      close_lone(ib, ie, searly, g, kick_h, vmax2, bad_here);
     }
     if (deep_here) too_deep.store(1, std::memory_order_relaxed);
     if (bad_here) bad.store(1, std::memory_order_relaxed);
@@ -1311,7 +1327,7 @@ void DemSystem::compute_forces(double kick_h) {
       }
       const bool clump = bclump[b] != 0;
       if (!clump) {
-        close_lone(b, first, g, kick_h, vmax2, bad_here);
+        close_lone(first, first + 1, nullptr, g, kick_h, vmax2, bad_here);
         continue;
       }
       // A frozen sphere keeps the forces of its last free step (its first half-kick when thawed).
@@ -1404,8 +1420,9 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
   refresh_body_consts();
   const int nb = body_count();
   const double vmax2 = settings_.max_velocity * settings_.max_velocity;
-  std::atomic<int> bad{0};
-  parallel_bounds(nb, motion_bounds_, settings_.threads, [&, h_kick, h_drift, vmax2](int lo_, int hi_) {
+  const double lim2 = 0.25 * skin_ * skin_;  // needs_rebuild's test, on the spheres moved
+  std::atomic<int> bad{0}, moved{0};
+  parallel_bounds(nb, motion_bounds_, settings_.threads, [&, h_kick, h_drift, vmax2, lim2](int lo_, int hi_) {
     // A lone sphere's kick and drift written out over local pointers (kick_body and drift_body
     // with the same operations in the same order; clumps take them as they are).
     const std::uint8_t* const bfrozen = b_frozen_.data();
@@ -1420,12 +1437,14 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
     Vec3* const sv = s_v_.data();
     Vec3* const sw = s_w_.data();
     Vec3* const swu = s_wu_.data();
-    int bad_here = 0;
+    const Vec3* const sxref = s_xref_.data();
+    int bad_here = 0, moved_here = 0;
     for (int b = lo_; b < hi_; ++b) {
       if (bfrozen[b]) continue;
       if (bclump[b]) {
         kick_body(b, h_kick, vmax2, bad_here);
         drift_body(b, h_drift);
+        for (int s = bfirst[b]; s < bfirst[b] + b_nsph_[b]; ++s) moved_here |= (sx[s] - sxref[s]).squaredNorm() > lim2;
         continue;
       }
 #if defined(__AVX512F__) && defined(__AVX512DQ__)
@@ -1453,6 +1472,7 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
         store8(swu + s, wu, m);
         const __mmask8 slow = ~_mm512_cmp_pd_mask(norm2_8(v), _mm512_set1_pd(vmax2), _CMP_LE_OQ) & in;
         if (slow || any_not_finite(w)) bad_here = 1;
+        if (_mm512_cmp_pd_mask(norm2_8(sub8(x, load8(sxref + s, m))), _mm512_set1_pd(lim2), _CMP_GT_OQ) & in) moved_here = 1;
         b += m - 1;
       }
 #else
@@ -1468,10 +1488,13 @@ void DemSystem::kick_and_drift(double h_kick, double h_drift) {
       const double w2 = w.squaredNorm();
       swu[s] = w2 > 0.0 ? Vec3(w / std::sqrt(w2)) : Vec3::Zero();
       if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad_here = 1;
+      moved_here |= (x - sxref[s]).squaredNorm() > lim2;
 #endif
     }
     if (bad_here) bad.store(1, std::memory_order_relaxed);
+    if (moved_here) moved.store(1, std::memory_order_relaxed);
   }, &motion_clock_);
+  drift_moved_ = moved.load();
   lone_stale_ = true;  // lone spheres' motion is in the sphere arrays only
   if (bad.load()) check_state();
 }
@@ -1525,7 +1548,9 @@ void DemSystem::step() {
       place_spinning_mesh(m, static_cast<double>(step_ + 1) * dt);
     else if (mesh_velocity_[m].squaredNorm() > 0.0)
       for (Vec3& v : meshes_[m].vertices) v += dt * mesh_velocity_[m];
-  if (needs_rebuild()) {
+  const bool rebuild = needs_rebuild();
+  drift_moved_ = -1;
+  if (rebuild) {
     if (settings_.sort_every_rebuilds > 0 && (rebuilds_ + 1) % settings_.sort_every_rebuilds == 0)
       sort_spatially();  // ends with a rebuild
     else

@@ -485,9 +485,11 @@ class DemSystem {
   // in the pass after it.
   std::vector<std::uint8_t> s_early_;
   std::vector<int> late_;
-  // close_lone for the early spheres of ib..ie, over local pointers.
-  void close_lone_block(int ib, int ie, const std::uint8_t* early, const int* sbody, const Vec3& g,
-                        double kick_h, double vmax2, int& bad) {
+  // The lone spheres ib..ie (those marked in `early`, or all where it is null) close their step:
+  // each body's force (its weight, or weight and load, plus the sphere's own force and its shares
+  // as j) and the closing half kick.
+  void close_lone(int ib, int ie, const std::uint8_t* early, const Vec3& g, double kick_h, double vmax2, int& bad) {
+    const int* const __restrict__ sbody = s_body_.data();
     PairOut* const __restrict__ jsum = j_sum_.data();
     const std::uint8_t* const __restrict__ bfrozen = b_frozen_.data();
     const double* const __restrict__ bmass = b_mass_.data();
@@ -505,13 +507,14 @@ class DemSystem {
     const double* const __restrict__ binv_i0 = b_inv_i0_.data();
     const bool any_ext = any_external_, kick = kick_h > 0.0;
     for (int s = ib; s < ie; ++s) {
-      if (!early[s]) continue;
+      if (early && !early[s]) continue;
       const int b = sbody[s];
       PairOut& js = jsum[s];
-      if (bfrozen[b]) {
+      if (bfrozen[b]) {  // it keeps the forces of its last free step (its first half-kick when thawed)
         js = PairOut{Vec3::Zero(), Vec3::Zero()};
         continue;
       }
+      // Where no load was ever set, the weight alone (m g rounded, as m g + 0 gives).
       Vec3 fb = any_ext ? Vec3(bmass[b] * g + bfext[b]) : bweight[b];
       Vec3 tb = any_ext ? btext[b] : Vec3::Zero();
       Vec3 f, t;
@@ -525,6 +528,7 @@ class DemSystem {
       bf[b] = fb;
       bt[b] = tb;
       if (!kick) continue;
+      // kick_body of a lone sphere, written out (the opening kick in kick_and_drift is its twin).
       const Vec3 v = sv[s] + (kick_h * binv_mass[b]) * fb;
       const Vec3 l = bl[b] + kick_h * tb;
       const Vec3 w = binv_i0[b] * l;
@@ -533,37 +537,6 @@ class DemSystem {
       sw[s] = w;
       if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad = 1;
     }
-  }
-  // A lone sphere's body force (its weight, or weight and load, plus the sphere's own force and
-  // its shares as j) and the closing half kick.
-  [[gnu::always_inline]] void close_lone(int b, int s, const Vec3& g, double kick_h, double vmax2, int& bad) {
-    PairOut& js = j_sum_[s];
-    if (b_frozen_[b]) {  // it keeps the forces of its last free step (its first half-kick when thawed)
-      js = PairOut{Vec3::Zero(), Vec3::Zero()};
-      return;
-    }
-    // Where no load was ever set, the weight alone (m g rounded, as m g + 0 gives).
-    Vec3 fb = any_external_ ? Vec3(b_mass_[b] * g + b_fext_[b]) : b_weight_[b];
-    Vec3 tb = any_external_ ? b_text_[b] : Vec3::Zero();
-    Vec3 f, t;
-    packed::store(f, packed::load(s_f_[s]) + packed::load(js.f));
-    packed::store(t, packed::load(s_t_[s]) + packed::load(js.t));
-    js = PairOut{Vec3::Zero(), Vec3::Zero()};
-    s_f_[s] = f;
-    s_t_[s] = t;
-    fb += f;
-    tb += t;
-    b_f_[b] = fb;
-    b_t_[b] = tb;
-    if (!(kick_h > 0.0)) return;
-    // kick_body of a lone sphere, written out (the opening kick in kick_and_drift is its twin).
-    const Vec3 v = s_v_[s] + (kick_h * b_inv_mass_[b]) * fb;
-    const Vec3 l = b_l_[b] + kick_h * tb;
-    const Vec3 w = b_inv_i0_[b] * l;
-    b_l_[b] = l;
-    s_v_[s] = v;
-    s_w_[s] = w;
-    if (!(v.squaredNorm() <= vmax2) || !w.allFinite()) bad = 1;
   }
   // Derived from the lists above (not in checkpoints): the sphere i of each pair, so that the
   // force loop runs over pairs without a loop per sphere (whose varying length the processor
@@ -620,6 +593,9 @@ class DemSystem {
   // (a core slowed by another load, or work the estimates miss).
   ChunkClock pair_clock_, gather_clock_, motion_clock_;
   bool bounds_stale_ = true;
+  // Whether the step's drift moved a sphere more than half the skin from where the lists were
+  // built (needs_rebuild's test, made as it moved them); −1: not tested, needs_rebuild tests all.
+  int drift_moved_ = -1;
   bool any_frozen_ = true;  // some sphere is frozen (refreshed with the bounds)
   void balance_threads();
   void update_unit_omega(int s) {
