@@ -32,6 +32,25 @@ inline void parallel_range(int n, int threads, F&& f) {
 // entries ending at n), so chunks of unequal length can carry equal work. Boundaries that do not
 // fit (another thread count or length) fall back to the even split. A team smaller than asked
 // for takes the chunks round-robin. Results never depend on the split, as above.
+// parallel_chunks: the same with each chunk's number given, f(k, lo, hi) for k < threads, and
+// the even split where the boundaries do not fit; every chunk is called, empty ones too (a pass
+// that keeps something per chunk finds it set up).
+template <class F>
+inline void parallel_chunks(int n, const std::vector<int>& bounds, int threads, F&& f) {
+  const int nk = std::max(threads, 1);
+  const bool fit = static_cast<int>(bounds.size()) == nk + 1 && bounds.front() == 0 && bounds.back() == n;
+  auto lo = [&](int k) { return fit ? bounds[static_cast<std::size_t>(k)] : static_cast<int>(static_cast<long long>(n) * k / nk); };
+  if (nk == 1 || n <= 1) {
+    for (int k = 0; k < nk; ++k) f(k, lo(k), lo(k + 1));
+    return;
+  }
+#pragma omp parallel num_threads(nk)
+  {
+    const int t = omp_get_thread_num(), nt = omp_get_num_threads();
+    for (int k = t; k < nk; k += nt) f(k, lo(k), lo(k + 1));
+  }
+}
+
 // With a clock whose chunk count matches, each chunk's time is added to it.
 template <class F>
 inline void parallel_bounds(int n, const std::vector<int>& bounds, int threads, F&& f, ChunkClock* clock = nullptr) {

@@ -81,9 +81,21 @@ void DemSystem::sort_spatially() {
     for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p)
       if (wall_active_[p]) we.push_back({new_sphere[i], walls_[p]});
   }
-  auto by_pair = [](const Entry& x, const Entry& y) { return x.i != y.i ? x.i < y.i : x.h.j < y.h.j; };
-  std::sort(pe.begin(), pe.end(), by_pair);
-  std::sort(we.begin(), we.end(), by_pair);
+  // In (i, j) order: bucketed by i, then each sphere's few by j (a pair is listed once, so the
+  // order is the one a full sort gives).
+  auto by_pair = [&](std::vector<Entry>& e) {
+    std::vector<int> at(static_cast<std::size_t>(ns) + 1, 0);
+    for (const Entry& x : e) ++at[static_cast<std::size_t>(x.i) + 1];
+    for (int i = 0; i < ns; ++i) at[i + 1] += at[i];
+    std::vector<Entry> out(e.size());
+    std::vector<int> fill(at.begin(), at.end() - 1);
+    for (const Entry& x : e) out[static_cast<std::size_t>(fill[x.i]++)] = x;
+    for (int i = 0; i < ns; ++i)
+      std::sort(out.begin() + at[i], out.begin() + at[i + 1], [](const Entry& x, const Entry& y) { return x.h.j < y.h.j; });
+    e = std::move(out);
+  };
+  by_pair(pe);
+  by_pair(we);
   auto to_csr = [&](const std::vector<Entry>& e, std::vector<int>& first, std::vector<PairHistory>& list) {
     first.assign(ns + 1, 0);
     list.clear();

@@ -524,6 +524,16 @@ void DemSystem::rebuild_neighbours() {
   std::vector<PairTangential> new_tan = std::move(spare_tan_);
   std::vector<PairRolling> new_roll = std::move(spare_roll_);
   std::vector<Vec3> new_f = std::move(spare_f_);
+  // Each chunk of spheres (the pair pass's chunks: each thread finds the old lists of its own in
+  // its cache) collects its candidates in sphere order (`used` of `j` filled).
+  struct alignas(64) Chunk {  // a cache line each: the threads write their own
+    std::vector<int> j;
+    std::size_t used = 0;
+  };
+  std::vector<Chunk> chunks(static_cast<std::size_t>(std::max(1, nt)));
+  std::vector<int> new_wfirst(n + 1, 0);
+  const int nw = static_cast<int>(planes_.size());
+  auto near_wall = [&](int i, int w) { return (s_x_[i] - planes_[w].point).dot(planes_[w].normal) < s_r_[i] + skin_; };
   if (n > 0) {
     Vec3 lo = s_x_[0], hi = s_x_[0];
     double rmax = 0.0;
@@ -593,12 +603,6 @@ void DemSystem::rebuild_neighbours() {
       cell_body[k] = s_body_[s];
     }
 
-    // Each chunk of spheres collects its candidates in sphere order (`used` of `j` filled).
-    struct alignas(64) Chunk {  // a cache line each: the threads write their own
-      int lo = 0, hi = 0;
-      std::vector<int> j;
-      std::size_t used = 0;
-    };
     auto visit = [&](int i, Chunk& ch) {
       int cx, cy, cz;
       cell_coord(s_x_[i], cx, cy, cz);
@@ -669,75 +673,82 @@ void DemSystem::rebuild_neighbours() {
             }
           }
     };
-    // One visit of the cells; the chunks' lists are then laid out one after the other (the list
-    // does not depend on the split).
-    std::vector<Chunk> chunks(static_cast<std::size_t>(std::max(1, nt)));
-    parallel_range(n, nt, [&](int lo_, int hi_) {
-      Chunk& ch = chunks[static_cast<std::size_t>(omp_get_thread_num())];
-      ch.lo = lo_, ch.hi = hi_;
+    // One visit of the cells, the planes near each sphere counted alongside.
+    parallel_chunks(n, sphere_bounds_, nt, [&](int k, int lo_, int hi_) {
+      Chunk& ch = chunks[static_cast<std::size_t>(k)];
       for (int i = lo_; i < hi_; ++i) {
         const std::size_t before = ch.used;
         visit(i, ch);
         new_first[i + 1] = static_cast<int>(ch.used - before);
-      }
-      ch.j.resize(ch.used);
-    });
-    for (int i = 0; i < n; ++i) new_first[i + 1] += new_first[i];
-    new_j.resize(static_cast<std::size_t>(new_first[n]));
-    for (const Chunk& ch : chunks)
-      std::copy(ch.j.begin(), ch.j.end(), new_j.begin() + new_first[ch.lo]);
-    new_tan.resize(new_j.size());  // (every entry is written below)
-    new_roll.resize(new_j.size());
-    new_f.resize(new_j.size());
-    const bool old_f = pair_f_.size() == pair_j_.size();
-    // On the pair pass's chunks (the old lists of each lie in its thread's cache).
-    parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {
-      for (int i = lo_; i < hi_; ++i) {
-        std::sort(new_j.begin() + new_first[i], new_j.begin() + new_first[i + 1]);
-        // Carry contact history and the last force over from the previous list (both sorted
-        // by j); new pairs, and spheres added since, have none.
-        const bool had = static_cast<std::size_t>(i) + 1 < pair_first_.size();
-        int o = had ? pair_first_[i] : 0;
-        const int oe = had ? pair_first_[i + 1] : 0;
-        for (int p = new_first[i]; p < new_first[i + 1]; ++p) {
-          while (o < oe && pair_j_[o] < new_j[p]) ++o;
-          if (o < oe && pair_j_[o] == new_j[p]) {
-            new_tan[p] = pair_tan_[o];
-            new_roll[p] = pair_roll_[o];
-            new_f[p] = old_f ? pair_f_[o] : Vec3::Zero();
-          } else {
-            new_tan[p] = PairTangential{};
-            new_roll[p] = PairRolling{};
-            new_f[p] = Vec3::Zero();
-          }
-        }
+        for (int w = 0; w < nw; ++w) new_wfirst[i + 1] += near_wall(i, w) ? 1 : 0;
       }
     });
   }
-  // Wall candidates: counted, laid out, then listed with the history carried over.
-  std::vector<int> new_wfirst(n + 1, 0);
-  const int nw = static_cast<int>(planes_.size());
-  auto near_wall = [&](int i, int w) { return (s_x_[i] - planes_[w].point).dot(planes_[w].normal) < s_r_[i] + skin_; };
-  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {
-    for (int i = lo_; i < hi_; ++i)
-      for (int w = 0; w < nw; ++w) new_wfirst[i + 1] += near_wall(i, w) ? 1 : 0;
-  });
-  for (int i = 0; i < n; ++i) new_wfirst[i + 1] += new_wfirst[i];
+  // The chunks' lists laid out one after the other (the list does not depend on the split).
+  for (int i = 0; i < n; ++i) {
+    new_first[i + 1] += new_first[i];
+    new_wfirst[i + 1] += new_wfirst[i];
+  }
+  const auto np = static_cast<std::size_t>(new_first[n]);
+  new_j.resize(np);  // (every entry is written below)
+  new_tan.resize(np);
+  new_roll.resize(np);
+  new_f.resize(np);
   std::vector<PairHistory> new_walls(static_cast<std::size_t>(new_wfirst[n]));
-  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {
+  pair_active_.resize(np);
+  pair_const_.resize(np);
+  pair_i_.resize(np);
+  wall_active_.resize(new_walls.size());
+  wall_const_.resize(new_walls.size());
+  s_xref_.resize(s_x_.size());
+  const bool old_f = pair_f_.size() == pair_j_.size();
+  // Each chunk's part of the lists, on the same chunks: the candidates sorted; the contact
+  // history and last force carried over from the previous lists (both sorted by j; new pairs,
+  // and spheres added since, have none); the pairs' constants and owners; the planes likewise;
+  // and the positions the next rebuild is measured from.
+  parallel_chunks(n, sphere_bounds_, nt, [&](int k, int lo_, int hi_) {
+    const Chunk& ch = chunks[static_cast<std::size_t>(k)];
+    std::copy(ch.j.begin(), ch.j.begin() + static_cast<std::ptrdiff_t>(ch.used), new_j.begin() + new_first[lo_]);
     for (int i = lo_; i < hi_; ++i) {
+      std::sort(new_j.begin() + new_first[i], new_j.begin() + new_first[i + 1]);
+      const bool had = static_cast<std::size_t>(i) + 1 < pair_first_.size();
+      int o = had ? pair_first_[i] : 0;
+      const int oe = had ? pair_first_[i + 1] : 0;
+      for (int p = new_first[i]; p < new_first[i + 1]; ++p) {
+        const int j = new_j[p];
+        while (o < oe && pair_j_[o] < j) ++o;
+        if (o < oe && pair_j_[o] == j) {
+          new_tan[p] = pair_tan_[o];
+          new_roll[p] = pair_roll_[o];
+          new_f[p] = old_f ? pair_f_[o] : Vec3::Zero();
+        } else {
+          new_tan[p] = PairTangential{};
+          new_roll[p] = PairRolling{};
+          new_f[p] = Vec3::Zero();
+        }
+        pair_const_[p] = make_const(s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]),
+                                    s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]),
+                                    materials_.law(s_mat_[i], s_mat_[j]));
+        pair_active_[p] = new_tan[p].st != 0.0 ? 1 : 0;  // carried-over contacts are still open
+        pair_i_[p] = i;
+      }
       int p = new_wfirst[i];
       for (int w = 0; w < nw; ++w)
         if (near_wall(i, w)) new_walls[static_cast<std::size_t>(p++)] = PairHistory{w, Vec3::Zero(), Vec3::Zero(), 0.0, 0.0};
       if (static_cast<std::size_t>(i) + 1 < wall_first_.size()) {
-        int o = wall_first_[i];
-        const int oe = wall_first_[i + 1];
-        for (p = new_wfirst[i]; p < new_wfirst[i + 1] && o < oe; ++p) {
-          while (o < oe && walls_[o].j < new_walls[p].j) ++o;
-          if (o < oe && walls_[o].j == new_walls[p].j) new_walls[p] = walls_[o];
+        o = wall_first_[i];
+        const int we = wall_first_[i + 1];
+        for (p = new_wfirst[i]; p < new_wfirst[i + 1] && o < we; ++p) {
+          while (o < we && walls_[o].j < new_walls[p].j) ++o;
+          if (o < we && walls_[o].j == new_walls[p].j) new_walls[p] = walls_[o];
         }
       }
+      for (p = new_wfirst[i]; p < new_wfirst[i + 1]; ++p) {
+        wall_const_[p] = make_const(s_r_[i], s_mass_[i], materials_.law(s_mat_[i], planes_[new_walls[p].j].material));
+        wall_active_[p] = new_walls[p].st != 0.0 ? 1 : 0;
+      }
     }
+    std::copy(s_x_.begin() + lo_, s_x_.begin() + hi_, s_xref_.begin() + lo_);
   });
   pair_first_ = std::move(new_first);
   std::swap(pair_j_, new_j);
@@ -748,30 +759,9 @@ void DemSystem::rebuild_neighbours() {
   spare_tan_ = std::move(new_tan);
   spare_roll_ = std::move(new_roll);
   spare_f_ = std::move(new_f);
-  pair_active_.resize(pair_j_.size());
-  pair_const_.resize(pair_j_.size());
-  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {  // each sphere's own pairs
-    for (int i = lo_; i < hi_; ++i)
-      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) {
-        const int j = pair_j_[p];
-        pair_const_[p] = make_const(s_r_[i] * s_r_[j] / (s_r_[i] + s_r_[j]),
-                                    s_mass_[i] * s_mass_[j] / (s_mass_[i] + s_mass_[j]),
-                                    materials_.law(s_mat_[i], s_mat_[j]));
-        pair_active_[p] = pair_tan_[p].st != 0.0 ? 1 : 0;  // carried-over contacts are still open
-      }
-  });
   wall_first_ = std::move(new_wfirst);
   walls_ = std::move(new_walls);
   wall_out_.assign(walls_.size(), PairOut{Vec3::Zero(), Vec3::Zero()});
-  wall_active_.resize(walls_.size());
-  wall_const_.resize(walls_.size());
-  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) {
-    for (int i = lo_; i < hi_; ++i)
-      for (int p = wall_first_[i]; p < wall_first_[i + 1]; ++p) {
-        wall_const_[p] = make_const(s_r_[i], s_mass_[i], materials_.law(s_mat_[i], planes_[walls_[p].j].material));
-        wall_active_[p] = walls_[p].st != 0.0 ? 1 : 0;
-      }
-  });
   // Incidence of each sphere as the second member of a pair, in increasing pair order.
   second_first_.assign(n + 1, 0);
   for (const int j : pair_j_) ++second_first_[j + 1];
@@ -783,10 +773,8 @@ void DemSystem::rebuild_neighbours() {
     std::vector<int> at(second_first_.begin(), second_first_.end() - 1);
     for (std::size_t p = 0; p < pair_j_.size(); ++p) pair_slot_[p] = at[pair_j_[p]]++;
   }
-  index_owners();
+  find_sphere_material();
   find_mesh_candidates();
-  s_xref_.resize(s_x_.size());
-  parallel_bounds(n, sphere_bounds_, nt, [&](int lo_, int hi_) { std::copy(s_x_.begin() + lo_, s_x_.begin() + hi_, s_xref_.begin() + lo_); });
   plane_ref_.clear();
   for (const Plane& pl : planes_) plane_ref_.push_back(pl.point);
   bounds_stale_ = true;
@@ -795,10 +783,12 @@ void DemSystem::rebuild_neighbours() {
 void DemSystem::index_owners() {
   const int n = static_cast<int>(pair_first_.size()) - 1;
   pair_i_.resize(pair_j_.size());
-  parallel_bounds(n, sphere_bounds_, settings_.threads, [&](int lo_, int hi_) {
-    for (int i = lo_; i < hi_; ++i)
-      for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) pair_i_[p] = i;
-  });
+  for (int i = 0; i < n; ++i)
+    for (int p = pair_first_[i]; p < pair_first_[i + 1]; ++p) pair_i_[p] = i;
+  find_sphere_material();
+}
+
+void DemSystem::find_sphere_material() {
   sphere_material_ = s_mat_.empty() ? -1 : s_mat_[0];
   for (const int m : s_mat_)
     if (m != sphere_material_) sphere_material_ = -1;

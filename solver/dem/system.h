@@ -543,6 +543,7 @@ class DemSystem {
   // mispredicts).
   std::vector<int> pair_i_;
   void index_owners();
+  void find_sphere_material();  // sphere_material_
   int sphere_material_ = -1;  // the material of every sphere, if they share one (index_owners)
   std::vector<int> wall_first_;
   std::vector<PairHistory> walls_;  // j = wall index
