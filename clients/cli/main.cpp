@@ -285,6 +285,10 @@ int cmd_bench(const bedtwin::dem::BenchOptions& o, bool as_json) {
          {"kinetic_energy_after_settle_J", r.kinetic_energy_J},
          {"bed_height_m", r.bed_height_m},
          {"bed_from_cache", r.bed_from_cache}};
+  if (r.threads > 1) {
+    j["thread_round_trip_before_ns"] = r.round_trip_before_ns;
+    j["thread_round_trip_after_ns"] = r.round_trip_after_ns;
+  }
   if (r.clumps > 0) {
     j["clumps"] = r.clumps;
     j["clump_steps_per_s"] = r.clump_steps_per_s;

@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <cstdio>
@@ -13,6 +14,39 @@
 #include "solver/dem/system.h"
 
 namespace bedtwin::dem {
+
+double thread_round_trip_ns(int rounds) {
+  using clock = std::chrono::steady_clock;
+  alignas(64) std::atomic<int> line{0};  // odd: the first thread's turn is over; even: the second's
+  alignas(64) std::atomic<bool> stop{false};
+  double ns = 0.0;
+#pragma omp parallel num_threads(2)
+  {
+    if (omp_get_num_threads() == 2) {
+      const int t = omp_get_thread_num();
+#pragma omp barrier
+      const auto t0 = clock::now();
+      for (int i = 0; i < rounds; ++i) {
+        if (t == 0) {
+          line.store(2 * i + 1, std::memory_order_release);
+          while (line.load(std::memory_order_acquire) != 2 * i + 2) {
+          }
+          if (i + 1 == rounds || ((i & 63) == 63 && clock::now() - t0 > std::chrono::milliseconds(50))) {
+            ns = std::chrono::duration<double, std::nano>(clock::now() - t0).count() / (i + 1);
+            stop.store(true, std::memory_order_release);
+            break;
+          }
+        } else {
+          while (line.load(std::memory_order_acquire) != 2 * i + 1)
+            if (stop.load(std::memory_order_acquire)) break;
+          if (stop.load(std::memory_order_acquire)) break;
+          line.store(2 * i + 2, std::memory_order_release);
+        }
+      }
+    }
+  }
+  return ns;
+}
 
 namespace {
 
@@ -123,10 +157,12 @@ BenchResult run_bench(const BenchOptions& o) {
   sys.keep_contact_forces(false);  // no contact output: as a run between its snapshots
   r.threads = o.threads;
   sys.step();  // warm the caches with the new thread count
+  if (o.threads > 1) r.round_trip_before_ns = thread_round_trip_ns();
   const std::int64_t rebuilds_before = sys.neighbour_rebuilds();
   const auto t1 = std::chrono::steady_clock::now();
   for (std::int64_t k = 0; k < r.steps; ++k) sys.step();
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  if (o.threads > 1) r.round_trip_after_ns = thread_round_trip_ns();
   r.rebuilds = sys.neighbour_rebuilds() - rebuilds_before;
   r.spheres = sys.sphere_count();
   r.clumps = o.case_name == "clump-bed" ? sys.body_count() : 0;

@@ -28,8 +28,16 @@ struct BenchResult {
   double kinetic_energy_J = 0.0;  // at the end of settling
   double bed_height_m = 0.0;      // highest sphere top after settling
   bool bed_from_cache = false;
+  // Two or more threads: how long a cache line takes to go from the first thread's core to the
+  // second's and back, before and after the timed phase (ns; 0 with one thread). A virtual
+  // machine's two cores may share a cache or not, and the speed-up on two threads follows it.
+  double round_trip_before_ns = 0.0, round_trip_after_ns = 0.0;
 };
 
 BenchResult run_bench(const BenchOptions& opts);
+
+// The round trip above, averaged over up to `rounds` (at most about 50 ms of them: two threads
+// on one core hand the line over once per time slice). 0 where no team of two starts.
+double thread_round_trip_ns(int rounds = 20000);
 
 }  // namespace bedtwin::dem

@@ -4,6 +4,9 @@
 
 #include <cmath>
 
+#include <omp.h>
+
+#include "solver/dem/bench_cases.h"
 #include "solver/dem/generate.h"
 #include "solver/dem/parallel.h"
 #include "solver/dem/system.h"
@@ -75,4 +78,13 @@ TEST(ThreadSplit, RenumberingRunsAlongTheLongestExtent) {
     cells_seen += c1 > c0;
   }
   EXPECT_GE(cells_seen, 15);  // the bed spans about 20 cells along y
+}
+
+// The benchmark's probe of how far apart the two threads' cores are: a cache line handed over
+// and back takes tens to hundreds of nanoseconds between cores, milliseconds on one core.
+TEST(ThreadSplit, RoundTripBetweenTwoThreadsIsMeasured) {
+  if (omp_get_num_procs() < 2) GTEST_SKIP() << "one processor";
+  const double ns = thread_round_trip_ns(2000);
+  EXPECT_GT(ns, 10.0);
+  EXPECT_LT(ns, 5e7);
 }
