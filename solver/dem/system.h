@@ -588,11 +588,13 @@ class DemSystem {
   void refresh_body_consts();
   // Thread chunks of equal work (parallel_bounds): frozen stones are cheap, and a heap rained in
   // layers holds them at the low indices, so an even split leaves one thread idle. Recomputed
-  // at every rebuild and when a body freezes or thaws; they never change a result.
+  // at every rebuild and when a body freezes or thaws; they never change a result. The pair pass
+  // (sphere_bounds_), the bodies closed after it (body_bounds_, over late_), and the opening kick
+  // and drift (motion_bounds_, the pair pass's chunks in bodies).
   std::vector<int> sphere_bounds_, body_bounds_, motion_bounds_;
   // Their passes timed: the next split gives a chunk that ran slower per unit of work less of it
   // (a core slowed by another load, or work the estimates miss).
-  ChunkClock pair_clock_, gather_clock_, motion_clock_;
+  ChunkClock pair_clock_, gather_clock_;
   bool bounds_stale_ = true;
   // Whether the step's drift moved a sphere more than half the skin from where the lists were
   // built (needs_rebuild's test, made as it moved them); −1: not tested, needs_rebuild tests all.
