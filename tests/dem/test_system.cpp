@@ -807,3 +807,26 @@ TEST(ResumeJournal, RecordsTheBuildsThatComputedARun) {
   }
   fs::remove_all(dir);
 }
+
+// The drift tests the rebuild criterion on the spheres it moves, clumps' spheres too: two stones
+// 40 mm apart (far beyond the skin) closing at 1 m/s, no gravity, must find each other and
+// rebound (a list never rebuilt would let them pass through). Momentum is conserved in the
+// collision to rounding.
+TEST(DemSystem, ClumpsFarApartMeetOnceTheListsAreRebuilt) {
+  for (int threads : {1, 2}) {
+    Settings s = pile_settings(threads);
+    s.gravity = Vec3::Zero();
+    DemSystem sys(granite(), s);
+    const ClumpShape stone = make_clump_shape(
+        "stone", {Vec3(0, 0, 0), Vec3(0.006, 0.002, 0), Vec3(-0.003, 0.005, 0.004)}, {0.005, 0.004, 0.0035});
+    const int a = sys.add_clump(stone, 0, Vec3(0, 0, 0), Quat::Identity(), Vec3(0.5, 0, 0), Vec3::Zero());
+    const int b = sys.add_clump(stone, 0, Vec3(0.058, 0.001, 0), Quat::Identity(), Vec3(-0.5, 0, 0), Vec3::Zero());
+    const double p0 = sys.body_mass(a) * sys.body_velocity(a).x() + sys.body_mass(b) * sys.body_velocity(b).x();
+    sys.run(8000);  // 80 ms: they meet after about 40 ms
+    EXPECT_GT(sys.neighbour_rebuilds(), 1) << threads << " thread(s)";
+    EXPECT_LT(sys.body_velocity(a).x(), 0.0) << "the first stone did not rebound (" << threads << " thread(s))";
+    EXPECT_GT(sys.body_velocity(b).x(), 0.0) << "the second stone did not rebound (" << threads << " thread(s))";
+    const double p1 = sys.body_mass(a) * sys.body_velocity(a).x() + sys.body_mass(b) * sys.body_velocity(b).x();
+    EXPECT_NEAR(p1, p0, 1e-9 * std::abs(sys.body_mass(a) * 0.5));
+  }
+}
