@@ -49,7 +49,7 @@ set_tests_properties(cli_verify_plots PROPERTIES PASS_REGULAR_EXPRESSION "plots-
 # needs, the timed phase's neighbour-list rebuilds among them.
 add_test(NAME cli_bench_dense_bed_short COMMAND bedtwin bench dem --case dense-bed --settle-steps 200 --steps 20 --threads 2 --quiet --json)
 set_tests_properties(cli_bench_dense_bed_short PROPERTIES PROCESSORS 2
-                     PASS_REGULAR_EXPRESSION "\"rebuilds\":[0-9]+,\"settle_steps\":200,.*\"spheres\":26528,\"steps\":20,\"threads\":2,")
+                     PASS_REGULAR_EXPRESSION "\"rebuilds\":[0-9]+,\"settle_steps\":200,.*\"spheres\":26528,\"steps\":20,\"thread_round_trip_after_ns\":[0-9.eE+-]+,\"thread_round_trip_before_ns\":[0-9.eE+-]+,\"threads\":2,")
 add_test(NAME cli_dem_rejects_bad_scene COMMAND bedtwin dem ${PROJECT_SOURCE_DIR}/tests/data/bad-scene.json --quiet)
 set_tests_properties(cli_dem_rejects_bad_scene PROPERTIES PASS_REGULAR_EXPRESSION "walls\\[0\\]\\.normal")
 
