@@ -1527,6 +1527,7 @@ void DemSystem::step() {
   const double dt = settings_.dt;
   // Work of external loads and moving walls (half-step velocities, midpoint rule).
   double wext = 0.0;
+  drift_moved_ = -1;  // set by this step's drift where it tests the spheres (kick_and_drift)
   move_supports_half(0.5 * dt);  // the supported planes' half kick: it needs nothing of the bodies'
   if (any_external_) {  // their work at the half-step velocities, before the drift turns clumps
     kick(0.5 * dt);
@@ -1546,7 +1547,6 @@ void DemSystem::step() {
     else if (mesh_velocity_[m].squaredNorm() > 0.0)
       for (Vec3& v : meshes_[m].vertices) v += dt * mesh_velocity_[m];
   const bool rebuild = needs_rebuild();
-  drift_moved_ = -1;
   if (rebuild) {
     if (settings_.sort_every_rebuilds > 0 && (rebuilds_ + 1) % settings_.sort_every_rebuilds == 0)
       sort_spatially();  // ends with a rebuild
